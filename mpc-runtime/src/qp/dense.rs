@@ -1,0 +1,830 @@
+//! The embedded dense QP solver: Goldfarb–Idnani's dual active-set method on a precomputed
+//! inverse factor of H, allocation-free, warm-started from the previous active set.
+//!
+//! The method solves (2.116)–(2.119) by starting from the unconstrained optimum z = −H⁻¹F and
+//! adding violated constraints one at a time (dropping those whose multiplier would turn
+//! negative), so every iterate is the optimum of the problem restricted to its active set, and
+//! the first feasible iterate is the answer. With H = LLᵀ it keeps `J = L⁻ᵀQ` and an upper
+//! triangular `R` with `Jᵀ N_A = [R; 0]` (N_A the active normals), updated by Givens rotations.
+//!
+//! Split of the work:
+//! - **setup** ([`inverse_factor`], once, at compile time for MPC): the inverse Cholesky factor
+//!   `L⁻¹` of H, n×n row-major (lower triangular; the transpose of Goldfarb–Idnani's `J₀ = L⁻ᵀ`);
+//! - **solve** ([`DenseSolver::solve`], per step): F and the right-hand sides q, v, z̲, z̄.
+//!
+//! Memory is caller-provided: a `T` workspace of [`work_len`] and a `usize` workspace of
+//! [`iwork_len`] elements (both `const fn`, so emitted code declares `[T; work_len(dims)]`). The
+//! `usize` workspace also keeps the active set between solves for the warm start; zero-filled
+//! means "no previous active set".
+
+use super::{
+    QpDims, QpError, QpInfo, QpSettings, QpSolver, QpStatus, QpStep, check_len, check_step,
+    no_lower, no_upper,
+};
+use crate::Real;
+
+/// Length of the `T` workspace the dense solver needs: J and R (n² each) and eight n-vectors.
+pub const fn work_len(dims: QpDims) -> usize {
+    2 * dims.n * dims.n + 8 * dims.n + 8
+}
+
+/// Length of the `usize` workspace: the active set kept between solves, the current one, and
+/// one flag per constraint (equalities, rows of W, and both sides of each bound).
+pub const fn iwork_len(dims: QpDims) -> usize {
+    1 + 2 * dims.n + dims.m_eq + dims.n_ineq_total() + 1
+}
+
+/// Length of the inverse factor `L⁻¹` of H: n×n.
+pub const fn factor_len(n: usize) -> usize {
+    n * n
+}
+
+/// Computes the inverse Cholesky factor `L⁻¹` (H = LLᵀ) of a symmetric positive definite H
+/// (n×n row-major) into `linv` (n×n row-major, lower triangular, zeros above the diagonal).
+///
+/// This is the setup of the dense solver; for MPC the compiler runs it on H (2.135) and emits
+/// `L⁻¹` as a constant. Errors: wrong lengths, non-finite entries, H not symmetric (relative
+/// 1e-10), or not positive definite.
+pub fn inverse_factor<T: Real>(h: &[T], n: usize, linv: &mut [T]) -> Result<(), QpError> {
+    check_len("h", h.len(), n * n)?;
+    check_len("linv", linv.len(), n * n)?;
+    if h.iter().any(|x| !x.is_finite()) {
+        return Err(QpError::NonFiniteData);
+    }
+    let sym_tol = T::lit(1e-10);
+    for i in 0..n {
+        for j in 0..i {
+            let (a, b) = (h[i * n + j], h[j * n + i]);
+            if (a - b).abs() > sym_tol * (a.abs() + b.abs()) {
+                return Err(QpError::NotSymmetric);
+            }
+        }
+    }
+    // Cholesky into linv (lower triangle), row-major: L[i][j] for j ≤ i.
+    let l = linv;
+    for x in l.iter_mut() {
+        *x = T::zero();
+    }
+    let mut max_diag = T::zero();
+    for i in 0..n {
+        max_diag = max_diag.max(h[i * n + i]);
+    }
+    let pivot_tol = max_diag * T::epsilon() * T::lit(n as f64);
+    for j in 0..n {
+        let mut s = h[j * n + j];
+        for k in 0..j {
+            s -= l[j * n + k] * l[j * n + k];
+        }
+        if s.is_nan() || s <= pivot_tol {
+            return Err(QpError::NotPositiveDefinite);
+        }
+        let d = s.sqrt();
+        l[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = h[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            l[i * n + j] = s / d;
+        }
+    }
+    // In-place inversion of the lower-triangular L: column by column would need scratch, so
+    // invert row by row from the top: Linv[i][j] = −(Σ_{k=j}^{i−1} L[i][k] Linv[k][j]) / L[i][i]
+    // for j < i, Linv[i][i] = 1 / L[i][i]. Rows above i already hold Linv, row i still holds L.
+    for i in 0..n {
+        let lii = l[i * n + i];
+        for j in 0..i {
+            let mut s = T::zero();
+            for k in j..i {
+                s += l[i * n + k] * l[k * n + j];
+            }
+            // Row i entries k in j..i are still L (we write in increasing j, reading k ≥ j:
+            // entry k = j is overwritten only after this read).
+            l[i * n + j] = -s / lii;
+        }
+        l[i * n + i] = T::one() / lii;
+    }
+    Ok(())
+}
+
+/// The fixed data of a dense QP: dimensions, the inverse factor of H, G and W.
+#[derive(Copy, Clone, Debug)]
+pub struct DenseQp<'a, T> {
+    dims: QpDims,
+    linv: &'a [T],
+    g: &'a [T],
+    w: &'a [T],
+}
+
+impl<'a, T: Real> DenseQp<'a, T> {
+    /// Validated setup data: `linv` from [`inverse_factor`] (n×n), G (m_eq×n) and W (m_in×n)
+    /// row-major. Checks lengths and finiteness, and that `linv` is lower triangular with a
+    /// positive diagonal.
+    pub fn new(dims: QpDims, linv: &'a [T], g: &'a [T], w: &'a [T]) -> Result<Self, QpError> {
+        let n = dims.n;
+        check_len("linv", linv.len(), n * n)?;
+        check_len("g", g.len(), dims.m_eq * n)?;
+        check_len("w", w.len(), dims.m_in * n)?;
+        if linv.iter().chain(g).chain(w).any(|x| !x.is_finite()) {
+            return Err(QpError::NonFiniteData);
+        }
+        for i in 0..n {
+            if linv[i * n + i].is_nan()
+                || linv[i * n + i] <= T::zero()
+                || linv[i * n + i + 1..(i + 1) * n]
+                    .iter()
+                    .any(|x| *x != T::zero())
+            {
+                return Err(QpError::NotPositiveDefinite);
+            }
+        }
+        Ok(Self { dims, linv, g, w })
+    }
+
+    /// Setup data without validation, for emitted code whose constants the compiler validated
+    /// (with [`DenseQp::new`]) at compile time. Lengths are still checked by every solve.
+    pub const fn from_validated(dims: QpDims, linv: &'a [T], g: &'a [T], w: &'a [T]) -> Self {
+        Self { dims, linv, g, w }
+    }
+
+    /// The problem's sizes.
+    pub const fn dims(&self) -> QpDims {
+        self.dims
+    }
+
+    /// The unconstrained optimum z = −H⁻¹F = −L⁻ᵀ(L⁻¹F) (two triangular products).
+    pub fn unconstrained(&self, f: &[T], z: &mut [T]) -> Result<(), QpError> {
+        let n = self.dims.n;
+        check_len("f", f.len(), n)?;
+        check_len("z", z.len(), n)?;
+        for x in z.iter_mut() {
+            *x = T::zero();
+        }
+        for k in 0..n {
+            let row = &self.linv[k * n..k * n + k + 1];
+            let wk = dot(row, &f[..k + 1]);
+            axpy(-wk, row, &mut z[..k + 1]);
+        }
+        Ok(())
+    }
+}
+
+/// The dense Goldfarb–Idnani solver bound to its setup data and caller-provided workspaces.
+///
+/// Cheap to construct (length checks only), so emitted code can build it at every step from its
+/// constant [`DenseQp`] and its own arrays.
+#[derive(Debug)]
+pub struct DenseSolver<'a, T> {
+    qp: DenseQp<'a, T>,
+    work: &'a mut [T],
+    iwork: &'a mut [usize],
+    settings: QpSettings<T>,
+}
+
+impl<'a, T: Real> DenseSolver<'a, T> {
+    /// Binds setup data, workspaces (of [`work_len`] and [`iwork_len`]) and settings.
+    pub fn new(
+        qp: DenseQp<'a, T>,
+        work: &'a mut [T],
+        iwork: &'a mut [usize],
+        settings: QpSettings<T>,
+    ) -> Result<Self, QpError> {
+        settings.validate()?;
+        check_len("work", work.len(), work_len(qp.dims))?;
+        check_len("iwork", iwork.len(), iwork_len(qp.dims))?;
+        Ok(Self {
+            qp,
+            work,
+            iwork,
+            settings,
+        })
+    }
+
+    /// Forgets the active set kept for the warm start.
+    pub fn reset(&mut self) {
+        self.iwork[0] = 0;
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &QpSettings<T> {
+        &self.settings
+    }
+
+    /// The active set of the last solve: constraint ids (`0..m_eq` equalities, then
+    /// `m_eq..m_eq+m_in` rows of W, then `n` lower bounds, then `n` upper bounds).
+    pub fn active_set(&self) -> &[usize] {
+        let n = self.qp.dims.n;
+        let q = self.iwork[0].min(n);
+        &self.iwork[1..1 + q]
+    }
+
+    /// Multipliers of the active set of the last solve, in the order of
+    /// [`DenseSolver::active_set`]: `Hz + F = Σ uᵢ nᵢ` with nᵢ the constraint's inward normal
+    /// (`−wᵢ` for a row of W, `+eⱼ` for a lower bound, `−eⱼ` for an upper bound, `gᵢ` for an
+    /// equality); inequality multipliers are ≥ 0 at a solution.
+    pub fn multipliers(&self) -> &[T] {
+        let n = self.qp.dims.n;
+        let q = self.iwork[0].min(n);
+        let u0 = 2 * n * n + 4 * n;
+        &self.work[u0..u0 + q]
+    }
+
+    /// Solves, starting from a given unconstrained optimum `z_unc = −H⁻¹F` (e.g. `K x0` with K
+    /// precomputed at compile time) instead of computing it from F.
+    pub fn solve_from_unconstrained(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: &[T],
+        z: &mut [T],
+    ) -> Result<QpInfo, QpError> {
+        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
+        self.solve_impl(step, Some(z_unc), z)
+    }
+
+    fn solve_impl(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: Option<&[T]>,
+        z: &mut [T],
+    ) -> Result<QpInfo, QpError> {
+        let dims = self.qp.dims;
+        check_len("z", z.len(), dims.n)?;
+        if !check_step(&dims, step)? || z_unc.is_some_and(|zu| zu.iter().any(|x| !x.is_finite())) {
+            for x in z.iter_mut() {
+                *x = T::nan();
+            }
+            self.iwork[0] = 0;
+            return Ok(QpInfo::new(QpStatus::NonFiniteData, 0, 0));
+        }
+        let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &self.settings);
+        let info = gi.run(z_unc, z);
+        Ok(info)
+    }
+}
+
+impl<T: Real> QpSolver<T> for DenseSolver<'_, T> {
+    fn dims(&self) -> QpDims {
+        self.qp.dims
+    }
+    fn solve(&mut self, step: &QpStep<'_, T>, z: &mut [T]) -> Result<QpInfo, QpError> {
+        self.solve_impl(step, None, z)
+    }
+}
+
+/// Dot product with four accumulators (vectorizes without fast-math).
+#[inline]
+pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [T::zero(); 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += *x * *y;
+    }
+    s
+}
+
+/// y += alpha·x.
+#[inline]
+pub(crate) fn axpy<T: Real>(alpha: T, x: &[T], y: &mut [T]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * *xi;
+    }
+}
+
+/// Kind of a constraint id, in the ≥ form `nᵀz ≥ b` the method works with.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+enum Kind {
+    /// Row i of G z = q: n = gᵢ, b = qᵢ (multiplier of free sign).
+    Eq(usize),
+    /// Row i of W z ≤ v: n = −wᵢ, b = −vᵢ.
+    Row(usize),
+    /// z_j ≥ z̲_j: n = e_j, b = z̲_j.
+    Lower(usize),
+    /// z_j ≤ z̄_j: n = −e_j, b = −z̄_j.
+    Upper(usize),
+}
+
+/// One solve's state: slices carved out of the workspaces.
+struct Gi<'s, 'a, T> {
+    qp: &'s DenseQp<'a, T>,
+    st: &'s QpStep<'s, T>,
+    set: &'s QpSettings<T>,
+    n: usize,
+    /// Jᵀ, row-major: row k is column k of J.
+    jt: &'s mut [T],
+    /// R, n×n row-major, upper triangle of the leading q×q block used.
+    r: &'s mut [T],
+    d: &'s mut [T],
+    zd: &'s mut [T],
+    rv: &'s mut [T],
+    u: &'s mut [T],
+    wf: &'s mut [T],
+    bs: &'s mut [T],
+    /// [0]: count of the kept active set; [1..1+n]: kept set; [1+n..1+2n]: current; flags.
+    iw: &'s mut [usize],
+    q: usize,
+    iters: u32,
+}
+
+const NONE: usize = 0;
+const ACTIVE: usize = 1;
+/// Equality found linearly dependent on the others: checked for consistency instead.
+const DEPENDENT: usize = 2;
+
+impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
+    fn new(
+        qp: &'s DenseQp<'a, T>,
+        st: &'s QpStep<'s, T>,
+        work: &'s mut [T],
+        iw: &'s mut [usize],
+        set: &'s QpSettings<T>,
+    ) -> Self {
+        let n = qp.dims.n;
+        let (jt, rest) = work.split_at_mut(n * n);
+        let (r, rest) = rest.split_at_mut(n * n);
+        let (d, rest) = rest.split_at_mut(n);
+        let (zd, rest) = rest.split_at_mut(n);
+        let (rv, rest) = rest.split_at_mut(n);
+        let (_spare, rest) = rest.split_at_mut(n);
+        let (u, rest) = rest.split_at_mut(n + 1);
+        let (wf, rest) = rest.split_at_mut(n);
+        let (bs, _) = rest.split_at_mut(n);
+        Self {
+            qp,
+            st,
+            set,
+            n,
+            jt,
+            r,
+            d,
+            zd,
+            rv,
+            u,
+            wf,
+            bs,
+            iw,
+            q: 0,
+            iters: 0,
+        }
+    }
+
+    fn n_ids(&self) -> usize {
+        self.qp.dims.m_eq + self.qp.dims.n_ineq_total()
+    }
+
+    fn kind(&self, id: usize) -> Kind {
+        let d = &self.qp.dims;
+        if id < d.m_eq {
+            Kind::Eq(id)
+        } else if id < d.m_eq + d.m_in {
+            Kind::Row(id - d.m_eq)
+        } else if id < d.m_eq + d.m_in + d.n {
+            Kind::Lower(id - d.m_eq - d.m_in)
+        } else {
+            Kind::Upper(id - d.m_eq - d.m_in - d.n)
+        }
+    }
+
+    /// Right-hand side b of the ≥ form, or None when the constraint is absent (infinite bound).
+    fn rhs(&self, id: usize) -> Option<T> {
+        match self.kind(id) {
+            Kind::Eq(i) => Some(self.st.q[i]),
+            Kind::Row(i) => {
+                let v = self.st.v[i];
+                if no_upper(v) { None } else { Some(-v) }
+            }
+            Kind::Lower(j) => {
+                let b = self.st.lb[j];
+                if no_lower(b) { None } else { Some(b) }
+            }
+            Kind::Upper(j) => {
+                let b = self.st.ub[j];
+                if no_upper(b) { None } else { Some(-b) }
+            }
+        }
+    }
+
+    /// nᵀx for constraint `id`.
+    fn ndot(&self, id: usize, x: &[T]) -> T {
+        let n = self.n;
+        match self.kind(id) {
+            Kind::Eq(i) => dot(&self.qp.g[i * n..(i + 1) * n], x),
+            Kind::Row(i) => -dot(&self.qp.w[i * n..(i + 1) * n], x),
+            Kind::Lower(j) => x[j],
+            Kind::Upper(j) => -x[j],
+        }
+    }
+
+    /// d = Jᵀ n for constraint `id`; returns |d|².
+    fn compute_d(&mut self, id: usize) -> T {
+        let n = self.n;
+        match self.kind(id) {
+            Kind::Eq(i) | Kind::Row(i) => {
+                let (row, sign) = match self.kind(id) {
+                    Kind::Eq(_) => (&self.qp.g[i * n..(i + 1) * n], T::one()),
+                    _ => (&self.qp.w[i * n..(i + 1) * n], -T::one()),
+                };
+                for k in 0..n {
+                    self.d[k] = sign * dot(&self.jt[k * n..(k + 1) * n], row);
+                }
+            }
+            Kind::Lower(j) => {
+                for k in 0..n {
+                    self.d[k] = self.jt[k * n + j];
+                }
+            }
+            Kind::Upper(j) => {
+                for k in 0..n {
+                    self.d[k] = -self.jt[k * n + j];
+                }
+            }
+        }
+        dot(self.d, self.d)
+    }
+
+    /// |d₂|² where d₂ = d[q..n] (the part outside the active span).
+    fn d2_norm2(&self) -> T {
+        dot(&self.d[self.q..], &self.d[self.q..])
+    }
+
+    /// zd = J₂ d₂ (primal step direction).
+    fn compute_z(&mut self) {
+        let n = self.n;
+        for x in self.zd.iter_mut() {
+            *x = T::zero();
+        }
+        for k in self.q..n {
+            let dk = self.d[k];
+            if dk != T::zero() {
+                axpy(dk, &self.jt[k * n..(k + 1) * n], self.zd);
+            }
+        }
+    }
+
+    /// rv = R⁻¹ d₁ (dual step direction of the active constraints).
+    fn compute_r(&mut self) {
+        let n = self.n;
+        for i in (0..self.q).rev() {
+            let mut s = self.d[i];
+            for j in i + 1..self.q {
+                s -= self.r[i * n + j] * self.rv[j];
+            }
+            self.rv[i] = s / self.r[i * n + i];
+        }
+    }
+
+    /// Appends constraint `id` (with d = Jᵀn computed) to the active set: Givens rotations zero
+    /// d[q+1..n] into d[q], applied to the columns of J; d[0..=q] becomes R's new column.
+    fn add(&mut self, id: usize, u_new: T) {
+        let n = self.n;
+        let q = self.q;
+        for j in (q + 1..n).rev() {
+            let (a, b) = (self.d[j - 1], self.d[j]);
+            if b == T::zero() {
+                continue;
+            }
+            let h = a.hypot(b);
+            let (c, s) = (a / h, b / h);
+            self.d[j - 1] = h;
+            self.d[j] = T::zero();
+            let (lo, hi) = self.jt.split_at_mut(j * n);
+            rotate(&mut lo[(j - 1) * n..], &mut hi[..n], c, s);
+        }
+        for i in 0..=q {
+            self.r[i * n + q] = self.d[i];
+        }
+        self.u[q] = u_new;
+        let cur = 1 + n;
+        self.iw[cur + q] = id;
+        let flags = 1 + 2 * n;
+        self.iw[flags + id] = ACTIVE;
+        self.q += 1;
+    }
+
+    /// Removes the active constraint at position k: deletes R's column k and restores the
+    /// triangle with Givens rotations on rows, applied to the columns of J.
+    fn drop_at(&mut self, k: usize) {
+        let n = self.n;
+        let q = self.q;
+        let cur = 1 + n;
+        let flags = 1 + 2 * n;
+        let id = self.iw[cur + k];
+        self.iw[flags + id] = NONE;
+        for j in k + 1..q {
+            for i in 0..=j {
+                self.r[i * n + j - 1] = self.r[i * n + j];
+            }
+            self.iw[cur + j - 1] = self.iw[cur + j];
+            self.u[j - 1] = self.u[j];
+        }
+        for j in k..q - 1 {
+            let (a, b) = (self.r[j * n + j], self.r[(j + 1) * n + j]);
+            if b == T::zero() {
+                continue;
+            }
+            let h = a.hypot(b);
+            let (c, s) = (a / h, b / h);
+            self.r[j * n + j] = h;
+            self.r[(j + 1) * n + j] = T::zero();
+            {
+                let (lo, hi) = self.r.split_at_mut((j + 1) * n);
+                rotate(
+                    &mut lo[j * n + j + 1..j * n + q - 1],
+                    &mut hi[j + 1..q - 1],
+                    c,
+                    s,
+                );
+            }
+            let (lo, hi) = self.jt.split_at_mut((j + 1) * n);
+            rotate(&mut lo[j * n..], &mut hi[..n], c, s);
+        }
+        self.q -= 1;
+        self.iters += 1;
+    }
+
+    /// The optimum on the current active set (all active constraints as equalities) and its
+    /// multipliers: x = J₁R⁻ᵀb_A − J₂J₂ᵀF, u = R⁻¹(R⁻ᵀb_A + J₁ᵀF).
+    fn solve_on_active(&mut self, x: &mut [T]) {
+        let n = self.n;
+        let q = self.q;
+        for k in 0..n {
+            self.wf[k] = dot(&self.jt[k * n..(k + 1) * n], self.st.f);
+        }
+        let cur = 1 + n;
+        for i in 0..q {
+            let id = self.iw[cur + i];
+            let b = self.rhs(id).unwrap_or(T::zero());
+            let mut s = b;
+            for j in 0..i {
+                s -= self.r[j * n + i] * self.bs[j];
+            }
+            self.bs[i] = s / self.r[i * n + i];
+        }
+        for x in x.iter_mut() {
+            *x = T::zero();
+        }
+        for k in 0..n {
+            let yk = if k < q { self.bs[k] } else { -self.wf[k] };
+            if yk != T::zero() {
+                axpy(yk, &self.jt[k * n..(k + 1) * n], x);
+            }
+        }
+        for i in 0..q {
+            self.d[i] = self.bs[i] + self.wf[i];
+        }
+        self.compute_r();
+        self.u[..q].copy_from_slice(&self.rv[..q]);
+    }
+
+    /// The most violated inactive inequality at x: (id, slack < 0), or None when feasible.
+    fn most_violated(&self, x: &[T]) -> Option<(usize, T)> {
+        let m_eq = self.qp.dims.m_eq;
+        let flags = 1 + 2 * self.n;
+        let mut best: Option<(usize, T)> = None;
+        for id in m_eq..self.n_ids() {
+            if self.iw[flags + id] != NONE {
+                continue;
+            }
+            let Some(b) = self.rhs(id) else { continue };
+            let s = self.ndot(id, x) - b;
+            if s < -self.set.tol_feas * (T::one() + b.abs()) && best.is_none_or(|(_, bs)| s < bs) {
+                best = Some((id, s));
+            }
+            if s.is_nan() {
+                return Some((id, s));
+            }
+        }
+        best
+    }
+
+    fn finish(&mut self, status: QpStatus, x: &[T]) -> QpInfo {
+        let n = self.n;
+        let status = if status == QpStatus::Solved && x.iter().any(|v| !v.is_finite()) {
+            QpStatus::NumericalError
+        } else {
+            status
+        };
+        // Keep the active set (equalities included, the warm start skips them) for the next
+        // solve and for `active_set`/`multipliers`; aligned with `u`.
+        let q = self.q;
+        if status == QpStatus::Solved {
+            for i in 0..q {
+                self.iw[1 + i] = self.iw[1 + n + i];
+            }
+            self.iw[0] = q;
+        } else {
+            self.iw[0] = 0;
+        }
+        QpInfo::new(status, self.iters, q)
+    }
+
+    fn run(&mut self, z_unc: Option<&[T]>, x: &mut [T]) -> QpInfo {
+        let n = self.n;
+        let dims = self.qp.dims;
+        let m_eq = dims.m_eq;
+        let flags = 1 + 2 * n;
+        let n_ids = self.n_ids();
+        // Crossing bounds are infeasible whatever the method does.
+        for j in 0..self.st.lb.len() {
+            if self.st.lb[j] > self.st.ub[j] {
+                self.q = 0;
+                return self.finish(QpStatus::PrimalInfeasible, x);
+            }
+        }
+        for f in &mut self.iw[flags..flags + n_ids] {
+            *f = NONE;
+        }
+        let warm_count = if self.set.warm_start {
+            self.iw[0].min(n)
+        } else {
+            0
+        };
+
+        // 1. Unconstrained optimum; done if feasible (the common MPC case).
+        if m_eq == 0 {
+            match z_unc {
+                Some(zu) => x.copy_from_slice(zu),
+                None => {
+                    let _ = self.qp.unconstrained(self.st.f, x);
+                }
+            }
+            if self.most_violated(x).is_none() {
+                return self.finish(QpStatus::Solved, x);
+            }
+        }
+
+        // 2. Start: J = L⁻ᵀ; equalities, then the warm-start set, added structurally.
+        self.jt.copy_from_slice(self.qp.linv);
+        self.q = 0;
+        let dep2 = self.set.tol_dep * self.set.tol_dep;
+        for id in 0..m_eq {
+            let dd = self.compute_d(id);
+            if self.d2_norm2() <= dep2 * dd || dd == T::zero() {
+                self.iw[flags + id] = DEPENDENT;
+            } else {
+                self.add(id, T::zero());
+            }
+        }
+        for i in 0..warm_count {
+            let id = self.iw[1 + i];
+            if id < m_eq || id >= n_ids || self.iw[flags + id] != NONE || self.rhs(id).is_none() {
+                continue;
+            }
+            // Never both sides of one bound.
+            let other = match self.kind(id) {
+                Kind::Lower(j) => Some(m_eq + dims.m_in + n + j),
+                Kind::Upper(j) => Some(m_eq + dims.m_in + j),
+                _ => None,
+            };
+            if other.is_some_and(|o| self.iw[flags + o] != NONE) {
+                continue;
+            }
+            if self.q >= n {
+                break;
+            }
+            let dd = self.compute_d(id);
+            if self.d2_norm2() <= dep2 * dd || dd == T::zero() {
+                continue;
+            }
+            self.add(id, T::zero());
+        }
+        let started_warm = self.q > 0;
+        if started_warm {
+            self.solve_on_active(x);
+            // Drop inequalities with negative multipliers until dual feasible.
+            loop {
+                let mut worst: Option<(usize, T)> = None;
+                for i in 0..self.q {
+                    let id = self.iw[1 + n + i];
+                    if id >= m_eq
+                        && self.u[i] < T::zero()
+                        && worst.is_none_or(|(_, w)| self.u[i] < w)
+                    {
+                        worst = Some((i, self.u[i]));
+                    }
+                }
+                match worst {
+                    Some((k, _)) => {
+                        self.drop_at(k);
+                        self.solve_on_active(x);
+                    }
+                    None => break,
+                }
+                if self.iters >= self.set.max_iter {
+                    return self.finish(QpStatus::MaxIterations, x);
+                }
+            }
+        } else if m_eq == 0 {
+            // x already holds the unconstrained optimum.
+        } else {
+            self.solve_on_active(x);
+        }
+        // Dependent equalities must hold at x (they are combinations of the independent ones).
+        for id in 0..m_eq {
+            if self.iw[flags + id] == DEPENDENT {
+                let b = self.st.q[id];
+                let s = self.ndot(id, x) - b;
+                if s.abs() > self.set.tol_feas * (T::one() + b.abs()) * T::lit(100.0) {
+                    return self.finish(QpStatus::PrimalInfeasible, x);
+                }
+            }
+        }
+
+        // 3. Main loop: add the most violated constraint.
+        let mut refined = false;
+        loop {
+            let Some((p, mut s)) = self.most_violated(x) else {
+                if !refined && self.iters > 0 {
+                    // Recompute x from the final active set to remove accumulated rounding.
+                    refined = true;
+                    self.solve_on_active(x);
+                    continue;
+                }
+                return self.finish(QpStatus::Solved, x);
+            };
+            if s.is_nan() {
+                return self.finish(QpStatus::NumericalError, x);
+            }
+            if self.iters >= self.set.max_iter {
+                return self.finish(QpStatus::MaxIterations, x);
+            }
+            let mut u_p = T::zero();
+            loop {
+                // Step directions.
+                let dd = self.compute_d(p);
+                let d2 = self.d2_norm2();
+                let primal_ok = d2 > dep2 * dd && d2 > T::zero();
+                if primal_ok {
+                    self.compute_z();
+                }
+                self.compute_r();
+                // Partial (dual) step length: the first active inequality whose multiplier hits 0.
+                let mut t1 = T::infinity();
+                let mut k_drop = usize::MAX;
+                for i in 0..self.q {
+                    let id = self.iw[1 + n + i];
+                    if id >= m_eq && self.rv[i] > T::zero() {
+                        let t = self.u[i] / self.rv[i];
+                        if t < t1 {
+                            t1 = t;
+                            k_drop = i;
+                        }
+                    }
+                }
+                let t2 = if primal_ok {
+                    (-s / d2).max(T::zero())
+                } else {
+                    T::infinity()
+                };
+                if t1 == T::infinity() && t2 == T::infinity() {
+                    // No primal step and no dual step: the constraints are inconsistent.
+                    return self.finish(QpStatus::PrimalInfeasible, x);
+                }
+                if self.iters >= self.set.max_iter {
+                    return self.finish(QpStatus::MaxIterations, x);
+                }
+                let t = t1.min(t2);
+                if !t.is_finite() || t.is_nan() {
+                    return self.finish(QpStatus::NumericalError, x);
+                }
+                if primal_ok {
+                    axpy(t, self.zd, x);
+                }
+                for i in 0..self.q {
+                    self.u[i] -= t * self.rv[i];
+                }
+                u_p += t;
+                if primal_ok && t2 <= t1 {
+                    // Full step: p becomes active.
+                    self.add(p, u_p);
+                    self.iters += 1;
+                    break;
+                }
+                // Partial step: drop the blocking constraint and retry p from the new point.
+                self.u[k_drop] = T::zero();
+                self.drop_at(k_drop);
+                let b = self.rhs(p).unwrap_or(T::zero());
+                s = self.ndot(p, x) - b;
+            }
+        }
+    }
+}
+
+/// Applies the plane rotation [c s; −s c] to the pair (a, b), elementwise.
+#[inline]
+fn rotate<T: Real>(a: &mut [T], b: &mut [T], c: T, s: T) {
+    for (x, y) in a.iter_mut().zip(b.iter_mut()) {
+        let (xa, yb) = (*x, *y);
+        *x = c * xa + s * yb;
+        *y = c * yb - s * xa;
+    }
+}
