@@ -25,6 +25,9 @@
 
 pub mod dense;
 
+#[cfg(feature = "clarabel")]
+pub mod clarabel;
+
 use crate::Real;
 
 /// Magnitude from which a bound or right-hand side means "no constraint" (as `±1e30` in the
