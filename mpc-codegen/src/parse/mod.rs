@@ -1,0 +1,6 @@
+//! Stage 1, parse: macro attribute tokens → declaration AST, keeping the user's tokens so that
+//! every later error can point at them.
+
+pub mod attr;
+pub mod ctxt;
+pub mod symbol;

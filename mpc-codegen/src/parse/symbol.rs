@@ -1,0 +1,83 @@
+//! Attribute keywords, named once (as serde_derive's `internals/symbol.rs`).
+
+use core::fmt;
+use syn::Ident;
+
+/// A keyword of a macro attribute, e.g. `state` in `#[control_affine(state = [x1, x2], …)]`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct Symbol(pub &'static str);
+
+impl Symbol {
+    /// The keyword's text.
+    pub fn as_str(self) -> &'static str {
+        self.0
+    }
+}
+
+impl PartialEq<Symbol> for Ident {
+    fn eq(&self, word: &Symbol) -> bool {
+        self == word.0
+    }
+}
+
+impl PartialEq<Symbol> for &Ident {
+    fn eq(&self, word: &Symbol) -> bool {
+        *self == word.0
+    }
+}
+
+impl fmt::Display for Symbol {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.0)
+    }
+}
+
+// `#[control_affine(...)]`
+/// State variables, `state = [x1, x2]`.
+pub const STATE: Symbol = Symbol("state");
+/// Inputs, `input = [u]`.
+pub const INPUT: Symbol = Symbol("input");
+/// Drift vector field f(x).
+pub const F: Symbol = Symbol("f");
+/// Input matrix g(x): one column per input.
+pub const G: Symbol = Symbol("g");
+/// Outputs y = h(x).
+pub const OUTPUT: Symbol = Symbol("output");
+/// Operating point x* (checks and linearisation are made there).
+pub const OPERATING_POINT: Symbol = Symbol("operating_point");
+/// Input at the operating point u*.
+pub const OPERATING_INPUT: Symbol = Symbol("operating_input");
+/// The relative degree the user expects; the build fails when the derivation disagrees.
+pub const EXPECT_RELATIVE_DEGREE: Symbol = Symbol("expect_relative_degree");
+/// Desired closed-loop poles of the outer loop.
+pub const POLES: Symbol = Symbol("poles");
+/// Outer-loop gains given directly.
+pub const GAINS: Symbol = Symbol("gains");
+
+// `#[linear_mpc(...)]`
+/// Discrete state matrix A (2.112).
+pub const A: Symbol = Symbol("a");
+/// Discrete input matrix B (2.112).
+pub const B: Symbol = Symbol("b");
+/// Output matrix C (2.112).
+pub const C: Symbol = Symbol("c");
+/// Continuous-time state matrix A_c.
+pub const A_C: Symbol = Symbol("a_c");
+/// Continuous-time input matrix B_c.
+pub const B_C: Symbol = Symbol("b_c");
+/// Sample time for discretisation.
+pub const SAMPLE_TIME: Symbol = Symbol("sample_time");
+/// State weight Q (2.111).
+pub const Q: Symbol = Symbol("q");
+/// Input weight R (2.111).
+pub const R: Symbol = Symbol("r");
+/// Terminal weight P.
+pub const P: Symbol = Symbol("p");
+/// Horizon N.
+pub const HORIZON: Symbol = Symbol("horizon");
+/// Input lower bound (2.115).
+pub const U_MIN: Symbol = Symbol("u_min");
+/// Input upper bound (2.115).
+pub const U_MAX: Symbol = Symbol("u_max");
+/// Terminal cost choice: `riccati`, `none`.
+pub const TERMINAL: Symbol = Symbol("terminal");
