@@ -60,32 +60,24 @@ pub fn inverse_factor<T: Real>(h: &[T], n: usize, linv: &mut [T]) -> Result<(), 
             }
         }
     }
-    // Cholesky into linv (lower triangle), row-major: L[i][j] for j ≤ i.
+    // Cholesky H = LLᵀ into linv (lower triangle), with a relative pivot guard on top.
     let l = linv;
-    for x in l.iter_mut() {
-        *x = T::zero();
-    }
+    l.copy_from_slice(h);
+    crate::linalg::cholesky_in_place(l, n).map_err(|e| match e {
+        crate::linalg::LinalgError::NonFinite => QpError::NonFiniteData,
+        crate::linalg::LinalgError::Dimension => {
+            QpError::Dimension { what: "h", expected: n * n, got: h.len() }
+        }
+        _ => QpError::NotPositiveDefinite,
+    })?;
     let mut max_diag = T::zero();
     for i in 0..n {
         max_diag = max_diag.max(h[i * n + i]);
     }
     let pivot_tol = max_diag * T::epsilon() * T::lit(n as f64);
-    for j in 0..n {
-        let mut s = h[j * n + j];
-        for k in 0..j {
-            s -= l[j * n + k] * l[j * n + k];
-        }
-        if s.is_nan() || s <= pivot_tol {
+    for i in 0..n {
+        if l[i * n + i] * l[i * n + i] <= pivot_tol {
             return Err(QpError::NotPositiveDefinite);
-        }
-        let d = s.sqrt();
-        l[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = h[i * n + j];
-            for k in 0..j {
-                s -= l[i * n + k] * l[j * n + k];
-            }
-            l[i * n + j] = s / d;
         }
     }
     // In-place inversion of the lower-triangular L: column by column would need scratch, so
