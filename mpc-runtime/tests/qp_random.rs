@@ -38,7 +38,10 @@ struct Problem {
 
 impl Problem {
     fn step(&self) -> QpStep<'_, f64> {
-        QpStep::new(&self.f).eq(&self.q).ineq(&self.v).bounds(&self.lb, &self.ub)
+        QpStep::new(&self.f)
+            .eq(&self.q)
+            .ineq(&self.v)
+            .bounds(&self.lb, &self.ub)
     }
 }
 
@@ -62,7 +65,9 @@ fn random_problem(rng: &mut Rng) -> Problem {
     let f: Vec<f64> = (0..n).map(|_| rng.uni(-10.0, 10.0)).collect();
     let zf: Vec<f64> = (0..n).map(|_| rng.uni(-1.0, 1.0)).collect();
     let g: Vec<f64> = (0..m_eq * n).map(|_| rng.uni(-1.0, 1.0)).collect();
-    let q: Vec<f64> = (0..m_eq).map(|i| dotp(&g[i * n..(i + 1) * n], &zf)).collect();
+    let q: Vec<f64> = (0..m_eq)
+        .map(|i| dotp(&g[i * n..(i + 1) * n], &zf))
+        .collect();
     let w: Vec<f64> = (0..m_in * n).map(|_| rng.uni(-1.0, 1.0)).collect();
     let v: Vec<f64> = (0..m_in)
         .map(|i| {
@@ -76,12 +81,35 @@ fn random_problem(rng: &mut Rng) -> Problem {
     let (mut lb, mut ub) = (Vec::new(), Vec::new());
     if bounds {
         for &z in zf.iter() {
-            lb.push(if rng.below(5) == 0 { f64::NEG_INFINITY } else { z - rng.uni(0.0, 0.5) });
-            ub.push(if rng.below(5) == 0 { 1e30 } else { z + rng.uni(0.0, 0.5) });
+            lb.push(if rng.below(5) == 0 {
+                f64::NEG_INFINITY
+            } else {
+                z - rng.uni(0.0, 0.5)
+            });
+            ub.push(if rng.below(5) == 0 {
+                1e30
+            } else {
+                z + rng.uni(0.0, 0.5)
+            });
         }
     }
-    let dims = QpDims { n, m_eq, m_in, bounds };
-    Problem { dims, h, f, g, q, w, v, lb, ub }
+    let dims = QpDims {
+        n,
+        m_eq,
+        m_in,
+        bounds,
+    };
+    Problem {
+        dims,
+        h,
+        f,
+        g,
+        q,
+        w,
+        v,
+        lb,
+        ub,
+    }
 }
 
 fn dotp(a: &[f64], b: &[f64]) -> f64 {
@@ -89,7 +117,10 @@ fn dotp(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Dense solve; returns z, status, iterations, active ids and multipliers.
-fn dense_solve(p: &Problem, settings: QpSettings<f64>) -> (Vec<f64>, QpStatus, Vec<usize>, Vec<f64>) {
+fn dense_solve(
+    p: &Problem,
+    settings: QpSettings<f64>,
+) -> (Vec<f64>, QpStatus, Vec<usize>, Vec<f64>) {
     let n = p.dims.n;
     let mut linv = vec![0.0; n * n];
     dense::inverse_factor(&p.h, n, &mut linv).unwrap();
@@ -99,14 +130,26 @@ fn dense_solve(p: &Problem, settings: QpSettings<f64>) -> (Vec<f64>, QpStatus, V
     let mut s = DenseSolver::new(qp, &mut work, &mut iwork, settings).unwrap();
     let mut z = vec![0.0; n];
     let info = s.solve(&p.step(), &mut z).unwrap();
-    (z, info.status, s.active_set().to_vec(), s.multipliers().to_vec())
+    (
+        z,
+        info.status,
+        s.active_set().to_vec(),
+        s.multipliers().to_vec(),
+    )
 }
 
 #[cfg(feature = "clarabel")]
 fn clarabel_solve(p: &Problem) -> (Vec<f64>, QpStatus) {
     use mpc_runtime::qp::clarabel::ClarabelQp;
-    let mut s =
-        ClarabelQp::new(p.dims, &p.h, &p.g, &p.w, &p.step(), QpSettings::clarabel_tight()).unwrap();
+    let mut s = ClarabelQp::new(
+        p.dims,
+        &p.h,
+        &p.g,
+        &p.w,
+        &p.step(),
+        QpSettings::clarabel_tight(),
+    )
+    .unwrap();
     let mut z = vec![0.0; p.dims.n];
     let info = s.solve(&p.step(), &mut z).unwrap();
     (z, info.status)
@@ -120,7 +163,10 @@ fn constraint(p: &Problem, id: usize) -> (Vec<f64>, f64) {
         (p.g[id * n..(id + 1) * n].to_vec(), p.q[id])
     } else if id < m_eq + m_in {
         let i = id - m_eq;
-        (p.w[i * n..(i + 1) * n].iter().map(|x| -x).collect(), -p.v[i])
+        (
+            p.w[i * n..(i + 1) * n].iter().map(|x| -x).collect(),
+            -p.v[i],
+        )
     } else if id < m_eq + m_in + n {
         let j = id - m_eq - m_in;
         e[j] = 1.0;
@@ -135,7 +181,12 @@ fn constraint(p: &Problem, id: usize) -> (Vec<f64>, f64) {
 /// Checks the KKT conditions: primal feasibility, stationarity Hz + F = Σ uᵢnᵢ, u ≥ 0 on
 /// inequalities, and active constraints tight.
 fn check_kkt(p: &Problem, z: &[f64], active: &[usize], u: &[f64], tol: f64) {
-    let QpDims { n, m_eq, m_in, bounds } = p.dims;
+    let QpDims {
+        n,
+        m_eq,
+        m_in,
+        bounds,
+    } = p.dims;
     for i in 0..m_eq {
         let r = dotp(&p.g[i * n..(i + 1) * n], z) - p.q[i];
         assert!(r.abs() <= tol, "equality {i} residual {r}");
@@ -146,10 +197,16 @@ fn check_kkt(p: &Problem, z: &[f64], active: &[usize], u: &[f64], tol: f64) {
     }
     if bounds {
         for j in 0..n {
-            assert!(z[j] >= p.lb[j] - tol && z[j] <= p.ub[j] + tol, "bound {j}: {}", z[j]);
+            assert!(
+                z[j] >= p.lb[j] - tol && z[j] <= p.ub[j] + tol,
+                "bound {j}: {}",
+                z[j]
+            );
         }
     }
-    let mut grad: Vec<f64> = (0..n).map(|i| dotp(&p.h[i * n..(i + 1) * n], z) + p.f[i]).collect();
+    let mut grad: Vec<f64> = (0..n)
+        .map(|i| dotp(&p.h[i * n..(i + 1) * n], z) + p.f[i])
+        .collect();
     for (k, &id) in active.iter().enumerate() {
         let (nv, b) = constraint(p, id);
         if id >= m_eq {
@@ -177,7 +234,10 @@ fn random_feasible_qps_satisfy_kkt() {
         total_active += active.len() - p.dims.m_eq;
     }
     // The generator must exercise the active-set machinery, not only unconstrained optima.
-    assert!(total_active > 400, "only {total_active} active inequalities in 400 problems");
+    assert!(
+        total_active > 400,
+        "only {total_active} active inequalities in 400 problems"
+    );
 }
 
 #[cfg(feature = "clarabel")]
@@ -191,7 +251,11 @@ fn random_feasible_qps_dense_agrees_with_clarabel() {
         let (zc, sc) = clarabel_solve(&p);
         assert_eq!(st, QpStatus::Solved, "case {case}");
         assert_eq!(sc, QpStatus::Solved, "case {case}");
-        let d = zd.iter().zip(&zc).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let d = zd
+            .iter()
+            .zip(&zc)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         worst = worst.max(d);
         assert!(d <= 1e-6, "case {case}: dense {zd:?} clarabel {zc:?}");
     }
@@ -208,7 +272,10 @@ fn warm_start_matches_cold_start() {
         let n = p.dims.n;
         let mut linv = vec![0.0; n * n];
         dense::inverse_factor(&p.h, n, &mut linv).unwrap();
-        let (mut wk, mut iwk) = (vec![0.0; dense::work_len(p.dims)], vec![0; dense::iwork_len(p.dims)]);
+        let (mut wk, mut iwk) = (
+            vec![0.0; dense::work_len(p.dims)],
+            vec![0; dense::iwork_len(p.dims)],
+        );
         let (mut wc, mut iwc) = (wk.clone(), iwk.clone());
         let (mut it_warm, mut it_cold) = (0, 0);
         for _ in 0..15 {
@@ -219,12 +286,19 @@ fn warm_start_matches_cold_start() {
             let mut warm = DenseSolver::new(qp, &mut wk, &mut iwk, QpSettings::dense()).unwrap();
             let mut zw = vec![0.0; n];
             let iw = warm.solve(&p.step(), &mut zw).unwrap();
-            let cold_settings = QpSettings { warm_start: false, ..QpSettings::dense() };
+            let cold_settings = QpSettings {
+                warm_start: false,
+                ..QpSettings::dense()
+            };
             let mut cold = DenseSolver::new(qp, &mut wc, &mut iwc, cold_settings).unwrap();
             let mut zc = vec![0.0; n];
             let ic = cold.solve(&p.step(), &mut zc).unwrap();
             assert_eq!((iw.status, ic.status), (QpStatus::Solved, QpStatus::Solved));
-            let d = zw.iter().zip(&zc).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let d = zw
+                .iter()
+                .zip(&zc)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
             assert!(d <= 1e-9, "warm {zw:?} cold {zc:?}");
             it_warm += iw.iterations;
             it_cold += ic.iterations;
@@ -239,7 +313,12 @@ fn warm_start_matches_cold_start() {
 fn degenerate_and_duplicate_constraints() {
     // min (z1 − 3)² + (z2 − 3)² s.t. z ≤ 1 as bounds, and as rows (twice), and z1 + z2 ≤ 2.
     let p = Problem {
-        dims: QpDims { n: 2, m_eq: 0, m_in: 5, bounds: true },
+        dims: QpDims {
+            n: 2,
+            m_eq: 0,
+            m_in: 5,
+            bounds: true,
+        },
         h: vec![2.0, 0.0, 0.0, 2.0],
         f: vec![-6.0, -6.0],
         g: vec![],
@@ -251,14 +330,23 @@ fn degenerate_and_duplicate_constraints() {
     };
     let (z, st, active, u) = dense_solve(&p, QpSettings::dense());
     assert_eq!(st, QpStatus::Solved);
-    assert!((z[0] - 1.0).abs() < 1e-12 && (z[1] - 1.0).abs() < 1e-12, "{z:?}");
-    assert!(active.len() <= 2, "only independent constraints are active: {active:?}");
+    assert!(
+        (z[0] - 1.0).abs() < 1e-12 && (z[1] - 1.0).abs() < 1e-12,
+        "{z:?}"
+    );
+    assert!(
+        active.len() <= 2,
+        "only independent constraints are active: {active:?}"
+    );
     check_kkt(&p, &z, &active, &u, 1e-10);
     #[cfg(feature = "clarabel")]
     {
         let (zc, sc) = clarabel_solve(&p);
         assert_eq!(sc, QpStatus::Solved);
-        assert!((zc[0] - 1.0).abs() < 1e-6 && (zc[1] - 1.0).abs() < 1e-6, "{zc:?}");
+        assert!(
+            (zc[0] - 1.0).abs() < 1e-6 && (zc[1] - 1.0).abs() < 1e-6,
+            "{zc:?}"
+        );
     }
 }
 
@@ -266,7 +354,12 @@ fn degenerate_and_duplicate_constraints() {
 #[test]
 fn dependent_consistent_equalities() {
     let p = Problem {
-        dims: QpDims { n: 3, m_eq: 3, m_in: 0, bounds: false },
+        dims: QpDims {
+            n: 3,
+            m_eq: 3,
+            m_in: 0,
+            bounds: false,
+        },
         h: vec![2.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 2.0],
         f: vec![0.0, 0.0, 0.0],
         g: vec![1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 2.0, 1.0],
@@ -280,12 +373,20 @@ fn dependent_consistent_equalities() {
     assert_eq!(st, QpStatus::Solved);
     // min |z|² on z1 + z2 = 1, z2 + z3 = 1: z = (1/3, 2/3, 1/3).
     let want = [1.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0];
-    assert!(z.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12), "{z:?}");
+    assert!(
+        z.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
+        "{z:?}"
+    );
 }
 
 fn infeasible_problems() -> Vec<(&'static str, Problem)> {
     let base = Problem {
-        dims: QpDims { n: 2, m_eq: 0, m_in: 0, bounds: false },
+        dims: QpDims {
+            n: 2,
+            m_eq: 0,
+            m_in: 0,
+            bounds: false,
+        },
         h: vec![2.0, 0.0, 0.0, 20.0],
         f: vec![4.0, 60.0],
         g: vec![],
@@ -299,7 +400,12 @@ fn infeasible_problems() -> Vec<(&'static str, Problem)> {
         (
             "row against bounds",
             Problem {
-                dims: QpDims { n: 2, m_eq: 0, m_in: 1, bounds: true },
+                dims: QpDims {
+                    n: 2,
+                    m_eq: 0,
+                    m_in: 1,
+                    bounds: true,
+                },
                 w: vec![1.0, 1.0],
                 v: vec![-10.0],
                 lb: vec![0.0, 0.0],
@@ -310,7 +416,12 @@ fn infeasible_problems() -> Vec<(&'static str, Problem)> {
         (
             "two opposite rows",
             Problem {
-                dims: QpDims { n: 2, m_eq: 0, m_in: 2, bounds: false },
+                dims: QpDims {
+                    n: 2,
+                    m_eq: 0,
+                    m_in: 2,
+                    bounds: false,
+                },
                 w: vec![1.0, 1.0, -1.0, -1.0],
                 v: vec![-1.0, -1.0],
                 ..base.clone()
@@ -319,7 +430,12 @@ fn infeasible_problems() -> Vec<(&'static str, Problem)> {
         (
             "inconsistent equalities",
             Problem {
-                dims: QpDims { n: 2, m_eq: 2, m_in: 0, bounds: false },
+                dims: QpDims {
+                    n: 2,
+                    m_eq: 2,
+                    m_in: 0,
+                    bounds: false,
+                },
                 g: vec![1.0, 1.0, 2.0, 2.0],
                 q: vec![1.0, 3.0],
                 ..base.clone()
@@ -328,7 +444,12 @@ fn infeasible_problems() -> Vec<(&'static str, Problem)> {
         (
             "equality against bounds",
             Problem {
-                dims: QpDims { n: 2, m_eq: 1, m_in: 0, bounds: true },
+                dims: QpDims {
+                    n: 2,
+                    m_eq: 1,
+                    m_in: 0,
+                    bounds: true,
+                },
                 g: vec![1.0, 1.0],
                 q: vec![5.0],
                 lb: vec![-1.0, -1.0],
@@ -339,7 +460,12 @@ fn infeasible_problems() -> Vec<(&'static str, Problem)> {
         (
             "crossing bounds",
             Problem {
-                dims: QpDims { n: 2, m_eq: 0, m_in: 0, bounds: true },
+                dims: QpDims {
+                    n: 2,
+                    m_eq: 0,
+                    m_in: 0,
+                    bounds: true,
+                },
                 lb: vec![1.0, 0.0],
                 ub: vec![0.0, 1.0],
                 ..base.clone()
@@ -364,7 +490,12 @@ fn infeasible_is_reported() {
 #[test]
 fn non_finite_data_is_reported_before_solving() {
     let base = Problem {
-        dims: QpDims { n: 2, m_eq: 0, m_in: 1, bounds: true },
+        dims: QpDims {
+            n: 2,
+            m_eq: 0,
+            m_in: 1,
+            bounds: true,
+        },
         h: vec![2.0, 0.0, 0.0, 20.0],
         f: vec![4.0, 60.0],
         g: vec![],
@@ -375,12 +506,30 @@ fn non_finite_data_is_reported_before_solving() {
         ub: vec![f64::INFINITY, 1e30],
     };
     let bad = [
-        Problem { f: vec![f64::NAN, 60.0], ..base.clone() },
-        Problem { f: vec![f64::INFINITY, 60.0], ..base.clone() },
-        Problem { v: vec![f64::NAN], ..base.clone() },
-        Problem { v: vec![f64::NEG_INFINITY], ..base.clone() },
-        Problem { lb: vec![f64::INFINITY, 0.0], ..base.clone() },
-        Problem { ub: vec![f64::NAN, 0.0], ..base.clone() },
+        Problem {
+            f: vec![f64::NAN, 60.0],
+            ..base.clone()
+        },
+        Problem {
+            f: vec![f64::INFINITY, 60.0],
+            ..base.clone()
+        },
+        Problem {
+            v: vec![f64::NAN],
+            ..base.clone()
+        },
+        Problem {
+            v: vec![f64::NEG_INFINITY],
+            ..base.clone()
+        },
+        Problem {
+            lb: vec![f64::INFINITY, 0.0],
+            ..base.clone()
+        },
+        Problem {
+            ub: vec![f64::NAN, 0.0],
+            ..base.clone()
+        },
     ];
     // Infinite "none" bounds in the base are fine.
     assert_eq!(dense_solve(&base, QpSettings::dense()).1, QpStatus::Solved);
@@ -391,10 +540,20 @@ fn non_finite_data_is_reported_before_solving() {
         #[cfg(feature = "clarabel")]
         {
             use mpc_runtime::qp::clarabel::ClarabelQp;
-            let mut s = ClarabelQp::new(p.dims, &p.h, &p.g, &p.w, &base.step(), QpSettings::clarabel())
-                .unwrap();
+            let mut s = ClarabelQp::new(
+                p.dims,
+                &p.h,
+                &p.g,
+                &p.w,
+                &base.step(),
+                QpSettings::clarabel(),
+            )
+            .unwrap();
             let mut z = vec![0.0; 2];
-            assert_eq!(s.solve(&p.step(), &mut z).unwrap().status, QpStatus::NonFiniteData);
+            assert_eq!(
+                s.solve(&p.step(), &mut z).unwrap().status,
+                QpStatus::NonFiniteData
+            );
         }
     }
 }
@@ -408,7 +567,12 @@ fn iteration_limit_is_reported() {
         h[i * n + i] = 1.0;
     }
     let p = Problem {
-        dims: QpDims { n, m_eq: 0, m_in: 0, bounds: true },
+        dims: QpDims {
+            n,
+            m_eq: 0,
+            m_in: 0,
+            bounds: true,
+        },
         h,
         f: vec![-5.0; n],
         g: vec![],
@@ -418,7 +582,13 @@ fn iteration_limit_is_reported() {
         lb: vec![0.0; n],
         ub: vec![1.0; n],
     };
-    let (_, st, _, _) = dense_solve(&p, QpSettings { max_iter: 3, ..QpSettings::dense() });
+    let (_, st, _, _) = dense_solve(
+        &p,
+        QpSettings {
+            max_iter: 3,
+            ..QpSettings::dense()
+        },
+    );
     assert_eq!(st, QpStatus::MaxIterations);
     let (z, st, _, _) = dense_solve(&p, QpSettings::dense());
     assert_eq!(st, QpStatus::Solved);
@@ -426,9 +596,15 @@ fn iteration_limit_is_reported() {
     #[cfg(feature = "clarabel")]
     {
         use mpc_runtime::qp::clarabel::ClarabelQp;
-        let set = QpSettings { max_iter: 1, ..QpSettings::clarabel() };
+        let set = QpSettings {
+            max_iter: 1,
+            ..QpSettings::clarabel()
+        };
         let mut s = ClarabelQp::new(p.dims, &p.h, &p.g, &p.w, &p.step(), set).unwrap();
         let mut z = vec![0.0; n];
-        assert_eq!(s.solve(&p.step(), &mut z).unwrap().status, QpStatus::MaxIterations);
+        assert_eq!(
+            s.solve(&p.step(), &mut z).unwrap().status,
+            QpStatus::MaxIterations
+        );
     }
 }

@@ -65,9 +65,11 @@ pub fn inverse_factor<T: Real>(h: &[T], n: usize, linv: &mut [T]) -> Result<(), 
     l.copy_from_slice(h);
     crate::linalg::cholesky_in_place(l, n).map_err(|e| match e {
         crate::linalg::LinalgError::NonFinite => QpError::NonFiniteData,
-        crate::linalg::LinalgError::Dimension => {
-            QpError::Dimension { what: "h", expected: n * n, got: h.len() }
-        }
+        crate::linalg::LinalgError::Dimension => QpError::Dimension {
+            what: "h",
+            expected: n * n,
+            got: h.len(),
+        },
         _ => QpError::NotPositiveDefinite,
     })?;
     let mut max_diag = T::zero();
