@@ -1,0 +1,3 @@
+//! Stage 4, emit: tokens and reports.
+
+pub mod report;

@@ -1,0 +1,541 @@
+//! Reports of what the compiler derived, for people (Markdown), papers (LaTeX) and tools (JSON).
+//!
+//! The analysis stages fill an [`ItemReport`] per annotated item; this module only renders it.
+//! The JSON shape is a stable contract (issue 5):
+//! `{"items": [{"name", "states", "inputs", "params", "outputs": [{"expr", "relative_degree",
+//! "lie_derivatives", "lie_f_r", "decoupling_row"}], "mpc": {"horizon", "A", "B", "H", "F_x"}}]}`,
+//! with expressions in plain math syntax that SymPy reads; further keys are additions.
+
+use serde_json::{Map, Value, json};
+
+/// One expression in the two printed forms.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Formula {
+    /// Plain math, SymPy-readable (`2*x1*(x1^2 + x2) + x1`).
+    pub math: String,
+    /// LaTeX.
+    pub latex: String,
+}
+
+/// What was derived for one output y_i = h_i(x) ((2.165)–(2.172)).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OutputReport {
+    /// h_i(x).
+    pub expr: Formula,
+    /// The relative degree r_i: the first derivative of y_i in which an input appears.
+    pub relative_degree: usize,
+    /// L_f^k h_i for k = 0 .. r_i − 1 (the normal-form coordinates of this output (2.171)).
+    pub lie_derivatives: Vec<Formula>,
+    /// L_f^(r_i) h_i: the drift part of y_i^(r_i).
+    pub lie_f_r: Formula,
+    /// L_gj L_f^(r_i − 1) h_i for each input j: the row of the decoupling matrix.
+    pub decoupling_row: Vec<Formula>,
+}
+
+/// The single-input exact state-linearisability test at the operating point.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Linearizability {
+    /// Rank of [g, ad_f g, …, ad_f^(n−1) g] at the operating point.
+    pub controllability_rank: usize,
+    /// Whether span{g, …, ad_f^(n−2) g} is involutive there.
+    pub involutive: bool,
+    /// Both conditions: an output of relative degree n exists.
+    pub state_linearizable: bool,
+}
+
+/// What was derived for a `control_affine` model.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ModelReport {
+    /// f(x), one entry per state.
+    pub f: Vec<Formula>,
+    /// g(x), one column per input, each with one entry per state.
+    pub g: Vec<Vec<Formula>>,
+    /// One entry per output.
+    pub outputs: Vec<OutputReport>,
+    /// n − Σ r_i.
+    pub zero_dynamics_dim: usize,
+    /// det A(x) of the decoupling matrix.
+    pub decoupling_det: Formula,
+    /// The linearising law u = A(x)⁻¹(v − b(x)), one entry per input, in the original coordinates.
+    pub control_law: Vec<Formula>,
+    /// Present for single-input models.
+    pub linearizability: Option<Linearizability>,
+    /// Remarks (e.g. "2 zero dynamics remain").
+    pub notes: Vec<String>,
+}
+
+/// What was computed for a `linear_mpc` controller ((2.127)–(2.136)).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MpcReport {
+    /// The horizon N.
+    pub horizon: usize,
+    /// Where (A, B) came from (discrete, ZOH of a continuous model, linearisation).
+    pub source: String,
+    /// Which stage costs are summed: the seed's x(0..N−1) or x(1..N) with a terminal weight.
+    pub indexing: String,
+    /// The terminal weight used.
+    pub terminal: String,
+    /// A (2.112).
+    pub a: Vec<Vec<f64>>,
+    /// B (2.112).
+    pub b: Vec<Vec<f64>>,
+    /// H = 2(B̄ᵀQ̄B̄ + R̄) (2.135).
+    pub h: Vec<Vec<f64>>,
+    /// F = F_x x0 (2.136).
+    pub f_x: Vec<Vec<f64>>,
+    /// Condition number of H.
+    pub cond_h: f64,
+    /// The constraint types that are active in the QP.
+    pub constraints: Vec<String>,
+}
+
+/// Everything reported for one annotated item.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ItemReport {
+    /// The struct's name.
+    pub name: String,
+    /// State names.
+    pub states: Vec<String>,
+    /// Input names.
+    pub inputs: Vec<String>,
+    /// Parameter names (the struct's fields).
+    pub params: Vec<String>,
+    /// Present for `control_affine` models.
+    pub model: Option<ModelReport>,
+    /// Present for controllers.
+    pub mpc: Option<MpcReport>,
+}
+
+/// The output format of a report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Markdown, for people.
+    Markdown,
+    /// LaTeX, for papers.
+    Latex,
+    /// JSON, for tools.
+    Json,
+}
+
+impl Format {
+    /// Parses `md`, `latex`, `json`.
+    pub fn from_name(s: &str) -> Option<Format> {
+        match s {
+            "md" | "markdown" => Some(Format::Markdown),
+            "latex" | "tex" => Some(Format::Latex),
+            "json" => Some(Format::Json),
+            _ => None,
+        }
+    }
+}
+
+/// Renders the reports of all items of one file.
+pub fn render(items: &[ItemReport], format: Format) -> String {
+    match format {
+        Format::Json => {
+            let v = json!({ "items": items.iter().map(item_json).collect::<Vec<_>>() });
+            let mut s = serde_json::to_string_pretty(&v).unwrap_or_default();
+            s.push('\n');
+            s
+        }
+        Format::Markdown => items
+            .iter()
+            .map(item_markdown)
+            .collect::<Vec<_>>()
+            .join("\n"),
+        Format::Latex => items.iter().map(item_latex).collect::<Vec<_>>().join("\n"),
+    }
+}
+
+fn matrix_json(m: &[Vec<f64>]) -> Value {
+    Value::Array(
+        m.iter()
+            .map(|r| Value::Array(r.iter().map(|v| finite_json(*v)).collect()))
+            .collect(),
+    )
+}
+
+fn finite_json(v: f64) -> Value {
+    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
+}
+
+fn strings(v: &[String]) -> Value {
+    Value::Array(v.iter().map(|s| Value::String(s.clone())).collect())
+}
+
+fn maths(v: &[Formula]) -> Value {
+    Value::Array(v.iter().map(|f| Value::String(f.math.clone())).collect())
+}
+
+fn item_json(it: &ItemReport) -> Value {
+    let mut o = Map::new();
+    o.insert("name".into(), Value::String(it.name.clone()));
+    o.insert("states".into(), strings(&it.states));
+    o.insert("inputs".into(), strings(&it.inputs));
+    o.insert("params".into(), strings(&it.params));
+    if let Some(m) = &it.model {
+        let outs: Vec<Value> = m
+            .outputs
+            .iter()
+            .map(|out| {
+                json!({
+                    "expr": out.expr.math,
+                    "relative_degree": out.relative_degree,
+                    "lie_derivatives": maths(&out.lie_derivatives),
+                    "lie_f_r": out.lie_f_r.math,
+                    "decoupling_row": maths(&out.decoupling_row),
+                })
+            })
+            .collect();
+        o.insert("outputs".into(), Value::Array(outs));
+        o.insert("f".into(), maths(&m.f));
+        o.insert(
+            "g".into(),
+            Value::Array(m.g.iter().map(|c| maths(c)).collect()),
+        );
+        o.insert("zero_dynamics_dim".into(), json!(m.zero_dynamics_dim));
+        o.insert("decoupling_det".into(), json!(m.decoupling_det.math));
+        o.insert("control_law".into(), maths(&m.control_law));
+        if let Some(l) = &m.linearizability {
+            o.insert(
+                "linearizability".into(),
+                json!({
+                    "controllability_rank": l.controllability_rank,
+                    "involutive": l.involutive,
+                    "state_linearizable": l.state_linearizable,
+                }),
+            );
+        }
+        o.insert("notes".into(), strings(&m.notes));
+    }
+    if let Some(p) = &it.mpc {
+        o.insert(
+            "mpc".into(),
+            json!({
+                "horizon": p.horizon,
+                "source": p.source,
+                "indexing": p.indexing,
+                "terminal": p.terminal,
+                "A": matrix_json(&p.a),
+                "B": matrix_json(&p.b),
+                "H": matrix_json(&p.h),
+                "F_x": matrix_json(&p.f_x),
+                "cond_H": finite_json(p.cond_h),
+                "constraints": strings(&p.constraints),
+            }),
+        );
+    }
+    Value::Object(o)
+}
+
+/// `y`, `ẏ`, `ÿ`, `y^(3)`, … for the k-th derivative (`y2`, `ẏ2`, `ÿ2` for several outputs).
+fn dot_name(base: &str, k: usize) -> String {
+    let rest = base.strip_prefix('y').unwrap_or(base);
+    match k {
+        0 => base.to_string(),
+        1 => format!("\u{1e8f}{rest}"),
+        2 => format!("\u{ff}{rest}"),
+        _ => format!("{base}^({k})"),
+    }
+}
+
+fn output_name(i: usize, n: usize) -> String {
+    if n == 1 {
+        "y".into()
+    } else {
+        format!("y{}", i + 1)
+    }
+}
+
+/// `L_f^r h + Σ_j (L_gj L_f^(r−1) h)·u_j`, omitting zero terms.
+fn highest_derivative(out: &OutputReport, inputs: &[String], latex: bool) -> String {
+    let pick = |f: &Formula| {
+        if latex {
+            f.latex.clone()
+        } else {
+            f.math.clone()
+        }
+    };
+    let mut terms = Vec::new();
+    if out.lie_f_r.math != "0" {
+        terms.push(pick(&out.lie_f_r));
+    }
+    for (j, d) in out.decoupling_row.iter().enumerate() {
+        let u = inputs
+            .get(j)
+            .cloned()
+            .unwrap_or_else(|| format!("u{}", j + 1));
+        match d.math.as_str() {
+            "0" => {}
+            "1" => terms.push(u),
+            _ if latex => terms.push(format!("\\left({}\\right) {u}", d.latex)),
+            _ => terms.push(format!("({})*{u}", d.math)),
+        }
+    }
+    if terms.is_empty() {
+        "0".into()
+    } else {
+        terms.join(" + ")
+    }
+}
+
+fn item_markdown(it: &ItemReport) -> String {
+    let mut s = format!("# {}\n\n", it.name);
+    s += &format!("- states: {}\n", it.states.join(", "));
+    s += &format!("- inputs: {}\n", it.inputs.join(", "));
+    if !it.params.is_empty() {
+        s += &format!("- parameters: {}\n", it.params.join(", "));
+    }
+    if let Some(m) = &it.model {
+        s += "\n## Dynamics ẋ = f(x) + g(x)u\n\n";
+        for (i, (f, x)) in m.f.iter().zip(&it.states).enumerate() {
+            let mut rhs = f.math.clone();
+            for (j, col) in m.g.iter().enumerate() {
+                if let Some(gij) = col.get(i)
+                    && gij.math != "0"
+                {
+                    let u = it.inputs.get(j).cloned().unwrap_or_default();
+                    rhs += &if gij.math == "1" {
+                        format!(" + {u}")
+                    } else {
+                        format!(" + ({})*{u}", gij.math)
+                    };
+                }
+            }
+            s += &format!("    {}' = {rhs}\n", x);
+        }
+        s += "\n## Output derivatives (Lie derivatives along f, g)\n\n";
+        let n_out = m.outputs.len();
+        for (i, out) in m.outputs.iter().enumerate() {
+            let y = output_name(i, n_out);
+            for (k, l) in out.lie_derivatives.iter().enumerate() {
+                s += &format!("    {} = {}\n", dot_name(&y, k), l.math);
+            }
+            s += &format!(
+                "    {} = {}\n",
+                dot_name(&y, out.relative_degree),
+                highest_derivative(out, &it.inputs, false)
+            );
+            s += &format!("\n- relative degree of {y}: {}\n\n", out.relative_degree);
+        }
+        let z: Vec<String> = m
+            .outputs
+            .iter()
+            .enumerate()
+            .flat_map(|(i, o)| {
+                (0..o.relative_degree).map(move |k| dot_name(&output_name(i, n_out), k))
+            })
+            .collect();
+        s += &format!("- normal form: z = ({})\n", z.join(", "));
+        s += &format!("- zero dynamics: dimension {}\n", m.zero_dynamics_dim);
+        s += &format!(
+            "- det of the decoupling matrix: {}\n",
+            m.decoupling_det.math
+        );
+        if let Some(l) = &m.linearizability {
+            s += &format!(
+                "- exact state linearisation: rank [g, ad_f g, …] = {}, involutive: {}, linearisable: {}\n",
+                l.controllability_rank,
+                if l.involutive { "yes" } else { "no" },
+                if l.state_linearizable { "yes" } else { "no" }
+            );
+        }
+        s += "\n## Linearising law u = A(x)⁻¹(v − b(x))\n\n";
+        for (j, u) in m.control_law.iter().enumerate() {
+            let name = it.inputs.get(j).cloned().unwrap_or_default();
+            s += &format!("    {name} = {}\n", u.math);
+        }
+        for n in &m.notes {
+            s += &format!("\n> {n}\n");
+        }
+    }
+    if let Some(p) = &it.mpc {
+        s += &format!(
+            "\n## Condensed MPC\n\n- horizon N = {}, n = {}, m = {}\n- (A, B): {}\n- cost: {}; terminal weight: {}\n- cond(H) = {:.6e}\n- constraints: {}\n",
+            p.horizon,
+            p.a.len(),
+            p.b.first().map_or(0, |r| r.len()),
+            p.source,
+            p.indexing,
+            p.terminal,
+            p.cond_h,
+            if p.constraints.is_empty() {
+                "none".to_string()
+            } else {
+                p.constraints.join(", ")
+            }
+        );
+        s += &format!(
+            "\nA =\n\n{}\nB =\n\n{}",
+            matrix_text(&p.a),
+            matrix_text(&p.b)
+        );
+        if p.h.len() <= 12 {
+            s += &format!(
+                "\nH =\n\n{}\nF_x =\n\n{}",
+                matrix_text(&p.h),
+                matrix_text(&p.f_x)
+            );
+        } else {
+            s += &format!(
+                "\nH is {0}×{0} and F_x is {0}×{1} (see `--format json`).\n",
+                p.h.len(),
+                p.a.len()
+            );
+        }
+    }
+    s
+}
+
+fn matrix_text(m: &[Vec<f64>]) -> String {
+    m.iter()
+        .map(|r| {
+            let cells: Vec<String> = r.iter().map(|v| format!("{v:>12.6}")).collect();
+            format!("    {}\n", cells.join(" "))
+        })
+        .collect()
+}
+
+fn latex_matrix(m: &[Vec<f64>]) -> String {
+    let rows: Vec<String> = m
+        .iter()
+        .map(|r| {
+            r.iter()
+                .map(|v| format!("{v:.6}"))
+                .collect::<Vec<_>>()
+                .join(" & ")
+        })
+        .collect();
+    format!(
+        "\\begin{{bmatrix}} {} \\end{{bmatrix}}",
+        rows.join(" \\\\ ")
+    )
+}
+
+fn latex_escape(s: &str) -> String {
+    s.replace('_', "\\_")
+}
+
+fn item_latex(it: &ItemReport) -> String {
+    let mut s = format!("\\subsection*{{{}}}\n", latex_escape(&it.name));
+    if let Some(m) = &it.model {
+        s += "\\begin{align*}\n";
+        let n_out = m.outputs.len();
+        let mut lines = Vec::new();
+        for (i, out) in m.outputs.iter().enumerate() {
+            let y = if n_out == 1 {
+                "y".to_string()
+            } else {
+                format!("y_{{{}}}", i + 1)
+            };
+            for (k, l) in out.lie_derivatives.iter().enumerate() {
+                lines.push(format!("{} &= {}", latex_dot(&y, k), l.latex));
+            }
+            lines.push(format!(
+                "{} &= {}",
+                latex_dot(&y, out.relative_degree),
+                highest_derivative(out, &it.inputs, true)
+            ));
+        }
+        for (j, u) in m.control_law.iter().enumerate() {
+            let name = it.inputs.get(j).cloned().unwrap_or_default();
+            lines.push(format!("{} &= {}", latex_escape(&name), u.latex));
+        }
+        s += &lines.join(" \\\\\n");
+        s += "\n\\end{align*}\n";
+        let r: Vec<String> = m
+            .outputs
+            .iter()
+            .map(|o| o.relative_degree.to_string())
+            .collect();
+        s += &format!(
+            "Relative degree $({})$, zero dynamics of dimension ${}$.\n",
+            r.join(", "),
+            m.zero_dynamics_dim
+        );
+    }
+    if let Some(p) = &it.mpc {
+        s += &format!(
+            "Condensed MPC with $N = {}$, $\\operatorname{{cond}}(H) = {:.4e}$:\n\\[ A = {}, \\quad B = {} \\]\n",
+            p.horizon,
+            p.cond_h,
+            latex_matrix(&p.a),
+            latex_matrix(&p.b)
+        );
+    }
+    s
+}
+
+fn latex_dot(y: &str, k: usize) -> String {
+    match k {
+        0 => y.to_string(),
+        1 => format!("\\dot{{{y}}}"),
+        2 => format!("\\ddot{{{y}}}"),
+        _ => format!("{y}^{{({k})}}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn f(m: &str) -> Formula {
+        Formula {
+            math: m.into(),
+            latex: m.into(),
+        }
+    }
+
+    fn predator_prey() -> ItemReport {
+        ItemReport {
+            name: "PredatorPrey".into(),
+            states: vec!["x1".into(), "x2".into()],
+            inputs: vec!["u".into()],
+            params: vec![],
+            model: Some(ModelReport {
+                f: vec![f("x1^2 + x2"), f("x1")],
+                g: vec![vec![f("0"), f("1")]],
+                outputs: vec![OutputReport {
+                    expr: f("x1"),
+                    relative_degree: 2,
+                    lie_derivatives: vec![f("x1"), f("x1^2 + x2")],
+                    lie_f_r: f("2*x1*(x1^2 + x2) + x1"),
+                    decoupling_row: vec![f("1")],
+                }],
+                zero_dynamics_dim: 0,
+                decoupling_det: f("1"),
+                control_law: vec![f("-2*x1*(x1^2 + x2) - x1 + v")],
+                linearizability: None,
+                notes: vec![],
+            }),
+            mpc: None,
+        }
+    }
+
+    #[test]
+    fn json_has_the_contract_keys() {
+        let s = render(&[predator_prey()], Format::Json);
+        let v: Value = serde_json::from_str(&s).unwrap();
+        let out = &v["items"][0]["outputs"][0];
+        assert_eq!(out["relative_degree"], 2);
+        assert_eq!(out["lie_derivatives"][1], "x1^2 + x2");
+        assert_eq!(out["lie_f_r"], "2*x1*(x1^2 + x2) + x1");
+        assert_eq!(out["decoupling_row"][0], "1");
+        assert_eq!(v["items"][0]["name"], "PredatorPrey");
+    }
+
+    #[test]
+    fn markdown_reads_like_the_seed() {
+        let s = render(&[predator_prey()], Format::Markdown);
+        assert!(s.contains("ẏ = x1^2 + x2"), "{s}");
+        assert!(s.contains("ÿ = 2*x1*(x1^2 + x2) + x1 + u"), "{s}");
+        assert!(s.contains("z = (y, ẏ)"), "{s}");
+        assert!(s.contains("u = -2*x1*(x1^2 + x2) - x1 + v"), "{s}");
+    }
+
+    #[test]
+    fn latex_uses_dots() {
+        let s = render(&[predator_prey()], Format::Latex);
+        assert!(s.contains("\\ddot{y} &= 2*x1*(x1^2 + x2) + x1 + u"), "{s}");
+    }
+}
