@@ -31,7 +31,7 @@ fn golden_single_expression() {
     assert!(out.lets.is_empty());
     assert_eq!(
         out.roots[0].to_string(),
-        quote!(x1 + T::lit(2.0_f64) * (x1 * (x1 * x1 + x2))).to_string()
+        quote!(x1 * (T::lit(1.0_f64) + T::lit(2.0_f64) * (x1 * x1 + x2))).to_string()
     );
     assert_eq!(out.ops, 5);
     assert_eq!(g.count_ops(e), 5);
@@ -51,7 +51,7 @@ fn golden_shared_subterms_are_bound_once() {
     );
     assert_eq!(
         out.roots[0].to_string(),
-        quote!(x * __mpc_t0 + T::lit(0.1_f64)).to_string()
+        quote!(__mpc_t0 * x + T::lit(0.1_f64)).to_string()
     );
     assert_eq!(
         out.roots[1].to_string(),

@@ -85,6 +85,53 @@ pub(crate) struct Lowered {
     pub(crate) ops: Vec<Op>,
     table: FxMap<Op, u32>,
     memo: FxMap<ExprId, u32>,
+    freq: FxMap<ExprId, usize>,
+}
+
+/// The monomial common to every term: bases present in all of them with exponents of one sign,
+/// at the smallest magnitude.
+fn common_monomial(terms: &[(Vec<(ExprId, i32)>, f64)]) -> Vec<(ExprId, i32)> {
+    let mut common: Vec<(ExprId, i32)> = terms[0].0.clone();
+    for (fs, _) in &terms[1..] {
+        common.retain_mut(|(b, e)| match fs.iter().find(|f| f.0 == *b) {
+            Some(&(_, e2)) if e2.signum() == e.signum() => {
+                *e = if *e > 0 { (*e).min(e2) } else { (*e).max(e2) };
+                true
+            }
+            _ => false,
+        });
+        if common.is_empty() {
+            break;
+        }
+    }
+    common
+}
+
+/// A number `d` dividing every coefficient to an integer, when taking it out saves
+/// multiplications (terms whose coefficient becomes ±1); `1` otherwise. Negative when every
+/// coefficient is.
+fn numeric_content(terms: &[(Vec<(ExprId, i32)>, f64)]) -> f64 {
+    let d = terms
+        .iter()
+        .map(|t| t.1.abs())
+        .fold(f64::INFINITY, f64::min);
+    let exact = |k: f64| {
+        let q = k / d;
+        q.fract() == 0.0 && q * d == k
+    };
+    if !d.is_finite() || d == 1.0 || !terms.iter().all(|t| exact(t.1)) {
+        return 1.0;
+    }
+    let before = terms.iter().filter(|t| t.1.abs() != 1.0).count();
+    let after = 1 + terms.iter().filter(|t| t.1.abs() != d).count();
+    if after >= before {
+        return 1.0;
+    }
+    if terms.iter().all(|t| t.1 < 0.0) {
+        -d
+    } else {
+        d
+    }
 }
 
 impl Lowered {
@@ -105,7 +152,17 @@ impl Lowered {
 
     /// Lowers every node reachable from `roots`; returns the lowered roots.
     pub(crate) fn lower(&mut self, g: &Graph, roots: &[ExprId]) -> Vec<u32> {
-        for n in g.reachable(roots) {
+        let order = g.reachable(roots);
+        // How many products each base occurs in: frequent factors go first in every product, so
+        // that common sub-products are common prefixes of the left-folded chains.
+        for &n in &order {
+            if let Node::Mul(fs) = g.node(n) {
+                for &(b, _) in fs.iter() {
+                    *self.freq.entry(b).or_default() += 1;
+                }
+            }
+        }
+        for n in order {
             if self.memo.contains_key(&n) {
                 continue;
             }
@@ -132,85 +189,134 @@ impl Lowered {
                 let (a, b) = (m(self, *a), m(self, *b));
                 self.mk(Op::Powf(a, b))
             }
-            Node::Mul(fs) => {
-                let mut num = None;
-                let mut den = None;
-                for &(b, k) in fs.iter() {
-                    let lb = m(self, b);
-                    let p = if k.abs() == 1 {
-                        lb
-                    } else {
-                        self.mk(Op::Powi(lb, k.abs()))
-                    };
-                    let slot = if k > 0 { &mut num } else { &mut den };
-                    *slot = Some(match *slot {
-                        None => p,
-                        Some(acc) => self.mk(Op::Mul(acc, p)),
-                    });
-                }
-                match (num, den) {
-                    (Some(a), None) => a,
-                    (Some(a), Some(b)) => self.mk(Op::Div(a, b)),
-                    (None, Some(b)) => {
-                        let one = self.lit(1.0);
-                        self.mk(Op::Div(one, b))
-                    }
-                    (None, None) => self.lit(1.0),
-                }
-            }
+            Node::Mul(fs) => self.product(fs, 1.0),
             Node::Add(ts, c) => {
-                // Terms |k|·t with their signs; the sum starts from a positive term if any.
-                let terms: Vec<(u32, f64)> = ts.iter().map(|&(t, k)| (m(self, t), k)).collect();
-                let scaled = |s: &mut Self, t: u32, k: f64| {
-                    if k.abs() == 1.0 {
-                        t
-                    } else {
-                        let l = s.lit(k.abs());
-                        s.mk(Op::Mul(l, t))
-                    }
-                };
-                let start = terms.iter().position(|t| t.1 > 0.0);
-                let mut acc = match start {
-                    Some(i) => scaled(self, terms[i].0, terms[i].1),
-                    None if *c != 0.0 => self.lit(*c),
-                    None => {
-                        // All negative, no constant: fold the sign into the coefficient.
-                        let (t, k) = terms[0];
-                        if k == -1.0 {
-                            self.mk(Op::Neg(t))
-                        } else {
-                            let l = self.lit(k);
-                            self.mk(Op::Mul(l, t))
-                        }
-                    }
-                };
-                let skip = match start {
-                    Some(i) => Some(i),
-                    None if *c != 0.0 => None,
-                    None => Some(0),
-                };
-                for (i, &(t, k)) in terms.iter().enumerate() {
-                    if Some(i) == skip {
-                        continue;
-                    }
-                    let s = scaled(self, t, k);
-                    acc = if k > 0.0 {
-                        self.mk(Op::Add(acc, s))
-                    } else {
-                        self.mk(Op::Sub(acc, s))
-                    };
-                }
-                if *c != 0.0 && start.is_some() {
-                    let l = self.lit(c.abs());
-                    acc = if *c > 0.0 {
-                        self.mk(Op::Add(acc, l))
-                    } else {
-                        self.mk(Op::Sub(acc, l))
-                    };
-                }
-                acc
+                let terms: Vec<(Vec<(ExprId, i32)>, f64)> =
+                    ts.iter().map(|&(t, k)| (g.factors(t), k)).collect();
+                self.sum(terms, *c)
             }
         }
+    }
+
+    /// `k · Π bᵢ^nᵢ` (`k > 0`): numerator chain, denominator chain, one division; a number over
+    /// a denominator is one division (`12 / d`, not `12 * (1 / d)`).
+    fn product(&mut self, fs: &[(ExprId, i32)], k: f64) -> u32 {
+        let mut fs = fs.to_vec();
+        fs.sort_by_key(|&(b, _)| {
+            (
+                std::cmp::Reverse(self.freq.get(&b).copied().unwrap_or(0)),
+                b,
+            )
+        });
+        let mut num = None;
+        let mut den = None;
+        for (b, e) in fs {
+            let lb = self.memo[&b];
+            let p = if e.abs() == 1 {
+                lb
+            } else {
+                self.mk(Op::Powi(lb, e.abs()))
+            };
+            let slot = if e > 0 { &mut num } else { &mut den };
+            *slot = Some(match *slot {
+                None => p,
+                Some(acc) => self.mk(Op::Mul(acc, p)),
+            });
+        }
+        let num = match (num, k == 1.0) {
+            (Some(a), true) => Some(a),
+            (Some(a), false) => {
+                let l = self.lit(k);
+                Some(self.mk(Op::Mul(l, a)))
+            }
+            (None, _) => Some(self.lit(k)),
+        };
+        match (num, den) {
+            (Some(a), None) => a,
+            (Some(a), Some(b)) => self.mk(Op::Div(a, b)),
+            (None, _) => self.lit(k),
+        }
+    }
+
+    /// `c + Σ kᵢ·mᵢ` for monomials `mᵢ` (factor lists). A monomial common to every term is
+    /// factored out (`a·x + b·x = x·(a + b)`), and so is a numeric content when that saves
+    /// multiplications, so sums that differ by a factor share their code.
+    fn sum(&mut self, mut terms: Vec<(Vec<(ExprId, i32)>, f64)>, c: f64) -> u32 {
+        if c == 0.0 && terms.len() >= 2 {
+            let common = common_monomial(&terms);
+            let content = numeric_content(&terms);
+            if !common.is_empty() || content != 1.0 {
+                for (fs, k) in &mut terms {
+                    *k /= content;
+                    for &(b, e) in &common {
+                        if let Some(f) = fs.iter_mut().find(|f| f.0 == b) {
+                            f.1 -= e;
+                        }
+                    }
+                    fs.retain(|f| f.1 != 0);
+                }
+                let inner = self.sum(terms, 0.0);
+                if common.is_empty() {
+                    let l = self.lit(content);
+                    return self.mk(Op::Mul(l, inner));
+                }
+                let outer = self.product(&common, content.abs());
+                let r = self.mk(Op::Mul(outer, inner));
+                return if content < 0.0 {
+                    self.mk(Op::Neg(r))
+                } else {
+                    r
+                };
+            }
+        }
+        // Terms |k|·m with their signs; the sum starts from a positive term if any.
+        let start = terms.iter().position(|t| t.1 > 0.0);
+        let mut acc = match start {
+            Some(i) => {
+                let (fs, k) = &terms[i];
+                self.product(&fs.clone(), *k)
+            }
+            None if c != 0.0 => self.lit(c),
+            None => {
+                // All negative, no constant: fold the sign into the coefficient.
+                let (fs, k) = terms[0].clone();
+                if k == -1.0 {
+                    let t = self.product(&fs, 1.0);
+                    self.mk(Op::Neg(t))
+                } else if fs.iter().all(|f| f.1 < 0) {
+                    self.product(&fs, k)
+                } else {
+                    let t = self.product(&fs, 1.0);
+                    let l = self.lit(k);
+                    self.mk(Op::Mul(l, t))
+                }
+            }
+        };
+        let skip = match start {
+            Some(i) => Some(i),
+            None if c != 0.0 => None,
+            None => Some(0),
+        };
+        for (i, (fs, k)) in terms.iter().enumerate() {
+            if Some(i) == skip {
+                continue;
+            }
+            let s = self.product(fs, k.abs());
+            acc = if *k > 0.0 {
+                self.mk(Op::Add(acc, s))
+            } else {
+                self.mk(Op::Sub(acc, s))
+            };
+        }
+        if c != 0.0 && start.is_some() {
+            let l = self.lit(c.abs());
+            acc = if c > 0.0 {
+                self.mk(Op::Add(acc, l))
+            } else {
+                self.mk(Op::Sub(acc, l))
+            };
+        }
+        acc
     }
 
     /// Operations of the DAG below `roots`, each counted once (the CSE'd count).

@@ -120,11 +120,19 @@ impl Graph {
         self.make_mul(coeff, acc)
     }
 
-    fn push_factor(&self, e: ExprId, n: i64, coeff: &mut f64, acc: &mut Vec<(ExprId, i64)>) {
+    fn push_factor(&mut self, e: ExprId, n: i64, coeff: &mut f64, acc: &mut Vec<(ExprId, i64)>) {
         if n == 0 {
             return;
         }
         match self.node(e) {
+            // A sum as a factor has a positive leading term: (y - x)ⁿ = (-1)ⁿ (x - y)ⁿ.
+            Node::Add(ts, _) if ts[0].1 < 0.0 => {
+                let pos = self.neg(e);
+                if n % 2 != 0 {
+                    *coeff = -*coeff;
+                }
+                self.push_factor(pos, n, coeff, acc);
+            }
             Node::Const(v) => *coeff *= pow_i64(*v, n),
             Node::Add(ts, c) if *c == 0.0 && ts.len() == 1 => {
                 let (t, k) = ts[0];
