@@ -87,9 +87,9 @@ fn lie_derivatives_match_sympy() {
                 .map(|gj| gr.lie_derivative(lie[r - 1], gj, &sys.states))
                 .collect();
             // Below the relative degree the input does not appear: L_g L_f^k h ≡ 0 for k < r-1.
-            for k in 0..r.saturating_sub(1) {
+            for (k, &lk) in lie.iter().enumerate().take(r - 1) {
                 for gj in &sys.g {
-                    let z = gr.lie_derivative(lie[k], gj, &sys.states);
+                    let z = gr.lie_derivative(lk, gj, &sys.states);
                     assert!(
                         gr.is_zero(z),
                         "{}: L_g L_f^{k} h = {}",
