@@ -124,7 +124,8 @@ impl Func {
 /// - `Mul(factors)` is `Π bᵢ^nᵢ` with integer exponents (`x/y` is `x·y⁻¹`): bases sorted by id,
 ///   distinct, non-zero exponents, no base is a constant, a `Mul` or a scaled term, and there is
 ///   never a coefficient (coefficients live in `Add`).
-/// - `Pow(a, b)` is a real power whose exponent is not an integer constant.
+/// - `Pow(a, b)` is a real power whose exponent is not an integer constant (except `c^n` for a
+///   constant `c` whose power is not finite, such as `0⁻¹`, kept unevaluated).
 #[derive(Clone, Debug)]
 pub enum Node {
     /// A finite constant (never `-0.0`).

@@ -150,14 +150,15 @@ impl Parser<'_> {
                         ));
                     }
                 };
+                if op >= 2 {
+                    // A chain `a * b / c * …` is one product, independent of association.
+                    let mut fs = Vec::new();
+                    self.product_chain(g, e, &mut fs)?;
+                    return Ok(g.product(&fs));
+                }
                 let l = self.expr(g, &b.left)?;
                 let r = self.expr(g, &b.right)?;
-                Ok(match op {
-                    0 => g.add(l, r),
-                    1 => g.sub(l, r),
-                    2 => g.mul(l, r),
-                    _ => g.div(l, r),
-                })
+                Ok(if op == 0 { g.add(l, r) } else { g.sub(l, r) })
             }
             Expr::MethodCall(m) => {
                 let name = m.method.to_string();
@@ -215,6 +216,30 @@ impl Parser<'_> {
                 ),
             )),
         }
+    }
+
+    /// The factors of a left-nested chain of `*` and `/`.
+    fn product_chain(
+        &self,
+        g: &mut Graph,
+        e: &Expr,
+        fs: &mut Vec<(ExprId, i32)>,
+    ) -> syn::Result<()> {
+        if let Expr::Binary(b) = e {
+            let exp = match b.op {
+                BinOp::Mul(_) => Some(1),
+                BinOp::Div(_) => Some(-1),
+                _ => None,
+            };
+            if let Some(exp) = exp {
+                self.product_chain(g, &b.left, fs)?;
+                let r = self.expr(g, &b.right)?;
+                fs.push((r, exp));
+                return Ok(());
+            }
+        }
+        fs.push((self.expr(g, e)?, 1));
+        Ok(())
     }
 
     fn lit(&self, g: &mut Graph, l: &Lit) -> syn::Result<ExprId> {

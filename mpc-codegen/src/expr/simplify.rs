@@ -133,7 +133,16 @@ impl Graph {
                 }
                 self.push_factor(pos, n, coeff, acc);
             }
-            Node::Const(v) => *coeff *= pow_i64(*v, n),
+            Node::Const(v) => {
+                let p = pow_i64(*v, n);
+                if p.is_finite() {
+                    *coeff *= p;
+                } else {
+                    // 0⁻¹ and overflows stay unevaluated, so evaluation reports them.
+                    let exp = self.constant(n as f64);
+                    acc.push((self.intern(Node::Pow(e, exp)), 1));
+                }
+            }
             Node::Add(ts, c) if *c == 0.0 && ts.len() == 1 => {
                 let (t, k) = ts[0];
                 *coeff *= pow_i64(k, n);

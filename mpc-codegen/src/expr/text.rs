@@ -138,17 +138,20 @@ impl P<'_> {
         }
     }
 
+    /// A chain `a*b/c*…` is built as one product, so that the result does not depend on how
+    /// the chain associates (`-0.5*(x + 1)/x` is `-0.5·((x + 1)/x)`, not `(-0.5x - 0.5)/x`).
     fn product(&mut self, g: &mut Graph, depth: usize) -> Result<ExprId, MathError> {
-        let mut acc = self.unary(g, depth)?;
+        let first = self.unary(g, depth)?;
+        let mut fs = vec![(first, 1)];
         loop {
             if self.eat('*') {
-                let r = self.unary(g, depth)?;
-                acc = g.mul(acc, r);
+                fs.push((self.unary(g, depth)?, 1));
             } else if self.eat('/') {
-                let r = self.unary(g, depth)?;
-                acc = g.div(acc, r);
+                fs.push((self.unary(g, depth)?, -1));
+            } else if fs.len() == 1 {
+                return Ok(first);
             } else {
-                return Ok(acc);
+                return Ok(g.product(&fs));
             }
         }
     }
