@@ -15,6 +15,8 @@
 //! Used by the feedback-linearization compiler for the Lie derivatives of the seed's
 //! (2.166)–(2.172) and by the MPC compiler for the Jacobians of its linearisation.
 
+#![warn(missing_docs)]
+
 mod diff;
 mod emit;
 mod eval;

@@ -99,30 +99,33 @@ impl Printer<'_> {
                 }
             }
             Node::Mul(fs) => {
+                // Symbols first, then functions and powers, parenthesized sums last:
+                // `2*x1*(x1^2 + x2)`, `y*sin(x)^2`.
                 let mut num = Vec::new();
                 let mut den = Vec::new();
                 for &(b, n) in fs.iter() {
-                    let s = self.power(b, n.unsigned_abs());
+                    let s = (rank(g, b), self.power(b, n.unsigned_abs()));
                     if n > 0 { num.push(s) } else { den.push(s) }
                 }
-                // Simple factors first, parenthesized sums last: `2*x1*(x1^2 + x2)`.
-                let key = |s: &String| (s.starts_with('(') || s.starts_with("\\left("), s.clone());
-                num.sort_by_key(key);
-                den.sort_by_key(key);
+                num.sort();
+                den.sort();
+                let num: Vec<String> = num.into_iter().map(|t| t.1).collect();
+                let den: Vec<String> = den.into_iter().map(|t| t.1).collect();
                 (self.fraction(num, den), MUL)
             }
             Node::Add(ts, c) => {
                 // Higher degree first, then alphabetical, as SymPy orders polynomials.
-                let mut terms: Vec<(i64, String, f64)> = ts
+                let mut terms: Vec<(i64, u8, String, f64)> = ts
                     .iter()
                     .map(|&(t, k)| {
                         let (s, p) = self.print(t);
                         let s = self.wrap((s, p), MUL);
-                        (-degree(g, t), s, k)
+                        let r = g.factors(t).iter().map(|f| rank(g, f.0)).max().unwrap_or(0);
+                        (-degree(g, t), r, s, k)
                     })
                     .collect();
-                terms.sort_by(|a, b| (a.0, &a.1).cmp(&(b.0, &b.1)));
-                let terms: Vec<(String, f64)> = terms.into_iter().map(|t| (t.1, t.2)).collect();
+                terms.sort_by(|a, b| (a.0, a.1, &a.2).cmp(&(b.0, b.1, &b.2)));
+                let terms: Vec<(String, f64)> = terms.into_iter().map(|t| (t.2, t.3)).collect();
                 let mut out = String::new();
                 for (i, (s, k)) in terms.iter().enumerate() {
                     let body = if k.abs() == 1.0 {
@@ -205,6 +208,15 @@ impl Printer<'_> {
             Func::Abs => format!("\\left|{{{arg}}}\\right|"),
             _ => format!("\\{}{{\\left({arg}\\right)}}", latex_func_name(f)),
         }
+    }
+}
+
+/// Print order of a factor: symbols, then functions and powers, then sums.
+fn rank(g: &Graph, b: ExprId) -> u8 {
+    match g.node(b) {
+        Node::Var(_) | Node::Const(_) => 0,
+        Node::Add(..) => 2,
+        _ => 1,
     }
 }
 
