@@ -14,6 +14,32 @@
 //!
 //! Used by the feedback-linearization compiler for the Lie derivatives of the seed's
 //! (2.166)–(2.172) and by the MPC compiler for the Jacobians of its linearisation.
+//!
+//! ```
+//! use mpc_codegen::expr::{EmitOptions, Graph};
+//! use quote::{format_ident, quote};
+//!
+//! // The seed's (2.162): x1' = x1² + x2, x2' = x1 + u, y = x1.
+//! let mut g = Graph::new();
+//! let x: Vec<String> = vec!["x1".into(), "x2".into()];
+//! let f = vec![
+//!     g.parse(&syn::parse_quote!(x1.powi(2) + x2), &x).unwrap(),
+//!     g.parse(&syn::parse_quote!(x1), &x).unwrap(),
+//! ];
+//! let h = g.var("x1");
+//! let lf_h = g.lie_derivative(h, &f, &x); // (2.166)
+//! let lf2_h = g.lie_derivative(lf_h, &f, &x);
+//! assert_eq!(g.to_math(lf2_h), "2*x1*(x1^2 + x2) + x1");
+//! assert_eq!(g.eval(lf2_h, &|v| (v == "x1").then_some(1.0).or(Some(2.0))).unwrap(), 7.0);
+//!
+//! let var = |n: &str| { let i = format_ident!("{}", n); quote!(#i) };
+//! let out = g.emit_rust(&[lf2_h], &EmitOptions { var: &var, temp_prefix: "__mpc_t" });
+//! assert_eq!(
+//!     out.roots[0].to_string(),
+//!     quote!(x1 * (T::lit(1.0_f64) + T::lit(2.0_f64) * (x1 * x1 + x2))).to_string()
+//! );
+//! assert_eq!(out.ops, 5);
+//! ```
 
 #![warn(missing_docs)]
 
