@@ -1,6 +1,8 @@
 //! Random QPs (seeded): the dense solver satisfies the KKT conditions and agrees with clarabel;
 //! degenerate, dependent, infeasible and non-finite cases; the iteration limit.
 
+#![allow(clippy::needless_range_loop)]
+
 use mpc_runtime::qp::dense::{self, DenseQp, DenseSolver};
 use mpc_runtime::qp::{QpDims, QpSettings, QpSolver, QpStatus, QpStep};
 
@@ -607,4 +609,70 @@ fn iteration_limit_is_reported() {
             QpStatus::MaxIterations
         );
     }
+}
+
+/// A long warm-started sequence (past the periodic rebuild of the factors), also through the
+/// entry point given the unconstrained optimum and W times it: same answers as cold solves.
+#[test]
+fn long_warm_sequence_with_precomputed_unconstrained() {
+    let mut rng = Rng(7);
+    let mut p = loop {
+        let p = random_problem(&mut rng);
+        if p.dims.n >= 6 && p.dims.m_in >= 4 && p.dims.m_eq == 0 {
+            break p;
+        }
+    };
+    let n = p.dims.n;
+    let mut linv = vec![0.0; n * n];
+    dense::inverse_factor(&p.h, n, &mut linv).unwrap();
+    let (mut wk, mut iwk) = (
+        vec![0.0; dense::work_len(p.dims)],
+        vec![0; dense::iwork_len(p.dims)],
+    );
+    let (mut wc, mut iwc) = (wk.clone(), iwk.clone());
+    let f0 = p.f.clone();
+    let mut reused = 0;
+    for k in 0..600 {
+        // Slowly rotating linear term: the active set changes now and then.
+        let a = k as f64 * 0.05;
+        for (i, x) in p.f.iter_mut().enumerate() {
+            *x = f0[i] * a.cos() + 3.0 * (a + i as f64).sin();
+        }
+        let qp = DenseQp::new(p.dims, &linv, &p.g, &p.w).unwrap();
+        let mut z_unc = vec![0.0; n];
+        qp.unconstrained(&p.f, &mut z_unc).unwrap();
+        let wz: Vec<f64> = (0..p.dims.m_in)
+            .map(|i| dotp(&p.w[i * n..(i + 1) * n], &z_unc))
+            .collect();
+        let mut warm = DenseSolver::new(qp, &mut wk, &mut iwk, QpSettings::dense()).unwrap();
+        let mut zw = vec![0.0; n];
+        let iw = warm
+            .solve_from_unconstrained_rows(&p.step(), &z_unc, &wz, &mut zw)
+            .unwrap();
+        let cold_settings = QpSettings {
+            warm_start: false,
+            ..QpSettings::dense()
+        };
+        let mut cold = DenseSolver::new(qp, &mut wc, &mut iwc, cold_settings).unwrap();
+        let mut zc = vec![0.0; n];
+        let ic = cold.solve(&p.step(), &mut zc).unwrap();
+        assert_eq!(
+            (iw.status, ic.status),
+            (QpStatus::Solved, QpStatus::Solved),
+            "step {k}"
+        );
+        let d = zw
+            .iter()
+            .zip(&zc)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(d <= 1e-9, "step {k}: warm {zw:?} cold {zc:?}");
+        if iw.iterations == 0 && iw.active > 0 {
+            reused += 1;
+        }
+    }
+    assert!(
+        reused > 100,
+        "the warm start should often need no change ({reused})"
+    );
 }

@@ -86,7 +86,8 @@ fn clarabel_solve(g: &[f64], q: &[f64], w: &[f64], v: &[f64]) -> (Vec<f64>, QpSt
 #[test]
 fn clarabel_seed_four_answers() {
     let fx = &fixture()["qp_2d"];
-    let cases: [(&[f64], &[f64], &[f64], &[f64], &str); 4] = [
+    type Case<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64], &'a str);
+    let cases: [Case; 4] = [
         (&[], &[], &[], &[], "unconstrained"),
         (&[1.0, 1.0], &[2.0], &[], &[], "equality_z1_plus_z2_eq_2"),
         (&[], &[], &[1.0, 1.0], &[2.0], "inequality_z1_plus_z2_le_2"),

@@ -28,11 +28,19 @@ pub const fn work_len(dims: QpDims) -> usize {
     2 * dims.n * dims.n + 8 * dims.n + 8
 }
 
-/// Length of the `usize` workspace: the active set kept between solves, the current one, and
-/// one flag per constraint (equalities, rows of W, and both sides of each bound).
+/// Length of the `usize` workspace: a header, the active set (kept between solves for the warm
+/// start), a scratch copy of it, and one flag per constraint (equalities, rows of W, and both
+/// sides of each bound).
 pub const fn iwork_len(dims: QpDims) -> usize {
-    1 + 2 * dims.n + dims.m_eq + dims.n_ineq_total() + 1
+    HDR + 2 * dims.n + dims.m_eq + dims.n_ineq_total()
 }
+
+/// iwork header: [active count, factor-valid tag, solves since the factor was rebuilt].
+const HDR: usize = 3;
+/// Tag in iwork[1] saying J and R in the workspace belong to the active set kept in iwork.
+const FACTOR_VALID: usize = 0x6f1d_5e7a;
+/// Rebuild J and R from L⁻¹ after this many solves reusing them (bounds rounding drift).
+const REFRESH_EVERY: usize = 256;
 
 /// Length of the inverse factor `L⁻¹` of H: n×n.
 pub const fn factor_len(n: usize) -> usize {
@@ -197,6 +205,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
     /// Forgets the active set kept for the warm start.
     pub fn reset(&mut self) {
         self.iwork[0] = 0;
+        self.iwork[1] = 0;
     }
 
     /// The settings in use.
@@ -209,7 +218,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
     pub fn active_set(&self) -> &[usize] {
         let n = self.qp.dims.n;
         let q = self.iwork[0].min(n);
-        &self.iwork[1..1 + q]
+        &self.iwork[HDR..HDR + q]
     }
 
     /// Multipliers of the active set of the last solve, in the order of
@@ -232,13 +241,29 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         z: &mut [T],
     ) -> Result<QpInfo, QpError> {
         check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
-        self.solve_impl(step, Some(z_unc), z)
+        self.solve_impl(step, Some(z_unc), None, z)
+    }
+
+    /// As [`DenseSolver::solve_from_unconstrained`], also given `wz_unc = W z_unc` (m_in), so
+    /// the feasibility test of the unconstrained optimum costs no product with W (emitted MPC
+    /// code gets it as a precomputed matrix times x0).
+    pub fn solve_from_unconstrained_rows(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: &[T],
+        wz_unc: &[T],
+        z: &mut [T],
+    ) -> Result<QpInfo, QpError> {
+        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
+        check_len("wz_unc", wz_unc.len(), self.qp.dims.m_in)?;
+        self.solve_impl(step, Some(z_unc), Some(wz_unc), z)
     }
 
     fn solve_impl(
         &mut self,
         step: &QpStep<'_, T>,
         z_unc: Option<&[T]>,
+        wz_unc: Option<&[T]>,
         z: &mut [T],
     ) -> Result<QpInfo, QpError> {
         let dims = self.qp.dims;
@@ -247,11 +272,11 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             for x in z.iter_mut() {
                 *x = T::nan();
             }
-            self.iwork[0] = 0;
+            self.reset();
             return Ok(QpInfo::new(QpStatus::NonFiniteData, 0, 0));
         }
         let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &self.settings);
-        let info = gi.run(z_unc, z);
+        let info = gi.run(z_unc, wz_unc, z);
         Ok(info)
     }
 }
@@ -261,7 +286,7 @@ impl<T: Real> QpSolver<T> for DenseSolver<'_, T> {
         self.qp.dims
     }
     fn solve(&mut self, step: &QpStep<'_, T>, z: &mut [T]) -> Result<QpInfo, QpError> {
-        self.solve_impl(step, None, z)
+        self.solve_impl(step, None, None, z)
     }
 }
 
@@ -320,10 +345,12 @@ struct Gi<'s, 'a, T> {
     d: &'s mut [T],
     zd: &'s mut [T],
     rv: &'s mut [T],
+    /// Copy of x before the final recomputation.
+    xs: &'s mut [T],
     u: &'s mut [T],
     wf: &'s mut [T],
     bs: &'s mut [T],
-    /// [0]: count of the kept active set; [1..1+n]: kept set; [1+n..1+2n]: current; flags.
+    /// Header (see [`HDR`]), the active set, scratch, and per-constraint flags.
     iw: &'s mut [usize],
     q: usize,
     iters: u32,
@@ -348,7 +375,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         let (d, rest) = rest.split_at_mut(n);
         let (zd, rest) = rest.split_at_mut(n);
         let (rv, rest) = rest.split_at_mut(n);
-        let (_spare, rest) = rest.split_at_mut(n);
+        let (xs, rest) = rest.split_at_mut(n);
         let (u, rest) = rest.split_at_mut(n + 1);
         let (wf, rest) = rest.split_at_mut(n);
         let (bs, _) = rest.split_at_mut(n);
@@ -362,6 +389,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             d,
             zd,
             rv,
+            xs,
             u,
             wf,
             bs,
@@ -497,9 +525,9 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             self.r[i * n + q] = self.d[i];
         }
         self.u[q] = u_new;
-        let cur = 1 + n;
+        let cur = HDR;
         self.iw[cur + q] = id;
-        let flags = 1 + 2 * n;
+        let flags = HDR + 2 * n;
         self.iw[flags + id] = ACTIVE;
         self.q += 1;
     }
@@ -509,8 +537,8 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
     fn drop_at(&mut self, k: usize) {
         let n = self.n;
         let q = self.q;
-        let cur = 1 + n;
-        let flags = 1 + 2 * n;
+        let cur = HDR;
+        let flags = HDR + 2 * n;
         let id = self.iw[cur + k];
         self.iw[flags + id] = NONE;
         for j in k + 1..q {
@@ -553,7 +581,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         for k in 0..n {
             self.wf[k] = dot(&self.jt[k * n..(k + 1) * n], self.st.f);
         }
-        let cur = 1 + n;
+        let cur = HDR;
         for i in 0..q {
             let id = self.iw[cur + i];
             let b = self.rhs(id).unwrap_or(T::zero());
@@ -580,16 +608,20 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
     }
 
     /// The most violated inactive inequality at x: (id, slack < 0), or None when feasible.
-    fn most_violated(&self, x: &[T]) -> Option<(usize, T)> {
+    /// `wx`, when given, is W x (precomputed by the caller for the unconstrained optimum).
+    fn most_violated(&self, x: &[T], wx: Option<&[T]>) -> Option<(usize, T)> {
         let m_eq = self.qp.dims.m_eq;
-        let flags = 1 + 2 * self.n;
+        let flags = HDR + 2 * self.n;
         let mut best: Option<(usize, T)> = None;
         for id in m_eq..self.n_ids() {
             if self.iw[flags + id] != NONE {
                 continue;
             }
             let Some(b) = self.rhs(id) else { continue };
-            let s = self.ndot(id, x) - b;
+            let s = match (wx, self.kind(id)) {
+                (Some(wx), Kind::Row(i)) => -wx[i] - b,
+                _ => self.ndot(id, x) - b,
+            };
             if s < -self.set.tol_feas * (T::one() + b.abs()) && best.is_none_or(|(_, bs)| s < bs) {
                 best = Some((id, s));
             }
@@ -601,64 +633,39 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
     }
 
     fn finish(&mut self, status: QpStatus, x: &[T]) -> QpInfo {
-        let n = self.n;
         let status = if status == QpStatus::Solved && x.iter().any(|v| !v.is_finite()) {
             QpStatus::NumericalError
         } else {
             status
         };
-        // Keep the active set (equalities included, the warm start skips them) for the next
-        // solve and for `active_set`/`multipliers`; aligned with `u`.
+        // Keep the active set (equalities first) with J and R for the next solve's warm start,
+        // and for `active_set`/`multipliers` (aligned with `u`).
         let q = self.q;
         if status == QpStatus::Solved {
-            for i in 0..q {
-                self.iw[1 + i] = self.iw[1 + n + i];
-            }
             self.iw[0] = q;
+            self.iw[1] = if q > 0 { FACTOR_VALID } else { 0 };
         } else {
             self.iw[0] = 0;
+            self.iw[1] = 0;
         }
         QpInfo::new(status, self.iters, q)
     }
 
-    fn run(&mut self, z_unc: Option<&[T]>, x: &mut [T]) -> QpInfo {
+    /// Adds equalities and then the constraints listed in `tmp[..count]` to an empty active set
+    /// with J = L⁻ᵀ, skipping dependent ones (dependent equalities are flagged for a
+    /// consistency check).
+    fn rebuild(&mut self, count: usize) {
         let n = self.n;
         let dims = self.qp.dims;
         let m_eq = dims.m_eq;
-        let flags = 1 + 2 * n;
+        let flags = HDR + 2 * n;
         let n_ids = self.n_ids();
-        // Crossing bounds are infeasible whatever the method does.
-        for j in 0..self.st.lb.len() {
-            if self.st.lb[j] > self.st.ub[j] {
-                self.q = 0;
-                return self.finish(QpStatus::PrimalInfeasible, x);
-            }
-        }
         for f in &mut self.iw[flags..flags + n_ids] {
             *f = NONE;
         }
-        let warm_count = if self.set.warm_start {
-            self.iw[0].min(n)
-        } else {
-            0
-        };
-
-        // 1. Unconstrained optimum; done if feasible (the common MPC case).
-        if m_eq == 0 {
-            match z_unc {
-                Some(zu) => x.copy_from_slice(zu),
-                None => {
-                    let _ = self.qp.unconstrained(self.st.f, x);
-                }
-            }
-            if self.most_violated(x).is_none() {
-                return self.finish(QpStatus::Solved, x);
-            }
-        }
-
-        // 2. Start: J = L⁻ᵀ; equalities, then the warm-start set, added structurally.
         self.jt.copy_from_slice(self.qp.linv);
         self.q = 0;
+        self.iw[2] = 0;
         let dep2 = self.set.tol_dep * self.set.tol_dep;
         for id in 0..m_eq {
             let dd = self.compute_d(id);
@@ -668,8 +675,8 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                 self.add(id, T::zero());
             }
         }
-        for i in 0..warm_count {
-            let id = self.iw[1 + i];
+        for i in 0..count {
+            let id = self.iw[HDR + n + i];
             if id < m_eq || id >= n_ids || self.iw[flags + id] != NONE || self.rhs(id).is_none() {
                 continue;
             }
@@ -691,35 +698,84 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             }
             self.add(id, T::zero());
         }
-        let started_warm = self.q > 0;
-        if started_warm {
-            self.solve_on_active(x);
-            // Drop inequalities with negative multipliers until dual feasible.
-            loop {
-                let mut worst: Option<(usize, T)> = None;
-                for i in 0..self.q {
-                    let id = self.iw[1 + n + i];
-                    if id >= m_eq
-                        && self.u[i] < T::zero()
-                        && worst.is_none_or(|(_, w)| self.u[i] < w)
-                    {
-                        worst = Some((i, self.u[i]));
-                    }
-                }
-                match worst {
-                    Some((k, _)) => {
-                        self.drop_at(k);
-                        self.solve_on_active(x);
-                    }
-                    None => break,
-                }
-                if self.iters >= self.set.max_iter {
-                    return self.finish(QpStatus::MaxIterations, x);
+    }
+
+    fn run(&mut self, z_unc: Option<&[T]>, wz_unc: Option<&[T]>, x: &mut [T]) -> QpInfo {
+        let n = self.n;
+        let m_eq = self.qp.dims.m_eq;
+        let flags = HDR + 2 * n;
+        // Crossing bounds are infeasible whatever the method does.
+        if self.st.lb.iter().zip(self.st.ub).any(|(l, u)| l > u) {
+            self.q = 0;
+            return self.finish(QpStatus::PrimalInfeasible, x);
+        }
+        let warm_count = if self.set.warm_start {
+            self.iw[0].min(n)
+        } else {
+            0
+        };
+        let reuse = warm_count > 0 && self.iw[1] == FACTOR_VALID && self.iw[2] < REFRESH_EVERY;
+        if !reuse {
+            let n_ids = self.n_ids();
+            for f in &mut self.iw[flags..flags + n_ids] {
+                *f = NONE;
+            }
+        }
+
+        // 1. With no previous active set: the unconstrained optimum, the answer if feasible
+        //    (the common MPC case).
+        let mut have_unc = false;
+        if warm_count == 0 && m_eq == 0 {
+            match z_unc {
+                Some(zu) => x.copy_from_slice(zu),
+                None => {
+                    let _ = self.qp.unconstrained(self.st.f, x);
                 }
             }
-        } else if m_eq == 0 {
-            // x already holds the unconstrained optimum.
+            have_unc = true;
+            if self.most_violated(x, wz_unc).is_none() {
+                self.q = 0;
+                return self.finish(QpStatus::Solved, x);
+            }
+        }
+
+        // 2. The starting active set: the previous one with its J and R when valid, otherwise
+        //    built from J = L⁻ᵀ (equalities, then the previous inequalities).
+        if reuse {
+            self.q = warm_count;
+            self.iw[2] += 1;
+            // Constraints whose right-hand side became "none" leave the set.
+            let mut i = 0;
+            while i < self.q {
+                if self.rhs(self.iw[HDR + i]).is_none() {
+                    self.drop_at(i);
+                } else {
+                    i += 1;
+                }
+            }
         } else {
+            let (cur, tmp) = self.iw[HDR..HDR + 2 * n].split_at_mut(n);
+            tmp[..warm_count].copy_from_slice(&cur[..warm_count]);
+            self.rebuild(warm_count);
+        }
+        if self.q > 0 || !have_unc {
+            self.solve_on_active(x);
+        }
+        // Drop inequalities with negative multipliers until dual feasible (the warm start
+        // guessed wrong), so x is the optimum on its active set with u ≥ 0.
+        loop {
+            let mut worst: Option<(usize, T)> = None;
+            for i in 0..self.q {
+                let id = self.iw[HDR + i];
+                if id >= m_eq && self.u[i] < T::zero() && worst.is_none_or(|(_, w)| self.u[i] < w) {
+                    worst = Some((i, self.u[i]));
+                }
+            }
+            let Some((k, _)) = worst else { break };
+            if self.iters >= self.set.max_iter {
+                return self.finish(QpStatus::MaxIterations, x);
+            }
+            self.drop_at(k);
             self.solve_on_active(x);
         }
         // Dependent equalities must hold at x (they are combinations of the independent ones).
@@ -733,27 +789,36 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             }
         }
 
-        // 3. Main loop: add the most violated constraint.
-        let mut refined = false;
+        // 3. Main loop: add the most violated constraint (Goldfarb–Idnani).
+        let dep2 = self.set.tol_dep * self.set.tol_dep;
+        let mut changed = false;
         loop {
-            let Some((p, mut s)) = self.most_violated(x) else {
-                if !refined && self.iters > 0 {
-                    // Recompute x from the final active set to remove accumulated rounding.
-                    refined = true;
+            let Some((p, mut s)) = self.most_violated(x, None) else {
+                if changed {
+                    // Recompute x from the final active set (removes the rounding accumulated
+                    // by the steps); rescan only if that moved x noticeably.
+                    changed = false;
+                    self.xs.copy_from_slice(x);
                     self.solve_on_active(x);
-                    continue;
+                    let moved = x.iter().zip(self.xs.iter()).any(|(a, b)| {
+                        (*a - *b).abs() > T::lit(1e3) * T::epsilon() * (T::one() + a.abs())
+                    });
+                    if moved {
+                        continue;
+                    }
                 }
                 return self.finish(QpStatus::Solved, x);
             };
             if s.is_nan() {
                 return self.finish(QpStatus::NumericalError, x);
             }
-            if self.iters >= self.set.max_iter {
-                return self.finish(QpStatus::MaxIterations, x);
-            }
+            changed = true;
             let mut u_p = T::zero();
             loop {
-                // Step directions.
+                if self.iters >= self.set.max_iter {
+                    return self.finish(QpStatus::MaxIterations, x);
+                }
+                // Step directions: primal z = J₂d₂, dual r = R⁻¹d₁, with d = Jᵀn_p.
                 let dd = self.compute_d(p);
                 let d2 = self.d2_norm2();
                 let primal_ok = d2 > dep2 * dd && d2 > T::zero();
@@ -761,11 +826,12 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                     self.compute_z();
                 }
                 self.compute_r();
-                // Partial (dual) step length: the first active inequality whose multiplier hits 0.
+                // Partial (dual) step length: the first active inequality whose multiplier
+                // reaches 0.
                 let mut t1 = T::infinity();
                 let mut k_drop = usize::MAX;
                 for i in 0..self.q {
-                    let id = self.iw[1 + n + i];
+                    let id = self.iw[HDR + i];
                     if id >= m_eq && self.rv[i] > T::zero() {
                         let t = self.u[i] / self.rv[i];
                         if t < t1 {
@@ -774,20 +840,18 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                         }
                     }
                 }
+                // Full (primal) step length: p becomes tight.
                 let t2 = if primal_ok {
                     (-s / d2).max(T::zero())
                 } else {
                     T::infinity()
                 };
                 if t1 == T::infinity() && t2 == T::infinity() {
-                    // No primal step and no dual step: the constraints are inconsistent.
+                    // Neither a primal nor a dual step exists: the constraints are inconsistent.
                     return self.finish(QpStatus::PrimalInfeasible, x);
                 }
-                if self.iters >= self.set.max_iter {
-                    return self.finish(QpStatus::MaxIterations, x);
-                }
                 let t = t1.min(t2);
-                if !t.is_finite() || t.is_nan() {
+                if !t.is_finite() {
                     return self.finish(QpStatus::NumericalError, x);
                 }
                 if primal_ok {
@@ -798,12 +862,11 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                 }
                 u_p += t;
                 if primal_ok && t2 <= t1 {
-                    // Full step: p becomes active.
                     self.add(p, u_p);
                     self.iters += 1;
                     break;
                 }
-                // Partial step: drop the blocking constraint and retry p from the new point.
+                // Partial step: drop the blocking constraint, retry p from the new point.
                 self.u[k_drop] = T::zero();
                 self.drop_at(k_drop);
                 let b = self.rhs(p).unwrap_or(T::zero());
