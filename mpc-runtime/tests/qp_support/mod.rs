@@ -258,3 +258,85 @@ fn matvec_blocks(blocks: &[Vec<f64>], x: &[f64], nn: usize, nx: usize) -> Vec<f6
         .flat_map(|k| matvec(&blocks[k], &x[k * nx..(k + 1) * nx], nx, nx))
         .collect()
 }
+
+/// The same MPC problem posed sparsely (uncondensed), as a Clarabel user would: variables
+/// z = (u(0..N−1), x(1..N)), equalities x(k+1) − A x(k) − B u(k) = 0 (with A x0 on the right for
+/// k = 0), and the input and state bounds as simple bounds.
+pub struct Sparse {
+    pub n: usize,
+    pub m_eq: usize,
+    pub nx: usize,
+    pub nu: usize,
+    pub horizon: usize,
+    pub h: Vec<f64>,
+    pub f: Vec<f64>,
+    pub g: Vec<f64>,
+    pub a: Vec<f64>,
+    pub lb: Vec<f64>,
+    pub ub: Vec<f64>,
+}
+
+impl Sparse {
+    /// Right-hand side of the equalities at x0: (A x0, 0, …, 0).
+    pub fn q(&self, x0: &[f64]) -> Vec<f64> {
+        let mut q = vec![0.0; self.m_eq];
+        q[..self.nx].copy_from_slice(&matvec(&self.a, x0, self.nx, self.nx));
+        q
+    }
+}
+
+/// Builds the sparse formulation of a benchmark at horizon `horizon`.
+pub fn sparse(bm: &Benchmark, horizon: usize) -> Sparse {
+    let (nx, nu, nn) = (bm.nx, bm.nu, horizon);
+    let n = nn * (nu + nx);
+    let xo = nn * nu; // offset of x(1)
+    let mut h = vec![0.0; n * n];
+    let mut f = vec![0.0; n];
+    for k in 0..nn {
+        for r in 0..nu {
+            for c in 0..nu {
+                h[(k * nu + r) * n + k * nu + c] = 2.0 * bm.r[r * nu + c];
+            }
+        }
+        let wq = if k == nn - 1 { &bm.p } else { &bm.q };
+        for r in 0..nx {
+            for c in 0..nx {
+                h[(xo + k * nx + r) * n + xo + k * nx + c] = 2.0 * wq[r * nx + c];
+            }
+            f[xo + k * nx + r] = -2.0 * (0..nx).map(|c| wq[r * nx + c] * bm.x_r[c]).sum::<f64>();
+        }
+    }
+    let m_eq = nn * nx;
+    let mut g = vec![0.0; m_eq * n];
+    for k in 0..nn {
+        for r in 0..nx {
+            let row = (k * nx + r) * n;
+            g[row + xo + k * nx + r] = 1.0;
+            if k > 0 {
+                for c in 0..nx {
+                    g[row + xo + (k - 1) * nx + c] = -bm.a[r * nx + c];
+                }
+            }
+            for c in 0..nu {
+                g[row + k * nu + c] = -bm.b[r * nu + c];
+            }
+        }
+    }
+    let mut lb: Vec<f64> = (0..nn).flat_map(|_| bm.u_min.iter().copied()).collect();
+    let mut ub: Vec<f64> = (0..nn).flat_map(|_| bm.u_max.iter().copied()).collect();
+    lb.extend((0..nn).flat_map(|_| bm.x_min.iter().copied()));
+    ub.extend((0..nn).flat_map(|_| bm.x_max.iter().copied()));
+    Sparse {
+        n,
+        m_eq,
+        nx,
+        nu,
+        horizon,
+        h,
+        f,
+        g,
+        a: bm.a.clone(),
+        lb,
+        ub,
+    }
+}
