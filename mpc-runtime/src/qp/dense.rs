@@ -23,9 +23,11 @@ use super::{
 };
 use crate::Real;
 
-/// Length of the `T` workspace the dense solver needs: J and R (n² each) and eight n-vectors.
+/// Length of the `T` workspace the dense solver needs: J and R (n² each), eight n-vectors, and
+/// per row of W its norm, last slack and the path length at which that slack was computed (to
+/// skip rows that cannot have become violated).
 pub const fn work_len(dims: QpDims) -> usize {
-    2 * dims.n * dims.n + 8 * dims.n + 8
+    2 * dims.n * dims.n + 8 * dims.n + 8 + 3 * dims.m_in
 }
 
 /// Length of the `usize` workspace: a header, the active set (kept between solves for the warm
@@ -35,8 +37,11 @@ pub const fn iwork_len(dims: QpDims) -> usize {
     HDR + 2 * dims.n + dims.m_eq + dims.n_ineq_total()
 }
 
-/// iwork header: [active count, factor-valid tag, solves since the factor was rebuilt].
-const HDR: usize = 3;
+/// iwork header: [active count, factor-valid tag, solves since the factor was rebuilt,
+/// row-norms-valid tag].
+const HDR: usize = 4;
+/// Tag in iwork[3] saying the norms of W's rows are in the workspace.
+const NORMS_VALID: usize = 0x3a7c_19e5;
 /// Tag in iwork[1] saying J and R in the workspace belong to the active set kept in iwork.
 const FACTOR_VALID: usize = 0x6f1d_5e7a;
 /// Rebuild J and R from L⁻¹ after this many solves reusing them (bounds rounding drift).
@@ -206,6 +211,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
     pub fn reset(&mut self) {
         self.iwork[0] = 0;
         self.iwork[1] = 0;
+        self.iwork[3] = 0;
     }
 
     /// The settings in use.
@@ -350,6 +356,14 @@ struct Gi<'s, 'a, T> {
     u: &'s mut [T],
     wf: &'s mut [T],
     bs: &'s mut [T],
+    /// Per row of W: slack v − wᵀx when last computed, the path length `acc` then, and ‖w‖.
+    sl: &'s mut [T],
+    at: &'s mut [T],
+    wn: &'s mut [T],
+    /// Length of the path x travelled (Σ|t|·‖z‖) since the slacks were all computed.
+    acc: T,
+    /// Whether `sl`/`at` hold values for every (unscreened) row in this solve.
+    rows_valid: bool,
     /// Header (see [`HDR`]), the active set, scratch, and per-constraint flags.
     iw: &'s mut [usize],
     q: usize,
@@ -378,7 +392,18 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         let (xs, rest) = rest.split_at_mut(n);
         let (u, rest) = rest.split_at_mut(n + 1);
         let (wf, rest) = rest.split_at_mut(n);
-        let (bs, _) = rest.split_at_mut(n);
+        let (bs, rest) = rest.split_at_mut(n + 8);
+        let m = qp.dims.m_in;
+        let (sl, rest) = rest.split_at_mut(m);
+        let (at, rest) = rest.split_at_mut(m);
+        let (wn, _) = rest.split_at_mut(m);
+        if iw[3] != NORMS_VALID {
+            for (i, w) in wn.iter_mut().enumerate() {
+                let row = &qp.w[i * n..(i + 1) * n];
+                *w = dot(row, row).sqrt();
+            }
+            iw[3] = NORMS_VALID;
+        }
         Self {
             qp,
             st,
@@ -393,6 +418,11 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             u,
             wf,
             bs,
+            sl,
+            at,
+            wn,
+            acc: T::zero(),
+            rows_valid: false,
             iw,
             q: 0,
             iters: 0,
@@ -605,31 +635,81 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         }
         self.compute_r();
         self.u[..q].copy_from_slice(&self.rv[..q]);
+        self.rows_valid = false;
     }
 
     /// The most violated inactive inequality at x: (id, slack < 0), or None when feasible.
-    /// `wx`, when given, is W x (precomputed by the caller for the unconstrained optimum).
-    fn most_violated(&self, x: &[T], wx: Option<&[T]>) -> Option<(usize, T)> {
-        let m_eq = self.qp.dims.m_eq;
-        let flags = HDR + 2 * self.n;
-        let mut best: Option<(usize, T)> = None;
-        for id in m_eq..self.n_ids() {
-            if self.iw[flags + id] != NONE {
+    /// `wx`, when given, is W x (precomputed by the caller for the unconstrained optimum). Rows
+    /// of W whose last slack minus ‖w‖·(path length since) is still feasible are skipped: they
+    /// cannot be violated (|wᵀΔx| ≤ ‖w‖‖Δx‖).
+    #[allow(clippy::needless_range_loop)] // j indexes x, both bounds and two flags
+    fn most_violated(&mut self, x: &[T], wx: Option<&[T]>) -> Option<(usize, T)> {
+        let d = self.qp.dims;
+        let n = self.n;
+        let flags = HDR + 2 * n;
+        let tol = self.set.tol_feas;
+        let mut best_id = usize::MAX;
+        let mut best_s = T::infinity();
+        let screen = self.rows_valid && wx.is_none();
+        for i in 0..d.m_in {
+            let id = d.m_eq + i;
+            let v = self.st.v[i];
+            if self.iw[flags + id] != NONE || no_upper(v) {
                 continue;
             }
-            let Some(b) = self.rhs(id) else { continue };
-            let s = match (wx, self.kind(id)) {
-                (Some(wx), Kind::Row(i)) => -wx[i] - b,
-                _ => self.ndot(id, x) - b,
-            };
-            if s < -self.set.tol_feas * (T::one() + b.abs()) && best.is_none_or(|(_, bs)| s < bs) {
-                best = Some((id, s));
+            let thr = -tol * (T::one() + v.abs());
+            if screen && self.sl[i] - self.wn[i] * (self.acc - self.at[i]) >= thr {
+                continue;
             }
-            if s.is_nan() {
-                return Some((id, s));
+            let wxi = match wx {
+                Some(wx) => wx[i],
+                None => dot(&self.qp.w[i * n..(i + 1) * n], x),
+            };
+            let s = v - wxi;
+            self.sl[i] = s;
+            self.at[i] = self.acc;
+            if s < thr || s.is_nan() {
+                if s.is_nan() {
+                    return Some((id, s));
+                }
+                if s < best_s {
+                    best_s = s;
+                    best_id = id;
+                }
             }
         }
-        best
+        self.rows_valid = true;
+        if d.bounds {
+            let lo = d.m_eq + d.m_in;
+            for j in 0..n {
+                let (l, u) = (self.st.lb[j], self.st.ub[j]);
+                if self.iw[flags + lo + j] == NONE && !no_lower(l) {
+                    let s = x[j] - l;
+                    if s < -tol * (T::one() + l.abs()) || s.is_nan() {
+                        if s.is_nan() {
+                            return Some((lo + j, s));
+                        }
+                        if s < best_s {
+                            best_s = s;
+                            best_id = lo + j;
+                        }
+                    }
+                }
+                if self.iw[flags + lo + n + j] == NONE && !no_upper(u) {
+                    let s = u - x[j];
+                    if s < -tol * (T::one() + u.abs()) || s.is_nan() {
+                        if s.is_nan() {
+                            return Some((lo + n + j, s));
+                        }
+                        if s < best_s {
+                            best_s = s;
+                            best_id = lo + n + j;
+                        }
+                    }
+                }
+            }
+        }
+        (best_id != usize::MAX).then_some((best_id, best_s))
     }
 
     fn finish(&mut self, status: QpStatus, x: &[T]) -> QpInfo {
@@ -856,6 +936,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                 }
                 if primal_ok {
                     axpy(t, self.zd, x);
+                    self.acc += t.abs() * dot(self.zd, self.zd).sqrt();
                 }
                 for i in 0..self.q {
                     self.u[i] -= t * self.rv[i];
