@@ -785,7 +785,13 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         let m_eq = self.qp.dims.m_eq;
         let flags = HDR + 2 * n;
         // Crossing bounds are infeasible whatever the method does.
-        if self.st.lb.iter().zip(self.st.ub).any(|(l, u)| l > u) {
+        if self
+            .st
+            .lb
+            .iter()
+            .zip(self.st.ub)
+            .fold(false, |b, (l, u)| b | (l > u))
+        {
             self.q = 0;
             return self.finish(QpStatus::PrimalInfeasible, x);
         }

@@ -347,11 +347,14 @@ pub(crate) fn check_step<T: Real>(dims: &QpDims, s: &QpStep<'_, T>) -> Result<bo
     let nb = if dims.bounds { dims.n } else { 0 };
     check_len("lb", s.lb.len(), nb)?;
     check_len("ub", s.ub.len(), nb)?;
-    let finite = s.f.iter().chain(s.q).all(|x| x.is_finite())
-        && s.v
-            .iter()
-            .chain(s.ub)
-            .all(|&x| !x.is_nan() && x != T::neg_infinity())
-        && s.lb.iter().all(|&x| !x.is_nan() && x != T::infinity());
+    // Branch-free folds (no early exit) so the checks vectorize.
+    let all_finite =
+        |xs: &[T]| xs.iter().fold(T::zero(), |acc, &x| acc + x * T::zero()) == T::zero();
+    let ninf = T::neg_infinity();
+    let upper_ok = |xs: &[T]| !xs.iter().fold(false, |b, &x| b | x.is_nan() | (x == ninf));
+    let pinf = T::infinity();
+    let lower_ok = |xs: &[T]| !xs.iter().fold(false, |b, &x| b | x.is_nan() | (x == pinf));
+    let finite =
+        all_finite(s.f) && all_finite(s.q) && upper_ok(s.v) && upper_ok(s.ub) && lower_ok(s.lb);
     Ok(finite)
 }
