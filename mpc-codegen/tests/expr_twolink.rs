@@ -1,5 +1,5 @@
 //! The two-link arm of the fixture: the expressions of the speed benchmark, their op counts with
-//! and without CSE (SymPy's `cse` reaches 78 operations from 306), and that emission keeps values.
+//! and without CSE (SymPy's `cse` reaches 78 operations from 306).
 
 use mpc_codegen::expr::{EmitOptions, ExprId, Graph};
 use quote::{format_ident, quote};
