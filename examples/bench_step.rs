@@ -67,8 +67,8 @@ fn run(bm: &Benchmark, horizon: usize) {
     let mut col = vec![0.0; n];
     let mut tmp = vec![0.0; n];
     for j in 0..nx {
-        for i in 0..n {
-            col[i] = c.f_x[i * nx + j];
+        for (i, ci) in col.iter_mut().enumerate() {
+            *ci = c.f_x[i * nx + j];
         }
         qp.unconstrained(&col, &mut tmp).unwrap();
         for i in 0..n {
@@ -207,8 +207,8 @@ fn run(bm: &Benchmark, horizon: usize) {
     for (x, _, _, _, _) in traj.iter().take(50) {
         let t0 = Instant::now();
         for _ in 0..100 {
-            for i in 0..n {
-                fbuf[i] = dense_dot(&c.f_x[i * nx..(i + 1) * nx], black_box(x));
+            for (i, fi) in fbuf.iter_mut().enumerate() {
+                *fi = dense_dot(&c.f_x[i * nx..(i + 1) * nx], black_box(x));
             }
             black_box(&fbuf);
         }
