@@ -180,6 +180,11 @@ impl<'a, T: Real> DenseQp<'a, T> {
 ///
 /// Cheap to construct (length checks only), so emitted code can build it at every step from its
 /// constant [`DenseQp`] and its own arrays.
+///
+/// The workspaces carry state between solves: the active set with its J and R (reused as they
+/// are when the next solve starts from the same set, rebuilt from L⁻¹ every 256 reuses), and the
+/// norms of W's rows. They therefore belong to one [`DenseQp`]: call [`DenseSolver::reset`]
+/// before using them with other setup data.
 #[derive(Debug)]
 pub struct DenseSolver<'a, T> {
     qp: DenseQp<'a, T>,
