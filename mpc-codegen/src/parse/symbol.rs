@@ -81,3 +81,23 @@ pub const U_MIN: Symbol = Symbol("u_min");
 pub const U_MAX: Symbol = Symbol("u_max");
 /// Terminal cost choice: `riccati`, `none`.
 pub const TERMINAL: Symbol = Symbol("terminal");
+
+// `#[control_affine(...)]`, mechanical form M(q)q̈ + C(q, q̇)q̇ + g(q) = τ (2.154)
+/// Joint positions q of the mechanical form.
+pub const POSITION: Symbol = Symbol("position");
+/// Joint velocities q̇ of the mechanical form.
+pub const VELOCITY: Symbol = Symbol("velocity");
+/// Inertia matrix M(q) (2.154).
+pub const MASS: Symbol = Symbol("mass");
+/// Coriolis matrix C(q, q̇) (2.154).
+pub const CORIOLIS: Symbol = Symbol("coriolis");
+/// Gravity vector g(q) (2.154).
+pub const GRAVITY: Symbol = Symbol("gravity");
+/// Nominal parameter values for compile-time checks, `parameters = [m = 1.0, l = 0.5]`.
+pub const PARAMETERS: Symbol = Symbol("parameters");
+/// Opt-in to accept unstable zero dynamics at the operating point.
+pub const ALLOW_NON_MINIMUM_PHASE: Symbol = Symbol("allow_non_minimum_phase");
+/// Tolerance on |det A(x)| below which the law returns an error.
+pub const SINGULAR_TOLERANCE: Symbol = Symbol("singular_tolerance");
+/// Emit a `#[cfg(test)]` self-check module into the user's crate.
+pub const SELF_CHECK: Symbol = Symbol("self_check");

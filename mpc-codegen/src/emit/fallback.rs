@@ -1,0 +1,108 @@
+//! After an error: the error, the user's struct unchanged, and a stub of the API with the same
+//! names and (as far as the declaration allows) the same types, so that user code calling the
+//! generated items sees the one error that matters instead of a cascade of "no function named
+//! `linearizing_control`". The stubs never run: the build fails on the error.
+
+use crate::parse::model::Shape;
+use proc_macro2::TokenStream;
+use quote::quote;
+use syn::ItemStruct;
+
+/// Names of the methods of the generated API (kept in step with emit/model.rs by a test).
+pub const METHODS: &[&str] = &[
+    "f",
+    "g",
+    "h",
+    "dynamics",
+    "normal_form",
+    "lie_f_r",
+    "decoupling_matrix",
+    "linearizing_control",
+    "outer_loop",
+    "control",
+    "constant_reference",
+];
+
+/// The error, the struct, and a stub `impl` of the control-affine API.
+pub fn control_affine(item: &ItemStruct, shape: &Shape, err: syn::Error) -> TokenStream {
+    let error = err.into_compile_error();
+    let name = &item.ident;
+    let (impl_g, ty_g, where_c) = item.generics.split_for_impl();
+    let nx = shape.nx.unwrap_or(1);
+    let nu = shape.nu.unwrap_or(1);
+    let ny = shape.ny.unwrap_or(nu);
+    // Unknown after an error: assume full relative degree, the common case.
+    let nz = nx;
+    let nr = nx + 1;
+    let stub = quote!(::core::unreachable!(
+        "stub emitted after a compile error in #[control_affine]"
+    ));
+    quote! {
+        #error
+        #item
+        #[allow(unused_variables, dead_code, missing_docs, clippy::all)]
+        impl #impl_g #name #ty_g #where_c {
+            pub const NX: usize = #nx;
+            pub const NU: usize = #nu;
+            pub const NY: usize = #ny;
+            pub const NZ: usize = #nz;
+            pub const ZERO_DYNAMICS: usize = 0;
+            pub const RELATIVE_DEGREE: [usize; #ny] = [0; #ny];
+            pub const SINGULAR_TOLERANCE: f64 = 0.0;
+            pub fn f<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>)
+                -> ::mpc::__private::nalgebra::SVector<T, #nx> { #stub }
+            pub fn g<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>)
+                -> ::mpc::__private::nalgebra::SMatrix<T, #nx, #nu> { #stub }
+            pub fn h<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>)
+                -> ::mpc::__private::nalgebra::SVector<T, #ny> { #stub }
+            pub fn dynamics<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>,
+                u: &::mpc::__private::nalgebra::SVector<T, #nu>) -> ::mpc::__private::nalgebra::SVector<T, #nx> { #stub }
+            pub fn normal_form<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>)
+                -> ::mpc::__private::nalgebra::SVector<T, #nz> { #stub }
+            pub fn lie_f_r<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>)
+                -> ::mpc::__private::nalgebra::SVector<T, #ny> { #stub }
+            pub fn decoupling_matrix<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>)
+                -> ::mpc::__private::nalgebra::SMatrix<T, #ny, #nu> { #stub }
+            pub fn linearizing_control<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>,
+                v: &::mpc::__private::nalgebra::SVector<T, #ny>)
+                -> ::core::result::Result<::mpc::__private::nalgebra::SVector<T, #nu>, ::mpc::__private::feedback::FeedbackError> { #stub }
+            pub fn outer_loop<T: ::mpc::__private::Real>(&self, z: &::mpc::__private::nalgebra::SVector<T, #nz>,
+                y_ref: &::mpc::__private::nalgebra::SMatrix<T, #ny, #nr>) -> ::mpc::__private::nalgebra::SVector<T, #ny> { #stub }
+            pub fn control<T: ::mpc::__private::Real>(&self, x: &::mpc::__private::nalgebra::SVector<T, #nx>,
+                y_ref: &::mpc::__private::nalgebra::SMatrix<T, #ny, #nr>)
+                -> ::core::result::Result<::mpc::__private::nalgebra::SVector<T, #nu>, ::mpc::__private::feedback::FeedbackError> { #stub }
+            pub fn constant_reference<T: ::mpc::__private::Real>(y: &::mpc::__private::nalgebra::SVector<T, #ny>)
+                -> ::mpc::__private::nalgebra::SMatrix<T, #ny, #nr> { #stub }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stub_has_every_method_and_the_error() {
+        let item: ItemStruct = syn::parse_quote!(
+            pub struct P {
+                m: f64,
+            }
+        );
+        let shape = Shape {
+            nx: Some(2),
+            nu: Some(1),
+            ny: Some(1),
+        };
+        let ts = control_affine(
+            &item,
+            &shape,
+            syn::Error::new(proc_macro2::Span::call_site(), "boom"),
+        );
+        let file: syn::File = syn::parse2(ts).expect("stub parses as items");
+        let text = quote!(#file).to_string();
+        assert!(text.contains("compile_error"));
+        for m in METHODS {
+            assert!(text.contains(&format!("fn {m} <")), "{m}");
+        }
+    }
+}

@@ -1,0 +1,3 @@
+//! Stage 4, emit: quote tokens for the generated API, and the stub emitted after an error.
+
+pub mod fallback;
