@@ -8,4 +8,5 @@
 
 pub mod emit;
 pub mod expand;
+pub mod expr;
 pub mod parse;
