@@ -6,7 +6,9 @@
 //! so everything here runs in plain unit tests.
 #![warn(missing_docs)]
 
+pub mod analyse;
 pub mod emit;
 pub mod expand;
 pub mod expr;
 pub mod parse;
+pub mod synth;

@@ -1,3 +1,4 @@
 //! Stage 4, emit: quote tokens for the generated API, and the stub emitted after an error.
 
 pub mod fallback;
+pub mod model;

@@ -1,8 +1,10 @@
 //! `#[control_affine(...)]`: declaration → feedback-linearising controller.
 
 use crate::emit::fallback;
+use crate::emit::model::ModelEmit;
 use crate::parse::ctxt::Ctxt;
 use crate::parse::model::{self, ModelDecl};
+use crate::{analyse, synth};
 use proc_macro2::TokenStream;
 use quote::ToTokens;
 use syn::ItemStruct;
@@ -59,8 +61,89 @@ pub fn expand_model(attr: TokenStream, item: &ItemStruct) -> syn::Result<TokenSt
             "this `control_affine` declaration could not be read",
         )
     })?;
-    Err(syn::Error::new(
-        decl.span,
-        "the feedback-linearization compiler is not built yet (waiting for the symbolic engine)",
+    let mut analysis = analyse::lie::analyse(&decl)?;
+    let outer = synth::feedback::outer_gains(&decl, &analysis)?;
+    let mut out = ModelEmit {
+        decl: &decl,
+        an: &analysis,
+        outer: outer.as_ref(),
+    }
+    .emit();
+    if let Some(attr) = &decl.stacked_mpc {
+        out.extend(stacked_linear_mpc(&decl, &mut analysis, attr)?);
+    }
+    Ok(out)
+}
+
+/// A `#[linear_mpc(sample_time = …, …)]` stacked under `#[control_affine]`: the model is
+/// linearised exactly at its operating point (analyse/linearize.rs) and handed to the MPC
+/// emitter as `ModelSource::Linearized` (DESIGN.md). The MPC emitter is another module; until it
+/// is merged here, the stacked attribute is refused with a clear message.
+fn stacked_linear_mpc(
+    decl: &ModelDecl,
+    analysis: &mut analyse::lie::Analysis,
+    attr: &syn::Attribute,
+) -> syn::Result<TokenStream> {
+    let x_op = analysis.x_op.clone();
+    let u_op = decl
+        .operating_input
+        .as_ref()
+        .map(|u| u.value.clone())
+        .unwrap_or_else(|| vec![0.0; decl.nu()]);
+    let _lin = analyse::linearize::linearize(&mut analysis.model, &x_op, &u_op);
+    Err(syn::Error::new_spanned(
+        attr,
+        "`#[linear_mpc]` stacked on a `#[control_affine]` model needs the MPC emitter (emit::mpc), which is \
+         not part of this build yet; declare the MPC with `a`/`b` matrices for now",
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use quote::quote;
+
+    fn expand(attr: TokenStream, item: TokenStream) -> String {
+        let ts = control_affine(attr, item);
+        let file: syn::File = syn::parse2(ts).expect("generated code parses");
+        prettyplease::unparse(&file)
+    }
+
+    #[test]
+    fn pendulum_expands_to_readable_code() {
+        let code = expand(
+            quote!(
+                state = [x1, x2],
+                input = [u],
+                f = [x2, -(g / l) * x1.sin()],
+                g = [0.0, 1.0 / (m * l.powi(2))],
+                output = [x1],
+                operating_point = [0.0, 0.0],
+                poles = [-2.0, -3.0]
+            ),
+            quote!(
+                pub struct Pendulum {
+                    pub m: f64,
+                    pub l: f64,
+                    pub g: f64,
+                }
+            ),
+        );
+        assert!(!code.contains("compile_error"), "{code}");
+        assert!(
+            code.contains("pub const RELATIVE_DEGREE: [usize; 1] = [2];"),
+            "{code}"
+        );
+        assert!(
+            code.contains("pub const GAINS: [[f64; 2]; 1] = [[6.0, 5.0]];"),
+            "{code}"
+        );
+        assert!(code.contains("fn linearizing_control"), "{code}");
+        for m in crate::emit::fallback::METHODS {
+            assert!(code.contains(&format!("pub fn {m}<")), "missing {m}");
+        }
+        if std::env::var("MPC_PRINT").is_ok() {
+            println!("{code}");
+        }
+    }
 }

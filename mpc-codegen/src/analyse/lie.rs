@@ -1,0 +1,708 @@
+//! Symbolic analysis of a control-affine model ẋ = f(x) + g(x)u, y = h(x): Lie derivatives
+//! L_f^k h_i and L_gj L_f^k h_i, the (vector) relative degree, the decoupling matrix
+//! A(x) = [L_gj L_f^(r_i−1) h_i] and b(x) = [L_f^(r_i) h_i], the normal-form coordinates
+//! z = (h, L_f h, …) (2.171), the zero dynamics, and the compile-time checks that refuse a model
+//! whose law cannot exist (relative degree undefined, A(x) singular everywhere or at the operating
+//! point, unstable zero dynamics unless allowed). For one input, also the test for exact state
+//! linearisability (rank and involutivity of the distributions of ad_f^k g).
+
+use crate::expr::{ExprId, Graph};
+use crate::parse::ctxt::Ctxt;
+use crate::parse::model::{Form, ModelDecl};
+use nalgebra::DMatrix;
+use quote::ToTokens;
+use syn::Expr;
+use syn::visit::Visit;
+
+/// The model as expressions of one graph.
+pub struct Model {
+    /// The arena holding every expression below.
+    pub graph: Graph,
+    /// State names, in order.
+    pub states: Vec<String>,
+    /// Input names.
+    pub inputs: Vec<String>,
+    /// Parameter names (the struct's fields).
+    pub params: Vec<String>,
+    /// f(x), n entries.
+    pub f: Vec<ExprId>,
+    /// g(x) by columns: `g[j]` is the vector field of input j (n entries).
+    pub g: Vec<Vec<ExprId>>,
+    /// h(x), p entries.
+    pub h: Vec<ExprId>,
+    /// The mechanical form's M(q), C(q, q̇), g(q) (2.154), if declared so.
+    pub mechanical: Option<Mechanical>,
+}
+
+/// M(q)q̈ + C(q, q̇)q̇ + g(q) = τ (2.154) as expressions.
+pub struct Mechanical {
+    /// M(q), nq × nq.
+    pub mass: Vec<Vec<ExprId>>,
+    /// C(q, q̇), nq × nq.
+    pub coriolis: Vec<Vec<ExprId>>,
+    /// g(q).
+    pub gravity: Vec<ExprId>,
+    /// Velocity names q̇ (the second half of the state).
+    pub velocity: Vec<String>,
+}
+
+/// The derivative chain of one output.
+pub struct OutputChain {
+    /// Relative degree r_i: the first k with L_g L_f^(k−1) h_i ≢ 0.
+    pub r: usize,
+    /// L_f^k h_i for k = 0 ..= r (the last entry is b_i(x)).
+    pub lie: Vec<ExprId>,
+    /// Row i of the decoupling matrix: L_gj L_f^(r−1) h_i for every input j.
+    pub decoupling_row: Vec<ExprId>,
+}
+
+/// Exact state linearisability of a single-input model at the operating point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Linearizability {
+    /// rank [g, ad_f g, …, ad_f^(n−1) g](x*).
+    pub rank: usize,
+    /// Whether span{g, …, ad_f^(n−2) g} is involutive at x*.
+    pub involutive: bool,
+}
+
+/// Everything the synthesis and the emitter need.
+pub struct Analysis {
+    /// The model.
+    pub model: Model,
+    /// One chain per output.
+    pub chains: Vec<OutputChain>,
+    /// det A(x), when computed symbolically (up to 4 inputs).
+    pub det: Option<ExprId>,
+    /// n − Σ r_i.
+    pub zero_dynamics: usize,
+    /// Eigenvalues (re, im) of the linearised zero dynamics at the operating point, when checked.
+    pub zero_dynamics_eigenvalues: Option<Vec<(f64, f64)>>,
+    /// Exact state linearisability (one input only, when decidable at the operating point).
+    pub linearizability: Option<Linearizability>,
+    /// The operating point used for the checks (declared, or the origin).
+    pub x_op: Vec<f64>,
+}
+
+impl Analysis {
+    /// Relative degrees r_i.
+    pub fn relative_degree(&self) -> Vec<usize> {
+        self.chains.iter().map(|c| c.r).collect()
+    }
+    /// Σ r_i, the size of the normal-form coordinates z.
+    pub fn nz(&self) -> usize {
+        self.chains.iter().map(|c| c.r).sum()
+    }
+}
+
+/// Finds an input identifier used in an expression (f, g, h must not depend on the inputs).
+struct FindIdent<'a> {
+    names: &'a [syn::Ident],
+    found: Option<syn::Ident>,
+}
+
+impl<'ast> Visit<'ast> for FindIdent<'_> {
+    fn visit_expr_path(&mut self, p: &'ast syn::ExprPath) {
+        if self.found.is_none()
+            && let Some(id) = p.path.get_ident()
+            && self.names.contains(id)
+        {
+            self.found = Some(id.clone());
+        }
+    }
+}
+
+fn parse_expr(
+    cx: &Ctxt,
+    graph: &mut Graph,
+    e: &Expr,
+    known: &[String],
+    decl: &ModelDecl,
+    what: &str,
+) -> Option<ExprId> {
+    let mut finder = FindIdent {
+        names: &decl.inputs,
+        found: None,
+    };
+    finder.visit_expr(e);
+    if let Some(u) = finder.found {
+        cx.error_spanned_by(
+            &u,
+            format!(
+                "`{u}` is an input, but {what} may depend only on the state and the parameters: the model is \
+                 control-affine, ẋ = f(x) + g(x)u, so the input enters only through the columns of `g`"
+            ),
+        );
+        return None;
+    }
+    let id = cx.ok(graph.parse(e, known))?;
+    Some(graph.simplify(id))
+}
+
+/// Symbolic determinant by Laplace expansion (small matrices only).
+pub fn det(graph: &mut Graph, m: &[Vec<ExprId>]) -> ExprId {
+    let n = m.len();
+    match n {
+        0 => graph.constant(1.0),
+        1 => m[0][0],
+        2 => {
+            let a = graph.mul(m[0][0], m[1][1]);
+            let b = graph.mul(m[0][1], m[1][0]);
+            let d = graph.sub(a, b);
+            graph.simplify(d)
+        }
+        _ => {
+            let mut acc = graph.constant(0.0);
+            for j in 0..n {
+                let minor = minor(m, 0, j);
+                let dm = det(graph, &minor);
+                let t = graph.mul(m[0][j], dm);
+                acc = if j % 2 == 0 {
+                    graph.add(acc, t)
+                } else {
+                    graph.sub(acc, t)
+                };
+            }
+            graph.simplify(acc)
+        }
+    }
+}
+
+fn minor(m: &[Vec<ExprId>], row: usize, col: usize) -> Vec<Vec<ExprId>> {
+    m.iter()
+        .enumerate()
+        .filter(|(i, _)| *i != row)
+        .map(|(_, r)| {
+            r.iter()
+                .enumerate()
+                .filter(|(j, _)| *j != col)
+                .map(|(_, v)| *v)
+                .collect()
+        })
+        .collect()
+}
+
+/// Symbolic inverse adj(M)/det(M) (small matrices only), and det(M).
+pub fn inverse(graph: &mut Graph, m: &[Vec<ExprId>]) -> (Vec<Vec<ExprId>>, ExprId) {
+    let n = m.len();
+    let d = det(graph, m);
+    let mut inv = vec![vec![d; n]; n];
+    for (i, row) in inv.iter_mut().enumerate() {
+        for (j, entry) in row.iter_mut().enumerate() {
+            // (M⁻¹)_ij = (−1)^(i+j) det(minor_ji) / det M
+            let c = if n == 1 {
+                graph.constant(1.0)
+            } else {
+                let mn = minor(m, j, i);
+                det(graph, &mn)
+            };
+            let c = if (i + j) % 2 == 1 { graph.neg(c) } else { c };
+            let q = graph.div(c, d);
+            *entry = graph.simplify(q);
+        }
+    }
+    (inv, d)
+}
+
+/// Maximum number of joints of the mechanical form (M(q)⁻¹ is formed by cofactors for the
+/// analysis; the emitted law (2.158) never inverts M).
+pub const MAX_JOINTS: usize = 4;
+
+/// Builds the symbolic model. Every unknown identifier, unsupported function or input used in
+/// f/g/h is reported into `cx`.
+pub fn build_model(cx: &Ctxt, decl: &ModelDecl) -> Option<Model> {
+    let mut graph = Graph::new();
+    let states: Vec<String> = decl.states.iter().map(|s| s.to_string()).collect();
+    let inputs: Vec<String> = decl.inputs.iter().map(|s| s.to_string()).collect();
+    let params: Vec<String> = decl.params.iter().map(|s| s.to_string()).collect();
+    let known: Vec<String> = states.iter().chain(params.iter()).cloned().collect();
+    let n = states.len();
+    let parse = |graph: &mut Graph, e: &Expr, what: &str| {
+        parse_expr(cx, graph, e, &known, decl, what).unwrap_or_else(|| graph.constant(0.0))
+    };
+    let h: Vec<ExprId> = decl
+        .outputs
+        .iter()
+        .map(|e| parse(&mut graph, e, "an output h(x)"))
+        .collect();
+    let (f, g, mechanical) = match &decl.form {
+        Form::General { f, g, .. } => {
+            let f: Vec<ExprId> = f.iter().map(|e| parse(&mut graph, e, "f(x)")).collect();
+            let rows: Vec<Vec<ExprId>> = g
+                .iter()
+                .map(|r| r.iter().map(|e| parse(&mut graph, e, "g(x)")).collect())
+                .collect();
+            let m = inputs.len();
+            let cols = (0..m)
+                .map(|j| (0..n).map(|i| rows[i][j]).collect())
+                .collect();
+            (f, cols, None)
+        }
+        Form::Mechanical {
+            position,
+            velocity,
+            mass,
+            coriolis,
+            gravity,
+        } => {
+            let nq = position.len();
+            if nq > MAX_JOINTS {
+                cx.error_spanned_by(
+                    &decl.item.ident,
+                    format!(
+                        "the mechanical form supports up to {MAX_JOINTS} joints (this model has {nq}); declare \
+                         the general form ẋ = f(x) + g(x)u instead"
+                    ),
+                );
+                return None;
+            }
+            let mat = |graph: &mut Graph, m: &[Vec<Expr>], what: &str| -> Vec<Vec<ExprId>> {
+                m.iter()
+                    .map(|r| r.iter().map(|e| parse(graph, e, what)).collect())
+                    .collect()
+            };
+            let mass = mat(&mut graph, mass, "the inertia matrix M(q)");
+            let coriolis = mat(&mut graph, coriolis, "the Coriolis matrix C(q, q̇)");
+            let gravity: Vec<ExprId> = gravity
+                .iter()
+                .map(|e| parse(&mut graph, e, "the gravity vector g(q)"))
+                .collect();
+            if cx.has_errors() {
+                return None;
+            }
+            // (2.156): q̇ = v, v̇ = M⁻¹(q)(τ − C(q, v)v − g(q)).
+            let (minv, _) = inverse(&mut graph, &mass);
+            let vel: Vec<ExprId> = velocity.iter().map(|v| graph.var(&v.to_string())).collect();
+            let mut f: Vec<ExprId> = vel.clone();
+            let mut rhs = Vec::with_capacity(nq);
+            for i in 0..nq {
+                let mut acc = gravity[i];
+                for (j, &vj) in vel.iter().enumerate() {
+                    let t = graph.mul(coriolis[i][j], vj);
+                    acc = graph.add(acc, t);
+                }
+                rhs.push(graph.neg(acc));
+            }
+            for row in minv.iter().take(nq) {
+                let mut acc = graph.constant(0.0);
+                for (j, &r) in rhs.iter().enumerate() {
+                    let t = graph.mul(row[j], r);
+                    acc = graph.add(acc, t);
+                }
+                f.push(graph.simplify(acc));
+            }
+            let zero = graph.constant(0.0);
+            let g = (0..nq)
+                .map(|j| {
+                    let mut col = vec![zero; nq];
+                    col.extend(minv.iter().map(|row| row[j]));
+                    col
+                })
+                .collect();
+            let mech = Mechanical {
+                mass,
+                coriolis,
+                gravity,
+                velocity: velocity.iter().map(|v| v.to_string()).collect(),
+            };
+            (f, g, Some(mech))
+        }
+    };
+    if cx.has_errors() {
+        return None;
+    }
+    Some(Model {
+        graph,
+        states,
+        inputs,
+        params,
+        f,
+        g,
+        h,
+        mechanical,
+    })
+}
+
+/// The span to blame for output `i`.
+fn output_token(decl: &ModelDecl, i: usize) -> proc_macro2::TokenStream {
+    match &decl.output_expr {
+        Some(_) => decl.outputs[i].to_token_stream(),
+        None => decl.item.ident.to_token_stream(),
+    }
+}
+
+/// Runs the whole analysis; every error spanned on the user's tokens, all collected.
+pub fn analyse(decl: &ModelDecl) -> syn::Result<Analysis> {
+    let cx = Ctxt::new();
+    let result = analyse_in(&cx, decl);
+    cx.check()?;
+    result.ok_or_else(|| syn::Error::new(decl.span, "the model could not be analysed"))
+}
+
+fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
+    let mut model = build_model(cx, decl)?;
+    let n = model.states.len();
+    let m = model.inputs.len();
+    let gr = &mut model.graph;
+
+    // Relative degree: differentiate each output along f until an input appears (2.166)–(2.170).
+    let mut chains = Vec::new();
+    for (i, &hi) in model.h.iter().enumerate() {
+        let mut lie = vec![hi];
+        let mut phi = hi;
+        let mut found = None;
+        for k in 0..n {
+            let row: Vec<ExprId> = model
+                .g
+                .iter()
+                .map(|gj| gr.lie_derivative(phi, gj, &model.states))
+                .collect();
+            let mut nonzero = false;
+            let row: Vec<ExprId> = row
+                .into_iter()
+                .map(|e| {
+                    if gr.is_zero(e) {
+                        gr.constant(0.0)
+                    } else {
+                        nonzero = true;
+                        e
+                    }
+                })
+                .collect();
+            let next = gr.lie_derivative(phi, &model.f, &model.states);
+            lie.push(next);
+            if nonzero {
+                found = Some((k + 1, row));
+                break;
+            }
+            phi = next;
+        }
+        match found {
+            Some((r, row)) => chains.push(OutputChain {
+                r,
+                lie,
+                decoupling_row: row,
+            }),
+            None => {
+                cx.error_spanned_by(
+                    output_token(decl, i),
+                    format!(
+                        "the relative degree of output {} (y = {}) is not defined: no input appears in its first {n} \
+                         derivatives (L_g L_f^k h ≡ 0 for k = 0 … {}), so no input can steer it; choose an output the \
+                         inputs reach",
+                        i + 1,
+                        gr.to_math(hi),
+                        n - 1
+                    ),
+                );
+                return None;
+            }
+        }
+    }
+    let r: Vec<usize> = chains.iter().map(|c| c.r).collect();
+    if let Some(exp) = &decl.expect_relative_degree
+        && exp.value != r
+    {
+        let mut derivation = String::new();
+        for (i, c) in chains.iter().enumerate() {
+            derivation.push_str(&format!(
+                "; output {}: r = {} (y^({}) = {} + [{}]·u)",
+                i + 1,
+                c.r,
+                c.r,
+                gr.to_math(c.lie[c.r]),
+                c.decoupling_row
+                    .iter()
+                    .map(|e| gr.to_math(*e))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        cx.error_spanned_by(
+            &exp.expr,
+            format!(
+                "expected relative degree {}, but the derivation gives {}{}",
+                fmt_list(&exp.value),
+                fmt_list(&r),
+                derivation
+            ),
+        );
+    }
+
+    // Decoupling matrix: singular everywhere, or at the operating point.
+    let a: Vec<Vec<ExprId>> = chains.iter().map(|c| c.decoupling_row.clone()).collect();
+    let det = if m <= 4 && a.len() == m {
+        Some(det(gr, &a))
+    } else {
+        None
+    };
+    let a_text = |gr: &Graph| {
+        let rows: Vec<String> = a
+            .iter()
+            .map(|r| {
+                format!(
+                    "[{}]",
+                    r.iter()
+                        .map(|e| gr.to_math(*e))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })
+            .collect();
+        format!("[{}]", rows.join(", "))
+    };
+    if let Some(d) = det
+        && m > 1
+        && gr.is_zero(d)
+    {
+        cx.error_spanned_by(
+            decl.output_expr
+                .as_ref()
+                .map(|e| e.to_token_stream())
+                .unwrap_or_else(|| decl.item.ident.to_token_stream()),
+            format!(
+                "the decoupling matrix A(x) = {} is singular for every state (det A ≡ 0): the inputs cannot set \
+                 these outputs independently, so no law u = A(x)⁻¹(v − b(x)) exists; choose other outputs \
+                 (for a unicycle, a point ahead of the wheel axle instead of its centre)",
+                a_text(gr)
+            ),
+        );
+        return None;
+    }
+    let x_op = decl
+        .operating_point
+        .as_ref()
+        .map(|p| p.value.clone())
+        .unwrap_or_else(|| vec![0.0; n]);
+    if let (Some(d), Some(op)) = (det, &decl.operating_point) {
+        let mut at = d;
+        for (s, v) in model.states.iter().zip(&op.value) {
+            let c = gr.constant(*v);
+            at = gr.substitute(at, s, c);
+        }
+        let at = gr.simplify(at);
+        if gr.is_zero(at) {
+            cx.error_spanned_by(
+                &op.expr,
+                format!(
+                    "the decoupling matrix is singular at the operating point: det A(x*) = 0 for every value of the \
+                     parameters (det A(x) = {}), so the law u = A(x)⁻¹(v − b(x)) is undefined there; choose another \
+                     operating point or other outputs",
+                    gr.to_math(d)
+                ),
+            );
+            return None;
+        }
+    }
+
+    let nz: usize = r.iter().sum();
+    let zero_dynamics = n.saturating_sub(nz);
+    let env_names: Vec<(String, f64)> = decl
+        .nominal
+        .iter()
+        .map(|(k, v)| (k.to_string(), *v))
+        .chain(model.states.iter().cloned().zip(x_op.iter().copied()))
+        .collect();
+
+    // Zero dynamics at the operating point (refused when unstable, unless allowed).
+    let mut zero_dynamics_eigenvalues = None;
+    if zero_dynamics > 0 && !decl.allow_non_minimum_phase {
+        match zero_dynamics_eigs(&mut model, &chains, &env_names) {
+            Ok(eigs) => {
+                let unstable: Vec<&(f64, f64)> = eigs.iter().filter(|(re, _)| *re > 1e-9).collect();
+                if !unstable.is_empty() {
+                    cx.error_at(
+                        decl.operating_point
+                            .as_ref()
+                            .map(|p| syn::spanned::Spanned::span(&p.expr))
+                            .unwrap_or(decl.span),
+                        format!(
+                            "the model is non-minimum-phase: its {zero_dynamics}-dimensional zero dynamics (the motion \
+                             left when the outputs are held) linearised at the operating point have the unstable \
+                             eigenvalue{} {}, so the linearising law would drive the hidden states away; choose \
+                             other outputs, or accept it with `allow_non_minimum_phase = true`",
+                            if unstable.len() == 1 { "" } else { "s" },
+                            fmt_eigs(&unstable)
+                        ),
+                    );
+                    return None;
+                }
+                zero_dynamics_eigenvalues = Some(eigs);
+            }
+            Err(why) => {
+                cx.error_at(
+                    decl.span,
+                    format!(
+                        "{zero_dynamics} state{} of zero dynamics remain (n − Σr = {n} − {nz}), and their stability \
+                         at the operating point cannot be checked: {why}; or accept them unchecked with \
+                         `allow_non_minimum_phase = true`",
+                        if zero_dynamics == 1 { "" } else { "s" }
+                    ),
+                );
+                return None;
+            }
+        }
+    }
+
+    // Exact state linearisability, one input (beyond the seed's scope).
+    let linearizability = if m == 1 {
+        state_linearizability(&mut model, &env_names)
+    } else {
+        None
+    };
+
+    Some(Analysis {
+        model,
+        chains,
+        det,
+        zero_dynamics,
+        zero_dynamics_eigenvalues,
+        linearizability,
+        x_op,
+    })
+}
+
+fn fmt_list(v: &[usize]) -> String {
+    if v.len() == 1 {
+        v[0].to_string()
+    } else {
+        format!(
+            "[{}]",
+            v.iter()
+                .map(|r| r.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    }
+}
+
+fn fmt_eigs(e: &[&(f64, f64)]) -> String {
+    e.iter()
+        .map(|(re, im)| {
+            if im.abs() < 1e-12 {
+                format!("{}", round(*re))
+            } else {
+                format!("{} ± {}i", round(*re), round(im.abs()))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn round(v: f64) -> f64 {
+    (v * 1e6).round() / 1e6
+}
+
+/// Evaluates expressions with the given names; unknown names are reported.
+fn eval_all(gr: &Graph, es: &[ExprId], env: &[(String, f64)]) -> Result<Vec<f64>, String> {
+    let lookup = |name: &str| env.iter().find(|(k, _)| k == name).map(|(_, v)| *v);
+    gr.eval_many(es, &lookup).map_err(|e| match e {
+        crate::expr::EvalError::UnknownVariable(v) => format!(
+            "they depend on the parameter `{v}`, which has no nominal value; give one with `parameters = [{v} = …]`"
+        ),
+        other => format!("the model is not finite at the operating point ({other})"),
+    })
+}
+
+/// Eigenvalues of the linearised zero dynamics at x*: the closed loop ẋ = f + g·A⁻¹(−b) (v = 0),
+/// linearised exactly, restricted to the kernel of ∂z/∂x (an invariant subspace at an
+/// equilibrium).
+fn zero_dynamics_eigs(
+    model: &mut Model,
+    chains: &[OutputChain],
+    env: &[(String, f64)],
+) -> Result<Vec<(f64, f64)>, String> {
+    let n = model.states.len();
+    let m = model.inputs.len();
+    let gr = &mut model.graph;
+    let a: Vec<Vec<ExprId>> = chains.iter().map(|c| c.decoupling_row.clone()).collect();
+    if m > 4 {
+        return Err("more than 4 inputs".into());
+    }
+    let (ainv, _) = inverse(gr, &a);
+    let b: Vec<ExprId> = chains.iter().map(|c| c.lie[c.r]).collect();
+    // u = −A⁻¹ b
+    let mut u = Vec::with_capacity(m);
+    for row in &ainv {
+        let mut acc = gr.constant(0.0);
+        for (j, &bj) in b.iter().enumerate() {
+            let t = gr.mul(row[j], bj);
+            acc = gr.sub(acc, t);
+        }
+        u.push(gr.simplify(acc));
+    }
+    let mut closed = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut acc = model.f[i];
+        for (j, &uj) in u.iter().enumerate() {
+            let t = gr.mul(model.g[j][i], uj);
+            acc = gr.add(acc, t);
+        }
+        closed.push(gr.simplify(acc));
+    }
+    let at_op = eval_all(gr, &closed, env)?;
+    let scale = 1.0 + at_op.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+    if at_op.iter().any(|v| v.abs() > 1e-9 * scale) {
+        return Err(format!(
+            "the operating point is not an equilibrium of the loop holding the outputs (ẋ = [{}] there); declare \
+             an equilibrium as `operating_point`",
+            at_op
+                .iter()
+                .map(|v| format!("{}", round(*v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    let jac = gr.jacobian(&closed, &model.states);
+    let flat: Vec<ExprId> = jac.iter().flatten().copied().collect();
+    let jv = eval_all(gr, &flat, env)?;
+    let z: Vec<ExprId> = chains
+        .iter()
+        .flat_map(|c| c.lie[..c.r].iter().copied())
+        .collect();
+    let dz = gr.jacobian(&z, &model.states);
+    let flat: Vec<ExprId> = dz.iter().flatten().copied().collect();
+    let dzv = eval_all(gr, &flat, env)?;
+    let j = DMatrix::from_row_slice(n, n, &jv);
+    let dz = DMatrix::from_row_slice(z.len(), n, &dzv);
+    let gram = dz.transpose() * &dz;
+    let eig = gram.symmetric_eigen();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let k = n - z.len();
+    let w = DMatrix::from_fn(n, k, |i, c| eig.eigenvectors[(i, order[c])]);
+    let zd = w.transpose() * j * &w;
+    let ev = zd.complex_eigenvalues();
+    Ok(ev.iter().map(|c| (c.re, c.im)).collect())
+}
+
+/// Rank of [g, ad_f g, …, ad_f^(n−1) g] and involutivity of span{g, …, ad_f^(n−2) g} at x*.
+fn state_linearizability(model: &mut Model, env: &[(String, f64)]) -> Option<Linearizability> {
+    let n = model.states.len();
+    let gr = &mut model.graph;
+    let mut ads = vec![model.g[0].clone()];
+    for k in 1..n {
+        let next = gr.lie_bracket(&model.f, &ads[k - 1], &model.states);
+        ads.push(next);
+    }
+    let eval_cols = |gr: &Graph, cols: &[Vec<ExprId>]| -> Option<DMatrix<f64>> {
+        let flat: Vec<ExprId> = cols.iter().flatten().copied().collect();
+        let v = eval_all(gr, &flat, env).ok()?;
+        Some(DMatrix::from_column_slice(n, cols.len(), &v))
+    };
+    let rank = eval_cols(gr, &ads)?.rank(1e-9);
+    let span = &ads[..n - 1];
+    let base_rank = if span.is_empty() {
+        0
+    } else {
+        eval_cols(gr, span)?.rank(1e-9)
+    };
+    let mut cols: Vec<Vec<ExprId>> = span.to_vec();
+    for a in 0..span.len() {
+        for b in a + 1..span.len() {
+            let br = gr.lie_bracket(&span[a], &span[b], &model.states);
+            cols.push(br);
+        }
+    }
+    let involutive = cols.len() == span.len() || eval_cols(gr, &cols)?.rank(1e-9) == base_rank;
+    Some(Linearizability { rank, involutive })
+}
