@@ -58,11 +58,11 @@ pub enum Form {
         /// f(x), one expression per state.
         f: Vec<Expr>,
         /// The whole `f = [...]` value.
-        f_expr: Expr,
+        f_expr: Box<Expr>,
         /// g(x) as an n × m matrix (row i: state i; column j: input j).
         g: Vec<Vec<Expr>>,
         /// The whole `g = ...` value.
-        g_expr: Expr,
+        g_expr: Box<Expr>,
     },
     /// M(q)q̈ + C(q, q̇)q̇ + g(q) = τ (2.154); the state is (q, q̇) (2.156).
     Mechanical {
@@ -654,11 +654,11 @@ fn parse_general(
     }
     let form = Form::General {
         f: f.into_iter().cloned().collect(),
-        f_expr: f_arg.value.clone(),
+        f_expr: Box::new(f_arg.value.clone()),
         g: g.into_iter()
             .map(|r| r.into_iter().cloned().collect())
             .collect(),
-        g_expr: g_arg.value.clone(),
+        g_expr: Box::new(g_arg.value.clone()),
     };
     Some((states, form))
 }
