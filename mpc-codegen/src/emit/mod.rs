@@ -1,3 +1,6 @@
-//! Stage 4, emit: tokens and reports.
+//! Stage 4, emit: quote tokens for the generated API, the stub emitted after an error, and the
+//! reports of what was derived.
 
+pub mod fallback;
+pub mod model;
 pub mod report;
