@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod linalg;
+pub mod qp;
 mod real;
 
 pub use real::Real;
