@@ -7,8 +7,12 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
+pub mod condense;
+pub mod controller;
 pub mod linalg;
 pub mod qp;
 mod real;
+pub mod riccati;
+pub mod zoh;
 
 pub use real::Real;

@@ -1,0 +1,1 @@
+//! The MPC step (filled below).
