@@ -6,4 +6,7 @@
 //! so everything here runs in plain unit tests.
 #![warn(missing_docs)]
 
+pub mod emit;
+pub mod expand;
 pub mod parse;
+pub mod synth;

@@ -1,1 +1,466 @@
-//! The MPC step (filled below).
+//! The receding-horizon step (2.113)–(2.114): from the measured state, set up the condensed QP
+//! (2.116)–(2.119), solve it, and apply the first input u(k+0) of the optimal sequence.
+//!
+//! Everything that does not depend on the measurement is fixed data ([`MpcData`], emitted as
+//! constants by `#[linear_mpc]`): the inverse factor of H (2.135), the constraint matrices W and
+//! G in the decision vector, and the matrices that map the *parameter vector*
+//!
+//! ```text
+//! p = [ x(0) ; x_r ; u_r ; e ; u(−1) ]      (segments absent when unused)
+//! ```
+//!
+//! to the per-step data: F = F_p p + f0 (2.136 plus the reference terms), v = v_p p + v0,
+//! q = q_p p + q0, and the unconstrained optimum z = K_p p + k0 (K_p = −H⁻¹F_p) that the dual
+//! active-set solver starts from. `x_r`, `u_r` are the state and input reference, `e` the
+//! constant disturbance term B·d̂ of the offset-free model, `u(−1)` the input applied last
+//! (for rate bounds). So a step costs a few matrix–vector products and the QP iterations.
+//!
+//! The decision vector z is U = [u(0); …; u(N−1)] (2.129), followed by one slack per softened
+//! output channel when soft constraints are declared; with prestabilisation (u = −Kx + v) U is
+//! recovered as U = T_z z + T_p p.
+
+use crate::Real;
+use crate::qp::dense::{DenseQp, DenseSolver};
+use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
+
+/// Where the segments of the parameter vector p start (`None`: segment absent).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// State reference x_r (n entries).
+    pub x_ref: Option<usize>,
+    /// Input reference u_r (m entries).
+    pub u_ref: Option<usize>,
+    /// Disturbance term e = B d̂ of the offset-free model (n entries).
+    pub dist: Option<usize>,
+    /// Previous input u(−1) (m entries), for rate bounds.
+    pub u_prev: Option<usize>,
+}
+
+/// The fixed data of a condensed MPC problem. Matrices are row-major; an empty slice is an
+/// absent part.
+#[derive(Debug, Clone, Copy)]
+pub struct MpcData<'a, T> {
+    /// States n.
+    pub nx: usize,
+    /// Inputs m.
+    pub nu: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Length of the parameter vector p.
+    pub np: usize,
+    /// Sizes of the QP; `dims.n` = N·m + number of slacks.
+    pub dims: QpDims,
+    /// Segments of p.
+    pub layout: Layout,
+    /// Inverse Cholesky factor L⁻¹ of H (H = LLᵀ), nz×nz lower triangular.
+    pub linv: &'a [T],
+    /// F_p (nz×np) and f0 (nz): F = F_p p + f0.
+    pub f_p: &'a [T],
+    /// Constant part of F (the slack penalty).
+    pub f0: &'a [T],
+    /// K_p = −H⁻¹F_p (nz×np) and k0 = −H⁻¹f0: the unconstrained optimum.
+    pub k_p: &'a [T],
+    /// Constant part of the unconstrained optimum.
+    pub k0: &'a [T],
+    /// Inequality rows W (m_in×nz) of (2.118).
+    pub w: &'a [T],
+    /// v = v_p p + v0: v_p is m_in×np.
+    pub v_p: &'a [T],
+    /// Constant part of v.
+    pub v0: &'a [T],
+    /// Equality rows G (m_eq×nz) of (2.117).
+    pub g: &'a [T],
+    /// q = q_p p + q0: q_p is m_eq×np.
+    pub q_p: &'a [T],
+    /// Constant part of q.
+    pub q0: &'a [T],
+    /// Simple bounds on z (2.119), nz each (empty when `dims.bounds` is false).
+    pub lb: &'a [T],
+    /// Upper simple bounds.
+    pub ub: &'a [T],
+    /// U = T_z z + T_p p with prestabilisation: T_z is N·m×nz (empty: U = z[..N·m]).
+    pub t_z: &'a [T],
+    /// T_p, N·m×np.
+    pub t_p: &'a [T],
+    /// Input bounds (m each; ±1e30 = none), for the fallback input.
+    pub u_min: &'a [T],
+    /// Upper input bounds.
+    pub u_max: &'a [T],
+    /// Rate bounds (m each, empty if none), for the fallback input.
+    pub du_min: &'a [T],
+    /// Upper rate bounds.
+    pub du_max: &'a [T],
+    /// Model A (n×n) and B (n×m), used by the disturbance observer (empty without one).
+    pub a: &'a [T],
+    /// Model B.
+    pub b: &'a [T],
+    /// Observer gain L (m×n): d̂ ← d̂ + L (x − A x⁻ − B(u⁻ + d̂)). Empty: no observer.
+    pub l_obs: &'a [T],
+    /// Number of tracked outputs y = Cx.
+    pub ny: usize,
+    /// Steady-state target map: [x_s; u_s] = M [d̂; y_r], (n+m)×(m+ny). Empty: none.
+    pub m_target: &'a [T],
+}
+
+/// The outcome of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MpcStatus {
+    /// The QP was solved; u is the optimal first input.
+    Solved,
+    /// The constraints cannot be met (e.g. a hard state bound violated at x(0) that no input
+    /// can restore); u is the fallback input.
+    Infeasible,
+    /// The solver's iteration limit was reached; u is the fallback input.
+    MaxIterations,
+    /// The solver broke down numerically; u is the fallback input.
+    NumericalError,
+}
+
+impl MpcStatus {
+    /// True only for [`MpcStatus::Solved`].
+    pub const fn is_solved(self) -> bool {
+        matches!(self, MpcStatus::Solved)
+    }
+}
+
+/// Faults of a step call, reported before anything is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MpcError {
+    /// The measured state has a NaN or infinite entry (its index).
+    NonFiniteState(usize),
+    /// A reference has a NaN or infinite entry (its index).
+    NonFiniteReference(usize),
+    /// Misuse of the QP interface (wrong sizes): a bug in the generated code.
+    Qp(QpError),
+}
+
+impl core::fmt::Display for MpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            MpcError::NonFiniteState(i) => write!(f, "state entry {i} is not finite"),
+            MpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
+            MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for MpcError {}
+
+impl From<QpError> for MpcError {
+    fn from(e: QpError) -> Self {
+        MpcError::Qp(e)
+    }
+}
+
+/// What [`MpcData`]-driven steps return: u(k+0), the whole sequence (2.114), and how it went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step<T, const NU: usize, const NUN: usize> {
+    /// The input to apply now, u(k+0).
+    pub u: [T; NU],
+    /// The optimal sequence U = [u(k+0); …; u(k+N−1)] (the fallback sequence when not solved).
+    pub u_seq: [T; NUN],
+    /// Solved, or why not (then `u` is the fallback input).
+    pub status: MpcStatus,
+    /// QP iterations (active-set changes).
+    pub iterations: u32,
+    /// Largest slack of the softened constraints (0 when none is declared or none is needed).
+    pub max_slack: T,
+}
+
+/// The mutable state of a controller, as slices into the arrays of the generated struct.
+#[derive(Debug)]
+pub struct MpcState<'a, T> {
+    /// Dense solver workspace ([`crate::qp::dense::work_len`]).
+    pub work: &'a mut [T],
+    /// Dense solver integer workspace, keeps the active set for the warm start.
+    pub iwork: &'a mut [usize],
+    /// Parameter vector p (np).
+    pub p: &'a mut [T],
+    /// Linear term F (nz).
+    pub f: &'a mut [T],
+    /// Inequality right-hand side v (m_in).
+    pub v: &'a mut [T],
+    /// Equality right-hand side q (m_eq).
+    pub q: &'a mut [T],
+    /// Unconstrained optimum (nz).
+    pub z_unc: &'a mut [T],
+    /// Solution (nz).
+    pub z: &'a mut [T],
+    /// Input sequence (N·m).
+    pub u_seq: &'a mut [T],
+    /// State reference x_r (n).
+    pub x_ref: &'a mut [T],
+    /// Input reference u_r (m).
+    pub u_ref: &'a mut [T],
+    /// Output reference y_r (ny).
+    pub y_ref: &'a mut [T],
+    /// Disturbance estimate d̂ (m when offset-free, else empty).
+    pub d_hat: &'a mut [T],
+    /// Previous measured state (n).
+    pub x_prev: &'a mut [T],
+    /// Previous applied input (m).
+    pub u_prev: &'a mut [T],
+    /// Whether `x_prev`/`u_prev` hold a previous step.
+    pub have_prev: &'a mut bool,
+    /// Whether the references are targets computed from `y_ref` (and d̂) at each step.
+    pub output_tracking: &'a mut bool,
+}
+
+/// y = M x + c with M r×k row-major (c may be empty: zero).
+#[inline]
+fn affine<T: Real>(m: &[T], x: &[T], c: &[T], r: usize, k: usize, y: &mut [T]) {
+    for i in 0..r {
+        let row = &m[i * k..(i + 1) * k];
+        let mut acc = [T::zero(); 4];
+        let mut cr = row.chunks_exact(4);
+        let mut cx = x.chunks_exact(4);
+        for (a, b) in (&mut cr).zip(&mut cx) {
+            acc[0] += a[0] * b[0];
+            acc[1] += a[1] * b[1];
+            acc[2] += a[2] * b[2];
+            acc[3] += a[3] * b[3];
+        }
+        let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+        for (a, b) in cr.remainder().iter().zip(cx.remainder()) {
+            s += *a * *b;
+        }
+        y[i] = if c.is_empty() { s } else { s + c[i] };
+    }
+}
+
+fn check_finite<T: Real>(x: &[T]) -> Result<(), usize> {
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(i),
+        None => Ok(()),
+    }
+}
+
+/// Sets the state and input references (x_r, u_r) used from the next step on; a non-finite entry
+/// is an error and changes nothing.
+pub fn set_reference<T: Real>(
+    st: &mut MpcState<'_, T>,
+    x_ref: &[T],
+    u_ref: &[T],
+) -> Result<(), MpcError> {
+    check_finite(x_ref).map_err(MpcError::NonFiniteReference)?;
+    check_finite(u_ref).map_err(|i| MpcError::NonFiniteReference(i + x_ref.len()))?;
+    st.x_ref.copy_from_slice(x_ref);
+    st.u_ref.copy_from_slice(u_ref);
+    *st.output_tracking = false;
+    Ok(())
+}
+
+/// Sets the output reference y_r; the state and input targets are then computed at every step
+/// from y_r and the disturbance estimate (offset-free tracking).
+pub fn set_output_reference<T: Real>(
+    data: &MpcData<'_, T>,
+    st: &mut MpcState<'_, T>,
+    y_ref: &[T],
+) -> Result<(), MpcError> {
+    check_finite(y_ref).map_err(MpcError::NonFiniteReference)?;
+    if data.m_target.is_empty() || y_ref.len() != data.ny {
+        return Err(MpcError::Qp(QpError::Dimension {
+            what: "y_ref",
+            expected: data.ny,
+            got: y_ref.len(),
+        }));
+    }
+    st.y_ref.copy_from_slice(y_ref);
+    *st.output_tracking = true;
+    Ok(())
+}
+
+/// One receding-horizon step from the measured state `x`: updates the disturbance estimate,
+/// builds p, F, v, q, solves the QP warm-started from the previous active set, and writes the
+/// input sequence to `st.u_seq`. Returns the status, the iteration count and the largest slack.
+///
+/// A non-finite state is an error before anything is changed. When the QP is not solved, the
+/// sequence is the *fallback*: the unconstrained optimum with each input clipped to its bounds
+/// (and the first one to its rate bounds), so the input applied is always within bounds.
+pub fn step<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    x: &[T],
+) -> Result<(MpcStatus, u32, T), MpcError> {
+    let (n, m, nh) = (data.nx, data.nu, data.horizon);
+    let nz = data.dims.n;
+    let num = nh * m;
+    if x.len() != n {
+        return Err(MpcError::Qp(QpError::Dimension {
+            what: "x",
+            expected: n,
+            got: x.len(),
+        }));
+    }
+    check_finite(x).map_err(MpcError::NonFiniteState)?;
+
+    // Disturbance observer: d̂ ← d̂ + L (x − A x⁻ − B (u⁻ + d̂)).
+    if !data.l_obs.is_empty() && *st.have_prev {
+        // innovation into z_unc[..n] as scratch
+        let innov = &mut st.z_unc[..n];
+        for (i, out) in innov.iter_mut().enumerate() {
+            let mut s = x[i];
+            for j in 0..n {
+                s -= data.a[i * n + j] * st.x_prev[j];
+            }
+            for j in 0..m {
+                s -= data.b[i * m + j] * (st.u_prev[j] + st.d_hat[j]);
+            }
+            *out = s;
+        }
+        for j in 0..m {
+            let mut s = T::zero();
+            for i in 0..n {
+                s += data.l_obs[j * n + i] * innov[i];
+            }
+            st.d_hat[j] += s;
+        }
+        if check_finite(st.d_hat).is_err() {
+            for d in st.d_hat.iter_mut() {
+                *d = T::zero();
+            }
+        }
+    }
+
+    // Parameter vector.
+    st.p[..n].copy_from_slice(x);
+    if *st.output_tracking && !data.m_target.is_empty() {
+        // [x_s; u_s] = M [d̂; y_r], written to the reference segments.
+        let k = m + data.ny;
+        for i in 0..n + m {
+            let mut s = T::zero();
+            for j in 0..m {
+                let d = if st.d_hat.is_empty() {
+                    T::zero()
+                } else {
+                    st.d_hat[j]
+                };
+                s += data.m_target[i * k + j] * d;
+            }
+            for j in 0..data.ny {
+                s += data.m_target[i * k + m + j] * st.y_ref[j];
+            }
+            if i < n {
+                st.x_ref[i] = s;
+            } else {
+                st.u_ref[i - n] = s;
+            }
+        }
+    }
+    if let Some(o) = data.layout.x_ref {
+        st.p[o..o + n].copy_from_slice(st.x_ref);
+    }
+    if let Some(o) = data.layout.u_ref {
+        st.p[o..o + m].copy_from_slice(st.u_ref);
+    }
+    if let Some(o) = data.layout.dist {
+        for i in 0..n {
+            let mut s = T::zero();
+            for j in 0..m {
+                s += data.b[i * m + j] * st.d_hat[j];
+            }
+            st.p[o + i] = s;
+        }
+    }
+    if let Some(o) = data.layout.u_prev {
+        if *st.have_prev {
+            st.p[o..o + m].copy_from_slice(st.u_prev);
+        } else {
+            // No previous input yet: the rate bound of the first move is measured from u_r.
+            st.p[o..o + m].copy_from_slice(st.u_ref);
+        }
+    }
+
+    let np = data.np;
+    let dims = data.dims;
+    affine(data.f_p, st.p, data.f0, nz, np, st.f);
+    affine(data.k_p, st.p, data.k0, nz, np, st.z_unc);
+    affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
+    affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
+
+    let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
+    let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
+    let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
+    if dims.bounds {
+        qstep = qstep.bounds(data.lb, data.ub);
+    }
+    let info = solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?;
+    let status = match info.status {
+        QpStatus::Solved => MpcStatus::Solved,
+        QpStatus::PrimalInfeasible => MpcStatus::Infeasible,
+        QpStatus::MaxIterations => MpcStatus::MaxIterations,
+        QpStatus::NonFiniteData | QpStatus::NumericalError => MpcStatus::NumericalError,
+    };
+    let solved = status.is_solved() && check_finite(st.z).is_ok();
+    let status = if status.is_solved() && !solved {
+        MpcStatus::NumericalError
+    } else {
+        status
+    };
+    let src: &[T] = if solved { st.z } else { st.z_unc };
+    // U = T_z z + T_p p, or the first N·m entries of z.
+    if data.t_z.is_empty() {
+        st.u_seq[..num].copy_from_slice(&src[..num]);
+    } else {
+        for i in 0..num {
+            let mut s = T::zero();
+            for (j, zj) in src[..nz].iter().enumerate() {
+                s += data.t_z[i * nz + j] * *zj;
+            }
+            for j in 0..np {
+                s += data.t_p[i * np + j] * st.p[j];
+            }
+            st.u_seq[i] = s;
+        }
+    }
+    let mut max_slack = T::zero();
+    if solved {
+        for s in &st.z[num.min(nz)..nz] {
+            max_slack = max_slack.max(*s);
+        }
+    } else {
+        // Fallback: clip every input to its bounds, the first also to its rate bounds.
+        for k in 0..nh {
+            for j in 0..m {
+                let mut u = st.u_seq[k * m + j];
+                if !u.is_finite() {
+                    u = if st.u_ref.is_empty() {
+                        T::zero()
+                    } else {
+                        st.u_ref[j]
+                    };
+                }
+                if k == 0 && !data.du_min.is_empty() && *st.have_prev {
+                    u = u
+                        .max(st.u_prev[j] + data.du_min[j])
+                        .min(st.u_prev[j] + data.du_max[j]);
+                }
+                u = u.max(data.u_min[j]).min(data.u_max[j]);
+                st.u_seq[k * m + j] = u;
+            }
+        }
+    }
+    st.x_prev.copy_from_slice(x);
+    st.u_prev.copy_from_slice(&st.u_seq[..m]);
+    *st.have_prev = true;
+    Ok((status, info.iterations, max_slack))
+}
+
+/// Converts a compile-time `f64` table to `f32` (for the `f32` instance of the constants).
+pub const fn cast_f32<const L: usize>(a: &[f64; L]) -> [f32; L] {
+    let mut out = [0.0f32; L];
+    let mut i = 0;
+    while i < L {
+        out[i] = a[i] as f32;
+        i += 1;
+    }
+    out
+}
+
+/// The fixed data of a generated controller, for each float type it supports.
+pub trait Tables<T: 'static> {
+    /// The data, all in `'static` tables computed by the compiler.
+    const DATA: MpcData<'static, T>;
+}

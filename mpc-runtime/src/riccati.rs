@@ -216,7 +216,8 @@ pub fn dare<T: Real>(
         res = res.max(v.abs());
         pn = pn.max(p[i].abs());
     }
-    if !(res <= T::lit(1e-8).max(T::epsilon().sqrt()) * pn.max(T::one())) {
+    let limit = T::lit(1e-8).max(T::epsilon().sqrt()) * pn.max(T::one());
+    if res.is_nan() || res > limit {
         return Err(RiccatiError::NoConvergence);
     }
     Ok(())

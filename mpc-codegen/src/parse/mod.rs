@@ -3,4 +3,5 @@
 
 pub mod attr;
 pub mod ctxt;
+pub mod mpc;
 pub mod symbol;

@@ -81,3 +81,37 @@ pub const U_MIN: Symbol = Symbol("u_min");
 pub const U_MAX: Symbol = Symbol("u_max");
 /// Terminal cost choice: `riccati`, `none`.
 pub const TERMINAL: Symbol = Symbol("terminal");
+/// Lower state bounds, x(k) for k = 1..N.
+pub const X_MIN: Symbol = Symbol("x_min");
+/// Upper state bounds.
+pub const X_MAX: Symbol = Symbol("x_max");
+/// Lower output bounds on y = Cx.
+pub const Y_MIN: Symbol = Symbol("y_min");
+/// Upper output bounds on y = Cx.
+pub const Y_MAX: Symbol = Symbol("y_max");
+/// Lower input-rate bounds on u(k) − u(k−1).
+pub const DU_MIN: Symbol = Symbol("du_min");
+/// Upper input-rate bounds on u(k) − u(k−1).
+pub const DU_MAX: Symbol = Symbol("du_max");
+/// Initial state reference x_r (enables run-time references).
+pub const X_REF: Symbol = Symbol("x_ref");
+/// Initial input reference u_r.
+pub const U_REF: Symbol = Symbol("u_ref");
+/// Initial output reference y_r (needs `c`).
+pub const Y_REF: Symbol = Symbol("y_ref");
+/// `tracking = true`: references settable at run time (zero until set).
+pub const TRACKING: Symbol = Symbol("tracking");
+/// `offset_free = true`: constant input-disturbance model with an observer.
+pub const OFFSET_FREE: Symbol = Symbol("offset_free");
+/// Linear (exact) penalty of the slack of softened state/output bounds; enables soft bounds.
+pub const SOFT_PENALTY: Symbol = Symbol("soft_penalty");
+/// Quadratic weight of the slacks (default 1).
+pub const SOFT_WEIGHT: Symbol = Symbol("soft_weight");
+/// `prestabilize = true`: optimise v in u = −Kx + v with K the LQR gain.
+pub const PRESTABILIZE: Symbol = Symbol("prestabilize");
+/// Iteration limit of the QP solver.
+pub const MAX_ITERATIONS: Symbol = Symbol("max_iterations");
+/// Largest condition number of H accepted at compile time (default 1e10).
+pub const MAX_CONDITION: Symbol = Symbol("max_condition");
+/// `self_check = true`: emit a `#[cfg(test)]` module checking the prediction (2.131).
+pub const SELF_CHECK: Symbol = Symbol("self_check");

@@ -1,0 +1,3 @@
+//! Stage 4, emit: Rust tokens (and reports) from the synthesised data.
+
+pub mod mpc;

@@ -1,0 +1,773 @@
+//! Stage 4 for `#[linear_mpc]`: the synthesised QP data as `pub const` tables on the user's
+//! struct, and a receding-horizon controller type whose `step` solves the QP.
+//!
+//! For `#[linear_mpc(…)] pub struct Plant;` the emitted items are:
+//!
+//! - `impl Plant { pub const NX, NU, HORIZON, NZ, …; pub const A, B, A_BAR, B_BAR, H, F_X, K,
+//!   COND_H, … }`: sizes and matrices, `f64`, row-major, usable in `const _: () = assert!(…)`;
+//! - `impl Tables<f64> for Plant` and `impl Tables<f32> for Plant`: the same data as
+//!   [`mpc_runtime::controller::MpcData`] (the `f32` copy converted at compile time);
+//! - `pub struct PlantMpc<T = f64>`: fixed-size arrays only (no heap), with `new`, `step`,
+//!   reference setters and `reset`; `step` calls [`mpc_runtime::controller::step`].
+//!
+//! [`ModelSource`] is the contract with `#[control_affine]`, which linearises a nonlinear model
+//! and hands (A_c, B_c) here.
+
+use crate::parse::attr::{Args, Matrix};
+use crate::parse::ctxt::Ctxt;
+use crate::parse::mpc::{self as pmpc, DeclModel, MpcDecl};
+use crate::synth::mpc::{self as smpc, ModelSpans, MpcSynth};
+use mpc_runtime::condense::Indexing;
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::{format_ident, quote, quote_spanned};
+
+/// Where the model (2.112) of an MPC comes from.
+pub enum ModelSource {
+    /// Discrete matrices (2.112).
+    Discrete {
+        /// A (n×n).
+        a: Matrix,
+        /// B (n×m).
+        b: Matrix,
+    },
+    /// Continuous matrices, discretised by zero-order hold at compile time.
+    Continuous {
+        /// A_c (n×n).
+        a_c: Matrix,
+        /// B_c (n×m).
+        b_c: Matrix,
+        /// Sample time.
+        ts: f64,
+    },
+    /// Jacobians at the operating point. With no parameters they are numbers (pass
+    /// [`ModelSource::Continuous`]); with struct-field parameters they are emitted code
+    /// evaluated in the controller's constructor.
+    Linearized {
+        /// ∂f/∂x entries as code.
+        a_c: Vec<Vec<TokenStream>>,
+        /// ∂(f + g u)/∂u entries as code.
+        b_c: Vec<Vec<TokenStream>>,
+        /// Sample time.
+        ts: f64,
+        /// The struct fields the entries depend on.
+        params: Vec<Ident>,
+        /// Operating point x*.
+        x_op: Vec<f64>,
+        /// Operating input u*.
+        u_op: Vec<f64>,
+    },
+}
+
+/// A float literal token that survives printing and parsing: `-` is a separate token.
+fn lit(v: f64) -> TokenStream {
+    let a = Literal::f64_suffixed(v.abs());
+    if v.is_sign_negative() && v != 0.0 {
+        quote!(-#a)
+    } else {
+        quote!(#a)
+    }
+}
+
+fn arr(v: &[f64]) -> TokenStream {
+    let items = v.iter().map(|x| lit(*x));
+    quote!([#(#items),*])
+}
+
+fn lit_t(v: f64) -> TokenStream {
+    let l = lit(v);
+    quote!(T::lit(#l))
+}
+
+fn usz(v: usize) -> Literal {
+    Literal::usize_unsuffixed(v)
+}
+
+/// Discretises a model source; errors spanned at `span`.
+fn discretize(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    source: &ModelSource,
+    spans: &ModelSpans<'_>,
+) -> Option<(Matrix, Matrix)> {
+    match source {
+        ModelSource::Discrete { a, b } => Some((a.clone(), b.clone())),
+        ModelSource::Continuous { a_c, b_c, ts } => {
+            let (n, m) = smpc::check_model(cx, decl.span, spans, a_c, b_c, ("A_c", "B_c"))?;
+            let mut ad = vec![0.0; n * n];
+            let mut bd = vec![0.0; n * m];
+            let mut work = vec![0.0; mpc_runtime::zoh::zoh_work_len(n, m)];
+            match mpc_runtime::zoh::zoh(
+                &a_c.data, &b_c.data, n, m, *ts, &mut ad, &mut bd, &mut work,
+            ) {
+                Ok(()) => Some((
+                    Matrix {
+                        rows: n,
+                        cols: n,
+                        data: ad,
+                    },
+                    Matrix {
+                        rows: n,
+                        cols: m,
+                        data: bd,
+                    },
+                )),
+                Err(e) => {
+                    cx.error_at(decl.span, format!("zero-order hold failed: {e}"));
+                    None
+                }
+            }
+        }
+        ModelSource::Linearized { params, .. } => {
+            let msg = "`linear_mpc` on a model with struct-field parameters is not supported yet: give the parameters as numbers in the model so its Jacobians are constants";
+            match params.first() {
+                Some(p) => cx.error_spanned_by(p, msg),
+                None => cx.error_at(decl.span, msg),
+            }
+            None
+        }
+    }
+}
+
+/// Expands `#[linear_mpc(args)]` on `item` with the model given by `source` (the entry point
+/// for `#[control_affine]`, which removes the `linear_mpc` attribute and calls this). `args`
+/// must not contain `a`, `b`, `a_c`, `b_c`.
+pub fn expand_with_model(
+    args: TokenStream,
+    item: &syn::ItemStruct,
+    source: ModelSource,
+) -> TokenStream {
+    let cx = Ctxt::new();
+    let span = Span::call_site();
+    let out = Args::parse(args)
+        .map_err(|e| cx.syn_error(e))
+        .ok()
+        .and_then(|args| pmpc::parse(&args, &cx, span, true))
+        .and_then(|decl| {
+            let spans = ModelSpans { a: None, b: None };
+            let (a, b) = discretize(&cx, &decl, &source, &spans)?;
+            let syn = smpc::synthesize(&cx, &decl, &a, &b, &spans)?;
+            Some(emit(&decl, &syn, item))
+        });
+    finish(cx, out, item)
+}
+
+/// Combines the result with the collected errors: on error, the item, the errors and a stub.
+pub fn finish(cx: Ctxt, out: Option<TokenStream>, item: &syn::ItemStruct) -> TokenStream {
+    match (cx.check(), out) {
+        (Ok(()), Some(ts)) => ts,
+        (Ok(()), None) => {
+            let e = syn::Error::new(Span::call_site(), "linear_mpc: no output (compiler bug)");
+            let err = e.to_compile_error();
+            let stub = stub(item);
+            quote!(#item #err #stub)
+        }
+        (Err(e), _) => {
+            let err = e.to_compile_error();
+            let stub = stub(item);
+            quote!(#item #err #stub)
+        }
+    }
+}
+
+/// The controller type's name: `Plant` → `PlantMpc`.
+pub fn controller_ident(item: &syn::ItemStruct) -> Ident {
+    format_ident!("{}Mpc", item.ident, span = item.ident.span())
+}
+
+/// After an error: the controller type with its methods, so user code sees one error, not a
+/// cascade of "no method" errors. It never builds into a program (the error stops the build).
+pub fn stub(item: &syn::ItemStruct) -> TokenStream {
+    let ctrl = controller_ident(item);
+    let vis = &item.vis;
+    quote! {
+        #[doc(hidden)]
+        #vis struct #ctrl<T = f64>(::core::marker::PhantomData<T>);
+        #[allow(dead_code, unused_variables, clippy::all)]
+        impl<T: ::mpc::__private::Real> #ctrl<T> {
+            /// Stub after a declaration error.
+            pub fn new() -> Self { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn step<X>(&mut self, x: X) -> ::core::result::Result<::mpc::__private::controller::Step<T, 64, 4096>, ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn set_reference<X, U>(&mut self, x: X, u: U) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn set_output_reference<Y>(&mut self, y: Y) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn reset(&mut self) { ::core::unreachable!() }
+        }
+    }
+}
+
+/// The emitted items for a synthesised controller.
+pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream {
+    let name = &item.ident;
+    let ctrl = controller_ident(item);
+    let vis = &item.vis;
+    let (n, m, nh) = (s.n, s.m, s.horizon);
+    let nun = nh * m;
+    let (nx_l, nu_l, ny_l, nh_l, nz_l, np_l) =
+        (usz(n), usz(m), usz(s.ny), usz(nh), usz(s.nz), usz(s.np));
+    let (min_l, meq_l, ns_l, nun_l) = (usz(s.m_in), usz(s.m_eq), usz(s.ns), usz(nun));
+    let bounds = s.bounds;
+    let seed = s.indexing == Some(Indexing::Seed);
+
+    // Public tables.
+    let table = |v: &[f64]| {
+        let len = usz(v.len());
+        let a = arr(v);
+        (len, a)
+    };
+    let mut consts = Vec::new();
+    let mut push = |id: &str, doc: String, v: &[f64]| {
+        let (len, a) = table(v);
+        let id = format_ident!("{}", id);
+        consts.push(quote! {
+            #[doc = #doc]
+            pub const #id: [f64; #len] = #a;
+        });
+    };
+    push(
+        "A",
+        format!("Discrete state matrix A of x(k+1) = Ax(k) + Bu(k) (2.112), {n}×{n} row-major."),
+        &s.a,
+    );
+    push(
+        "B",
+        format!("Discrete input matrix B (2.112), {n}×{m} row-major."),
+        &s.b,
+    );
+    if s.ny > 0 {
+        push(
+            "C",
+            format!("Output matrix C of y = Cx (2.112), {}×{n} row-major.", s.ny),
+            &s.c,
+        );
+    }
+    let idx = if seed {
+        "the seed's indexing X = x(0..N−1) (2.127): u(N−1) enters no state and is left to its own weight"
+    } else {
+        "X = x(1..N), with the terminal weight on x(N)"
+    };
+    push(
+        "A_BAR",
+        format!(
+            "Ā of X = Āx(0) + B̄U (2.131)–(2.132), {}×{n} row-major, in {idx}.",
+            nh * n
+        ),
+        &s.a_bar,
+    );
+    push(
+        "B_BAR",
+        format!("B̄ of (2.131)–(2.132), {}×{nun} row-major.", nh * n),
+        &s.b_bar,
+    );
+    push(
+        "H",
+        format!(
+            "The QP Hessian H (2.135) in the decision vector z ({} entries: {}{}), row-major.",
+            s.nz,
+            if s.prestabilized {
+                "V of u = −Kx + v"
+            } else {
+                "U (2.129)"
+            },
+            if s.ns > 0 {
+                ", then one slack per softened channel"
+            } else {
+                ""
+            }
+        ),
+        &s.h,
+    );
+    let fx: Vec<f64> = (0..s.nz)
+        .flat_map(|i| s.f_p[i * s.np..i * s.np + n].to_vec())
+        .collect();
+    push(
+        "F_X",
+        format!("F_x of F = F_x x(0) + … (2.136), {}×{n} row-major.", s.nz),
+        &fx,
+    );
+    let kx: Vec<f64> = (0..s.nz)
+        .flat_map(|i| s.k_p[i * s.np..i * s.np + n].to_vec())
+        .collect();
+    push(
+        "K",
+        format!(
+            "K = −H⁻¹F_x: the unconstrained optimum z = K x(0) (no reference), {}×{n}.",
+            s.nz
+        ),
+        &kx,
+    );
+    if !s.p_term.is_empty() {
+        push(
+            "P",
+            format!("Terminal weight P on x(N), {n}×{n}."),
+            &s.p_term,
+        );
+    }
+    if !s.k_lqr.is_empty() {
+        push(
+            "K_LQR",
+            format!("LQR gain K of u = −Kx from the discrete Riccati equation, {m}×{n}."),
+            &s.k_lqr,
+        );
+    }
+    push(
+        "U_MIN",
+        "Input lower bounds (2.115); ±1e30 means none.".into(),
+        &s.u_min,
+    );
+    push("U_MAX", "Input upper bounds (2.115).".into(), &s.u_max);
+    let cond = lit(s.cond_h);
+    let indexing_tok = if seed { quote!(Seed) } else { quote!(Terminal) };
+
+    // Hidden solver tables.
+    let mut hidden = Vec::new();
+    let mut hid = Vec::new();
+    for (id, v) in [
+        ("LINV", &s.linv),
+        ("F_P", &s.f_p),
+        ("F0", &s.f0),
+        ("K_P", &s.k_p),
+        ("K0", &s.k0),
+        ("W", &s.w),
+        ("V_P", &s.v_p),
+        ("V0", &s.v0),
+        ("G", &s.g),
+        ("Q_P", &s.q_p),
+        ("Q0", &s.q0),
+        ("LB", &s.lb),
+        ("UB", &s.ub),
+        ("T_Z", &s.t_z),
+        ("T_P", &s.t_p),
+        ("DU_MIN", &s.du_min),
+        ("DU_MAX", &s.du_max),
+        ("L_OBS", &s.l_obs),
+        ("M_TARGET", &s.m_target),
+    ] {
+        let (len, a) = table(v);
+        let ident = format_ident!("__MPC_{}", id);
+        hidden.push(quote! {
+            #[doc(hidden)]
+            pub const #ident: [f64; #len] = #a;
+        });
+        hid.push((id.to_lowercase(), ident));
+    }
+    let opt = |o: Option<usize>| match o {
+        Some(v) => {
+            let v = usz(v);
+            quote!(::core::option::Option::Some(#v))
+        }
+        None => quote!(::core::option::Option::None),
+    };
+    let (lx, lu, ld, lp) = (
+        opt(s.layout[0]),
+        opt(s.layout[1]),
+        opt(s.layout[2]),
+        opt(s.layout[3]),
+    );
+    let observer = s.offset_free;
+    let data_for = |ty: TokenStream, f32: bool| {
+        let fields = hid.iter().map(|(id, ident)| {
+            let f = format_ident!("{}", id);
+            if f32 {
+                quote!(#f: &::mpc::__private::controller::cast_f32(&#name::#ident))
+            } else {
+                quote!(#f: &#name::#ident)
+            }
+        });
+        let tab = |c: TokenStream| {
+            if f32 {
+                quote!(&::mpc::__private::controller::cast_f32(&#name::#c))
+            } else {
+                quote!(&#name::#c)
+            }
+        };
+        let (ta, tb) = if observer {
+            (tab(quote!(A)), tab(quote!(B)))
+        } else {
+            (quote!(&[]), quote!(&[]))
+        };
+        let (tumin, tumax) = (tab(quote!(U_MIN)), tab(quote!(U_MAX)));
+        quote! {
+            impl ::mpc::__private::controller::Tables<#ty> for #name {
+                const DATA: ::mpc::__private::controller::MpcData<'static, #ty> =
+                    ::mpc::__private::controller::MpcData {
+                        nx: #nx_l,
+                        nu: #nu_l,
+                        horizon: #nh_l,
+                        np: #np_l,
+                        dims: #name::QP_DIMS,
+                        layout: ::mpc::__private::controller::Layout {
+                            x_ref: #lx,
+                            u_ref: #lu,
+                            dist: #ld,
+                            u_prev: #lp,
+                        },
+                        #(#fields,)*
+                        u_min: #tumin,
+                        u_max: #tumax,
+                        a: #ta,
+                        b: #tb,
+                        ny: #ny_l,
+                    };
+            }
+        }
+    };
+    let data64 = data_for(quote!(f64), false);
+    let data32 = data_for(quote!(f32), true);
+
+    // The controller.
+    let tracking = s.layout[0].is_some();
+    let x_ref0 = s.x_ref0.iter().map(|v| lit_t(*v));
+    let u_ref0 = s.u_ref0.iter().map(|v| lit_t(*v));
+    let y_ref0 = s.y_ref0.iter().map(|v| lit_t(*v));
+    let nd = if observer { m } else { 0 };
+    let nd_l = usz(nd);
+    let out_track0 = s.output_tracking0;
+    let max_iter = s.max_iterations.map(|k| {
+        let k = Literal::u32_unsuffixed(k);
+        quote!(settings.max_iter = #k;)
+    });
+    let step_doc = concat!(
+        "One receding-horizon step (2.113)–(2.114) from the measured state `x`: solves the \
+         condensed QP (2.116)–(2.119) warm-started from the previous active set and returns \
+         u(k+0), the whole sequence U (2.129), the status and the iterations. A non-finite \
+         state is an error before any solve. When the QP is not solved (status \
+         `Infeasible`, `MaxIterations`, `NumericalError`), `u` is the fallback: the \
+         unconstrained optimum clipped to the input (and rate) bounds."
+    );
+    let set_ref = tracking.then(|| {
+        quote! {
+            /// Sets the state and input references x_r, u_r tracked from the next step on:
+            /// the cost becomes Σ (x−x_r)ᵀQ(x−x_r) + (u−u_r)ᵀR(u−u_r). A non-finite entry is an
+            /// error and changes nothing.
+            pub fn set_reference(&mut self, x_r: &[T; #nx_l], u_r: &[T; #nu_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
+                let mut st = self.__mpc_state();
+                ::mpc::__private::controller::set_reference(&mut st, x_r, u_r)
+            }
+            /// The state and input references in use (targets, with an output reference).
+            pub fn reference(&self) -> (&[T; #nx_l], &[T; #nu_l]) {
+                (&self.__mpc_x_ref, &self.__mpc_u_ref)
+            }
+        }
+    });
+    let set_out = (!s.m_target.is_empty()).then(|| {
+        quote! {
+            /// Sets the output reference y_r: at every step the state and input targets solve
+            /// x_s = A x_s + B(u_s + d̂), C x_s = y_r (d̂ the disturbance estimate, 0 without
+            /// offset-free tracking). A non-finite entry is an error and changes nothing.
+            pub fn set_output_reference(&mut self, y_r: &[T; #ny_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
+                let mut st = self.__mpc_state();
+                ::mpc::__private::controller::set_output_reference(&<#name as ::mpc::__private::controller::Tables<T>>::DATA, &mut st, y_r)
+            }
+        }
+    });
+    let dist = observer.then(|| {
+        quote! {
+            /// The estimate d̂ of the constant input disturbance (x(k+1) = Ax + B(u + d)).
+            pub fn disturbance(&self) -> &[T; #nd_l] {
+                &self.__mpc_d_hat
+            }
+        }
+    });
+    let self_check = decl.self_check.then(|| self_check(name, s));
+    let doc_ctrl = format!(
+        "Receding-horizon controller generated by `#[linear_mpc]` from `{name}`: {n} states, {m} inputs, horizon {nh}, {} QP variables, {} inequality rows, {} equality rows, cond(H) = {:.4e}. Fixed-size arrays only: no heap.",
+        s.nz, s.m_in, s.m_eq, s.cond_h
+    );
+    let doc_impl = format!(
+        "Compile-time tables of the MPC generated by `#[linear_mpc]` for `{name}` (row-major `f64`)."
+    );
+    let step_ty = format_ident!("{}Step", name, span = name.span());
+    let bounds_tok = if bounds { quote!(true) } else { quote!(false) };
+
+    quote! {
+        #item
+
+        #[doc = #doc_impl]
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+        impl #name {
+            /// Number of states n.
+            pub const NX: usize = #nx_l;
+            /// Number of inputs m.
+            pub const NU: usize = #nu_l;
+            /// Number of outputs (rows of C; 0 without C).
+            pub const NY: usize = #ny_l;
+            /// Horizon N (2.113).
+            pub const HORIZON: usize = #nh_l;
+            /// Number of QP decision variables (N·m plus slacks).
+            pub const NZ: usize = #nz_l;
+            /// Number of slack variables of softened bounds.
+            pub const NS: usize = #ns_l;
+            /// Number of inequality rows W z ≤ v (2.118).
+            pub const N_INEQ: usize = #min_l;
+            /// Number of equality rows G z = q (2.117).
+            pub const N_EQ: usize = #meq_l;
+            /// Length of the parameter vector p = [x(0); x_r; u_r; e; u(−1)].
+            pub const NP: usize = #np_l;
+            /// Condition number (2-norm) of H, checked at compile time.
+            pub const COND_H: f64 = #cond;
+            /// Indexing of A_BAR, B_BAR.
+            pub const INDEXING: ::mpc::__private::condense::Indexing = ::mpc::__private::condense::Indexing::#indexing_tok;
+            /// Sizes of the QP (2.116)–(2.119).
+            pub const QP_DIMS: ::mpc::__private::qp::QpDims = ::mpc::__private::qp::QpDims {
+                n: #nz_l,
+                m_eq: #meq_l,
+                m_in: #min_l,
+                bounds: #bounds_tok,
+            };
+            #(#consts)*
+            #(#hidden)*
+        }
+
+        #data64
+        #data32
+
+        /// The result of one step of the generated controller.
+        #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l, #nun_l>;
+
+        #[doc = #doc_ctrl]
+        #[derive(Debug, Clone)]
+        #vis struct #ctrl<T = f64> {
+            __mpc_work: [T; ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
+            __mpc_iwork: [usize; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
+            __mpc_p: [T; #np_l],
+            __mpc_f: [T; #nz_l],
+            __mpc_v: [T; #min_l],
+            __mpc_q: [T; #meq_l],
+            __mpc_z_unc: [T; #nz_l],
+            __mpc_z: [T; #nz_l],
+            __mpc_u_seq: [T; #nun_l],
+            __mpc_x_ref: [T; #nx_l],
+            __mpc_u_ref: [T; #nu_l],
+            __mpc_y_ref: [T; #ny_l],
+            __mpc_d_hat: [T; #nd_l],
+            __mpc_x_prev: [T; #nx_l],
+            __mpc_u_prev: [T; #nu_l],
+            __mpc_have_prev: bool,
+            __mpc_output_tracking: bool,
+            __mpc_settings: ::mpc::__private::qp::QpSettings<T>,
+        }
+
+        impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T>
+        where
+            #name: ::mpc::__private::controller::Tables<T>,
+        {
+            fn default() -> Self {
+                Self::new()
+            }
+        }
+
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
+        impl<T: ::mpc::__private::Real> #ctrl<T>
+        where
+            #name: ::mpc::__private::controller::Tables<T>,
+        {
+            /// A controller with no history (cold start) and the declared references.
+            pub fn new() -> Self {
+                #[allow(unused_mut)]
+                let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
+                #max_iter
+                Self {
+                    __mpc_work: [T::zero(); ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
+                    __mpc_iwork: [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
+                    __mpc_p: [T::zero(); #np_l],
+                    __mpc_f: [T::zero(); #nz_l],
+                    __mpc_v: [T::zero(); #min_l],
+                    __mpc_q: [T::zero(); #meq_l],
+                    __mpc_z_unc: [T::zero(); #nz_l],
+                    __mpc_z: [T::zero(); #nz_l],
+                    __mpc_u_seq: [T::zero(); #nun_l],
+                    __mpc_x_ref: [#(#x_ref0),*],
+                    __mpc_u_ref: [#(#u_ref0),*],
+                    __mpc_y_ref: [#(#y_ref0),*],
+                    __mpc_d_hat: [T::zero(); #nd_l],
+                    __mpc_x_prev: [T::zero(); #nx_l],
+                    __mpc_u_prev: [T::zero(); #nu_l],
+                    __mpc_have_prev: false,
+                    __mpc_output_tracking: #out_track0,
+                    __mpc_settings: settings,
+                }
+            }
+
+            fn __mpc_state(&mut self) -> ::mpc::__private::controller::MpcState<'_, T> {
+                ::mpc::__private::controller::MpcState {
+                    work: &mut self.__mpc_work,
+                    iwork: &mut self.__mpc_iwork,
+                    p: &mut self.__mpc_p,
+                    f: &mut self.__mpc_f,
+                    v: &mut self.__mpc_v,
+                    q: &mut self.__mpc_q,
+                    z_unc: &mut self.__mpc_z_unc,
+                    z: &mut self.__mpc_z,
+                    u_seq: &mut self.__mpc_u_seq,
+                    x_ref: &mut self.__mpc_x_ref,
+                    u_ref: &mut self.__mpc_u_ref,
+                    y_ref: &mut self.__mpc_y_ref,
+                    d_hat: &mut self.__mpc_d_hat,
+                    x_prev: &mut self.__mpc_x_prev,
+                    u_prev: &mut self.__mpc_u_prev,
+                    have_prev: &mut self.__mpc_have_prev,
+                    output_tracking: &mut self.__mpc_output_tracking,
+                }
+            }
+
+            #[doc = #step_doc]
+            pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+                let settings = self.__mpc_settings;
+                let mut st = self.__mpc_state();
+                let (status, iterations, max_slack) = ::mpc::__private::controller::step(
+                    &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                    &settings,
+                    &mut st,
+                    x,
+                )?;
+                let mut u = [T::zero(); #nu_l];
+                u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+                ::core::result::Result::Ok(::mpc::__private::controller::Step {
+                    u,
+                    u_seq: self.__mpc_u_seq,
+                    status,
+                    iterations,
+                    max_slack,
+                })
+            }
+
+            /// Forgets the history: the warm-start active set, the previous input and state,
+            /// and the disturbance estimate.
+            pub fn reset(&mut self) {
+                self.__mpc_iwork = [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)];
+                self.__mpc_have_prev = false;
+                self.__mpc_d_hat = [T::zero(); #nd_l];
+            }
+
+            /// The QP solver settings (iteration limit, tolerances, warm start).
+            pub fn settings_mut(&mut self) -> &mut ::mpc::__private::qp::QpSettings<T> {
+                &mut self.__mpc_settings
+            }
+
+            #set_ref
+            #set_out
+            #dist
+        }
+
+        #self_check
+    }
+}
+
+/// The optional `#[cfg(test)]` module: the condensed prediction Āx0 + B̄U (2.131) equals a
+/// step-by-step simulation of (2.112), and K x0 is a stationary point of the QP cost.
+fn self_check(name: &Ident, s: &MpcSynth) -> TokenStream {
+    let modname = format_ident!("__mpc_self_check_{}", name.to_string().to_lowercase());
+    let seed = s.indexing == Some(Indexing::Seed);
+    let first = if seed { quote!(0) } else { quote!(1) };
+    let (n, m, nh, nz) = (usz(s.n), usz(s.m), usz(s.horizon), usz(s.nz));
+    let sp = name.span();
+    let plain = !s.prestabilized && s.layout.iter().all(|l| l.is_none()) && s.ns == 0;
+    let stationary = plain.then(|| {
+        quote! {
+            #[test]
+            fn unconstrained_optimum_is_stationary() {
+                // H (K x0) + F_x x0 = 0 (2.135)–(2.136).
+                let x0: [f64; #n] = ::core::array::from_fn(|i| __mpc_rand(i as u64 + 77));
+                let nz = #nz;
+                for i in 0..nz {
+                    let mut g = 0.0;
+                    for j in 0..nz {
+                        let mut kj = 0.0;
+                        for l in 0..#n { kj += #name::K[j * #n + l] * x0[l]; }
+                        g += #name::H[i * nz + j] * kj;
+                    }
+                    for l in 0..#n { g += #name::F_X[i * #n + l] * x0[l]; }
+                    let scale = 1.0 + #name::H[i * nz + i].abs();
+                    assert!(g.abs() <= 1e-8 * scale, "gradient entry {} is {}", i, g);
+                }
+            }
+        }
+    });
+    quote_spanned! {sp=>
+        #[cfg(test)]
+        #[allow(non_snake_case, clippy::all)]
+        mod #modname {
+            use super::*;
+
+            fn __mpc_rand(seed: u64) -> f64 {
+                let mut z = seed.wrapping_add(0x9E3779B97F4A7C15);
+                z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+                z ^= z >> 31;
+                (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            }
+
+            #[test]
+            fn prediction_matches_simulation() {
+                // X = Ā x(0) + B̄ U (2.131) against x(k+1) = A x(k) + B u(k) (2.112).
+                let (n, m, nh) = (#n, #m, #nh);
+                let x0: [f64; #n] = ::core::array::from_fn(|i| __mpc_rand(i as u64));
+                let u: [f64; #nh * #m] = ::core::array::from_fn(|i| __mpc_rand(1000 + i as u64));
+                let mut x = x0;
+                let mut k = 0usize;
+                let first: usize = #first;
+                while k <= nh {
+                    if k >= first && k < first + nh {
+                        let row = k - first;
+                        for i in 0..n {
+                            let mut p = 0.0;
+                            for j in 0..n { p += #name::A_BAR[(row * n + i) * n + j] * x0[j]; }
+                            for j in 0..nh * m { p += #name::B_BAR[(row * n + i) * nh * m + j] * u[j]; }
+                            let tol = 1e-9 * (1.0 + x[i].abs());
+                            assert!((p - x[i]).abs() <= tol, "x({})[{}]: condensed {} vs simulated {}", k, i, p, x[i]);
+                        }
+                    }
+                    if k == nh { break; }
+                    let mut next = [0.0f64; #n];
+                    for i in 0..n {
+                        for j in 0..n { next[i] += #name::A[i * n + j] * x[j]; }
+                        for j in 0..m { next[i] += #name::B[i * m + j] * u[k * m + j]; }
+                    }
+                    x = next;
+                    k += 1;
+                }
+            }
+
+            #stationary
+        }
+    }
+}
+
+/// The model as written in the declaration (discrete or continuous).
+pub fn declared_source(decl: &MpcDecl) -> Option<(ModelSource, ModelSpans<'_>)> {
+    match &decl.model {
+        DeclModel::Discrete { a, b } => Some((
+            ModelSource::Discrete {
+                a: a.value.clone(),
+                b: b.value.clone(),
+            },
+            ModelSpans {
+                a: Some(&a.expr),
+                b: Some(&b.expr),
+            },
+        )),
+        DeclModel::Continuous { a_c, b_c, ts } => Some((
+            ModelSource::Continuous {
+                a_c: a_c.value.clone(),
+                b_c: b_c.value.clone(),
+                ts: ts.value,
+            },
+            ModelSpans {
+                a: Some(&a_c.expr),
+                b: Some(&b_c.expr),
+            },
+        )),
+        DeclModel::External { .. } => None,
+    }
+}
+
+/// Synthesises and emits a declaration whose model is written in it.
+pub fn emit_declared(cx: &Ctxt, decl: &MpcDecl, item: &syn::ItemStruct) -> Option<TokenStream> {
+    let (source, spans) = declared_source(decl)?;
+    let (a, b) = discretize(cx, decl, &source, &spans)?;
+    let s = smpc::synthesize(cx, decl, &a, &b, &spans)?;
+    Some(emit(decl, &s, item))
+}

@@ -1,0 +1,1043 @@
+//! Stage 3 for `#[linear_mpc]`: from a checked declaration and a discrete model, the QP data the
+//! controller solves at every step, all computed here at compile time in `f64` by the same
+//! `mpc_runtime` functions a parametric controller would call at run time.
+//!
+//! The construction, in the order of the code:
+//!
+//! 1. The state is augmented with the constant signals the cost and the prediction depend on:
+//!    x̃ = [x; x_r; u_r; e] (x_r, u_r with references, e = B d̂ with offset-free tracking), with
+//!    x_r, u_r, e held constant and x(k+1) = Ax + Bu + e. The stage cost
+//!    (x−x_r)ᵀQ(x−x_r) + (u−u_r)ᵀR(u−u_r) is then x̃ᵀQ̃x̃ + uᵀRu + 2x̃ᵀS̃u.
+//! 2. With prestabilisation, u = −K̃x̃ + v (K̃ = [K, −K, −I, 0], K the LQR gain): the closed loop
+//!    Ã − B̃K̃ is condensed, so H stays well conditioned for unstable plants.
+//! 3. Condensing (2.128)–(2.136) on the augmented model ([`mpc_runtime::condense`]): H and
+//!    F_p, with p = [x̃(0); u(−1)] the parameter vector of [`mpc_runtime::controller`].
+//! 4. Constraint rows: input bounds (2.115) as simple bounds (2.119) (rows with
+//!    prestabilisation), state/output bounds and rate bounds as rows W z ≤ v (2.118), the
+//!    terminal equality as G z = q (2.117); soft bounds get one slack per channel with an exact
+//!    (linear) penalty.
+//! 5. The solver's fixed data: L⁻¹ with H = LLᵀ, K_p = −H⁻¹F_p, and cond(H), refused above the
+//!    declared limit.
+
+use crate::parse::attr::Matrix;
+use crate::parse::ctxt::Ctxt;
+use crate::parse::mpc::{MpcDecl, Spanned, Terminal};
+use mpc_runtime::condense::{self, Indexing};
+use mpc_runtime::qp::NO_BOUND;
+use mpc_runtime::riccati;
+use nalgebra::DMatrix;
+use quote::ToTokens;
+
+/// Everything the emitter writes out: sizes, the model, the displayed matrices (2.131)–(2.136),
+/// and the data of [`mpc_runtime::controller::MpcData`]. Matrices are row-major.
+#[derive(Clone, Debug, Default)]
+pub struct MpcSynth {
+    /// States n.
+    pub n: usize,
+    /// Inputs m.
+    pub m: usize,
+    /// Outputs (rows of C), 0 without C.
+    pub ny: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Decision variables: N·m plus slacks.
+    pub nz: usize,
+    /// Slack variables.
+    pub ns: usize,
+    /// Parameter vector length.
+    pub np: usize,
+    /// Inequality rows.
+    pub m_in: usize,
+    /// Equality rows.
+    pub m_eq: usize,
+    /// Simple bounds present.
+    pub bounds: bool,
+    /// Indexing of A_BAR, B_BAR.
+    pub indexing: Option<Indexing>,
+    /// Discrete A (n×n).
+    pub a: Vec<f64>,
+    /// Discrete B (n×m).
+    pub b: Vec<f64>,
+    /// C (ny×n), empty without outputs.
+    pub c: Vec<f64>,
+    /// Ā of (2.132) for the plain model in the declared indexing.
+    pub a_bar: Vec<f64>,
+    /// B̄ of (2.132).
+    pub b_bar: Vec<f64>,
+    /// The QP Hessian (nz×nz).
+    pub h: Vec<f64>,
+    /// Inverse Cholesky factor of H.
+    pub linv: Vec<f64>,
+    /// F = F_p p + f0.
+    pub f_p: Vec<f64>,
+    /// Constant part of F.
+    pub f0: Vec<f64>,
+    /// z_unc = K_p p + k0.
+    pub k_p: Vec<f64>,
+    /// Constant part of z_unc.
+    pub k0: Vec<f64>,
+    /// W (m_in×nz).
+    pub w: Vec<f64>,
+    /// v_p (m_in×np).
+    pub v_p: Vec<f64>,
+    /// v0.
+    pub v0: Vec<f64>,
+    /// G (m_eq×nz).
+    pub g: Vec<f64>,
+    /// q_p (m_eq×np).
+    pub q_p: Vec<f64>,
+    /// q0.
+    pub q0: Vec<f64>,
+    /// Lower simple bounds (nz), empty without.
+    pub lb: Vec<f64>,
+    /// Upper simple bounds.
+    pub ub: Vec<f64>,
+    /// U = T_z z + T_p p (empty: identity).
+    pub t_z: Vec<f64>,
+    /// T_p.
+    pub t_p: Vec<f64>,
+    /// Input bounds (±1e30 = none).
+    pub u_min: Vec<f64>,
+    /// Upper input bounds.
+    pub u_max: Vec<f64>,
+    /// Rate bounds (empty without).
+    pub du_min: Vec<f64>,
+    /// Upper rate bounds.
+    pub du_max: Vec<f64>,
+    /// Observer gain (m×n), empty without offset-free tracking.
+    pub l_obs: Vec<f64>,
+    /// Target map ((n+m)×(m+ny)), empty without output tracking.
+    pub m_target: Vec<f64>,
+    /// Offsets of x_r, u_r, e, u(−1) in p.
+    pub layout: [Option<usize>; 4],
+    /// Terminal weight used.
+    pub p_term: Vec<f64>,
+    /// LQR gain K (m×n), when computed.
+    pub k_lqr: Vec<f64>,
+    /// cond(H) (2-norm).
+    pub cond_h: f64,
+    /// Initial references.
+    pub x_ref0: Vec<f64>,
+    /// Initial input reference.
+    pub u_ref0: Vec<f64>,
+    /// Initial output reference.
+    pub y_ref0: Vec<f64>,
+    /// Whether the initial reference is an output reference.
+    pub output_tracking0: bool,
+    /// QP iteration limit.
+    pub max_iterations: Option<u32>,
+    /// Prestabilised.
+    pub prestabilized: bool,
+    /// Offset-free tracking.
+    pub offset_free: bool,
+}
+
+fn dm(m: &Matrix) -> DMatrix<f64> {
+    DMatrix::from_row_slice(m.rows, m.cols, &m.data)
+}
+
+fn rows_of(m: &DMatrix<f64>) -> Vec<f64> {
+    let mut v = Vec::with_capacity(m.nrows() * m.ncols());
+    for i in 0..m.nrows() {
+        for j in 0..m.ncols() {
+            v.push(m[(i, j)]);
+        }
+    }
+    v
+}
+
+fn eig_range(m: &DMatrix<f64>) -> (f64, f64) {
+    let e = m.clone().symmetric_eigen().eigenvalues;
+    let lo = e.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = e.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi)
+}
+
+fn is_symmetric(m: &DMatrix<f64>) -> bool {
+    let s = m.amax().max(1e-300);
+    (m - m.transpose()).amax() <= 1e-12 * s
+}
+
+/// Where an error about the model lands: the user's matrix, or the attribute.
+pub struct ModelSpans<'a> {
+    /// Tokens of A (or A_c), if the user wrote them here.
+    pub a: Option<&'a dyn ToTokens>,
+    /// Tokens of B (or B_c).
+    pub b: Option<&'a dyn ToTokens>,
+}
+
+fn err_at(cx: &Ctxt, at: Option<&dyn ToTokens>, span: proc_macro2::Span, msg: String) {
+    match at {
+        Some(t) => cx.error_spanned_by(t.to_token_stream(), msg),
+        None => cx.error_at(span, msg),
+    }
+}
+
+/// Checks the shapes of A and B (before ZOH or condensing). Returns (n, m) when usable.
+pub fn check_model(
+    cx: &Ctxt,
+    decl_span: proc_macro2::Span,
+    spans: &ModelSpans<'_>,
+    a: &Matrix,
+    b: &Matrix,
+    names: (&str, &str),
+) -> Option<(usize, usize)> {
+    let (an, bn) = names;
+    let mut ok = true;
+    if a.rows == 0 || a.rows != a.cols {
+        err_at(
+            cx,
+            spans.a,
+            decl_span,
+            format!(
+                "{an} must be square (n×n for n states), but it is {}×{}",
+                a.rows, a.cols
+            ),
+        );
+        ok = false;
+    }
+    if b.rows != a.rows {
+        err_at(
+            cx,
+            spans.b,
+            decl_span,
+            format!(
+                "{bn} has {} rows but {an} has {}: {bn} needs one row per state (n×m)",
+                b.rows, a.rows
+            ),
+        );
+        ok = false;
+    } else if b.cols == 0 {
+        err_at(
+            cx,
+            spans.b,
+            decl_span,
+            format!("{bn} needs at least one column (input)"),
+        );
+        ok = false;
+    }
+    ok.then_some((a.rows, b.cols))
+}
+
+fn check_len(cx: &Ctxt, v: &Option<Spanned<Vec<f64>>>, len: usize, what: &str, per: &str) {
+    if let Some(s) = v
+        && s.value.len() != len
+    {
+        cx.error_spanned_by(
+            &s.expr,
+            format!(
+                "{what} has {} entries, but there {} {len} {per}",
+                s.value.len(),
+                if len == 1 { "is" } else { "are" }
+            ),
+        );
+    }
+}
+
+fn vec_or(v: &Option<Spanned<Vec<f64>>>, len: usize, default: f64) -> Vec<f64> {
+    v.as_ref()
+        .map(|s| s.value.clone())
+        .filter(|x| x.len() == len)
+        .unwrap_or_else(|| vec![default; len])
+}
+
+fn bounded(b: f64) -> bool {
+    b.is_finite() && b.abs() < NO_BOUND
+}
+
+fn check_order(
+    cx: &Ctxt,
+    lo: &Option<Spanned<Vec<f64>>>,
+    hi: &Option<Spanned<Vec<f64>>>,
+    what: &str,
+) {
+    if let (Some(l), Some(h)) = (lo, hi) {
+        for (i, (a, b)) in l.value.iter().zip(&h.value).enumerate() {
+            if a > b {
+                cx.error_spanned_by(
+                    &l.expr,
+                    format!(
+                        "{what} lower bound {i} ({a}) is above its upper bound ({b}): no input sequence can satisfy it"
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// Synthesises the QP data. `a`, `b` are the discrete model (2.112). Errors go to `cx`
+/// spanned on the declaration's tokens; `None` when nothing can be emitted.
+pub fn synthesize(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    a_m: &Matrix,
+    b_m: &Matrix,
+    spans: &ModelSpans<'_>,
+) -> Option<MpcSynth> {
+    let (n, m) = check_model(cx, decl.span, spans, a_m, b_m, ("A", "B"))?;
+    if a_m.data.iter().chain(&b_m.data).any(|v| !v.is_finite()) {
+        err_at(
+            cx,
+            spans.a,
+            decl.span,
+            "the model has a non-finite entry".into(),
+        );
+        return None;
+    }
+    let nh = decl.horizon.value;
+    let a = dm(a_m);
+    let b = dm(b_m);
+    let mut bad = false;
+    // Weights.
+    let q = dm(&decl.q.value);
+    if q.nrows() != n || q.ncols() != n {
+        cx.error_spanned_by(
+            &decl.q.expr,
+            format!(
+                "Q must be {n}×{n} (one row and column per state), but it is {}×{}",
+                q.nrows(),
+                q.ncols()
+            ),
+        );
+        bad = true;
+    } else if !is_symmetric(&q) {
+        cx.error_spanned_by(&decl.q.expr, "Q must be symmetric");
+        bad = true;
+    } else {
+        let (lo, hi) = eig_range(&q);
+        if lo < -1e-12 * hi.abs().max(1.0) {
+            cx.error_spanned_by(
+                &decl.q.expr,
+                format!("Q must be positive semidefinite, but it has the eigenvalue {lo:.3e}"),
+            );
+            bad = true;
+        }
+    }
+    let r = dm(&decl.r.value);
+    if r.nrows() != m || r.ncols() != m {
+        cx.error_spanned_by(
+            &decl.r.expr,
+            format!(
+                "R must be {m}×{m} (one row and column per input), but it is {}×{}",
+                r.nrows(),
+                r.ncols()
+            ),
+        );
+        bad = true;
+    } else if !is_symmetric(&r) {
+        cx.error_spanned_by(&decl.r.expr, "R must be symmetric");
+        bad = true;
+    } else {
+        let (lo, hi) = eig_range(&r);
+        if lo <= 1e-12 * hi.abs().max(1e-300) || lo <= 0.0 {
+            cx.error_spanned_by(
+                &decl.r.expr,
+                format!(
+                    "R must be positive definite (the QP Hessian H = 2(B̄ᵀQ̄B̄ + R̄) needs it), but its smallest eigenvalue is {lo:.3e}"
+                ),
+            );
+            bad = true;
+        }
+    }
+    let c = decl.c.as_ref().map(|s| dm(&s.value));
+    let ny = c.as_ref().map_or(0, |c| c.nrows());
+    if let (Some(cm), Some(cs)) = (&c, &decl.c)
+        && cm.ncols() != n
+    {
+        cx.error_spanned_by(
+            &cs.expr,
+            format!(
+                "C must have one column per state ({n}), but it has {}",
+                cm.ncols()
+            ),
+        );
+        bad = true;
+    }
+    check_len(cx, &decl.u_min, m, "`u_min`", "inputs");
+    check_len(cx, &decl.u_max, m, "`u_max`", "inputs");
+    check_len(cx, &decl.du_min, m, "`du_min`", "inputs");
+    check_len(cx, &decl.du_max, m, "`du_max`", "inputs");
+    check_len(cx, &decl.x_min, n, "`x_min`", "states");
+    check_len(cx, &decl.x_max, n, "`x_max`", "states");
+    check_len(cx, &decl.x_ref, n, "`x_ref`", "states");
+    check_len(cx, &decl.u_ref, m, "`u_ref`", "inputs");
+    for (v, name) in [
+        (&decl.y_min, "`y_min`"),
+        (&decl.y_max, "`y_max`"),
+        (&decl.y_ref, "`y_ref`"),
+    ] {
+        if let Some(s) = v {
+            if c.is_none() {
+                cx.error_spanned_by(
+                    &s.expr,
+                    format!("{name} needs the output matrix `c = [[…]]` (y = Cx)"),
+                );
+                bad = true;
+            } else {
+                check_len(cx, v, ny, name, "outputs (rows of C)");
+            }
+        }
+    }
+    check_order(cx, &decl.u_min, &decl.u_max, "input");
+    check_order(cx, &decl.x_min, &decl.x_max, "state");
+    check_order(cx, &decl.y_min, &decl.y_max, "output");
+    check_order(cx, &decl.du_min, &decl.du_max, "input-rate");
+    if let Some(s) = &decl.du_min
+        && s.value.iter().any(|v| *v > 0.0)
+    {
+        cx.error_spanned_by(
+            &s.expr,
+            "`du_min` must be ≤ 0, or holding the input constant is infeasible",
+        );
+    }
+    if let Some(s) = &decl.du_max
+        && s.value.iter().any(|v| *v < 0.0)
+    {
+        cx.error_spanned_by(
+            &s.expr,
+            "`du_max` must be ≥ 0, or holding the input constant is infeasible",
+        );
+    }
+    if decl.du_min.is_some() != decl.du_max.is_some() {
+        let s = decl
+            .du_min
+            .as_ref()
+            .or(decl.du_max.as_ref())
+            .map(|s| &s.expr);
+        if let Some(e) = s {
+            cx.error_spanned_by(
+                e,
+                "give both `du_min` and `du_max` (use ±1e30 for a side without bound)",
+            );
+        }
+    }
+    if let Some(of) = &decl.offset_free {
+        if c.is_none() {
+            cx.error_spanned_by(
+                of,
+                "offset-free tracking needs the tracked outputs: give `c = [[…]]` with one row per input and `y_ref = […]`",
+            );
+            bad = true;
+        } else if ny != m {
+            cx.error_spanned_by(
+                of,
+                format!("offset-free tracking needs as many tracked outputs as inputs, but C has {ny} rows and there are {m} inputs"),
+            );
+            bad = true;
+        }
+    }
+    if let Some(yr) = &decl.y_ref
+        && c.is_some()
+        && ny != m
+    {
+        cx.error_spanned_by(
+            &yr.expr,
+            format!(
+                "an output reference needs as many outputs as inputs to define the steady state (C has {ny} rows, {m} inputs); give `x_ref`/`u_ref` instead"
+            ),
+        );
+        bad = true;
+    }
+    let soft = decl.soft.as_ref().map(|s| s.value);
+    let has_state_bounds = decl.x_min.is_some()
+        || decl.x_max.is_some()
+        || decl.y_min.is_some()
+        || decl.y_max.is_some();
+    if let Some(s) = &decl.soft
+        && !has_state_bounds
+    {
+        cx.error_spanned_by(&s.expr, "soft constraints soften state or output bounds, but none is declared (`x_min`, `x_max`, `y_min`, `y_max`)");
+        bad = true;
+    }
+    if bad || cx.has_errors() {
+        return None;
+    }
+
+    // Terminal weight and LQR gain.
+    let need_lqr = decl.terminal == Terminal::Riccati || decl.prestabilize.is_some();
+    let (mut p_riccati, mut k_lqr) = (None, None);
+    if need_lqr {
+        let mut pv = vec![0.0; n * n];
+        let mut kv = vec![0.0; m * n];
+        let mut work = vec![0.0; riccati::dare_work_len(n, m)];
+        let qv = rows_of(&q);
+        let rv = rows_of(&r);
+        match riccati::dare(
+            &a_m.data, &b_m.data, &qv, &rv, n, m, &mut pv, &mut kv, &mut work,
+        ) {
+            Ok(()) => {
+                p_riccati = Some(DMatrix::from_row_slice(n, n, &pv));
+                k_lqr = Some(DMatrix::from_row_slice(m, n, &kv));
+            }
+            Err(e) => {
+                let msg = format!(
+                    "the discrete Riccati equation has no stabilising solution ({e}); give `p = [[…]]` or `terminal = none`"
+                );
+                match (&decl.prestabilize, &decl.terminal_expr) {
+                    (Some(ps), _) => cx.error_spanned_by(ps, msg),
+                    (None, Some(t)) => cx.error_spanned_by(t, msg),
+                    (None, None) => cx.error_at(decl.span, msg),
+                }
+                return None;
+            }
+        }
+    }
+    let (p_term, indexing) = match &decl.terminal {
+        Terminal::Riccati => (p_riccati.clone(), Indexing::Terminal),
+        Terminal::None => (None, Indexing::Seed),
+        Terminal::Equality => (None, Indexing::Terminal),
+        Terminal::Given(pm) => {
+            let p = dm(pm);
+            let e = decl.terminal_expr.as_ref();
+            if p.nrows() != n || p.ncols() != n {
+                if let Some(e) = e {
+                    cx.error_spanned_by(
+                        e,
+                        format!("P must be {n}×{n}, but it is {}×{}", p.nrows(), p.ncols()),
+                    );
+                }
+                return None;
+            }
+            let (lo, hi) = eig_range(&p);
+            if !is_symmetric(&p) || lo < -1e-12 * hi.abs().max(1.0) {
+                if let Some(e) = e {
+                    cx.error_spanned_by(e, format!("P must be symmetric positive semidefinite (smallest eigenvalue {lo:.3e})"));
+                }
+                return None;
+            }
+            (Some(p), Indexing::Terminal)
+        }
+    };
+
+    // 1. Augmented model x̃ = [x; x_r; u_r; e].
+    let tracking = decl.tracking
+        || decl.x_ref.is_some()
+        || decl.u_ref.is_some()
+        || decl.y_ref.is_some()
+        || decl.offset_free.is_some();
+    let offset_free = decl.offset_free.is_some();
+    let (ox_r, ou_r) = (n, 2 * n);
+    let oe = if tracking { 2 * n + m } else { n };
+    let na = if tracking { 2 * n + m } else { n } + if offset_free { n } else { 0 };
+    let mut at = DMatrix::<f64>::zeros(na, na);
+    let mut bt = DMatrix::<f64>::zeros(na, m);
+    let mut qt = DMatrix::<f64>::zeros(na, na);
+    let mut st = DMatrix::<f64>::zeros(na, m);
+    let mut pt = p_term.as_ref().map(|_| DMatrix::<f64>::zeros(na, na));
+    at.view_mut((0, 0), (n, n)).copy_from(&a);
+    bt.view_mut((0, 0), (n, m)).copy_from(&b);
+    qt.view_mut((0, 0), (n, n)).copy_from(&q);
+    if let (Some(pt), Some(p)) = (pt.as_mut(), &p_term) {
+        pt.view_mut((0, 0), (n, n)).copy_from(p);
+    }
+    if tracking {
+        for i in 0..n + m {
+            at[(n + i, n + i)] = 1.0;
+        }
+        qt.view_mut((0, ox_r), (n, n)).copy_from(&(-&q));
+        qt.view_mut((ox_r, 0), (n, n)).copy_from(&(-&q));
+        qt.view_mut((ox_r, ox_r), (n, n)).copy_from(&q);
+        qt.view_mut((ou_r, ou_r), (m, m)).copy_from(&r);
+        st.view_mut((ou_r, 0), (m, m)).copy_from(&(-&r));
+        if let (Some(pt), Some(p)) = (pt.as_mut(), &p_term) {
+            pt.view_mut((0, ox_r), (n, n)).copy_from(&(-p));
+            pt.view_mut((ox_r, 0), (n, n)).copy_from(&(-p));
+            pt.view_mut((ox_r, ox_r), (n, n)).copy_from(p);
+        }
+    }
+    if offset_free {
+        for i in 0..n {
+            at[(i, oe + i)] = 1.0;
+            at[(oe + i, oe + i)] = 1.0;
+        }
+    }
+    // 2. Prestabilisation u = −K̃x̃ + v.
+    let mut kt = DMatrix::<f64>::zeros(m, na);
+    if decl.prestabilize.is_some() {
+        let k = k_lqr.as_ref().expect("LQR gain computed above");
+        kt.view_mut((0, 0), (m, n)).copy_from(k);
+        if tracking {
+            kt.view_mut((0, ox_r), (m, n)).copy_from(&(-k));
+            for i in 0..m {
+                kt[(i, ou_r + i)] = -1.0;
+            }
+        }
+    }
+    let prestab = decl.prestabilize.is_some();
+    let acl = &at - &bt * &kt;
+    let qcl = &qt + kt.transpose() * &r * &kt - &st * &kt - kt.transpose() * st.transpose();
+    let scl = &st - kt.transpose() * &r;
+    let qcl = (&qcl + qcl.transpose()) * 0.5;
+
+    // 3. Condensing.
+    let (nn, nm) = (nh * na, nh * m);
+    let (mut sx, mut su) = (vec![0.0; nn * na], vec![0.0; nn * nm]);
+    let acl_v = rows_of(&acl);
+    let bt_v = rows_of(&bt);
+    if let Err(e) = condense::prediction(&acl_v, &bt_v, na, m, nh, &mut sx, &mut su) {
+        cx.error_spanned_by(
+            &decl.horizon.expr,
+            format!("the prediction over this horizon overflows ({e}): the model is too unstable for N = {nh}; use `prestabilize = true` or a shorter horizon"),
+        );
+        return None;
+    }
+    let (mut hv, mut fv) = (vec![0.0; nm * nm], vec![0.0; nm * na]);
+    let mut work = vec![0.0; condense::cost_work_len(na, m, nh)];
+    let qcl_v = rows_of(&qcl);
+    let r_v = rows_of(&r);
+    let s_v = rows_of(&scl);
+    let p_v = pt.as_ref().map(rows_of);
+    let has_cross = tracking || prestab;
+    if let Err(e) = condense::cost(
+        &sx,
+        &su,
+        &qcl_v,
+        &r_v,
+        has_cross.then_some(&s_v[..]),
+        p_v.as_deref(),
+        na,
+        m,
+        nh,
+        &mut hv,
+        &mut fv,
+        &mut work,
+    ) {
+        cx.error_spanned_by(&decl.horizon.expr, format!("condensing failed: {e}"));
+        return None;
+    }
+    let sxm = DMatrix::from_row_slice(nn, na, &sx);
+    let sum = DMatrix::from_row_slice(nn, nm, &su);
+    // U = T_z v + T_p x̃0.
+    let (tz, tp) = if prestab {
+        let mut tz = DMatrix::<f64>::identity(nm, nm);
+        let mut tp = DMatrix::<f64>::zeros(nm, na);
+        tp.view_mut((0, 0), (m, na)).copy_from(&(-&kt));
+        for k in 1..nh {
+            let sxk = sxm.view(((k - 1) * na, 0), (na, na));
+            let suk = sum.view(((k - 1) * na, 0), (na, nm));
+            tp.view_mut((k * m, 0), (m, na)).copy_from(&(-&kt * sxk));
+            let mut blk = tz.view((k * m, 0), (m, nm)).clone_owned();
+            blk -= &kt * suk;
+            tz.view_mut((k * m, 0), (m, nm)).copy_from(&blk);
+        }
+        (tz, tp)
+    } else {
+        (DMatrix::identity(nm, nm), DMatrix::zeros(nm, na))
+    };
+
+    // 4. Constraints. Rows accumulate as (W in v, V in x̃0, V in u(−1), v0, soft channel).
+    let rate = decl.du_min.is_some() && decl.du_max.is_some();
+    let np = na + if rate { m } else { 0 };
+    let u_min = vec_or(&decl.u_min, m, -NO_BOUND);
+    let u_max = vec_or(&decl.u_max, m, NO_BOUND);
+    struct Rows {
+        w: Vec<Vec<f64>>,
+        vp: Vec<Vec<f64>>,
+        v0: Vec<f64>,
+        slack: Vec<Option<usize>>,
+    }
+    let mut rows = Rows {
+        w: vec![],
+        vp: vec![],
+        v0: vec![],
+        slack: vec![],
+    };
+    // U-space rows (W_U U ≤ v0 + V_x x̃0 + V_u u(−1)) mapped through U = T_z v + T_p x̃0.
+    let push_u_rows = |rows: &mut Rows,
+                       wu: &DMatrix<f64>,
+                       v0: &[f64],
+                       vx: &DMatrix<f64>,
+                       vu: Option<&DMatrix<f64>>,
+                       slack: &[Option<usize>]| {
+        let wz = wu * &tz;
+        let vxz = vx - wu * &tp;
+        for i in 0..wu.nrows() {
+            rows.w.push(wz.row(i).iter().cloned().collect());
+            let mut vp: Vec<f64> = vxz.row(i).iter().cloned().collect();
+            if rate {
+                match vu {
+                    Some(vu) => vp.extend(vu.row(i).iter().cloned()),
+                    None => vp.extend(std::iter::repeat_n(0.0, m)),
+                }
+            }
+            rows.vp.push(vp);
+            rows.v0.push(v0[i]);
+            rows.slack.push(slack[i]);
+        }
+    };
+    let mut lb = Vec::new();
+    let mut ub = Vec::new();
+    let input_bounded = u_min.iter().chain(&u_max).any(|v| bounded(*v));
+    if input_bounded && prestab {
+        // u_min ≤ u(k) ≤ u_max as rows in U.
+        let mut wu = Vec::new();
+        let mut v0 = Vec::new();
+        for k in 0..nh {
+            for j in 0..m {
+                for (upper, bnd) in [(true, u_max[j]), (false, u_min[j])] {
+                    if bounded(bnd) {
+                        let mut row = vec![0.0; nm];
+                        row[k * m + j] = if upper { 1.0 } else { -1.0 };
+                        wu.push(row);
+                        v0.push(if upper { bnd } else { -bnd });
+                    }
+                }
+            }
+        }
+        let wum = DMatrix::from_fn(wu.len(), nm, |i, j| wu[i][j]);
+        let none = vec![None; wu.len()];
+        push_u_rows(
+            &mut rows,
+            &wum,
+            &v0,
+            &DMatrix::zeros(wu.len(), na),
+            None,
+            &none,
+        );
+    }
+    // State and output bounds at k = 1..N (seed indexing: 1..N−1), soft channels numbered.
+    let stages = if indexing == Indexing::Seed {
+        nh - 1
+    } else {
+        nh
+    };
+    let mut ns = 0usize;
+    let add_output_bounds =
+        |rows: &mut Rows, cmat: &DMatrix<f64>, lo: &[f64], hi: &[f64], ns: &mut usize| {
+            let ny = cmat.nrows();
+            let mut ct = DMatrix::<f64>::zeros(ny, na);
+            ct.view_mut((0, 0), (ny, n)).copy_from(cmat);
+            let ct_v = rows_of(&ct);
+            let count = condense::count_bound_rows(lo, hi, stages);
+            if count == 0 {
+                return;
+            }
+            let (mut w, mut v0, mut vx) = (
+                vec![0.0; count * nm],
+                vec![0.0; count],
+                vec![0.0; count * na],
+            );
+            let got = condense::bound_rows(
+                &sx, &su, &ct_v, None, lo, hi, ny, na, m, nh, 1, stages, &mut w, &mut v0, &mut vx,
+            )
+            .expect("sizes computed above");
+            debug_assert_eq!(got, count);
+            // Channel of each row, in the order bound_rows writes them; one slack per channel.
+            let mut ids = vec![None; ny];
+            if soft.is_some() {
+                for (i, id) in ids.iter_mut().enumerate() {
+                    if bounded(lo[i]) || bounded(hi[i]) {
+                        *id = Some(*ns);
+                        *ns += 1;
+                    }
+                }
+            }
+            let mut chan = Vec::with_capacity(count);
+            for _ in 0..stages {
+                for i in 0..ny {
+                    for bnd in [hi[i], lo[i]] {
+                        if bounded(bnd) {
+                            chan.push(ids[i]);
+                        }
+                    }
+                }
+            }
+            let wm = DMatrix::from_row_slice(count, nm, &w);
+            let vxm = DMatrix::from_row_slice(count, na, &vx);
+            push_u_rows(rows, &wm, &v0, &vxm, None, &chan);
+        };
+    if decl.x_min.is_some() || decl.x_max.is_some() {
+        let lo = vec_or(&decl.x_min, n, -NO_BOUND);
+        let hi = vec_or(&decl.x_max, n, NO_BOUND);
+        add_output_bounds(&mut rows, &DMatrix::identity(n, n), &lo, &hi, &mut ns);
+    }
+    if let Some(cm) = &c
+        && (decl.y_min.is_some() || decl.y_max.is_some())
+    {
+        let lo = vec_or(&decl.y_min, ny, -NO_BOUND);
+        let hi = vec_or(&decl.y_max, ny, NO_BOUND);
+        add_output_bounds(&mut rows, cm, &lo, &hi, &mut ns);
+    }
+    let du_min = if rate {
+        vec_or(&decl.du_min, m, -NO_BOUND)
+    } else {
+        vec![]
+    };
+    let du_max = if rate {
+        vec_or(&decl.du_max, m, NO_BOUND)
+    } else {
+        vec![]
+    };
+    if rate {
+        let count = condense::count_rate_rows(&du_min, &du_max, nh);
+        let (mut w, mut v0, mut vu) = (
+            vec![0.0; count * nm],
+            vec![0.0; count],
+            vec![0.0; count * m],
+        );
+        condense::rate_rows(&du_min, &du_max, m, nh, &mut w, &mut v0, &mut vu)
+            .expect("sizes computed above");
+        let wm = DMatrix::from_row_slice(count, nm, &w);
+        let vum = DMatrix::from_row_slice(count, m, &vu);
+        push_u_rows(
+            &mut rows,
+            &wm,
+            &v0,
+            &DMatrix::zeros(count, na),
+            Some(&vum),
+            &vec![None; count],
+        );
+    }
+    let nz = nm + ns;
+    // Simple bounds on z: the inputs (without prestabilisation) and the slacks.
+    let bounds = (input_bounded && !prestab) || ns > 0;
+    if bounds {
+        for _ in 0..nh {
+            for j in 0..m {
+                lb.push(if prestab { -NO_BOUND } else { u_min[j] });
+                ub.push(if prestab { NO_BOUND } else { u_max[j] });
+            }
+        }
+        for _ in 0..ns {
+            lb.push(0.0);
+            ub.push(NO_BOUND);
+        }
+    }
+    // Terminal equality x(N) = x_r (2.117).
+    let (mut g, mut q_p, mut q0) = (Vec::new(), Vec::new(), Vec::new());
+    let mut m_eq = 0;
+    if decl.terminal == Terminal::Equality {
+        let mut ceq = DMatrix::<f64>::zeros(n, na);
+        ceq.view_mut((0, 0), (n, n))
+            .copy_from(&DMatrix::identity(n, n));
+        if tracking {
+            ceq.view_mut((0, ox_r), (n, n))
+                .copy_from(&(-DMatrix::<f64>::identity(n, n)));
+        }
+        let gu = &ceq * sum.view(((nh - 1) * na, 0), (na, nm));
+        let qx = -(&ceq * sxm.view(((nh - 1) * na, 0), (na, na)));
+        let gz = &gu * &tz;
+        let qxz = qx - &gu * &tp;
+        for i in 0..n {
+            let mut row: Vec<f64> = gz.row(i).iter().cloned().collect();
+            row.extend(std::iter::repeat_n(0.0, nz - nm));
+            g.extend(row);
+            let mut qr: Vec<f64> = qxz.row(i).iter().cloned().collect();
+            if rate {
+                qr.extend(std::iter::repeat_n(0.0, m));
+            }
+            q_p.extend(qr);
+            q0.push(0.0);
+        }
+        m_eq = n;
+    }
+    let m_in = rows.w.len();
+    let mut w = Vec::with_capacity(m_in * nz);
+    let mut v_p = Vec::with_capacity(m_in * np);
+    for i in 0..m_in {
+        w.extend(&rows.w[i]);
+        for s in 0..ns {
+            w.push(if rows.slack[i] == Some(s) { -1.0 } else { 0.0 });
+        }
+        v_p.extend(&rows.vp[i]);
+    }
+    let v0 = rows.v0;
+
+    // 5. The QP: H, F_p, f0, factor, unconstrained map, condition number.
+    let mut h = DMatrix::<f64>::zeros(nz, nz);
+    h.view_mut((0, 0), (nm, nm))
+        .copy_from(&DMatrix::from_row_slice(nm, nm, &hv));
+    let (rho, wq) = soft.unwrap_or((0.0, 1.0));
+    for s in 0..ns {
+        h[(nm + s, nm + s)] = 2.0 * wq;
+    }
+    let h = (&h + h.transpose()) * 0.5;
+    let mut f_p = DMatrix::<f64>::zeros(nz, np);
+    f_p.view_mut((0, 0), (nm, na))
+        .copy_from(&DMatrix::from_row_slice(nm, na, &fv));
+    let mut f0 = vec![0.0; nz];
+    for s in 0..ns {
+        f0[nm + s] = rho;
+    }
+    let (lo, hi) = eig_range(&h);
+    let cond_h = if lo > 0.0 { hi / lo } else { f64::INFINITY };
+    if cond_h.is_nan() || cond_h > decl.max_condition {
+        let rho_a = a
+            .clone()
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max);
+        let hint = if prestab {
+            "reduce the horizon or rescale the model".to_string()
+        } else {
+            format!(
+                "the open loop has spectral radius {rho_a:.4} so A^N dominates the prediction; use `prestabilize = true` (u = −Kx + v, K the LQR gain) or a shorter horizon"
+            )
+        };
+        cx.error_spanned_by(
+            &decl.horizon.expr,
+            format!(
+                "the condensed QP is too ill-conditioned at horizon {nh}: cond(H) = {cond_h:.3e} exceeds {:.1e} (`max_condition`); {hint}",
+                decl.max_condition
+            ),
+        );
+        return None;
+    }
+    let h_v = rows_of(&h);
+    let mut linv = vec![0.0; nz * nz];
+    if let Err(e) = mpc_runtime::qp::dense::inverse_factor(&h_v, nz, &mut linv) {
+        cx.error_spanned_by(
+            &decl.r.expr,
+            format!("the QP Hessian H cannot be factored: {e}"),
+        );
+        return None;
+    }
+    let hinv = match h.clone().cholesky() {
+        Some(ch) => ch.inverse(),
+        None => {
+            cx.error_spanned_by(&decl.r.expr, "the QP Hessian H is not positive definite");
+            return None;
+        }
+    };
+    let k_p = -(&hinv * &f_p);
+    let k0 = -(&hinv * nalgebra::DVector::from_vec(f0.clone()));
+
+    // Offset-free observer and steady-state targets.
+    let mut l_obs = Vec::new();
+    if offset_free {
+        // Kalman gain for d(k+1) = d(k), ν = B d + noise (dual Riccati with A = I, C = B).
+        let bt_m = b.transpose();
+        let rvn = (b.norm_squared() / m as f64).max(1e-300);
+        let (mut pd, mut kd) = (vec![0.0; m * m], vec![0.0; n * m]);
+        let mut work = vec![0.0; riccati::dare_work_len(m, n)];
+        let eye_m = rows_of(&DMatrix::<f64>::identity(m, m));
+        let rv = rows_of(&(DMatrix::<f64>::identity(n, n) * rvn));
+        if riccati::dare(
+            &eye_m,
+            &rows_of(&bt_m),
+            &eye_m,
+            &rv,
+            m,
+            n,
+            &mut pd,
+            &mut kd,
+            &mut work,
+        )
+        .is_err()
+        {
+            cx.error_spanned_by(decl.offset_free.as_ref().unwrap(), "the disturbance observer cannot be designed: B has a zero column, so that input's disturbance is not observable");
+            return None;
+        }
+        let kdm = DMatrix::from_row_slice(n, m, &kd);
+        l_obs = rows_of(&kdm.transpose());
+    }
+    let mut m_target = Vec::new();
+    if let Some(cm) = &c
+        && ny == m
+        && (decl.y_ref.is_some() || offset_free)
+    {
+        let mut lhs = DMatrix::<f64>::zeros(n + m, n + m);
+        lhs.view_mut((0, 0), (n, n))
+            .copy_from(&(DMatrix::identity(n, n) - &a));
+        lhs.view_mut((0, n), (n, m)).copy_from(&(-&b));
+        lhs.view_mut((n, 0), (m, n)).copy_from(cm);
+        let mut rhs = DMatrix::<f64>::zeros(n + m, m + ny);
+        rhs.view_mut((0, 0), (n, m)).copy_from(&b);
+        rhs.view_mut((n, m), (ny, ny))
+            .copy_from(&DMatrix::identity(ny, ny));
+        let lu = lhs.clone().full_piv_lu();
+        let sv = lhs.clone().singular_values();
+        let smin = sv.iter().cloned().fold(f64::INFINITY, f64::min);
+        let smax = sv.iter().cloned().fold(0.0, f64::max);
+        match lu.solve(&rhs) {
+            Some(mt) if smin > 1e-10 * smax => m_target = rows_of(&mt),
+            _ => {
+                cx.error_spanned_by(
+                    &decl.c.as_ref().unwrap().expr,
+                    "the steady-state target system [[I − A, −B], [C, 0]] is singular: these outputs cannot be held at an arbitrary reference by a constant input (e.g. the plant has a zero at z = 1)",
+                );
+                return None;
+            }
+        }
+    }
+
+    // Displayed matrices of the plain model (2.131)–(2.132).
+    let (mut sx0, mut su0) = (vec![0.0; nh * n * n], vec![0.0; nh * n * nm]);
+    let _ = condense::prediction(&a_m.data, &b_m.data, n, m, nh, &mut sx0, &mut su0);
+    let (mut a_bar, mut b_bar) = (vec![0.0; nh * n * n], vec![0.0; nh * n * nm]);
+    let _ = condense::condensed_ab(&sx0, &su0, n, m, nh, indexing, &mut a_bar, &mut b_bar);
+
+    let layout = [
+        tracking.then_some(ox_r),
+        tracking.then_some(ou_r),
+        offset_free.then_some(oe),
+        rate.then_some(na),
+    ];
+    let x_ref0 = vec_or(&decl.x_ref, n, 0.0);
+    let u_ref0 = vec_or(&decl.u_ref, m, 0.0);
+    let y_ref0 = vec_or(&decl.y_ref, ny, 0.0);
+    let mut tz_z = Vec::new();
+    let mut tp_p = Vec::new();
+    if prestab {
+        for i in 0..nm {
+            tz_z.extend(tz.row(i).iter().cloned());
+            tz_z.extend(std::iter::repeat_n(0.0, nz - nm));
+            tp_p.extend(tp.row(i).iter().cloned());
+            if rate {
+                tp_p.extend(std::iter::repeat_n(0.0, m));
+            }
+        }
+    }
+    Some(MpcSynth {
+        n,
+        m,
+        ny,
+        horizon: nh,
+        nz,
+        ns,
+        np,
+        m_in,
+        m_eq,
+        bounds,
+        indexing: Some(indexing),
+        a: a_m.data.clone(),
+        b: b_m.data.clone(),
+        c: c.as_ref().map(rows_of).unwrap_or_default(),
+        a_bar,
+        b_bar,
+        h: h_v,
+        linv,
+        f_p: rows_of(&f_p),
+        f0,
+        k_p: rows_of(&k_p),
+        k0: k0.iter().cloned().collect(),
+        w,
+        v_p,
+        v0,
+        g,
+        q_p,
+        q0,
+        lb,
+        ub,
+        t_z: tz_z,
+        t_p: tp_p,
+        u_min,
+        u_max,
+        du_min,
+        du_max,
+        l_obs,
+        m_target,
+        layout,
+        p_term: p_term.as_ref().map(rows_of).unwrap_or_default(),
+        k_lqr: k_lqr.as_ref().map(rows_of).unwrap_or_default(),
+        cond_h,
+        output_tracking0: decl.y_ref.is_some() || offset_free,
+        x_ref0,
+        u_ref0,
+        y_ref0,
+        max_iterations: decl.max_iterations,
+        prestabilized: prestab,
+        offset_free,
+    })
+}
