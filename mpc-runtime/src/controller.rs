@@ -312,8 +312,8 @@ pub fn step<T: Real>(
         }
         for j in 0..m {
             let mut s = T::zero();
-            for i in 0..n {
-                s += data.l_obs[j * n + i] * innov[i];
+            for (i, e) in innov.iter().enumerate() {
+                s += data.l_obs[j * n + i] * *e;
             }
             st.d_hat[j] += s;
         }

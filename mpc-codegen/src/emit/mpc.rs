@@ -429,14 +429,12 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
         let k = Literal::u32_unsuffixed(k);
         quote!(settings.max_iter = #k;)
     });
-    let step_doc = concat!(
-        "One receding-horizon step (2.113)–(2.114) from the measured state `x`: solves the \
+    let step_doc = "One receding-horizon step (2.113)–(2.114) from the measured state `x`: solves the \
          condensed QP (2.116)–(2.119) warm-started from the previous active set and returns \
          u(k+0), the whole sequence U (2.129), the status and the iterations. A non-finite \
          state is an error before any solve. When the QP is not solved (status \
          `Infeasible`, `MaxIterations`, `NumericalError`), `u` is the fallback: the \
-         unconstrained optimum clipped to the input (and rate) bounds."
-    );
+         unconstrained optimum clipped to the input (and rate) bounds.";
     let set_ref = tracking.then(|| {
         quote! {
             /// Sets the state and input references x_r, u_r tracked from the next step on:
