@@ -208,3 +208,60 @@ fn compile_time_tables_are_consts() {
         .collect::<Vec<_>>();
     assert!(max_diff(&Afti16::A, &a) <= 1e-12);
 }
+
+/// Solves the emitted QP data of one problem with clarabel (tolerances 1e-12) at each fixture
+/// x0 and compares with the fixture's U: the tables themselves are right, independently of
+/// the dense solver.
+macro_rules! check_clarabel {
+    ($plant:ty, $name:expr) => {{
+        use mpc::qp::clarabel::ClarabelQp;
+        use mpc::qp::{QpSettings, QpSolver, QpStatus, QpStep};
+        let p = problem($name);
+        type P = $plant;
+        let (n, np, nz) = (P::NX, P::NP, P::NZ);
+        let x_r = vecf(&p["x_r"]);
+        for case in p["reference_first_step"].as_array().unwrap() {
+            let x0 = vecf(&case["x0"]);
+            // p = [x0; x_r; u_r = 0] for problems with a reference, else [x0].
+            let mut par = vec![0.0; np];
+            par[..n].copy_from_slice(&x0);
+            if np > n {
+                par[n..2 * n].copy_from_slice(&x_r);
+            }
+            let aff = |m: &[f64], c: &[f64], rows: usize| -> Vec<f64> {
+                (0..rows)
+                    .map(|i| (0..np).map(|j| m[i * np + j] * par[j]).sum::<f64>() + c[i])
+                    .collect()
+            };
+            let f = aff(&P::__MPC_F_P, &P::__MPC_F0, nz);
+            let v = aff(&P::__MPC_V_P, &P::__MPC_V0, P::N_INEQ);
+            let step = QpStep::new(&f).ineq(&v).bounds(&P::__MPC_LB, &P::__MPC_UB);
+            let mut qp = ClarabelQp::new(
+                P::QP_DIMS,
+                &P::H,
+                &P::__MPC_G,
+                &P::__MPC_W,
+                &step,
+                QpSettings::clarabel_tight(),
+            )
+            .unwrap();
+            let mut z = vec![0.0; nz];
+            let info = qp.solve(&step, &mut z).unwrap();
+            assert_eq!(info.status, QpStatus::Solved, "{}", $name);
+            let d = max_diff(&z, &vecf(&case["U"]));
+            assert!(
+                d <= 1e-6,
+                "{}: clarabel on the emitted QP differs by {d:e}",
+                $name
+            );
+        }
+    }};
+}
+
+#[test]
+fn emitted_qp_data_solved_by_clarabel_match_the_fixture() {
+    check_clarabel!(DoubleIntegrator, "double_integrator");
+    check_clarabel!(Quadrotor, "quadrotor");
+    check_clarabel!(Afti16, "afti16");
+    check_clarabel!(Masses, "oscillating_masses");
+}
