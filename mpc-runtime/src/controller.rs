@@ -442,6 +442,14 @@ pub fn step<T: Real>(
             }
         }
     }
+    // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
+    // the applied input is always within its bounds.
+    for k in 0..nh {
+        for j in 0..m {
+            let u = &mut st.u_seq[k * m + j];
+            *u = u.max(data.u_min[j]).min(data.u_max[j]);
+        }
+    }
     st.x_prev.copy_from_slice(x);
     st.u_prev.copy_from_slice(&st.u_seq[..m]);
     *st.have_prev = true;

@@ -548,22 +548,21 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
             __mpc_settings: ::mpc::__private::qp::QpSettings<T>,
         }
 
-        impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T>
-        where
-            #name: ::mpc::__private::controller::Tables<T>,
-        {
-            fn default() -> Self {
-                Self::new()
+        impl #ctrl<f64> {
+            /// A controller in `f64` with no history (cold start) and the declared references;
+            /// for another float type use `Default` (`#ctrl::<f32>::default()`).
+            pub fn new() -> Self {
+                <Self as ::core::default::Default>::default()
             }
         }
 
         #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
-        impl<T: ::mpc::__private::Real> #ctrl<T>
+        impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T>
         where
             #name: ::mpc::__private::controller::Tables<T>,
         {
             /// A controller with no history (cold start) and the declared references.
-            pub fn new() -> Self {
+            fn default() -> Self {
                 #[allow(unused_mut)]
                 let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
                 #max_iter
@@ -588,7 +587,13 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
                     __mpc_settings: settings,
                 }
             }
+        }
 
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
+        impl<T: ::mpc::__private::Real> #ctrl<T>
+        where
+            #name: ::mpc::__private::controller::Tables<T>,
+        {
             fn __mpc_state(&mut self) -> ::mpc::__private::controller::MpcState<'_, T> {
                 ::mpc::__private::controller::MpcState {
                     work: &mut self.__mpc_work,

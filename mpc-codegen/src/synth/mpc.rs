@@ -642,15 +642,20 @@ pub fn synthesize(
         v0: vec![],
         slack: vec![],
     };
-    // U-space rows (W_U U ≤ v0 + V_x x̃0 + V_u u(−1)) mapped through U = T_z v + T_p x̃0.
+    // Rows W_U U ≤ v0 + V_x x̃0 + V_u u(−1) in U (`in_u`) are mapped through
+    // U = T_z v + T_p x̃0; rows from the prediction of the (closed-loop) model are already in v.
     let push_u_rows = |rows: &mut Rows,
                        wu: &DMatrix<f64>,
                        v0: &[f64],
                        vx: &DMatrix<f64>,
                        vu: Option<&DMatrix<f64>>,
-                       slack: &[Option<usize>]| {
-        let wz = wu * &tz;
-        let vxz = vx - wu * &tp;
+                       slack: &[Option<usize>],
+                       in_u: bool| {
+        let (wz, vxz) = if in_u && prestab {
+            (wu * &tz, vx - wu * &tp)
+        } else {
+            (wu.clone(), vx.clone())
+        };
         for i in 0..wu.nrows() {
             rows.w.push(wz.row(i).iter().cloned().collect());
             let mut vp: Vec<f64> = vxz.row(i).iter().cloned().collect();
@@ -693,6 +698,7 @@ pub fn synthesize(
             &DMatrix::zeros(wu.len(), na),
             None,
             &none,
+            true,
         );
     }
     // State and output bounds at k = 1..N (seed indexing: 1..N−1), soft channels numbered.
@@ -744,7 +750,7 @@ pub fn synthesize(
             }
             let wm = DMatrix::from_row_slice(count, nm, &w);
             let vxm = DMatrix::from_row_slice(count, na, &vx);
-            push_u_rows(rows, &wm, &v0, &vxm, None, &chan);
+            push_u_rows(rows, &wm, &v0, &vxm, None, &chan, false);
         };
     if decl.x_min.is_some() || decl.x_max.is_some() {
         let lo = vec_or(&decl.x_min, n, -NO_BOUND);
@@ -786,6 +792,7 @@ pub fn synthesize(
             &DMatrix::zeros(count, na),
             Some(&vum),
             &vec![None; count],
+            true,
         );
     }
     let nz = nm + ns;
