@@ -35,7 +35,10 @@ fn sim(a: &[f64], b: &[f64], x: &[f64; 2], u: &[f64]) -> [f64; 2] {
 fn a_non_finite_state_is_an_error_before_any_solve() {
     let mut c = HardDiMpc::new();
     assert_eq!(c.step(&[f64::NAN, 0.0]), Err(MpcError::NonFiniteState(0)));
-    assert_eq!(c.step(&[0.0, f64::INFINITY]), Err(MpcError::NonFiniteState(1)));
+    assert_eq!(
+        c.step(&[0.0, f64::INFINITY]),
+        Err(MpcError::NonFiniteState(1))
+    );
     // The controller still works afterwards.
     assert_eq!(c.step(&[1.0, 0.0]).unwrap().status, MpcStatus::Solved);
 }
@@ -46,7 +49,11 @@ fn violated_hard_bound_is_infeasible_with_a_fallback_and_soft_is_solved_with_sla
     let x0 = [0.0, 2.0];
     let s = HardDiMpc::new().step(&x0).unwrap();
     assert_eq!(s.status, MpcStatus::Infeasible);
-    assert!(s.u[0].is_finite() && s.u[0].abs() <= 1.0, "fallback {:?}", s.u);
+    assert!(
+        s.u[0].is_finite() && s.u[0].abs() <= 1.0,
+        "fallback {:?}",
+        s.u
+    );
     // The fallback brakes (the unconstrained optimum saturated).
     assert_eq!(s.u[0], -1.0);
     let s = SoftDiMpc::new().step(&x0).unwrap();
@@ -55,10 +62,22 @@ fn violated_hard_bound_is_infeasible_with_a_fallback_and_soft_is_solved_with_sla
     assert_eq!(s.u[0], -1.0);
     // Exact penalty: where the hard problem is feasible, the soft one gives the same answer.
     let x0 = [1.0, 0.3];
-    let (h, sft) = (HardDiMpc::new().step(&x0).unwrap(), SoftDiMpc::new().step(&x0).unwrap());
+    let (h, sft) = (
+        HardDiMpc::new().step(&x0).unwrap(),
+        SoftDiMpc::new().step(&x0).unwrap(),
+    );
     assert_eq!(h.status, MpcStatus::Solved);
-    let d = h.u_seq.iter().zip(&sft.u_seq).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(d < 1e-8 && sft.max_slack < 1e-9, "diff {d:e} slack {}", sft.max_slack);
+    let d = h
+        .u_seq
+        .iter()
+        .zip(&sft.u_seq)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        d < 1e-8 && sft.max_slack < 1e-9,
+        "diff {d:e} slack {}",
+        sft.max_slack
+    );
 }
 
 #[test]
@@ -117,7 +136,10 @@ fn tracks_state_references_set_at_run_time() {
         x = sim(&TrackDi::A, &TrackDi::B, &x, &s.u);
     }
     assert!((x[0] + 2.0).abs() < 1e-4, "{x:?}");
-    assert_eq!(c.set_reference(&[f64::NAN, 0.0], &[0.0]), Err(MpcError::NonFiniteReference(0)));
+    assert_eq!(
+        c.set_reference(&[f64::NAN, 0.0], &[0.0]),
+        Err(MpcError::NonFiniteReference(0))
+    );
     assert_eq!(c.reference().0, &[-2.0, 0.0]);
 }
 
@@ -144,7 +166,11 @@ fn offset_free_tracking_rejects_a_constant_load() {
         let mut x = [0.0, 0.0];
         let (mut c1, mut c2) = (OffsetFreeMpc::new(), NotOffsetFreeMpc::new());
         for _ in 0..300 {
-            let u = if offset_free { c1.step(&x).unwrap().u } else { c2.step(&x).unwrap().u };
+            let u = if offset_free {
+                c1.step(&x).unwrap().u
+            } else {
+                c2.step(&x).unwrap().u
+            };
             assert!(u[0].abs() <= 5.0 + 1e-12);
             x = sim(&OffsetFree::A, &OffsetFree::B, &x, &[u[0] + load]);
         }
@@ -154,7 +180,11 @@ fn offset_free_tracking_rejects_a_constant_load() {
     assert!((x[0] - 1.0).abs() < 1e-6, "offset-free: y = {}", x[0]);
     assert!((d - load).abs() < 1e-6, "estimated load {d}");
     let (x, _) = run(false);
-    assert!((x[0] - 1.0).abs() > 1e-2, "without the disturbance model an offset remains: {}", x[0]);
+    assert!(
+        (x[0] - 1.0).abs() > 1e-2,
+        "without the disturbance model an offset remains: {}",
+        x[0]
+    );
 }
 
 /// Input-rate bounds |u(k) − u(k−1)| ≤ 0.1.
@@ -249,7 +279,12 @@ fn prestabilisation_gives_the_same_optimum_with_better_conditioning() {
     for _ in 0..15 {
         let (a, b) = (pre.step(&x).unwrap(), plain.step(&x).unwrap());
         assert_eq!((a.status, b.status), (MpcStatus::Solved, MpcStatus::Solved));
-        let d = a.u_seq.iter().zip(&b.u_seq).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        let d = a
+            .u_seq
+            .iter()
+            .zip(&b.u_seq)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
         assert!(d < 1e-6, "prestabilised and plain U differ by {d:e}");
         let mut next = [0.0; 4];
         for i in 0..4 {
@@ -262,7 +297,12 @@ fn prestabilisation_gives_the_same_optimum_with_better_conditioning() {
         }
         x = next;
     }
-    assert!(AftiPre::COND_H < AftiPlain::COND_H, "{} vs {}", AftiPre::COND_H, AftiPlain::COND_H);
+    assert!(
+        AftiPre::COND_H < AftiPlain::COND_H,
+        "{} vs {}",
+        AftiPre::COND_H,
+        AftiPlain::COND_H
+    );
     const _: () = assert!(Afti50::COND_H < 1e10);
 }
 

@@ -33,12 +33,9 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
     // closest user token for errors about missing arguments.
     let span = item.ident.span();
     let out = match Args::parse(attr) {
-        Ok(args) => parse::parse(&args, &cx, span, false).and_then(|decl| {
-            if cx.has_errors() {
-                return None;
-            }
-            emit::emit_declared(&cx, &decl, &item)
-        }),
+        // Numeric checks run even after argument errors, so all are reported in one build.
+        Ok(args) => parse::parse(&args, &cx, span, false)
+            .and_then(|decl| emit::emit_declared(&cx, &decl, &item)),
         Err(e) => {
             cx.syn_error(e);
             None

@@ -226,8 +226,9 @@ fn check_len(cx: &Ctxt, v: &Option<Spanned<Vec<f64>>>, len: usize, what: &str, p
         cx.error_spanned_by(
             &s.expr,
             format!(
-                "{what} has {} entries, but there {} {len} {per}",
+                "{what} has {} {}, but there {} {len} {per}: give one bound per entry (±1e30 for none)",
                 s.value.len(),
+                if s.value.len() == 1 { "entry" } else { "entries" },
                 if len == 1 { "is" } else { "are" }
             ),
         );
@@ -249,7 +250,7 @@ fn check_order(
     cx: &Ctxt,
     lo: &Option<Spanned<Vec<f64>>>,
     hi: &Option<Spanned<Vec<f64>>>,
-    what: &str,
+    what: (&str, &str),
 ) {
     if let (Some(l), Some(h)) = (lo, hi) {
         for (i, (a, b)) in l.value.iter().zip(&h.value).enumerate() {
@@ -257,7 +258,8 @@ fn check_order(
                 cx.error_spanned_by(
                     &l.expr,
                     format!(
-                        "{what} lower bound {i} ({a}) is above its upper bound ({b}): no input sequence can satisfy it"
+                        "`{}[{i}]` = {a} is above `{}[{i}]` = {b}: no input sequence can satisfy these bounds",
+                        what.0, what.1
                     ),
                 );
             }
@@ -378,10 +380,10 @@ pub fn synthesize(
             }
         }
     }
-    check_order(cx, &decl.u_min, &decl.u_max, "input");
-    check_order(cx, &decl.x_min, &decl.x_max, "state");
-    check_order(cx, &decl.y_min, &decl.y_max, "output");
-    check_order(cx, &decl.du_min, &decl.du_max, "input-rate");
+    check_order(cx, &decl.u_min, &decl.u_max, ("u_min", "u_max"));
+    check_order(cx, &decl.x_min, &decl.x_max, ("x_min", "x_max"));
+    check_order(cx, &decl.y_min, &decl.y_max, ("y_min", "y_max"));
+    check_order(cx, &decl.du_min, &decl.du_max, ("du_min", "du_max"));
     if let Some(s) = &decl.du_min
         && s.value.iter().any(|v| *v > 0.0)
     {
@@ -885,7 +887,8 @@ pub fn synthesize(
         cx.error_spanned_by(
             &decl.horizon.expr,
             format!(
-                "the condensed QP is too ill-conditioned at horizon {nh}: cond(H) = {cond_h:.3e} exceeds {:.1e} (`max_condition`); {hint}",
+                "the condensed QP is too ill-conditioned at horizon {nh}: cond(H) = {} exceeds {:.1e} (`max_condition`); {hint}",
+                if cond_h.is_finite() { format!("{cond_h:.3e}") } else { "∞ (H is numerically singular)".to_string() },
                 decl.max_condition
             ),
         );
