@@ -1,0 +1,342 @@
+//! Closed-loop Monte Carlo over 1,000 seeded initial states for each MPC example (the
+//! controllers of `examples/`, declared again here): no error and no panic, every applied input
+//! within its bounds whatever the status, and the state bounds honoured at the next step
+//! whenever the QP was solved (feasible). Statuses are counted and printed.
+#![allow(clippy::excessive_precision)]
+
+use mpc::controller::MpcStatus;
+
+/// The double integrator of `examples/double_integrator_mpc.rs`.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]],
+    b = [[0.005], [0.1]],
+    q = diag(1.0, 1.0),
+    r = [[0.1]],
+    p = diag(1.0, 1.0),
+    horizon = 50,
+    u_min = [-1.0],
+    u_max = [1.0],
+)]
+pub struct DoubleIntegrator;
+
+/// The oscillating masses of `examples/oscillating_masses.rs`.
+#[mpc::linear_mpc(
+    a_c = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [-2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ],
+    b_c = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, -1.0],
+    ],
+    sample_time = 0.5,
+    q = diag(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    r = diag(1.0, 1.0, 1.0),
+    p = diag(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    horizon = 30,
+    u_min = [-0.5, -0.5, -0.5],
+    u_max = [0.5, 0.5, 0.5],
+    x_min = [-4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0],
+    x_max = [4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0],
+)]
+pub struct Masses;
+
+/// The quadrotor of `examples/quadrotor.rs`.
+#[mpc::linear_mpc(
+    a = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
+        [0.0488, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0016, 0.0, 0.0, 0.0992, 0.0, 0.0],
+        [0.0, -0.0488, 0.0, 0.0, 1.0, 0.0, 0.0, -0.0016, 0.0, 0.0, 0.0992, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0992],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.9734, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0488, 0.0, 0.0, 0.9846, 0.0, 0.0],
+        [0.0, -0.9734, 0.0, 0.0, 0.0, 0.0, 0.0, -0.0488, 0.0, 0.0, 0.9846, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.9846],
+    ],
+    b = [
+        [0.0, -0.0726, 0.0, 0.0726],
+        [-0.0726, 0.0, 0.0726, 0.0],
+        [-0.0152, 0.0152, -0.0152, 0.0152],
+        [-0.0, -0.0006, -0.0, 0.0006],
+        [0.0006, 0.0, -0.0006, 0.0],
+        [0.0106, 0.0106, 0.0106, 0.0106],
+        [0.0, -1.4512, 0.0, 1.4512],
+        [-1.4512, 0.0, 1.4512, 0.0],
+        [-0.3049, 0.3049, -0.3049, 0.3049],
+        [-0.0, -0.0236, 0.0, 0.0236],
+        [0.0236, 0.0, -0.0236, 0.0],
+        [0.2107, 0.2107, 0.2107, 0.2107],
+    ],
+    q = diag(0.0, 0.0, 10.0, 10.0, 10.0, 10.0, 0.0, 0.0, 0.0, 5.0, 5.0, 5.0),
+    r = diag(0.1, 0.1, 0.1, 0.1),
+    p = diag(0.0, 0.0, 10.0, 10.0, 10.0, 10.0, 0.0, 0.0, 0.0, 5.0, 5.0, 5.0),
+    horizon = 10,
+    u_min = [-0.9916, -0.9916, -0.9916, -0.9916],
+    u_max = [2.4084, 2.4084, 2.4084, 2.4084],
+    x_min = [-PI / 6.0, -PI / 6.0, -1e30, -1e30, -1e30, -1.0, -1e30, -1e30, -1e30, -1e30, -1e30, -1e30],
+    x_max = [PI / 6.0, PI / 6.0, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30],
+    x_ref = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+)]
+pub struct Quadrotor;
+
+/// The upright pendulum of `examples/pendulum_mpc.rs`.
+#[mpc::linear_mpc(
+    a_c = [[0.0, 1.0], [9.81, 0.0]],
+    b_c = [[0.0], [1.0]],
+    sample_time = 0.05,
+    q = diag(10.0, 1.0),
+    r = [[0.1]],
+    terminal = riccati,
+    horizon = 40,
+    u_min = [-4.0],
+    u_max = [4.0],
+    self_check = true,
+)]
+pub struct Pendulum;
+
+/// splitmix64, uniform in [−1, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+#[derive(Default, Debug)]
+struct Tally {
+    solved: usize,
+    infeasible: usize,
+    other: usize,
+}
+
+impl Tally {
+    fn add(&mut self, s: MpcStatus) {
+        match s {
+            MpcStatus::Solved => self.solved += 1,
+            MpcStatus::Infeasible => self.infeasible += 1,
+            _ => self.other += 1,
+        }
+    }
+}
+
+fn lin<const N: usize>(a: &[f64], b: &[f64], x: &[f64; N], u: &[f64]) -> [f64; N] {
+    let m = u.len();
+    let mut n = [0.0; N];
+    for i in 0..N {
+        for j in 0..N {
+            n[i] += a[i * N + j] * x[j];
+        }
+        for j in 0..m {
+            n[i] += b[i * m + j] * u[j];
+        }
+    }
+    n
+}
+
+/// Runs `runs` closed loops of `steps` steps from seeded initial states drawn by `init`.
+macro_rules! monte_carlo {
+    ($ctrl:ty, $plant:ty, $runs:expr, $steps:expr, $init:expr, $x_min:expr, $x_max:expr) => {{
+        monte_carlo!($ctrl, $plant, $runs, $steps, $init, $x_min, $x_max, |_x: &[f64]| {})
+    }};
+    ($ctrl:ty, $plant:ty, $runs:expr, $steps:expr, $init:expr, $x_min:expr, $x_max:expr, $on_infeasible:expr) => {{
+        type P = $plant;
+        const NX: usize = P::NX;
+        let x_min: [f64; NX] = $x_min;
+        let x_max: [f64; NX] = $x_max;
+        let mut tally = Tally::default();
+        let mut rng = Rng(2026);
+        for run in 0..$runs {
+            let mut ctrl = <$ctrl>::new();
+            let mut x: [f64; NX] = $init(&mut rng);
+            for k in 0..$steps {
+                let s = ctrl.step(&x).unwrap_or_else(|e| panic!("run {run} step {k}: {e}"));
+                tally.add(s.status);
+                if s.status == MpcStatus::Infeasible {
+                    $on_infeasible(&x[..]);
+                }
+                for (j, u) in s.u.iter().enumerate() {
+                    assert!(
+                        *u >= P::U_MIN[j] && *u <= P::U_MAX[j],
+                        "run {run} step {k}: input {j} = {u} outside its bounds ({:?})",
+                        s.status
+                    );
+                }
+                let next = lin::<NX>(&P::A, &P::B, &x, &s.u);
+                if s.status == MpcStatus::Solved {
+                    for i in 0..NX {
+                        let tol = 1e-6 * (1.0 + next[i].abs());
+                        assert!(
+                            next[i] >= x_min[i] - tol && next[i] <= x_max[i] + tol,
+                            "run {run} step {k}: state {i} = {} outside its bounds after a solved step",
+                            next[i]
+                        );
+                    }
+                }
+                assert!(next.iter().all(|v| v.is_finite()));
+                x = next;
+            }
+        }
+        println!("{}: {:?}", stringify!($plant), tally);
+        tally
+    }};
+}
+
+const NONE: f64 = 1e30;
+
+#[test]
+fn double_integrator_1000_initial_states() {
+    let t = monte_carlo!(
+        DoubleIntegratorMpc,
+        DoubleIntegrator,
+        1000,
+        40,
+        |r: &mut Rng| [10.0 * r.next(), 3.0 * r.next()],
+        [-NONE; 2],
+        [NONE; 2]
+    );
+    assert_eq!(t.solved, 40_000);
+}
+
+/// An independent check of an `Infeasible` status: clarabel on the same QP data says so too.
+fn clarabel_agrees_infeasible(x: &[f64]) {
+    use mpc::qp::clarabel::ClarabelQp;
+    use mpc::qp::{QpSettings, QpSolver, QpStatus, QpStep};
+    type P = Masses;
+    let aff = |m: &[f64], c: &[f64], rows: usize| -> Vec<f64> {
+        (0..rows)
+            .map(|i| (0..P::NP).map(|j| m[i * P::NP + j] * x[j]).sum::<f64>() + c[i])
+            .collect()
+    };
+    let f = aff(&P::__MPC_F_P, &P::__MPC_F0, P::NZ);
+    let v = aff(&P::__MPC_V_P, &P::__MPC_V0, P::N_INEQ);
+    let step = QpStep::new(&f).ineq(&v).bounds(&P::__MPC_LB, &P::__MPC_UB);
+    let mut qp = ClarabelQp::new(
+        P::QP_DIMS,
+        &P::H,
+        &P::__MPC_G,
+        &P::__MPC_W,
+        &step,
+        QpSettings::clarabel(),
+    )
+    .unwrap();
+    let mut z = vec![0.0; P::NZ];
+    let info = qp.solve(&step, &mut z).unwrap();
+    assert_eq!(
+        info.status,
+        QpStatus::PrimalInfeasible,
+        "dense solver said infeasible at {x:?}"
+    );
+}
+
+#[test]
+fn oscillating_masses_1000_initial_states() {
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(|| {
+            let t = monte_carlo!(
+                MassesMpc,
+                Masses,
+                1000,
+                8,
+                |r: &mut Rng| core::array::from_fn(|_| 2.0 * r.next()),
+                [-4.0; 12],
+                [4.0; 12],
+                clarabel_agrees_infeasible
+            );
+            assert!(t.solved > 7_900, "{t:?}");
+        })
+        .unwrap()
+        .join()
+        .unwrap();
+}
+
+#[test]
+fn quadrotor_1000_initial_states() {
+    let pi6 = core::f64::consts::PI / 6.0;
+    let mut lo = [-NONE; 12];
+    let mut hi = [NONE; 12];
+    (lo[0], lo[1], lo[5], hi[0], hi[1]) = (-pi6, -pi6, -1.0, pi6, pi6);
+    let t = monte_carlo!(
+        QuadrotorMpc,
+        Quadrotor,
+        1000,
+        15,
+        |r: &mut Rng| {
+            let mut x = [0.0; 12];
+            x[0] = 0.3 * r.next();
+            x[1] = 0.3 * r.next();
+            x[2] = r.next();
+            x[5] = 0.5 * r.next();
+            x
+        },
+        lo,
+        hi
+    );
+    assert!(t.solved > 14_000, "{t:?}");
+}
+
+#[test]
+fn pendulum_1000_initial_states_on_the_nonlinear_plant() {
+    // The plant is the nonlinear pendulum (RK4); bounds checked on the input only.
+    let f = |x: [f64; 2], u: f64| [x[1], 9.81 * x[0].sin() + u];
+    let mut rng = Rng(7);
+    let mut tally = Tally::default();
+    let mut recovered = 0;
+    for run in 0..1000 {
+        let mut c = PendulumMpc::new();
+        let mut x = [0.25 * rng.next(), 0.6 * rng.next()];
+        for k in 0..80 {
+            let s = c
+                .step(&x)
+                .unwrap_or_else(|e| panic!("run {run} step {k}: {e}"));
+            tally.add(s.status);
+            let u = s.u[0];
+            assert!(u.abs() <= 4.0, "run {run} step {k}: u = {u}");
+            let h = 0.005;
+            for _ in 0..10 {
+                let k1 = f(x, u);
+                let k2 = f([x[0] + h / 2.0 * k1[0], x[1] + h / 2.0 * k1[1]], u);
+                let k3 = f([x[0] + h / 2.0 * k2[0], x[1] + h / 2.0 * k2[1]], u);
+                let k4 = f([x[0] + h * k3[0], x[1] + h * k3[1]], u);
+                x[0] += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
+                x[1] += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
+            }
+            assert!(x.iter().all(|v| v.is_finite()));
+        }
+        if x[0].abs() < 1e-3 && x[1].abs() < 1e-3 {
+            recovered += 1;
+        }
+    }
+    println!("pendulum: {tally:?}, {recovered} of 1000 balanced");
+    assert_eq!(tally.solved, 80_000);
+    assert!(recovered > 900, "{recovered}");
+}
