@@ -64,6 +64,11 @@ pub struct MpcData<'a, T> {
     pub k0: &'a [T],
     /// Inequality rows W (m_in×nz) of (2.118).
     pub w: &'a [T],
+    /// W K_p (m_in×np) and W k0: the rows at the unconstrained optimum, W z_unc = W K_p p + W k0,
+    /// so the solver's first feasibility test needs no product with W (empty: not used).
+    pub wk_p: &'a [T],
+    /// W k0.
+    pub wk0: &'a [T],
     /// v = v_p p + v0: v_p is m_in×np.
     pub v_p: &'a [T],
     /// Constant part of v.
@@ -187,6 +192,8 @@ pub struct MpcState<'a, T> {
     pub z_unc: &'a mut [T],
     /// Solution (nz).
     pub z: &'a mut [T],
+    /// W z_unc (m_in).
+    pub wz: &'a mut [T],
     /// Input sequence (N·m).
     pub u_seq: &'a mut [T],
     /// State reference x_r (n).
@@ -386,7 +393,12 @@ pub fn step<T: Real>(
     if dims.bounds {
         qstep = qstep.bounds(data.lb, data.ub);
     }
-    let info = solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?;
+    let info = if data.wk_p.is_empty() {
+        solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
+    } else {
+        affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
+        solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+    };
     let status = match info.status {
         QpStatus::Solved => MpcStatus::Solved,
         QpStatus::PrimalInfeasible => MpcStatus::Infeasible,

@@ -78,6 +78,10 @@ pub struct MpcSynth {
     pub k0: Vec<f64>,
     /// W (m_in×nz).
     pub w: Vec<f64>,
+    /// W K_p (m_in×np).
+    pub wk_p: Vec<f64>,
+    /// W k0 (m_in).
+    pub wk0: Vec<f64>,
     /// v_p (m_in×np).
     pub v_p: Vec<f64>,
     /// v0.
@@ -912,6 +916,9 @@ pub fn synthesize(
     };
     let k_p = -(&hinv * &f_p);
     let k0 = -(&hinv * nalgebra::DVector::from_vec(f0.clone()));
+    let wmat = DMatrix::from_row_slice(m_in, nz, &w);
+    let wk_p = rows_of(&(&wmat * &k_p));
+    let wk0: Vec<f64> = (&wmat * &k0).iter().cloned().collect();
 
     // Offset-free observer and steady-state targets.
     let mut l_obs = Vec::new();
@@ -1023,6 +1030,8 @@ pub fn synthesize(
         k_p: rows_of(&k_p),
         k0: k0.iter().cloned().collect(),
         w,
+        wk_p,
+        wk0,
         v_p,
         v0,
         g,
