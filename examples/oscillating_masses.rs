@@ -7,6 +7,9 @@
 //!
 //!     cargo run --release --example oscillating_masses
 
+// Matrix–vector products of the simulation read clearest with indices.
+#![allow(clippy::needless_range_loop)]
+
 use mpc::controller::MpcStatus;
 
 /// States: six positions then six velocities; inputs: a force on mass 1, and two tensions.

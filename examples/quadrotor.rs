@@ -5,6 +5,9 @@
 //!
 //!     cargo run --release --example quadrotor
 
+// Matrix–vector products of the simulation read clearest with indices.
+#![allow(clippy::needless_range_loop)]
+
 use mpc::controller::MpcStatus;
 
 /// Twelve states and four inputs (rotor thrusts about hover) in the OSQP example's ordering.

@@ -2,7 +2,8 @@
 //! run-time faults as values (non-finite state, infeasible hard bounds with a fallback, the
 //! iteration limit), soft constraints, reference tracking, offset-free tracking under a
 //! constant load, rate bounds, the terminal equality (2.117), prestabilisation, and `f32`.
-#![allow(clippy::excessive_precision)]
+// Matrix–vector products of the simulations read clearest with indices.
+#![allow(clippy::excessive_precision, clippy::needless_range_loop)]
 
 use mpc::controller::{MpcError, MpcStatus};
 
@@ -297,12 +298,7 @@ fn prestabilisation_gives_the_same_optimum_with_better_conditioning() {
         }
         x = next;
     }
-    assert!(
-        AftiPre::COND_H < AftiPlain::COND_H,
-        "{} vs {}",
-        AftiPre::COND_H,
-        AftiPlain::COND_H
-    );
+    const _: () = assert!(AftiPre::COND_H < AftiPlain::COND_H);
     const _: () = assert!(Afti50::COND_H < 1e10);
 }
 
