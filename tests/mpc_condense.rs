@@ -100,3 +100,58 @@ fn zero_order_hold_matches_the_fixture() {
     }
     assert_eq!(checked, 2, "masses and AFTI-16 have continuous data");
 }
+
+/// The seed's example (2.130)–(2.136) compiled by the macro in its indexing (N = 3, no
+/// terminal weight) and in the usual one (N = 5, terminal weight P): the emitted `pub const`
+/// tables against the fixture.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], q = diag(1.0, 0.5), r = [[0.1]],
+    horizon = 3, terminal = none,
+)]
+pub struct Seed3;
+
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], q = diag(1.0, 0.5), r = [[0.1]],
+    horizon = 5, p = [[2.0, 0.1], [0.1, 1.0]],
+)]
+pub struct Terminal5;
+
+#[test]
+fn emitted_tables_match_the_fixture() {
+    let fx = fixture("seed");
+    let cases = fx["condensing"]["cases"].as_array().unwrap();
+    let find = |nh: u64, seed: bool| {
+        cases
+            .iter()
+            .find(|c| {
+                c["N"].as_u64() == Some(nh)
+                    && c["indexing"].as_str().unwrap().starts_with("seed") == seed
+            })
+            .unwrap()
+    };
+    let tables: [(&Value, [&[f64]; 4]); 2] = [
+        (
+            find(3, true),
+            [&Seed3::A_BAR, &Seed3::B_BAR, &Seed3::H, &Seed3::F_X],
+        ),
+        (
+            find(5, false),
+            [
+                &Terminal5::A_BAR,
+                &Terminal5::B_BAR,
+                &Terminal5::H,
+                &Terminal5::F_X,
+            ],
+        ),
+    ];
+    for (case, ours) in tables {
+        for (name, t) in ["Abar", "Bbar", "H", "Fx"].iter().zip(ours) {
+            let (_, _, want) = mat(&case[*name]);
+            let d = max_diff(t, &want);
+            assert!(d <= 1e-12, "{name} (N = {}): {d:e}", case["N"]);
+        }
+    }
+    assert_eq!(Seed3::INDEXING, Indexing::Seed);
+    // The seed's indexing leaves u(N−1) unused: no state depends on it.
+    assert!(Seed3::F_X[4..6].iter().all(|v| *v == 0.0));
+}

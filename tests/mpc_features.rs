@@ -347,3 +347,26 @@ fn f32_controller_from_the_same_tables() {
     }
     assert!((x[0] - 1.0).abs() < 1e-3, "{x:?}");
 }
+
+/// Output bounds on y = Cx (a position limit) through C, softened.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
+    q = diag(1.0, 0.1), r = [[0.1]], horizon = 30,
+    u_min = [-1.0], u_max = [1.0], y_min = [-0.2], y_max = [1e30],
+    x_ref = [-1.0, 0.0], soft_penalty = 1e4,
+)]
+pub struct OutputBounded;
+
+#[test]
+fn output_bounds_keep_the_output_above_its_limit() {
+    // The reference −1 lies beyond the output bound y ≥ −0.2: the output settles on the bound.
+    let mut c = OutputBoundedMpc::new();
+    let mut x = [0.5, 0.0];
+    for _ in 0..200 {
+        let s = c.step(&x).unwrap();
+        assert_eq!(s.status, MpcStatus::Solved);
+        x = sim(&OutputBounded::A, &OutputBounded::B, &x, &s.u);
+        assert!(x[0] >= -0.2 - 1e-6, "y = {}", x[0]);
+    }
+    assert!((x[0] + 0.2).abs() < 1e-4, "{x:?}");
+}
