@@ -91,3 +91,87 @@ mod tests {
         assert!(s.contains("struct DiMpc"), "stub emitted: {s}");
     }
 }
+
+#[cfg(test)]
+mod never_panics {
+    //! The front-end never panics: random argument lists (valid keys with random values, random
+    //! keys, random token soup) give compile errors or code, nothing else.
+    use super::*;
+    use proptest::prelude::*;
+
+    fn value() -> impl Strategy<Value = String> {
+        prop_oneof![
+            Just("[[1.0, 0.1], [0.0, 1.0]]".to_string()),
+            Just("[[0.005], [0.1]]".to_string()),
+            Just("diag(1.0, 0.5)".to_string()),
+            Just("[[0.1]]".to_string()),
+            Just("[]".to_string()),
+            Just("[[]]".to_string()),
+            Just("[[1.0, 2.0], [3.0]]".to_string()),
+            Just("diag()".to_string()),
+            Just("1.0 / 0.0".to_string()),
+            Just("true".to_string()),
+            Just("riccati".to_string()),
+            Just("equality".to_string()),
+            Just("-1e30".to_string()),
+            Just("[1e300, -1e300]".to_string()),
+            (0usize..60).prop_map(|n| n.to_string()),
+            (-1e3f64..1e3).prop_map(|v| format!("{v:?}")),
+            proptest::collection::vec(-10.0f64..10.0, 0..5).prop_map(|v| format!("{v:?}")),
+            proptest::collection::vec(proptest::collection::vec(-2.0f64..2.0, 1..4), 1..4)
+                .prop_map(|v| format!("{v:?}")),
+            "[a-z_]{1,8}".prop_map(|s| s),
+        ]
+    }
+
+    fn key() -> impl Strategy<Value = String> {
+        prop_oneof![
+            proptest::sample::select(
+                crate::parse::mpc::KEYS
+                    .iter()
+                    .map(|k| k.0.to_string())
+                    .collect::<Vec<_>>()
+            ),
+            "[a-z_]{1,10}".prop_map(|s| s),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+        #[test]
+        fn random_declarations_never_panic(args in proptest::collection::vec((key(), value()), 0..12)) {
+            let text: Vec<String> = args.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            if let Ok(attr) = text.join(", ").parse::<TokenStream>() {
+                let out = linear_mpc(attr, quote!(pub struct P;));
+                prop_assert!(!out.is_empty());
+            }
+        }
+
+        #[test]
+        fn random_options_on_a_valid_model_never_panic(
+            args in proptest::collection::vec((key(), value()), 0..6),
+            n in 1usize..25,
+        ) {
+            let mut text = vec![
+                "a = [[1.0, 0.1], [0.0, 1.0]]".to_string(),
+                "b = [[0.005], [0.1]]".to_string(),
+                "q = diag(1.0, 0.5)".to_string(),
+                "r = [[0.1]]".to_string(),
+                format!("horizon = {n}"),
+            ];
+            text.extend(args.iter().map(|(k, v)| format!("{k} = {v}")));
+            if let Ok(attr) = text.join(", ").parse::<TokenStream>() {
+                let out = linear_mpc(attr, quote!(pub struct P;));
+                prop_assert!(!out.is_empty());
+            }
+        }
+
+        #[test]
+        fn random_token_soup_never_panics(s in "[a-z0-9_=,.\\[\\]() +*/-]{0,80}") {
+            if let Ok(attr) = s.parse::<TokenStream>() {
+                let _ = linear_mpc(attr, quote!(pub struct P;));
+            }
+        }
+    }
+}
