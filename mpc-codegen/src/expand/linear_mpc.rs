@@ -73,6 +73,42 @@ mod tests {
     }
 
     #[test]
+    fn golden_tables_and_data_impl() {
+        // x+ = x + u, N = 1, q = r = 1, no terminal weight: H = 2R = [2], F_x = 0 (the seed's
+        // indexing: u(0) moves no state in X = x(0..0)).
+        let out = linear_mpc(
+            quote!(
+                a = [[1.0]],
+                b = [[1.0]],
+                q = [[1.0]],
+                r = [[1.0]],
+                horizon = 1,
+                terminal = none
+            ),
+            quote!(
+                pub struct S;
+            ),
+        );
+        let s = out.to_string();
+        let want_h = quote!(
+            pub const H: [f64; 1] = [2f64];
+        )
+        .to_string();
+        let want_fx = quote!(
+            pub const F_X: [f64; 1] = [0f64];
+        )
+        .to_string();
+        let want_nx = quote!(
+            pub const NX: usize = 1;
+        )
+        .to_string();
+        let want_impl = quote!(impl ::mpc::__private::controller::Tables<f32> for S).to_string();
+        for w in [want_h, want_fx, want_nx, want_impl] {
+            assert!(s.contains(&w), "missing `{w}` in {s}");
+        }
+    }
+
+    #[test]
     fn errors_are_spanned_and_collected() {
         let out = linear_mpc(
             quote!(
