@@ -9,6 +9,7 @@
 
 pub mod condense;
 pub mod controller;
+pub mod feedback;
 pub mod linalg;
 pub mod qp;
 mod real;

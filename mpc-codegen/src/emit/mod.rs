@@ -1,3 +1,6 @@
-//! Stage 4, emit: Rust tokens (and reports) from the synthesised data.
+//! Stage 4, emit: quote tokens for the generated API (and reports), and the stub emitted after
+//! an error.
 
+pub mod fallback;
+pub mod model;
 pub mod mpc;

@@ -1,5 +1,8 @@
-//! Macro entry points: attribute and item tokens in, expanded tokens out.
+//! The macro entry points, `TokenStream → TokenStream`: parse, analyse, synthesise, emit; after
+//! an error, the error and a stub of the API.
 
+mod control_affine;
 pub mod linear_mpc;
 
+pub use control_affine::{control_affine, expand_model};
 pub use linear_mpc::linear_mpc;

@@ -3,5 +3,6 @@
 
 pub mod attr;
 pub mod ctxt;
+pub mod model;
 pub mod mpc;
 pub mod symbol;

@@ -113,5 +113,23 @@ pub const PRESTABILIZE: Symbol = Symbol("prestabilize");
 pub const MAX_ITERATIONS: Symbol = Symbol("max_iterations");
 /// Largest condition number of H accepted at compile time (default 1e10).
 pub const MAX_CONDITION: Symbol = Symbol("max_condition");
-/// `self_check = true`: emit a `#[cfg(test)]` module checking the prediction (2.131).
+
+// `#[control_affine(...)]`, mechanical form M(q)q̈ + C(q, q̇)q̇ + g(q) = τ (2.154)
+/// Joint positions q of the mechanical form.
+pub const POSITION: Symbol = Symbol("position");
+/// Joint velocities q̇ of the mechanical form.
+pub const VELOCITY: Symbol = Symbol("velocity");
+/// Inertia matrix M(q) (2.154).
+pub const MASS: Symbol = Symbol("mass");
+/// Coriolis matrix C(q, q̇) (2.154).
+pub const CORIOLIS: Symbol = Symbol("coriolis");
+/// Gravity vector g(q) (2.154).
+pub const GRAVITY: Symbol = Symbol("gravity");
+/// Nominal parameter values for compile-time checks, `parameters = [m = 1.0, l = 0.5]`.
+pub const PARAMETERS: Symbol = Symbol("parameters");
+/// Opt-in to accept unstable zero dynamics at the operating point.
+pub const ALLOW_NON_MINIMUM_PHASE: Symbol = Symbol("allow_non_minimum_phase");
+/// Tolerance on |det A(x)| below which the law returns an error.
+pub const SINGULAR_TOLERANCE: Symbol = Symbol("singular_tolerance");
+/// Emit a `#[cfg(test)]` self-check module into the user's crate.
 pub const SELF_CHECK: Symbol = Symbol("self_check");

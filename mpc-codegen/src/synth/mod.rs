@@ -1,3 +1,5 @@
-//! Stage 3, synthesise: control laws and QP data from the analysed declaration.
+//! Stage 3, synthesise: control laws (the feedback-linearising law and its outer loop) and QP
+//! data (condensed MPC).
 
+pub mod feedback;
 pub mod mpc;
