@@ -73,7 +73,7 @@ fn main() {
         NX,
         Masses::NU,
         Masses::HORIZON,
-        Masses::NZ,
+        Masses::N_VAR,
         Masses::N_INEQ,
         Masses::COND_H
     );

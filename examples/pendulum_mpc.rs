@@ -1,12 +1,11 @@
 //! The seed's pendulum (2.150), θ̈ = −(g/l) sin θ + u/(ml²), balanced upright by MPC with the
 //! torque limited to |u| ≤ 4 N·m — less than the mgl = 9.81 N·m gravity can demand — from a
-//! state where the input saturates. The controller is compiled from the model linearised at the
-//! upright equilibrium (x1 = θ − π, x2 = θ̇: ẋ1 = x2, ẋ2 = (g/l) x1 + u/(ml²)), discretised by the
-//! macro's zero-order hold at Ts = 0.05 s; the plant simulated here is the nonlinear pendulum
-//! (RK4, input held over each sample). Prints the trajectory and checks every bound.
-//!
-//! When the `control_affine` model macro is merged, the same controller is declared from the
-//! nonlinear model by stacking `#[control_affine(...)]` over `#[linear_mpc(sample_time = …)]`.
+//! state where the input saturates. The nonlinear model is declared once with
+//! `#[control_affine]`; the stacked `#[linear_mpc]` receives it linearised by its exact Jacobians
+//! at the upright operating point x* = (π, 0), discretised by the compile-time zero-order hold at
+//! Ts = 0.05 s. The controller takes and returns absolute values (it subtracts x* itself). The
+//! plant simulated here is the nonlinear pendulum (RK4, input held over each sample). Prints the
+//! trajectory and checks every bound.
 //!
 //!     cargo run --release --example pendulum_mpc
 
@@ -17,10 +16,17 @@ const L: f64 = 1.0;
 const M: f64 = 1.0;
 const TS: f64 = 0.05;
 
-/// Upright pendulum linearised at θ = π (m = 1 kg, l = 1 m, g = 9.81 m/s²).
+/// ẋ1 = x2, ẋ2 = −(g/l) sin x1 + u/(ml²) with m = 1 kg, l = 1 m, g = 9.81 m/s² (2.150); the MPC
+/// is compiled from its linearisation at the upright equilibrium.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()],
+    g = [0.0, 1.0],
+    output = [x1],
+    operating_point = [PI, 0.0],
+    poles = [-2.0, -3.0],
+)]
 #[mpc::linear_mpc(
-    a_c = [[0.0, 1.0], [9.81, 0.0]],
-    b_c = [[0.0], [1.0]],
     sample_time = 0.05,
     q = diag(10.0, 1.0),
     r = [[0.1]],
@@ -32,9 +38,9 @@ const TS: f64 = 0.05;
 )]
 pub struct Pendulum;
 
-/// ẋ of the nonlinear pendulum in upright coordinates (x1 = θ − π): sin θ = −sin x1.
+/// ẋ of the nonlinear pendulum (2.150).
 fn f(x: [f64; 2], u: f64) -> [f64; 2] {
-    [x[1], (G / L) * x[0].sin() + u / (M * L * L)]
+    [x[1], -(G / L) * x[0].sin() + u / (M * L * L)]
 }
 
 fn rk4(x: [f64; 2], u: f64, h: f64) -> [f64; 2] {
@@ -51,14 +57,16 @@ fn rk4(x: [f64; 2], u: f64, h: f64) -> [f64; 2] {
 
 fn main() {
     println!(
-        "pendulum upright: A = {:?}, B = {:?} (ZOH at {TS} s), cond(H) = {:.1}",
+        "pendulum linearised at x* = {:?}: A = {:?}, B = {:?} (ZOH at {TS} s), cond(H) = {:.1}",
+        Pendulum::X_OP,
         Pendulum::A,
         Pendulum::B,
         Pendulum::COND_H
     );
     let mut ctrl = PendulumMpc::new();
-    // 0.2 rad from upright, falling at 0.5 rad/s: the first inputs saturate at −4.
-    let mut x = [0.2, 0.5];
+    // 0.2 rad past upright, falling at 0.5 rad/s: the first inputs saturate at −4.
+    let pi = core::f64::consts::PI;
+    let mut x = [pi + 0.2, 0.5];
     let mut saturated = 0;
     println!("{:>4} {:>10} {:>10} {:>8}", "k", "θ − π", "θ̇", "u");
     for k in 0..120 {
@@ -70,19 +78,20 @@ fn main() {
             saturated += 1;
         }
         if k % 4 == 0 {
-            println!("{k:>4} {:>10.5} {:>10.5} {u:>8.4}", x[0], x[1]);
+            println!("{k:>4} {:>10.5} {:>10.5} {u:>8.4}", x[0] - pi, x[1]);
         }
         for _ in 0..10 {
             x = rk4(x, u, TS / 10.0);
         }
     }
     println!(
-        "{saturated} saturated steps; final state [{:.2e}, {:.2e}]",
-        x[0], x[1]
+        "{saturated} saturated steps; final θ − π = {:.2e}, θ̇ = {:.2e}",
+        x[0] - pi,
+        x[1]
     );
     assert!(
         saturated > 0,
         "the example must start where the input saturates"
     );
-    assert!(x[0].abs() < 1e-4 && x[1].abs() < 1e-4);
+    assert!((x[0] - pi).abs() < 1e-4 && x[1].abs() < 1e-4);
 }

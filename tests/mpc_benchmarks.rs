@@ -196,7 +196,7 @@ fn oscillating_masses_match_the_fixture() {
 
 #[test]
 fn compile_time_tables_are_consts() {
-    const _: () = assert!(DoubleIntegrator::NZ == 50 && DoubleIntegrator::NX == 2);
+    const _: () = assert!(DoubleIntegrator::N_VAR == 50 && DoubleIntegrator::NX == 2);
     const _: () = assert!(Masses::N_INEQ == 720);
     const _: () = assert!(DoubleIntegrator::H[0] > 0.0);
     // Continuous models were discretised at compile time: compare with the fixture's A.
@@ -218,7 +218,7 @@ macro_rules! check_clarabel {
         use mpc::qp::{QpSettings, QpSolver, QpStatus, QpStep};
         let p = problem($name);
         type P = $plant;
-        let (n, np, nz) = (P::NX, P::NP, P::NZ);
+        let (n, np, nz) = (P::NX, P::NP, P::N_VAR);
         let x_r = vecf(&p["x_r"]);
         for case in p["reference_first_step"].as_array().unwrap() {
             let x0 = vecf(&case["x0"]);

@@ -103,10 +103,17 @@ pub struct Masses;
 )]
 pub struct Quadrotor;
 
-/// The upright pendulum of `examples/pendulum_mpc.rs`.
+/// The pendulum of `examples/pendulum_mpc.rs`: `control_affine` model, MPC on its
+/// linearisation at the upright operating point (stacked attributes).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()],
+    g = [0.0, 1.0],
+    output = [x1],
+    operating_point = [PI, 0.0],
+    poles = [-2.0, -3.0],
+)]
 #[mpc::linear_mpc(
-    a_c = [[0.0, 1.0], [9.81, 0.0]],
-    b_c = [[0.0], [1.0]],
     sample_time = 0.05,
     q = diag(10.0, 1.0),
     r = [[0.1]],
@@ -236,7 +243,7 @@ fn clarabel_agrees_infeasible(x: &[f64]) {
             .map(|i| (0..P::NP).map(|j| m[i * P::NP + j] * x[j]).sum::<f64>() + c[i])
             .collect()
     };
-    let f = aff(&P::__MPC_F_P, &P::__MPC_F0, P::NZ);
+    let f = aff(&P::__MPC_F_P, &P::__MPC_F0, P::N_VAR);
     let v = aff(&P::__MPC_V_P, &P::__MPC_V0, P::N_INEQ);
     let step = QpStep::new(&f).ineq(&v).bounds(&P::__MPC_LB, &P::__MPC_UB);
     let mut qp = ClarabelQp::new(
@@ -248,7 +255,7 @@ fn clarabel_agrees_infeasible(x: &[f64]) {
         QpSettings::clarabel(),
     )
     .unwrap();
-    let mut z = vec![0.0; P::NZ];
+    let mut z = vec![0.0; P::N_VAR];
     let info = qp.solve(&step, &mut z).unwrap();
     assert_eq!(
         info.status,
@@ -307,13 +314,14 @@ fn quadrotor_1000_initial_states() {
 #[test]
 fn pendulum_1000_initial_states_on_the_nonlinear_plant() {
     // The plant is the nonlinear pendulum (RK4); bounds checked on the input only.
-    let f = |x: [f64; 2], u: f64| [x[1], 9.81 * x[0].sin() + u];
+    let f = |x: [f64; 2], u: f64| [x[1], -9.81 * x[0].sin() + u];
+    let pi = core::f64::consts::PI;
     let mut rng = Rng(7);
     let mut tally = Tally::default();
     let mut recovered = 0;
     for run in 0..1000 {
         let mut c = PendulumMpc::new();
-        let mut x = [0.25 * rng.next(), 0.6 * rng.next()];
+        let mut x = [pi + 0.25 * rng.next(), 0.6 * rng.next()];
         for k in 0..80 {
             let s = c
                 .step(&x)
@@ -332,7 +340,7 @@ fn pendulum_1000_initial_states_on_the_nonlinear_plant() {
             }
             assert!(x.iter().all(|v| v.is_finite()));
         }
-        if x[0].abs() < 1e-3 && x[1].abs() < 1e-3 {
+        if (x[0] - pi).abs() < 1e-3 && x[1].abs() < 1e-3 {
             recovered += 1;
         }
     }

@@ -39,8 +39,25 @@ pub enum ModelSource {
         /// Sample time.
         ts: f64,
     },
+    /// A continuous model linearised at an operating point (x*, u*) (the Jacobians of a
+    /// `control_affine` model without parameters, as numbers). The controller then works in
+    /// deviations: `step` takes the absolute state, subtracts x*, and returns u* + δu; declared
+    /// bounds and references are absolute. `ts` is used when the attribute has no
+    /// `sample_time`.
+    ContinuousAt {
+        /// A_c = ∂(f + g u*)/∂x at x*.
+        a_c: Matrix,
+        /// B_c = g(x*).
+        b_c: Matrix,
+        /// Sample time (NaN: take it from the attribute).
+        ts: f64,
+        /// Operating point x*.
+        x_op: Vec<f64>,
+        /// Operating input u*.
+        u_op: Vec<f64>,
+    },
     /// Jacobians at the operating point. With no parameters they are numbers (pass
-    /// [`ModelSource::Continuous`]); with struct-field parameters they are emitted code
+    /// [`ModelSource::ContinuousAt`]); with struct-field parameters they are emitted code
     /// evaluated in the controller's constructor.
     Linearized {
         /// ∂f/∂x entries as code.
@@ -91,7 +108,19 @@ fn discretize(
 ) -> Option<(Matrix, Matrix)> {
     match source {
         ModelSource::Discrete { a, b } => Some((a.clone(), b.clone())),
-        ModelSource::Continuous { a_c, b_c, ts } => {
+        ModelSource::Continuous { a_c, b_c, ts }
+        | ModelSource::ContinuousAt { a_c, b_c, ts, .. } => {
+            let ts = match &decl.model {
+                DeclModel::External { ts: Some(t) } => &t.value,
+                _ => ts,
+            };
+            if !(ts.is_finite() && *ts > 0.0) {
+                cx.error_at(
+                    decl.span,
+                    "`linear_mpc` on a continuous model needs its sample time: add `sample_time = …` (seconds)",
+                );
+                return None;
+            }
             let (n, m) = smpc::check_model(cx, decl.span, spans, a_c, b_c, ("A_c", "B_c"))?;
             let mut ad = vec![0.0; n * n];
             let mut bd = vec![0.0; n * m];
@@ -129,15 +158,15 @@ fn discretize(
 }
 
 /// Expands `#[linear_mpc(args)]` on `item` with the model given by `source` (the entry point
-/// for `#[control_affine]`, which removes the `linear_mpc` attribute and calls this). `args`
-/// must not contain `a`, `b`, `a_c`, `b_c`.
+/// for `#[control_affine]`, which removes the `linear_mpc` attribute, emits the item itself and
+/// calls this). `args` must not contain `a`, `b`, `a_c`, `b_c`. The item is not re-emitted.
 pub fn expand_with_model(
     args: TokenStream,
     item: &syn::ItemStruct,
     source: ModelSource,
 ) -> TokenStream {
     let cx = Ctxt::new();
-    let span = Span::call_site();
+    let span = item.ident.span();
     let out = Args::parse(args)
         .map_err(|e| cx.syn_error(e))
         .ok()
@@ -145,28 +174,91 @@ pub fn expand_with_model(
         .and_then(|decl| {
             let spans = ModelSpans { a: None, b: None };
             let (a, b) = discretize(&cx, &decl, &source, &spans)?;
+            let op = match &source {
+                ModelSource::ContinuousAt { x_op, u_op, .. } => {
+                    if x_op.len() != a.rows || u_op.len() != b.cols {
+                        cx.error_at(
+                            span,
+                            "operating point sizes do not match the model (compiler bug)",
+                        );
+                        return None;
+                    }
+                    Some((x_op.clone(), u_op.clone()))
+                }
+                _ => None,
+            };
+            let decl = match &op {
+                Some((x, u)) => shift_decl(&decl, x, u),
+                None => decl,
+            };
             let syn = smpc::synthesize(&cx, &decl, &a, &b, &spans)?;
-            Some(emit(&decl, &syn, item))
+            let op_ref = op.as_ref().map(|(x, u)| (&x[..], &u[..]));
+            Some(emit_with(&decl, &syn, item, op_ref, false))
         });
-    finish(cx, out, item)
+    finish_with(cx, out, item, false)
+}
+
+/// The declaration in deviations from (x*, u*): bounds and references shifted.
+fn shift_decl(decl: &MpcDecl, x_op: &[f64], u_op: &[f64]) -> MpcDecl {
+    let mut d = decl.clone();
+    let sub = |v: &mut Option<pmpc::Spanned<Vec<f64>>>, by: &[f64]| {
+        if let Some(s) = v
+            && s.value.len() == by.len()
+        {
+            for (x, o) in s.value.iter_mut().zip(by) {
+                if x.abs() < mpc_runtime::qp::NO_BOUND {
+                    *x -= o;
+                }
+            }
+        }
+    };
+    sub(&mut d.u_min, u_op);
+    sub(&mut d.u_max, u_op);
+    sub(&mut d.x_min, x_op);
+    sub(&mut d.x_max, x_op);
+    sub(&mut d.x_ref, x_op);
+    sub(&mut d.u_ref, u_op);
+    if let Some(c) = &decl.c {
+        let y_op = c_times(&c.value, x_op);
+        sub(&mut d.y_min, &y_op);
+        sub(&mut d.y_max, &y_op);
+        sub(&mut d.y_ref, &y_op);
+    }
+    d
+}
+
+fn c_times(c: &Matrix, x: &[f64]) -> Vec<f64> {
+    (0..c.rows)
+        .map(|i| (0..c.cols.min(x.len())).map(|j| c.at(i, j) * x[j]).sum())
+        .collect()
 }
 
 /// Combines the result with the collected errors: on error, the item, the errors and a stub.
 pub fn finish(cx: Ctxt, out: Option<TokenStream>, item: &syn::ItemStruct) -> TokenStream {
-    match (cx.check(), out) {
-        (Ok(()), Some(ts)) => ts,
+    finish_with(cx, out, item, true)
+}
+
+fn finish_with(
+    cx: Ctxt,
+    out: Option<TokenStream>,
+    item: &syn::ItemStruct,
+    with_item: bool,
+) -> TokenStream {
+    let head = if with_item {
+        quote!(#item)
+    } else {
+        TokenStream::new()
+    };
+    let err = match (cx.check(), out) {
+        (Ok(()), Some(ts)) => return ts,
         (Ok(()), None) => {
-            let e = syn::Error::new(Span::call_site(), "linear_mpc: no output (compiler bug)");
-            let err = e.to_compile_error();
-            let stub = stub(item);
-            quote!(#item #err #stub)
+            syn::Error::new(Span::call_site(), "linear_mpc: no output (compiler bug)")
         }
-        (Err(e), _) => {
-            let err = e.to_compile_error();
-            let stub = stub(item);
-            quote!(#item #err #stub)
-        }
-    }
+        (Err(e), _) => e,
+    };
+    let err = err.to_compile_error();
+    let stub = stub(item);
+    quote!(#head #err #stub)
 }
 
 /// The controller type's name: `Plant` → `PlantMpc`.
@@ -200,7 +292,25 @@ pub fn stub(item: &syn::ItemStruct) -> TokenStream {
 
 /// The emitted items for a synthesised controller.
 pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream {
+    emit_with(decl, s, item, None, true)
+}
+
+/// [`emit`] with an operating point (x*, u*) for a linearised model (the controller works in
+/// deviations, its API in absolute values), and without re-emitting the item when another
+/// macro already did.
+pub fn emit_with(
+    decl: &MpcDecl,
+    s: &MpcSynth,
+    item: &syn::ItemStruct,
+    op: Option<(&[f64], &[f64])>,
+    with_item: bool,
+) -> TokenStream {
     let name = &item.ident;
+    let item_tok = if with_item {
+        quote!(#item)
+    } else {
+        TokenStream::new()
+    };
     let ctrl = controller_ident(item);
     let vis = &item.vis;
     let (n, m, nh) = (s.n, s.m, s.horizon);
@@ -312,12 +422,42 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
             &s.k_lqr,
         );
     }
+    let u_op: Vec<f64> = op.map_or(vec![0.0; m], |o| o.1.to_vec());
+    let x_op: Vec<f64> = op.map_or(vec![0.0; n], |o| o.0.to_vec());
+    let absolute = |v: &[f64]| -> Vec<f64> {
+        v.iter()
+            .zip(&u_op)
+            .map(|(b, o)| {
+                if b.abs() < mpc_runtime::qp::NO_BOUND {
+                    b + o
+                } else {
+                    *b
+                }
+            })
+            .collect()
+    };
     push(
         "U_MIN",
         "Input lower bounds (2.115); ±1e30 means none.".into(),
-        &s.u_min,
+        &absolute(&s.u_min),
     );
-    push("U_MAX", "Input upper bounds (2.115).".into(), &s.u_max);
+    push(
+        "U_MAX",
+        "Input upper bounds (2.115).".into(),
+        &absolute(&s.u_max),
+    );
+    if op.is_some() {
+        push(
+            "X_OP",
+            "Operating point x* of the linearisation: the model (2.112) is in δx = x − x*.".into(),
+            &x_op,
+        );
+        push(
+            "U_OP",
+            "Operating input u* of the linearisation: the model is in δu = u − u*.".into(),
+            &u_op,
+        );
+    }
     let cond = lit(s.cond_h);
     let indexing_tok = if seed { quote!(Seed) } else { quote!(Terminal) };
 
@@ -346,6 +486,8 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
         ("DU_MAX", &s.du_max),
         ("L_OBS", &s.l_obs),
         ("M_TARGET", &s.m_target),
+        ("U_MIN_DEV", &s.u_min),
+        ("U_MAX_DEV", &s.u_max),
     ] {
         let (len, a) = table(v);
         let ident = format_ident!("__MPC_{}", id);
@@ -370,14 +512,17 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
     );
     let observer = s.offset_free;
     let data_for = |ty: TokenStream, f32: bool| {
-        let fields = hid.iter().map(|(id, ident)| {
-            let f = format_ident!("{}", id);
-            if f32 {
-                quote!(#f: &::mpc::__private::controller::cast_f32(&#name::#ident))
-            } else {
-                quote!(#f: &#name::#ident)
-            }
-        });
+        let fields = hid
+            .iter()
+            .filter(|(id, _)| !id.ends_with("_dev"))
+            .map(|(id, ident)| {
+                let f = format_ident!("{}", id);
+                if f32 {
+                    quote!(#f: &::mpc::__private::controller::cast_f32(&#name::#ident))
+                } else {
+                    quote!(#f: &#name::#ident)
+                }
+            });
         let tab = |c: TokenStream| {
             if f32 {
                 quote!(&::mpc::__private::controller::cast_f32(&#name::#c))
@@ -390,7 +535,7 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
         } else {
             (quote!(&[]), quote!(&[]))
         };
-        let (tumin, tumax) = (tab(quote!(U_MIN)), tab(quote!(U_MAX)));
+        let (tumin, tumax) = (tab(quote!(__MPC_U_MIN_DEV)), tab(quote!(__MPC_U_MAX_DEV)));
         quote! {
             impl ::mpc::__private::controller::Tables<#ty> for #name {
                 const DATA: ::mpc::__private::controller::MpcData<'static, #ty> =
@@ -437,6 +582,55 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
          state is an error before any solve. When the QP is not solved (status \
          `Infeasible`, `MaxIterations`, `NumericalError`), `u` is the fallback: the \
          unconstrained optimum clipped to the input (and rate) bounds.";
+    // With an operating point: the API is absolute, the controller works in deviations.
+    let (shift_x, unshift_u, shift_ref, shift_yref) = if op.is_some() {
+        let y_op = if s.ny > 0 {
+            let c = Matrix {
+                rows: s.ny,
+                cols: n,
+                data: s.c.clone(),
+            };
+            c_times(&c, &x_op)
+        } else {
+            Vec::new()
+        };
+        let y_op_arr = arr(&y_op);
+        (
+            quote! {
+                let mut __mpc_dx = *x;
+                for (i, v) in __mpc_dx.iter_mut().enumerate() {
+                    *v -= T::lit(#name::X_OP[i]);
+                }
+                let x = &__mpc_dx;
+            },
+            quote! {
+                for (i, v) in u_seq.iter_mut().enumerate() {
+                    *v += T::lit(#name::U_OP[i % #nu_l]);
+                }
+            },
+            quote! {
+                let mut __mpc_dx = *x_r;
+                for (i, v) in __mpc_dx.iter_mut().enumerate() {
+                    *v -= T::lit(#name::X_OP[i]);
+                }
+                let mut __mpc_du = *u_r;
+                for (i, v) in __mpc_du.iter_mut().enumerate() {
+                    *v -= T::lit(#name::U_OP[i]);
+                }
+                let (x_r, u_r) = (&__mpc_dx, &__mpc_du);
+            },
+            quote! {
+                let __mpc_y_op: [f64; #ny_l] = #y_op_arr;
+                let mut __mpc_dy = *y_r;
+                for (i, v) in __mpc_dy.iter_mut().enumerate() {
+                    *v -= T::lit(__mpc_y_op[i]);
+                }
+                let y_r = &__mpc_dy;
+            },
+        )
+    } else {
+        Default::default()
+    };
     let set_ref = tracking.then(|| {
         quote! {
             /// Sets the state and input references x_r, u_r tracked from the next step on:
@@ -444,6 +638,7 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
             /// error and changes nothing.
             pub fn set_reference(&mut self, x_r: &[T; #nx_l], u_r: &[T; #nu_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
                 let mut st = self.__mpc_state();
+                #shift_ref
                 ::mpc::__private::controller::set_reference(&mut st, x_r, u_r)
             }
             /// The state and input references in use (targets, with an output reference).
@@ -459,6 +654,7 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
             /// offset-free tracking). A non-finite entry is an error and changes nothing.
             pub fn set_output_reference(&mut self, y_r: &[T; #ny_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
                 let mut st = self.__mpc_state();
+                #shift_yref
                 ::mpc::__private::controller::set_output_reference(&<#name as ::mpc::__private::controller::Tables<T>>::DATA, &mut st, y_r)
             }
         }
@@ -479,6 +675,17 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
     let doc_impl = format!(
         "Compile-time tables of the MPC generated by `#[linear_mpc]` for `{name}` (row-major `f64`)."
     );
+    // NX, NU, NY are the model macro's when stacked on `control_affine` (same meaning for NX, NU).
+    let sizes = with_item.then(|| {
+        quote! {
+            /// Number of states n.
+            pub const NX: usize = #nx_l;
+            /// Number of inputs m.
+            pub const NU: usize = #nu_l;
+            /// Number of outputs (rows of C; 0 without C).
+            pub const NY: usize = #ny_l;
+        }
+    });
     let step_ty = format_ident!("{}Step", name, span = name.span());
     let new_doc = format!(
         "A controller in `f64` with no history (cold start) and the declared references; for \
@@ -487,21 +694,16 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
     let bounds_tok = if bounds { quote!(true) } else { quote!(false) };
 
     quote! {
-        #item
+        #item_tok
 
         #[doc = #doc_impl]
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl #name {
-            /// Number of states n.
-            pub const NX: usize = #nx_l;
-            /// Number of inputs m.
-            pub const NU: usize = #nu_l;
-            /// Number of outputs (rows of C; 0 without C).
-            pub const NY: usize = #ny_l;
+            #sizes
             /// Horizon N (2.113).
             pub const HORIZON: usize = #nh_l;
             /// Number of QP decision variables (N·m plus slacks).
-            pub const NZ: usize = #nz_l;
+            pub const N_VAR: usize = #nz_l;
             /// Number of slack variables of softened bounds.
             pub const NS: usize = #ns_l;
             /// Number of inequality rows W z ≤ v (2.118).
@@ -627,6 +829,7 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
             #[doc = #step_doc]
             pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
                 let settings = self.__mpc_settings;
+                #shift_x
                 let mut st = self.__mpc_state();
                 let (status, iterations, max_slack) = ::mpc::__private::controller::step(
                     &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
@@ -634,11 +837,14 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
                     &mut st,
                     x,
                 )?;
+                #[allow(unused_mut)]
+                let mut u_seq = self.__mpc_u_seq;
+                #unshift_u
                 let mut u = [T::zero(); #nu_l];
-                u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+                u.copy_from_slice(&u_seq[..#nu_l]);
                 ::core::result::Result::Ok(::mpc::__private::controller::Step {
                     u,
-                    u_seq: self.__mpc_u_seq,
+                    u_seq,
                     status,
                     iterations,
                     max_slack,

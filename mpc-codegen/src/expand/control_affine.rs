@@ -77,25 +77,54 @@ pub fn expand_model(attr: TokenStream, item: &ItemStruct) -> syn::Result<TokenSt
 
 /// A `#[linear_mpc(sample_time = …, …)]` stacked under `#[control_affine]`: the model is
 /// linearised exactly at its operating point (analyse/linearize.rs) and handed to the MPC
-/// emitter as `ModelSource::Linearized` (DESIGN.md). The MPC emitter is another module; until it
-/// is merged here, the stacked attribute is refused with a clear message.
+/// emitter (emit/mpc.rs, DESIGN.md): as numbers with the operating point when the model has no
+/// parameters, as code of the parameters otherwise.
 fn stacked_linear_mpc(
     decl: &ModelDecl,
     analysis: &mut analyse::lie::Analysis,
     attr: &syn::Attribute,
 ) -> syn::Result<TokenStream> {
+    use crate::emit::mpc::{ModelSource, expand_with_model};
     let x_op = analysis.x_op.clone();
     let u_op = decl
         .operating_input
         .as_ref()
         .map(|u| u.value.clone())
         .unwrap_or_else(|| vec![0.0; decl.nu()]);
-    let _lin = analyse::linearize::linearize(&mut analysis.model, &x_op, &u_op);
-    Err(syn::Error::new_spanned(
-        attr,
-        "`#[linear_mpc]` stacked on a `#[control_affine]` model needs the MPC emitter (emit::mpc), which is \
-         not part of this build yet; declare the MPC with `a`/`b` matrices for now",
-    ))
+    let lin = analyse::linearize::linearize(&mut analysis.model, &x_op, &u_op);
+    let args = match &attr.meta {
+        syn::Meta::List(l) => l.tokens.clone(),
+        _ => TokenStream::new(),
+    };
+    let source = if decl.params.is_empty() {
+        let (a_c, b_c) = lin.numeric(&analysis.model.graph, &[]).ok_or_else(|| {
+            syn::Error::new_spanned(
+                attr,
+                "the linearised model could not be evaluated at the operating point",
+            )
+        })?;
+        ModelSource::ContinuousAt {
+            a_c,
+            b_c,
+            ts: f64::NAN,
+            x_op,
+            u_op,
+        }
+    } else {
+        let (a_c, b_c) = lin.tokens(&analysis.model.graph, &|name: &str| {
+            let id = quote::format_ident!("{}", name);
+            quote::quote!(T::lit(__mpc_model.#id))
+        });
+        ModelSource::Linearized {
+            a_c,
+            b_c,
+            ts: f64::NAN,
+            params: decl.params.clone(),
+            x_op,
+            u_op,
+        }
+    };
+    Ok(expand_with_model(args, &decl.item, source))
 }
 
 #[cfg(test)]
