@@ -3,4 +3,5 @@
 
 pub mod fallback;
 pub mod model;
+pub mod mpc;
 pub mod report;

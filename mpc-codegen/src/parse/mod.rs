@@ -4,4 +4,5 @@
 pub mod attr;
 pub mod ctxt;
 pub mod model;
+pub mod mpc;
 pub mod symbol;

@@ -1,4 +1,5 @@
-//! Stage 3, synthesise: control laws from the analysis (the feedback-linearising law and its
-//! outer loop).
+//! Stage 3, synthesise: control laws (the feedback-linearising law and its outer loop) and QP
+//! data (condensed MPC).
 
 pub mod feedback;
+pub mod mpc;

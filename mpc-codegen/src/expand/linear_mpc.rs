@@ -1,0 +1,213 @@
+//! `#[linear_mpc(...)]`: parse (stage 1), discretise and synthesise at compile time (stages 2–3),
+//! emit the tables and the controller (stage 4).
+
+use crate::emit::mpc as emit;
+use crate::parse::attr::Args;
+use crate::parse::ctxt::Ctxt;
+use crate::parse::mpc as parse;
+use proc_macro2::{Span, TokenStream};
+use quote::quote;
+
+/// Expands `#[linear_mpc(attr)] item`. Never panics: every problem is a `compile_error!`
+/// spanned on the user's tokens, followed by the item and a stub of the controller API.
+pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
+    let item: syn::ItemStruct = match syn::parse2(item.clone()) {
+        Ok(s) => s,
+        Err(_) => {
+            let err = syn::Error::new(
+                Span::call_site(),
+                "`#[linear_mpc]` goes on a struct (e.g. `pub struct Plant;`)",
+            )
+            .to_compile_error();
+            return quote!(#err #item);
+        }
+    };
+    let cx = Ctxt::new();
+    if !item.generics.params.is_empty() {
+        cx.error_spanned_by(
+            &item.generics,
+            "`#[linear_mpc]` does not support generic structs: the controller is generic over its float type instead",
+        );
+    }
+    // The attribute's own span is not available to an attribute macro; the struct name is the
+    // closest user token for errors about missing arguments.
+    let span = item.ident.span();
+    let out = match Args::parse(attr) {
+        // Numeric checks run even after argument errors, so all are reported in one build.
+        Ok(args) => parse::parse(&args, &cx, span, false)
+            .and_then(|decl| emit::emit_declared(&cx, &decl, &item)),
+        Err(e) => {
+            cx.syn_error(e);
+            None
+        }
+    };
+    emit::finish(cx, out, &item)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expands_the_double_integrator() {
+        let out = linear_mpc(
+            quote!(
+                a = [[1.0, 0.1], [0.0, 1.0]],
+                b = [[0.005], [0.1]],
+                q = diag(1.0, 0.5),
+                r = [[0.1]],
+                horizon = 3,
+                u_min = [-1.0],
+                u_max = [1.0]
+            ),
+            quote!(
+                pub struct Di;
+            ),
+        );
+        let s = out.to_string();
+        assert!(!s.contains("compile_error"), "{s}");
+        assert!(s.contains("pub const H"), "{s}");
+        assert!(s.contains("struct DiMpc"));
+        // Parses as Rust items.
+        syn::parse2::<syn::File>(out).unwrap();
+    }
+
+    #[test]
+    fn golden_tables_and_data_impl() {
+        // x+ = x + u, N = 1, q = r = 1, no terminal weight: H = 2R = [2], F_x = 0 (the seed's
+        // indexing: u(0) moves no state in X = x(0..0)).
+        let out = linear_mpc(
+            quote!(
+                a = [[1.0]],
+                b = [[1.0]],
+                q = [[1.0]],
+                r = [[1.0]],
+                horizon = 1,
+                terminal = none
+            ),
+            quote!(
+                pub struct S;
+            ),
+        );
+        let s = out.to_string();
+        let want_h = quote!(
+            pub const H: [f64; 1] = [2f64];
+        )
+        .to_string();
+        let want_fx = quote!(
+            pub const F_X: [f64; 1] = [0f64];
+        )
+        .to_string();
+        let want_nx = quote!(
+            pub const NX: usize = 1;
+        )
+        .to_string();
+        let want_impl = quote!(impl ::mpc::__private::controller::Tables<f32> for S).to_string();
+        for w in [want_h, want_fx, want_nx, want_impl] {
+            assert!(s.contains(&w), "missing `{w}` in {s}");
+        }
+    }
+
+    #[test]
+    fn errors_are_spanned_and_collected() {
+        let out = linear_mpc(
+            quote!(
+                a = [[1.0, 0.1]],
+                b = [[0.005], [0.1]],
+                q = diag(1.0, 0.5),
+                r = [[-0.1]],
+                horizon = 3
+            ),
+            quote!(
+                pub struct Di;
+            ),
+        );
+        let s = out.to_string();
+        assert!(s.contains("must be square"), "{s}");
+        assert!(s.contains("struct DiMpc"), "stub emitted: {s}");
+    }
+}
+
+#[cfg(test)]
+mod never_panics {
+    //! The front-end never panics: random argument lists (valid keys with random values, random
+    //! keys, random token soup) give compile errors or code, nothing else.
+    use super::*;
+    use proptest::prelude::*;
+
+    fn value() -> impl Strategy<Value = String> {
+        prop_oneof![
+            Just("[[1.0, 0.1], [0.0, 1.0]]".to_string()),
+            Just("[[0.005], [0.1]]".to_string()),
+            Just("diag(1.0, 0.5)".to_string()),
+            Just("[[0.1]]".to_string()),
+            Just("[]".to_string()),
+            Just("[[]]".to_string()),
+            Just("[[1.0, 2.0], [3.0]]".to_string()),
+            Just("diag()".to_string()),
+            Just("1.0 / 0.0".to_string()),
+            Just("true".to_string()),
+            Just("riccati".to_string()),
+            Just("equality".to_string()),
+            Just("-1e30".to_string()),
+            Just("[1e300, -1e300]".to_string()),
+            (0usize..60).prop_map(|n| n.to_string()),
+            (-1e3f64..1e3).prop_map(|v| format!("{v:?}")),
+            proptest::collection::vec(-10.0f64..10.0, 0..5).prop_map(|v| format!("{v:?}")),
+            proptest::collection::vec(proptest::collection::vec(-2.0f64..2.0, 1..4), 1..4)
+                .prop_map(|v| format!("{v:?}")),
+            "[a-z_]{1,8}".prop_map(|s| s),
+        ]
+    }
+
+    fn key() -> impl Strategy<Value = String> {
+        prop_oneof![
+            proptest::sample::select(
+                crate::parse::mpc::KEYS
+                    .iter()
+                    .map(|k| k.0.to_string())
+                    .collect::<Vec<_>>()
+            ),
+            "[a-z_]{1,10}".prop_map(|s| s),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+        #[test]
+        fn random_declarations_never_panic(args in proptest::collection::vec((key(), value()), 0..12)) {
+            let text: Vec<String> = args.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            if let Ok(attr) = text.join(", ").parse::<TokenStream>() {
+                let out = linear_mpc(attr, quote!(pub struct P;));
+                prop_assert!(!out.is_empty());
+            }
+        }
+
+        #[test]
+        fn random_options_on_a_valid_model_never_panic(
+            args in proptest::collection::vec((key(), value()), 0..6),
+            n in 1usize..25,
+        ) {
+            let mut text = vec![
+                "a = [[1.0, 0.1], [0.0, 1.0]]".to_string(),
+                "b = [[0.005], [0.1]]".to_string(),
+                "q = diag(1.0, 0.5)".to_string(),
+                "r = [[0.1]]".to_string(),
+                format!("horizon = {n}"),
+            ];
+            text.extend(args.iter().map(|(k, v)| format!("{k} = {v}")));
+            if let Ok(attr) = text.join(", ").parse::<TokenStream>() {
+                let out = linear_mpc(attr, quote!(pub struct P;));
+                prop_assert!(!out.is_empty());
+            }
+        }
+
+        #[test]
+        fn random_token_soup_never_panics(s in "[a-z0-9_=,.\\[\\]() +*/-]{0,80}") {
+            if let Ok(attr) = s.parse::<TokenStream>() {
+                let _ = linear_mpc(attr, quote!(pub struct P;));
+            }
+        }
+    }
+}
