@@ -11,3 +11,4 @@ pub mod expand;
 pub mod expr;
 pub mod inspect;
 pub mod parse;
+pub mod synth;

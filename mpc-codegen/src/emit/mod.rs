@@ -1,3 +1,4 @@
-//! Stage 4, emit: tokens and reports.
+//! Stage 4, emit: Rust tokens and reports from the synthesised data.
 
+pub mod mpc;
 pub mod report;

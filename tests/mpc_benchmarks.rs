@@ -1,0 +1,267 @@
+//! The four benchmark problems of `tests/fixtures/mpc_benchmarks.json` compiled by
+//! `#[linear_mpc]` (data copied from the fixture into the declarations; masses and AFTI-16 from
+//! their continuous models through the compile-time ZOH), against the fixture's first-step
+//! optima U, cond(H) and 15-step closed loops (cvxopt at 1e-11), with the embedded dense solver
+//! and with clarabel on the emitted QP data.
+#![allow(clippy::excessive_precision)]
+
+use mpc::controller::MpcStatus;
+use serde_json::Value;
+
+/// `oscillating_masses` of the fixture (Wang & Boyd, Fast MPC using online optimization (2010)).
+#[mpc::linear_mpc(
+    a_c = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], [-2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]],
+    b_c = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+    sample_time = 0.5,
+    q = [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]],
+    r = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    p = [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]],
+    horizon = 30,
+    u_min = [-0.5, -0.5, -0.5],
+    u_max = [0.5, 0.5, 0.5],
+    x_min = [-4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0],
+    x_max = [4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0],
+    self_check = true,
+)]
+pub struct Masses;
+
+/// `quadrotor` of the fixture (OSQP documentation, MPC example).
+#[mpc::linear_mpc(
+    a = [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0], [0.0488, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0016, 0.0, 0.0, 0.0992, 0.0, 0.0], [0.0, -0.0488, 0.0, 0.0, 1.0, 0.0, 0.0, -0.0016, 0.0, 0.0, 0.0992, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0992], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.9734, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0488, 0.0, 0.0, 0.9846, 0.0, 0.0], [0.0, -0.9734, 0.0, 0.0, 0.0, 0.0, 0.0, -0.0488, 0.0, 0.0, 0.9846, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.9846]],
+    b = [[0.0, -0.0726, 0.0, 0.0726], [-0.0726, 0.0, 0.0726, 0.0], [-0.0152, 0.0152, -0.0152, 0.0152], [-0.0, -0.0006, -0.0, 0.0006], [0.0006, 0.0, -0.0006, 0.0], [0.0106, 0.0106, 0.0106, 0.0106], [0.0, -1.4512, 0.0, 1.4512], [-1.4512, 0.0, 1.4512, 0.0], [-0.3049, 0.3049, -0.3049, 0.3049], [-0.0, -0.0236, 0.0, 0.0236], [0.0236, 0.0, -0.0236, 0.0], [0.2107, 0.2107, 0.2107, 0.2107]],
+    q = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0]],
+    r = [[0.1, 0.0, 0.0, 0.0], [0.0, 0.1, 0.0, 0.0], [0.0, 0.0, 0.1, 0.0], [0.0, 0.0, 0.0, 0.1]],
+    p = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0]],
+    horizon = 10,
+    u_min = [-0.9916, -0.9916, -0.9916, -0.9916],
+    u_max = [2.4084000000000003, 2.4084000000000003, 2.4084000000000003, 2.4084000000000003],
+    x_min = [-0.5235987755982988, -0.5235987755982988, -1e+30, -1e+30, -1e+30, -1.0, -1e+30, -1e+30, -1e+30, -1e+30, -1e+30, -1e+30],
+    x_max = [0.5235987755982988, 0.5235987755982988, 1e+30, 1e+30, 1e+30, 1e+30, 1e+30, 1e+30, 1e+30, 1e+30, 1e+30, 1e+30],
+    x_ref = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    self_check = true,
+)]
+pub struct Quadrotor;
+
+/// `afti16` of the fixture (AFTI-16 MPC demo (unstable open loop)).
+#[mpc::linear_mpc(
+    a_c = [[-0.0151, -60.5651, 0.0, -32.174], [-0.0001, -1.3411, 0.9929, 0.0], [0.00018, 43.2541, -0.86939, 0.0], [0.0, 0.0, 1.0, 0.0]],
+    b_c = [[-2.516, -13.136], [-0.1689, -0.2514], [-17.251, -1.5766], [0.0, 0.0]],
+    sample_time = 0.05,
+    q = [[1e-06, 0.0, 0.0, 0.0], [0.0, 10.000001, 0.0, 0.0], [0.0, 0.0, 1e-06, 0.0], [0.0, 0.0, 0.0, 10.000001]],
+    r = [[0.01, 0.0], [0.0, 0.01]],
+    p = [[1e-06, 0.0, 0.0, 0.0], [0.0, 10.000001, 0.0, 0.0], [0.0, 0.0, 1e-06, 0.0], [0.0, 0.0, 0.0, 10.000001]],
+    horizon = 10,
+    u_min = [-25.0, -25.0],
+    u_max = [25.0, 25.0],
+    x_min = [-1e+30, -0.5, -1e+30, -1e+30],
+    x_max = [1e+30, 0.5, 1e+30, 1e+30],
+    x_ref = [0.0, 0.0, 0.0, 10.0],
+    self_check = true,
+)]
+pub struct Afti16;
+
+/// `double_integrator` of the fixture (textbook).
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]],
+    b = [[0.005], [0.1]],
+    q = [[1.0, 0.0], [0.0, 1.0]],
+    r = [[0.1]],
+    p = [[1.0, 0.0], [0.0, 1.0]],
+    horizon = 50,
+    u_min = [-1.0],
+    u_max = [1.0],
+    self_check = true,
+)]
+pub struct DoubleIntegrator;
+
+fn fixture() -> Vec<Value> {
+    let v: Value = serde_json::from_str(include_str!("fixtures/mpc_benchmarks.json")).unwrap();
+    v.as_array().unwrap().clone()
+}
+
+fn problem(name: &str) -> Value {
+    fixture().into_iter().find(|p| p["name"] == name).unwrap()
+}
+
+fn vecf(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Runs the first steps and the 15-step closed loop of one problem with the dense solver.
+macro_rules! check_problem {
+    ($ctrl:ty, $plant:ty, $name:expr) => {{
+        let p = problem($name);
+        const NX: usize = <$plant>::NX;
+        // cond(H) from the compile-time constant.
+        let cond = p["reference_first_step"][0]["cond_H"].as_f64().unwrap();
+        assert!(
+            (<$plant>::COND_H - cond).abs() <= 1e-6 * cond,
+            "{}: cond(H) {} vs {}",
+            $name,
+            <$plant>::COND_H,
+            cond
+        );
+        for case in p["reference_first_step"].as_array().unwrap() {
+            let x0: [f64; NX] = vecf(&case["x0"]).try_into().unwrap();
+            let mut c = <$ctrl>::new();
+            let s = c.step(&x0).unwrap();
+            assert_eq!(s.status, MpcStatus::Solved, "{}", $name);
+            let d = max_diff(&s.u_seq, &vecf(&case["U"]));
+            assert!(d <= 1e-6, "{}: first-step U differs by {d:e}", $name);
+        }
+        // Closed loop: x(k+1) = A x(k) + B u(k) with the fixture's A, B.
+        let a = p["A"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(vecf)
+            .collect::<Vec<_>>();
+        let b = p["B"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(vecf)
+            .collect::<Vec<_>>();
+        let m = <$plant>::NU;
+        let mut c = <$ctrl>::new();
+        let cl = p["closed_loop_15"].as_array().unwrap();
+        let mut x: [f64; NX] = vecf(&cl[0]["x"]).try_into().unwrap();
+        for (k, rec) in cl.iter().enumerate() {
+            let dx = max_diff(&x, &vecf(&rec["x"]));
+            let scale = vecf(&rec["x"]).iter().fold(1.0f64, |s, v| s.max(v.abs()));
+            assert!(
+                dx <= 1e-6 * scale,
+                "{}: closed-loop x({k}) differs by {dx:e}",
+                $name
+            );
+            let s = c.step(&x).unwrap();
+            assert_eq!(s.status, MpcStatus::Solved);
+            let du = max_diff(&s.u, &vecf(&rec["u"]));
+            assert!(
+                du <= 1e-6,
+                "{}: closed-loop u({k}) differs by {du:e}",
+                $name
+            );
+            let mut next = [0.0; NX];
+            for i in 0..NX {
+                for j in 0..NX {
+                    next[i] += a[i * NX + j] * x[j];
+                }
+                for j in 0..m {
+                    next[i] += b[i * m + j] * s.u[j];
+                }
+            }
+            x = next;
+        }
+    }};
+}
+
+#[test]
+fn double_integrator_matches_the_fixture() {
+    check_problem!(DoubleIntegratorMpc, DoubleIntegrator, "double_integrator");
+}
+
+#[test]
+fn quadrotor_matches_the_fixture() {
+    check_problem!(QuadrotorMpc, Quadrotor, "quadrotor");
+}
+
+#[test]
+fn afti16_matches_the_fixture() {
+    check_problem!(Afti16Mpc, Afti16, "afti16");
+}
+
+#[test]
+fn oscillating_masses_match_the_fixture() {
+    // 90 variables and 720 state-bound rows: run on a thread with room for the controller.
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(|| check_problem!(MassesMpc, Masses, "oscillating_masses"))
+        .unwrap()
+        .join()
+        .unwrap();
+}
+
+#[test]
+fn compile_time_tables_are_consts() {
+    const _: () = assert!(DoubleIntegrator::NZ == 50 && DoubleIntegrator::NX == 2);
+    const _: () = assert!(Masses::N_INEQ == 720);
+    const _: () = assert!(DoubleIntegrator::H[0] > 0.0);
+    // Continuous models were discretised at compile time: compare with the fixture's A.
+    let a = problem("afti16")["A"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(vecf)
+        .collect::<Vec<_>>();
+    assert!(max_diff(&Afti16::A, &a) <= 1e-12);
+}
+
+/// Solves the emitted QP data of one problem with clarabel (tolerances 1e-12) at each fixture
+/// x0 and compares with the fixture's U: the tables themselves are right, independently of
+/// the dense solver.
+macro_rules! check_clarabel {
+    ($plant:ty, $name:expr) => {{
+        use mpc::qp::clarabel::ClarabelQp;
+        use mpc::qp::{QpSettings, QpSolver, QpStatus, QpStep};
+        let p = problem($name);
+        type P = $plant;
+        let (n, np, nz) = (P::NX, P::NP, P::NZ);
+        let x_r = vecf(&p["x_r"]);
+        for case in p["reference_first_step"].as_array().unwrap() {
+            let x0 = vecf(&case["x0"]);
+            // p = [x0; x_r; u_r = 0] for problems with a reference, else [x0].
+            let mut par = vec![0.0; np];
+            par[..n].copy_from_slice(&x0);
+            if np > n {
+                par[n..2 * n].copy_from_slice(&x_r);
+            }
+            let aff = |m: &[f64], c: &[f64], rows: usize| -> Vec<f64> {
+                (0..rows)
+                    .map(|i| (0..np).map(|j| m[i * np + j] * par[j]).sum::<f64>() + c[i])
+                    .collect()
+            };
+            let f = aff(&P::__MPC_F_P, &P::__MPC_F0, nz);
+            let v = aff(&P::__MPC_V_P, &P::__MPC_V0, P::N_INEQ);
+            let step = QpStep::new(&f).ineq(&v).bounds(&P::__MPC_LB, &P::__MPC_UB);
+            let mut qp = ClarabelQp::new(
+                P::QP_DIMS,
+                &P::H,
+                &P::__MPC_G,
+                &P::__MPC_W,
+                &step,
+                QpSettings::clarabel_tight(),
+            )
+            .unwrap();
+            let mut z = vec![0.0; nz];
+            let info = qp.solve(&step, &mut z).unwrap();
+            assert_eq!(info.status, QpStatus::Solved, "{}", $name);
+            let d = max_diff(&z, &vecf(&case["U"]));
+            assert!(
+                d <= 1e-6,
+                "{}: clarabel on the emitted QP differs by {d:e}",
+                $name
+            );
+        }
+    }};
+}
+
+#[test]
+fn emitted_qp_data_solved_by_clarabel_match_the_fixture() {
+    check_clarabel!(DoubleIntegrator, "double_integrator");
+    check_clarabel!(Quadrotor, "quadrotor");
+    check_clarabel!(Afti16, "afti16");
+    check_clarabel!(Masses, "oscillating_masses");
+}
