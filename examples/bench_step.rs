@@ -1,34 +1,50 @@
-//! Side-by-side timing of the embedded dense QP step against Clarabel (issue 6), on 200-step
-//! closed loops of the benchmark problems in `tests/fixtures/mpc_benchmarks.json`.
+//! Side-by-side timing of the controller `#[mpc::linear_mpc]` emits against Clarabel (issue 6),
+//! on 200-step closed loops of the benchmark problems in `tests/fixtures/mpc_benchmarks.json`.
 //!
 //! Run: `cargo run --release --example bench_step`
 //!
 //! Per problem, one line:
 //! `bench problem=… n=… m=… N=… ours_us=… clarabel_us=… clarabel_sparse_us=… speedup=… max_abs_diff=…`
-//! with per-step medians in µs. The closed loop x(k+1) = A x + B u(0) + w(k) is driven by
-//! Clarabel at gap and feasibility tolerances 1e-12 (the accuracy reference), with seeded
-//! disturbances w (uniform ±0.5 on the oscillating masses' velocities, ±0.01 elsewhere); every
-//! solver is then timed on the identical sequence of states. "ours" is the dense Goldfarb–Idnani
-//! solver warm-started from the previous step, timed including z_unc = K x0 and W z_unc (the
-//! products with precomputed matrices the emitted controller does); Clarabel is set up once and
-//! only updated (q and b), at its default tolerances, solve time only (same for the sparse,
-//! uncondensed formulation). F and v (shared by all) are formed outside the timed region.
-//! A second line per problem compares our median on the steps where the unconstrained optimum
-//! was feasible with a bare F_x·x0 product timed in the same run.
+//! with per-step medians in µs (`m` is the number of inequality rows of the condensed QP), then
+//! one indented line of details.
+//!
+//! - The problems are declared in `examples/bench_models/mod.rs` with `#[mpc::linear_mpc]`.
+//! - The closed loop x(k+1) = A x + B u(0) + w(k) is driven by Clarabel at gap and feasibility
+//!   tolerances 1e-12 on the emitted condensed QP (the accuracy reference), with seeded
+//!   disturbances w (uniform ±0.5 on the oscillating masses' velocities, ±0.01 elsewhere); each
+//!   solver is then timed on the identical sequence of states.
+//! - "ours" is `controller.step(&x)` of the emitted controller: everything from the measured
+//!   state to the input sequence (parameter vector, F, v, the unconstrained optimum, the
+//!   warm-started dual active-set solve, the projection of U), warm-started along the sequence.
+//! - "clarabel" is Clarabel at its default tolerances on the identical condensed QP (the
+//!   emitted H, W, F_p, v_p), set up once, then only q and b updated per step, presolve off,
+//!   solve time only (q and b are formed outside the timed region). "clarabel_sparse" is the
+//!   same on the uncondensed formulation (u and x as variables, dynamics as equalities), as a
+//!   Clarabel user would pose it.
+//! - `max_abs_diff` is max |U_ours − U_clarabel_tight| over all steps.
+//! - The detail line compares, on the steps where the unconstrained optimum is feasible, our
+//!   step (batched: 50 repeated calls) with a bare F_x·x0 product (batched the same way) timed
+//!   in the same run, and the same for the screened unconstrained path of
+//!   `mpc::qp::screen` (see `screened_step`).
 
 #[path = "../mpc-runtime/tests/qp_support/mod.rs"]
 mod qp_support;
 
+#[path = "bench_models/mod.rs"]
+mod bench_models;
+
 use std::hint::black_box;
 use std::time::Instant;
 
+use bench_models::{Afti16, DoubleIntegrator, Masses, Quadrotor, Quadrotor20};
+use mpc::controller::{MpcData, MpcStatus, Tables};
 use mpc::qp::clarabel::ClarabelQp;
-use mpc::qp::dense::{self, DenseQp, DenseSolver};
+use mpc::qp::screen::{self, Screen};
 use mpc::qp::{QpDims, QpSettings, QpSolver, QpStatus, QpStep};
-use qp_support::{Benchmark, benchmarks, condense, matvec, sparse};
+use qp_support::{Benchmark, benchmarks, matvec, sparse};
 
 const STEPS: usize = 200;
-const OURS_REPS: usize = 5;
+const BATCH: usize = 50;
 
 struct Rng(u64);
 impl Rng {
@@ -49,69 +65,88 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-fn run(bm: &Benchmark, horizon: usize) {
-    let c = condense(bm, horizon);
-    let (n, m, nx, nu) = (c.n, c.m_in, bm.nx, bm.nu);
-    let dims = QpDims {
-        n,
-        m_eq: 0,
-        m_in: m,
-        bounds: true,
-    };
+/// y = M p + c, M rows×k row-major.
+fn affine(m: &[f64], p: &[f64], c: &[f64], rows: usize) -> Vec<f64> {
+    let k = p.len();
+    (0..rows)
+        .map(|i| c[i] + (0..k).map(|j| m[i * k + j] * p[j]).sum::<f64>())
+        .collect()
+}
 
-    // Compile-time data of the embedded solver: L⁻¹, K = −H⁻¹F_x, k_r = −H⁻¹f_r, W K, W k_r.
-    let mut linv = vec![0.0; n * n];
-    dense::inverse_factor(&c.h, n, &mut linv).expect("H positive definite");
-    let qp = DenseQp::new(dims, &linv, &[], &c.w).expect("valid setup");
-    let mut k = vec![0.0; n * nx];
-    let mut col = vec![0.0; n];
-    let mut tmp = vec![0.0; n];
-    for j in 0..nx {
-        for (i, ci) in col.iter_mut().enumerate() {
-            *ci = c.f_x[i * nx + j];
-        }
-        qp.unconstrained(&col, &mut tmp).unwrap();
-        for i in 0..n {
-            k[i * nx + j] = tmp[i];
-        }
+/// One recorded step of the reference closed loop.
+struct Rec {
+    x: Vec<f64>,
+    f: Vec<f64>,
+    v: Vec<f64>,
+    u_tight: Vec<f64>,
+    solved: bool,
+    /// Whether the unconstrained optimum K_p p + k0 meets every row and bound.
+    unconstrained: bool,
+    p: Vec<f64>,
+}
+
+/// The emitted tables of a problem, as plain slices (what the bench needs besides `step`).
+struct Emitted<'a> {
+    data: MpcData<'a, f64>,
+    h: &'a [f64],
+    a: &'a [f64],
+    b: &'a [f64],
+    f_x: &'a [f64],
+    x_ref: &'a [f64],
+}
+
+/// Parameter vector p = [x0; x_r; u_r = 0] (segments as the layout says).
+fn param(d: &MpcData<'_, f64>, x: &[f64], x_ref: &[f64]) -> Vec<f64> {
+    let mut p = vec![0.0; d.np];
+    p[..d.nx].copy_from_slice(x);
+    if let Some(o) = d.layout.x_ref {
+        p[o..o + d.nx].copy_from_slice(x_ref);
     }
-    let mut k_r = vec![0.0; n];
-    qp.unconstrained(&c.f_r, &mut k_r).unwrap();
-    let wk = qp_support::matmul(&c.w, &k, m, n, nx);
-    let wk_r = matvec(&c.w, &k_r, m, n);
+    p
+}
 
-    // The closed loop, driven by tight Clarabel.
-    let mut rng = Rng(0x5EED_0000 + horizon as u64);
-    let mut x = bm.first_step.0.clone();
-    let (f0, v0) = c.rhs(&x);
-    let step0 = QpStep::new(&f0).ineq(&v0).bounds(&c.lb, &c.ub);
+/// The reference closed loop, driven by Clarabel at tolerances 1e-12 on the emitted QP.
+fn reference_loop(e: &Emitted<'_>, x0: &[f64], masses: bool, seed: u64) -> Vec<Rec> {
+    let d = &e.data;
+    let (n, m, nz, m_in) = (d.nx, d.nu, d.dims.n, d.dims.m_in);
+    let dims = d.dims;
+    let mut rng = Rng(seed);
+    let mut x = x0.to_vec();
+    let p0 = param(d, &x, e.x_ref);
+    let f0 = affine(d.f_p, &p0, d.f0, nz);
+    let v0 = affine(d.v_p, &p0, d.v0, m_in);
+    let step0 = QpStep::new(&f0).ineq(&v0).bounds(d.lb, d.ub);
     let mut tight =
-        ClarabelQp::new(dims, &c.h, &[], &c.w, &step0, QpSettings::clarabel_tight()).unwrap();
-    let mut traj = Vec::with_capacity(STEPS);
-    let mut infeasible = 0;
-    let mut z = vec![0.0; n];
+        ClarabelQp::new(dims, e.h, d.g, d.w, &step0, QpSettings::clarabel_tight()).unwrap();
+    let mut z = vec![0.0; nz];
+    let mut out = Vec::with_capacity(STEPS);
     for _ in 0..STEPS {
-        let (f, v) = c.rhs(&x);
+        let p = param(d, &x, e.x_ref);
+        let f = affine(d.f_p, &p, d.f0, nz);
+        let v = affine(d.v_p, &p, d.v0, m_in);
         let info = tight
-            .solve(&QpStep::new(&f).ineq(&v).bounds(&c.lb, &c.ub), &mut z)
+            .solve(&QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub), &mut z)
             .unwrap();
         let solved = info.status == QpStatus::Solved;
-        if !solved {
-            infeasible += 1;
-        }
-        traj.push((x.clone(), f, v, z.clone(), solved));
+        let zu = affine(d.k_p, &p, d.k0, nz);
+        let wz = matvec(d.w, &zu, m_in, nz);
+        let unconstrained = wz.iter().zip(&v).all(|(a, b)| *a <= *b)
+            && zu
+                .iter()
+                .zip(d.lb.iter().zip(d.ub))
+                .all(|(z, (l, u))| *l <= *z && *z <= *u);
         let u: Vec<f64> = if solved {
-            z[..nu].to_vec()
+            z[..m].to_vec()
         } else {
-            vec![0.0; nu]
+            vec![0.0; m]
         };
-        let mut xn = matvec(&bm.a, &x, nx, nx);
-        for (xi, bi) in xn.iter_mut().zip(matvec(&bm.b, &u, nx, nu)) {
+        let mut xn = matvec(e.a, &x, n, n);
+        for (xi, bi) in xn.iter_mut().zip(matvec(e.b, &u, n, m)) {
             *xi += bi;
         }
         for (i, xi) in xn.iter_mut().enumerate() {
-            let amp = if bm.name == "oscillating_masses" {
-                if i >= nx / 2 { 0.5 } else { 0.0 }
+            let amp = if masses {
+                if i >= n / 2 { 0.5 } else { 0.0 }
             } else {
                 0.01
             };
@@ -119,63 +154,154 @@ fn run(bm: &Benchmark, horizon: usize) {
                 *xi += rng.uni(-amp, amp);
             }
         }
+        out.push(Rec {
+            x: x.clone(),
+            f,
+            v,
+            u_tight: z.clone(),
+            solved,
+            unconstrained,
+            p,
+        });
         x = xn;
     }
+    out
+}
 
-    // Ours, warm-started along the sequence, OURS_REPS times from a cold workspace.
-    let mut work = vec![0.0; dense::work_len(dims)];
-    let mut iwork = vec![0; dense::iwork_len(dims)];
-    let (mut t_ours, mut t_unc) = (Vec::new(), Vec::new());
+/// What the emitted step would cost on an unconstrained-feasible step with the screen of
+/// `mpc::qp::screen`: z_unc = K_p p + k0, the ball test on p, the simple bounds. Returns
+/// whether the screen alone certified the unconstrained optimum (else the full step is needed).
+fn screened_step(
+    d: &MpcData<'_, f64>,
+    scr: &mut Screen<'_, f64>,
+    p: &[f64],
+    z: &mut [f64],
+) -> bool {
+    screen::affine(d.k_p, p, d.k0, d.dims.n, d.np, z);
+    scr.certify(p).feasible() && screen::within(z, d.lb, d.ub)
+}
+
+fn bare_fx(f_x: &[f64], x: &[f64], out: &mut [f64]) {
+    screen::affine(f_x, x, &[], out.len(), x.len(), out);
+}
+
+/// Times one problem. `$plant` is the declared struct, `$ctrl` its emitted controller.
+macro_rules! bench {
+    ($plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {{
+        type P = $plant;
+        let bm: &Benchmark = $bm;
+        let e = Emitted {
+            data: <P as Tables<f64>>::DATA,
+            h: &P::H,
+            a: &P::A,
+            b: &P::B,
+            f_x: &P::F_X,
+            x_ref: &bm.x_r,
+        };
+        run(
+            &e,
+            $name,
+            bm,
+            || <$ctrl>::new(),
+            |c: &mut $ctrl, x: &[f64]| {
+                let x: &[f64; P::NX] = x.try_into().unwrap();
+                let s = c.step(x).expect("finite state");
+                (s.status, s.u_seq.to_vec())
+            },
+        );
+    }};
+}
+
+fn run<C>(
+    e: &Emitted<'_>,
+    name: &str,
+    bm: &Benchmark,
+    new: impl Fn() -> C,
+    step: impl Fn(&mut C, &[f64]) -> (MpcStatus, Vec<f64>),
+) {
+    let d = &e.data;
+    let (n, m, horizon, nz, m_in) = (d.nx, d.nu, d.horizon, d.dims.n, d.dims.m_in);
+    let traj = reference_loop(
+        e,
+        &bm.first_step.0,
+        name == "oscillating_masses",
+        0x5EED_0000 + horizon as u64,
+    );
+    let n_unc = traj.iter().filter(|r| r.unconstrained).count();
+
+    // Ours: the emitted controller along the sequence; the first step of each closed loop
+    // from a fresh controller.
+    let mut ctrl = Box::new(new());
+    let mut t_ours = Vec::with_capacity(STEPS);
+    let mut t_unc = Vec::new();
     let mut max_diff: f64 = 0.0;
     let mut not_solved = 0;
-    let mut iters = 0;
-    let (mut z_unc, mut wz) = (vec![0.0; n], vec![0.0; m]);
-    for rep in 0..OURS_REPS {
-        let mut s = DenseSolver::new(qp, &mut work, &mut iwork, QpSettings::dense()).unwrap();
-        s.reset();
-        for (x, f, v, u_ref, ok) in &traj {
-            let step = QpStep::new(f).ineq(v).bounds(&c.lb, &c.ub);
+    for r in &traj {
+        let t0 = Instant::now();
+        let (status, u) = step(&mut ctrl, black_box(&r.x));
+        t_ours.push(t0.elapsed().as_secs_f64() * 1e6);
+        if r.solved {
+            if status == MpcStatus::Solved {
+                let dd = u
+                    .iter()
+                    .zip(&r.u_tight)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                max_diff = max_diff.max(dd);
+            } else {
+                not_solved += 1;
+            }
+        }
+        if r.unconstrained {
+            // Repeating the step at the same state leaves the controller as one call does.
             let t0 = Instant::now();
-            for i in 0..n {
-                z_unc[i] = k_r[i] + dense_dot(&k[i * nx..(i + 1) * nx], x);
+            for _ in 0..BATCH {
+                black_box(step(&mut ctrl, black_box(&r.x)));
             }
-            for i in 0..m {
-                wz[i] = wk_r[i] + dense_dot(&wk[i * nx..(i + 1) * nx], x);
-            }
-            let info = s
-                .solve_from_unconstrained_rows(black_box(&step), &z_unc, &wz, &mut z)
-                .unwrap();
-            let dt = t0.elapsed().as_secs_f64() * 1e6;
-            black_box(&z);
-            t_ours.push(dt);
-            if info.active == 0 && info.iterations == 0 {
-                t_unc.push(dt);
-            }
-            if rep == 0 {
-                iters += info.iterations as usize;
-            }
-            if rep == 0 && *ok {
-                if info.status == QpStatus::Solved {
-                    max_diff = max_diff.max(
-                        z.iter()
-                            .zip(u_ref)
-                            .map(|(a, b)| (a - b).abs())
-                            .fold(0.0, f64::max),
-                    );
-                } else {
-                    not_solved += 1;
-                }
-            }
+            t_unc.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
         }
     }
 
-    // Clarabel at defaults on the same condensed QP, set up once, updated per step.
-    let mut cl = ClarabelQp::new(dims, &c.h, &[], &c.w, &step0, QpSettings::clarabel()).unwrap();
-    let mut t_cl = Vec::new();
-    for (_, f, v, _, _) in &traj {
-        let step = QpStep::new(f).ineq(v).bounds(&c.lb, &c.ub);
+    // The bare F_x·x0 product and the screened unconstrained path, on the same steps.
+    let mut fbuf = vec![0.0; nz];
+    let mut t_mv = Vec::new();
+    let mut t_scr = Vec::new();
+    let mut sw = vec![0.0; screen::work_len(d.dims.m_in, d.np)];
+    let mut scr = Screen::new(d.wk_p, d.wk0, d.v_p, d.v0, d.np, &mut sw);
+    let mut certified = 0;
+    let mut zs = vec![0.0; nz];
+    for r in &traj {
+        // The screen sees every step (its reference point follows the loop).
+        let ok = screened_step(d, &mut scr, &r.p, &mut zs);
+        if !r.unconstrained {
+            continue;
+        }
+        if ok {
+            certified += 1;
+            let t0 = Instant::now();
+            for _ in 0..BATCH {
+                black_box(screened_step(d, &mut scr, black_box(&r.p), &mut zs));
+            }
+            t_scr.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
+        }
         let t0 = Instant::now();
-        cl.solve(&step, &mut z).unwrap();
+        for _ in 0..BATCH {
+            bare_fx(e.f_x, black_box(&r.x), &mut fbuf);
+            black_box(&fbuf);
+        }
+        t_mv.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
+    }
+
+    // Clarabel at defaults on the same condensed QP, set up once, updated per step.
+    let dims = d.dims;
+    let step0 = QpStep::new(&traj[0].f).ineq(&traj[0].v).bounds(d.lb, d.ub);
+    let mut cl = ClarabelQp::new(dims, e.h, d.g, d.w, &step0, QpSettings::clarabel()).unwrap();
+    let mut z = vec![0.0; nz];
+    let mut t_cl = Vec::with_capacity(STEPS);
+    for r in &traj {
+        let s = QpStep::new(&r.f).ineq(&r.v).bounds(d.lb, d.ub);
+        let t0 = Instant::now();
+        cl.solve(&s, &mut z).unwrap();
         t_cl.push(t0.elapsed().as_secs_f64() * 1e6);
     }
 
@@ -187,57 +313,38 @@ fn run(bm: &Benchmark, horizon: usize) {
         m_in: 0,
         bounds: true,
     };
-    let q0 = sp.q(&traj[0].0);
+    let q0 = sp.q(&traj[0].x);
     let sstep0 = QpStep::new(&sp.f).eq(&q0).bounds(&sp.lb, &sp.ub);
     let mut cs =
         ClarabelQp::new(sdims, &sp.h, &sp.g, &[], &sstep0, QpSettings::clarabel()).unwrap();
     let mut zs = vec![0.0; sp.n];
-    let mut t_cs = Vec::new();
-    for (x, _, _, _, _) in &traj {
-        let q = sp.q(x);
-        let step = QpStep::new(&sp.f).eq(&q).bounds(&sp.lb, &sp.ub);
+    let mut t_cs = Vec::with_capacity(STEPS);
+    for r in &traj {
+        let q = sp.q(&r.x);
+        let s = QpStep::new(&sp.f).eq(&q).bounds(&sp.lb, &sp.ub);
         let t0 = Instant::now();
-        cs.solve(&step, &mut zs).unwrap();
+        cs.solve(&s, &mut zs).unwrap();
         t_cs.push(t0.elapsed().as_secs_f64() * 1e6);
     }
 
-    // A bare F_x·x0 product, batched to be measurable.
-    let mut fbuf = vec![0.0; n];
-    let mut t_mv = Vec::new();
-    for (x, _, _, _, _) in traj.iter().take(50) {
-        let t0 = Instant::now();
-        for _ in 0..100 {
-            for (i, fi) in fbuf.iter_mut().enumerate() {
-                *fi = dense_dot(&c.f_x[i * nx..(i + 1) * nx], black_box(x));
-            }
-            black_box(&fbuf);
-        }
-        t_mv.push(t0.elapsed().as_secs_f64() * 1e6 / 100.0);
-    }
-
-    let unc_steps = t_unc.len() / OURS_REPS;
-    let (ours, cla, spa, mv, unc) = (
+    let ref_not_solved = traj.iter().filter(|r| !r.solved).count();
+    let (ours, cla, spa, mv, unc, scr_t) = (
         median(&mut t_ours),
         median(&mut t_cl),
         median(&mut t_cs),
         median(&mut t_mv),
         median(&mut t_unc),
+        median(&mut t_scr),
     );
     println!(
-        "bench problem={} n={n} m={m} N={horizon} ours_us={ours:.2} clarabel_us={cla:.1} clarabel_sparse_us={spa:.1} speedup={:.1} max_abs_diff={max_diff:.2e}",
-        bm.name,
+        "bench problem={name} n={n} m={m_in} N={horizon} ours_us={ours:.2} clarabel_us={cla:.1} clarabel_sparse_us={spa:.1} speedup={:.1} max_abs_diff={max_diff:.2e}",
         cla / ours
     );
     println!(
-        "      unconstrained_steps={unc_steps}/{STEPS} ours_unc_us={unc:.3} fx_x0_us={mv:.3} ratio={:.1} reference_not_solved_steps={infeasible} ours_not_solved={not_solved} ours_mean_iterations={:.2}",
+        "      inputs={m} unconstrained_steps={n_unc}/{STEPS} ours_unc_us={unc:.3} fx_x0_us={mv:.3} ratio={:.1} screened_unc_us={scr_t:.3} screened_ratio={:.1} screen_certified={certified}/{n_unc} reference_not_solved={ref_not_solved} ours_not_solved={not_solved}",
         unc / mv,
-        iters as f64 / STEPS as f64
+        scr_t / mv,
     );
-}
-
-/// Plain dot product (what emitted code would write for a matrix–vector row).
-fn dense_dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 fn main() {
@@ -247,9 +354,29 @@ fn main() {
             .find(|b| b.name == name)
             .expect("fixture problem")
     };
-    run(by("oscillating_masses"), 30);
-    run(by("quadrotor"), 10);
-    run(by("quadrotor"), 20);
-    run(by("afti16"), 10);
-    run(by("double_integrator"), 50);
+    bench!(
+        Masses,
+        bench_models::MassesMpc<f64>,
+        "oscillating_masses",
+        by("oscillating_masses")
+    );
+    bench!(
+        Quadrotor,
+        bench_models::QuadrotorMpc<f64>,
+        "quadrotor",
+        by("quadrotor")
+    );
+    bench!(
+        Quadrotor20,
+        bench_models::Quadrotor20Mpc<f64>,
+        "quadrotor",
+        by("quadrotor")
+    );
+    bench!(Afti16, bench_models::Afti16Mpc<f64>, "afti16", by("afti16"));
+    bench!(
+        DoubleIntegrator,
+        bench_models::DoubleIntegratorMpc<f64>,
+        "double_integrator",
+        by("double_integrator")
+    );
 }

@@ -1,0 +1,292 @@
+//! Screening the unconstrained optimum of a parametric QP without evaluating its rows.
+//!
+//! In MPC the unconstrained optimum z_unc = K_p p + k0 (K_p = −H⁻¹F_p, (2.136)) is often
+//! feasible, and then it is the answer. Checking it against the m_in rows W z ≤ v (2.118) costs
+//! a product with an m_in×np matrix — for the oscillating masses 720×12, eight times the
+//! F_x·x0 product of the cost. The slack of row i is affine in the parameter vector p:
+//!
+//! ```text
+//! s_i(p) = v_i(p) − (W z_unc(p))_i = D_i p + c_i,   D = V_p − W K_p,   c = v0 − W k0
+//! ```
+//!
+//! so with r = min_i s_i(p̂)/‖D_i‖ at a reference point p̂ where every slack is positive, every
+//! p with ‖p − p̂‖ < r has every slack positive (each row's slack drops by at most ‖D_i‖·‖p − p̂‖,
+//! Cauchy–Schwarz). [`Screen::certify`] tests that ball in O(np); only when p leaves it are the
+//! slacks evaluated again (O(m_in·np)) and the ball re-centred on p. Rounding is accounted for:
+//! the slacks used for the radius are lowered by a bound on their rounding error and the radius
+//! is shrunk by a relative margin, so a certified optimum is feasible in exact arithmetic up to
+//! that margin. Allocation-free, `no_std`.
+
+use crate::Real;
+
+/// Length of the workspace [`Screen::new`] needs (none without rows): slacks, inverse row norms (m_in each), the
+/// reference point (np) and the radius.
+pub const fn work_len(m_in: usize, np: usize) -> usize {
+    2 * m_in + np + 1
+}
+
+/// How [`Screen::certify`] decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Screened {
+    /// p is inside the certified ball (or there are no rows): every row is met, nothing was
+    /// evaluated.
+    Ball,
+    /// The rows were evaluated at p (and the ball re-centred there); `feasible` says whether
+    /// every slack is positive.
+    Rows {
+        /// Every row met at the unconstrained optimum.
+        feasible: bool,
+    },
+    /// The tables are inconsistent (e.g. no W K_p table for the rows, or a wrong length of p):
+    /// the caller must check the rows.
+    Unavailable,
+}
+
+impl Screened {
+    /// True when the unconstrained optimum meets every row.
+    pub const fn feasible(self) -> bool {
+        matches!(self, Screened::Ball | Screened::Rows { feasible: true })
+    }
+}
+
+/// The ball screen of the rows W z_unc(p) ≤ v(p) (see the module docs).
+#[derive(Debug)]
+pub struct Screen<'a, T> {
+    ok: bool,
+    wk_p: &'a [T],
+    wk0: &'a [T],
+    v_p: &'a [T],
+    v0: &'a [T],
+    np: usize,
+    m_in: usize,
+    work: &'a mut [T],
+}
+
+/// y = M x + c with M rows×k row-major (c empty: zero), four accumulators per row.
+#[inline]
+pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut [T]) {
+    for (i, yi) in y.iter_mut().enumerate().take(rows) {
+        let s = dot(&m[i * k..(i + 1) * k], x);
+        *yi = if c.is_empty() { s } else { s + c[i] };
+    }
+}
+
+#[inline(always)]
+fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let mut acc = [T::zero(); 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += *x * *y;
+    }
+    s
+}
+
+/// True when lb ≤ z ≤ ub entrywise (empty bounds: true).
+#[inline]
+pub fn within<T: Real>(z: &[T], lb: &[T], ub: &[T]) -> bool {
+    if lb.is_empty() {
+        return true;
+    }
+    let mut ok = true;
+    for ((z, l), u) in z.iter().zip(lb).zip(ub) {
+        ok &= *l <= *z && *z <= *u;
+    }
+    ok
+}
+
+impl<'a, T: Real> Screen<'a, T> {
+    /// A screen on the tables of an MPC problem: W K_p (m_in×np) and W k0, V_p (m_in×np) and
+    /// v0, with `work` of [`work_len`]`(m_in, np)` (m_in = `v0.len()`). Computes the row norms
+    /// ‖V_p,i − (W K_p)_i‖ once (O(m_in·np)). Empty or inconsistent tables give a screen that
+    /// answers [`Screened::Unavailable`].
+    pub fn new(
+        wk_p: &'a [T],
+        wk0: &'a [T],
+        v_p: &'a [T],
+        v0: &'a [T],
+        np: usize,
+        work: &'a mut [T],
+    ) -> Self {
+        let m_in = v0.len();
+        let ok = np > 0
+            && wk0.len() == m_in
+            && wk_p.len() == m_in * np
+            && v_p.len() == m_in * np
+            && (m_in == 0 || work.len() >= work_len(m_in, np));
+        let m_in = if ok { m_in } else { 0 };
+        if ok && m_in > 0 {
+            let (_, rest) = work.split_at_mut(m_in);
+            for i in 0..m_in {
+                let mut s = T::zero();
+                for j in 0..np {
+                    let d = v_p[i * np + j] - wk_p[i * np + j];
+                    s += d * d;
+                }
+                let nrm = s.sqrt();
+                // 0 for a row whose slack does not depend on p.
+                rest[i] = if nrm > T::zero() {
+                    T::one() / nrm
+                } else {
+                    T::zero()
+                };
+            }
+            work[work_len(m_in, np) - 1] = -T::one();
+        }
+        Screen {
+            ok,
+            wk_p,
+            wk0,
+            v_p,
+            v0,
+            np,
+            m_in,
+            work,
+        }
+    }
+
+    /// Forgets the certified ball (the next call evaluates the rows).
+    pub fn reset(&mut self) {
+        if self.m_in > 0 {
+            let l = work_len(self.m_in, self.np);
+            self.work[l - 1] = -T::one();
+        }
+    }
+
+    /// Whether every row W z_unc(p) ≤ v(p) holds at the unconstrained optimum for parameter
+    /// `p` (length np): in O(np) when p is in the certified ball, else by evaluating the
+    /// slacks and re-centring the ball on p.
+    pub fn certify(&mut self, p: &[T]) -> Screened {
+        let (m_in, np) = (self.m_in, self.np);
+        if !self.ok || p.len() != np {
+            return Screened::Unavailable;
+        }
+        if m_in == 0 {
+            return Screened::Ball;
+        }
+        let (slack, rest) = self.work.split_at_mut(m_in);
+        let (inv_nrm, rest) = rest.split_at_mut(m_in);
+        let (p_ref, rest) = rest.split_at_mut(np);
+        let radius = &mut rest[0];
+        if *radius > T::zero() {
+            let mut d2 = T::zero();
+            for (a, b) in p.iter().zip(p_ref.iter()) {
+                let d = *a - *b;
+                d2 += d * d;
+            }
+            if d2 < *radius * *radius {
+                return Screened::Ball;
+            }
+        }
+        // Evaluate the slacks at p; lower each by a bound on its rounding error.
+        let eps = T::epsilon() * T::lit((2 * np + 4) as f64);
+        let mut r = T::lit(f64::INFINITY);
+        let mut feasible = true;
+        for i in 0..m_in {
+            let (vr, wr) = (
+                &self.v_p[i * np..(i + 1) * np],
+                &self.wk_p[i * np..(i + 1) * np],
+            );
+            let s = (dot(vr, p) + self.v0[i]) - (dot(wr, p) + self.wk0[i]);
+            let mut mag = self.v0[i].abs() + self.wk0[i].abs();
+            for j in 0..np {
+                mag += (vr[j].abs() + wr[j].abs()) * p[j].abs();
+            }
+            let s_low = s - eps * mag;
+            slack[i] = s_low;
+            if s_low.is_nan() || s_low <= T::zero() {
+                // Also catches NaN.
+                feasible = false;
+            }
+            if inv_nrm[i] > T::zero() {
+                r = r.min(s_low * inv_nrm[i]);
+            }
+        }
+        p_ref.copy_from_slice(p);
+        *radius = if feasible && r.is_finite() {
+            r * (T::one() - T::lit(1e-9))
+        } else if feasible {
+            // No row depends on p: every p is certified.
+            T::lit(f64::MAX)
+        } else {
+            -T::one()
+        };
+        Screened::Rows { feasible }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows: z ≤ 1 − p (one row, z_unc = p): slack 1 − 2p.
+    #[test]
+    fn ball_then_rows() {
+        let (wk_p, wk0) = ([1.0], [0.0]);
+        let (v_p, v0) = ([-1.0], [1.0]);
+        let mut w = [0.0; work_len(1, 1)];
+        let mut s = Screen::new(&wk_p, &wk0, &v_p, &v0, 1, &mut w);
+        assert_eq!(s.certify(&[0.0]), Screened::Rows { feasible: true });
+        // radius 1/2 around 0
+        assert_eq!(s.certify(&[0.49]), Screened::Ball);
+        assert_eq!(s.certify(&[-0.49]), Screened::Ball);
+        assert_eq!(s.certify(&[0.51]), Screened::Rows { feasible: false });
+        assert_eq!(s.certify(&[0.3]), Screened::Rows { feasible: true });
+        s.reset();
+        assert_eq!(s.certify(&[0.3]), Screened::Rows { feasible: true });
+        assert_eq!(s.certify(&[f64::NAN]), Screened::Rows { feasible: false });
+    }
+
+    #[test]
+    fn never_certifies_an_infeasible_point() {
+        // Three rows in p ∈ R²; check random points against the exact slacks.
+        let wk_p = [1.0, 0.5, -0.3, 2.0, 0.0, 0.0];
+        let wk0 = [0.1, -0.2, 0.0];
+        let v_p = [0.0, 0.0, 0.2, -1.0, 1.0, 1.0];
+        let v0 = [1.0, 1.5, 2.0];
+        let mut w = [0.0; work_len(3, 2)];
+        let mut s = Screen::new(&wk_p, &wk0, &v_p, &v0, 2, &mut w);
+        let mut seed = 7u64;
+        let mut balls = 0;
+        for _ in 0..2000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let a = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.4;
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let b = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.4;
+            let p = [a, b];
+            let exact = (0..3).all(|i| {
+                let s = v_p[2 * i] * a + v_p[2 * i + 1] * b + v0[i]
+                    - (wk_p[2 * i] * a + wk_p[2 * i + 1] * b + wk0[i]);
+                s > 0.0
+            });
+            let got = s.certify(&p);
+            if got == Screened::Ball {
+                balls += 1;
+            }
+            if got.feasible() {
+                assert!(exact, "certified an infeasible point {p:?}");
+            }
+        }
+        assert!(balls > 0, "the ball was never used");
+    }
+
+    #[test]
+    fn bad_tables_are_unavailable() {
+        let mut w = [0.0; 8];
+        let mut s = Screen::new(&[1.0], &[0.0, 1.0], &[1.0], &[1.0], 1, &mut w);
+        assert_eq!(s.certify(&[0.0]), Screened::Unavailable);
+        let mut w = [0.0; 8];
+        let mut s = Screen::new(&[1.0], &[0.0], &[1.0], &[1.0], 1, &mut w);
+        assert_eq!(s.certify(&[0.0, 1.0]), Screened::Unavailable);
+        let mut w: [f64; 0] = [];
+        let mut s = Screen::new(&[], &[], &[], &[], 1, &mut w);
+        assert_eq!(s.certify(&[3.0]), Screened::Ball, "no rows: always met");
+    }
+}
