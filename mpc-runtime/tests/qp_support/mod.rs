@@ -1,6 +1,8 @@
-//! Test and benchmark support: the benchmark MPC problems of `tests/fixtures/mpc_benchmarks.json`
-//! and a small, independent condensing (2.128)–(2.136) in the fixture's convention (X = x(1..N),
-//! terminal weight P, state bounds on x(1..N) as rows W U ≤ v, input bounds as simple bounds).
+//! Test and benchmark support: the benchmark MPC problems of `tests/fixtures/mpc_benchmarks.json`,
+//! their condensed QPs (2.128)–(2.136) through the runtime's one condensing implementation
+//! (`mpc_runtime::condense`, in the fixture's convention: X = x(1..N), terminal weight P, state
+//! bounds on x(1..N) as rows W U ≤ v, input bounds as simple bounds), and the sparse
+//! (uncondensed) formulation a Clarabel user would write, for the baselines.
 #![allow(dead_code)]
 
 use serde_json::Value;
@@ -133,57 +135,33 @@ impl Condensed {
     }
 }
 
-/// Condenses a benchmark at horizon `horizon` (the fixture's own N for the reference values).
+/// Condenses a benchmark at horizon `horizon` (the fixture's own N for the reference values)
+/// with the runtime's condensing (`mpc_runtime::condense`, terminal indexing X = x(1..N)):
+/// [`prediction`](mpc_runtime::condense::prediction), [`cost`](mpc_runtime::condense::cost)
+/// and [`bound_rows`](mpc_runtime::condense::bound_rows) for the state bounds on x(1..N).
 pub fn condense(bm: &Benchmark, horizon: usize) -> Condensed {
+    use mpc_runtime::condense as cd;
     let (nx, nu, nn) = (bm.nx, bm.nu, horizon);
     let n = nu * nn;
-    // Ā: rows x(1..N) = A^(k+1); B̄ block (k, j) = A^(k−j) B for j ≤ k (2.132 shifted by one).
-    let mut abar = vec![0.0; nn * nx * nx];
-    let mut pw = bm.a.clone();
-    let mut apows = vec![]; // A^0 .. A^(N-1) B products
-    let mut ab = bm.b.clone(); // A^i B
-    for k in 0..nn {
-        abar[k * nx * nx..(k + 1) * nx * nx].copy_from_slice(&pw);
-        pw = matmul(&bm.a, &pw, nx, nx, nx);
-        apows.push(ab.clone());
-        ab = matmul(&bm.a, &ab, nx, nx, nu);
-    }
-    let mut bbar = vec![0.0; nn * nx * n];
-    for k in 0..nn {
-        for j in 0..=k {
-            let blk = &apows[k - j];
-            for r in 0..nx {
-                for c in 0..nu {
-                    bbar[(k * nx + r) * n + j * nu + c] = blk[r * nu + c];
-                }
-            }
-        }
-    }
-    // Q̄ = diag(Q, …, Q, P); QB = Q̄ B̄ and QA = Q̄ Ā blockwise.
-    let mut qb = vec![0.0; nn * nx * n];
-    let mut qa = vec![0.0; nn * nx * nx];
-    for k in 0..nn {
-        let wq = if k == nn - 1 { &bm.p } else { &bm.q };
-        let blk = matmul(wq, &bbar[k * nx * n..(k + 1) * nx * n], nx, nx, n);
-        qb[k * nx * n..(k + 1) * nx * n].copy_from_slice(&blk);
-        let blk = matmul(wq, &abar[k * nx * nx..(k + 1) * nx * nx], nx, nx, nx);
-        qa[k * nx * nx..(k + 1) * nx * nx].copy_from_slice(&blk);
-    }
-    let mut bt = vec![0.0; n * nn * nx];
-    for i in 0..nn * nx {
-        for j in 0..n {
-            bt[j * nn * nx + i] = bbar[i * n + j];
-        }
-    }
-    let mut h = matmul(&bt, &qb, n, nn * nx, n);
-    for k in 0..nn {
-        for r in 0..nu {
-            for c in 0..nu {
-                h[(k * nu + r) * n + k * nu + c] += bm.r[r * nu + c];
-            }
-        }
-    }
-    h.iter_mut().for_each(|x| *x *= 2.0);
+    let (mut sx, mut su) = (vec![0.0; nn * nx * nx], vec![0.0; nn * nx * n]);
+    cd::prediction(&bm.a, &bm.b, nx, nu, nn, &mut sx, &mut su).unwrap();
+    let (mut h, mut f_x) = (vec![0.0; n * n], vec![0.0; n * nx]);
+    let mut work = vec![0.0; cd::cost_work_len(nx, nu, nn)];
+    cd::cost(
+        &sx,
+        &su,
+        &bm.q,
+        &bm.r,
+        None,
+        Some(&bm.p),
+        nx,
+        nu,
+        nn,
+        &mut h,
+        &mut f_x,
+        &mut work,
+    )
+    .unwrap();
     // Symmetrize exactly (rounding in the products).
     for i in 0..n {
         for j in 0..i {
@@ -192,36 +170,29 @@ pub fn condense(bm: &Benchmark, horizon: usize) -> Condensed {
             h[j * n + i] = s;
         }
     }
-    let mut f_x = matmul(&bt, &qa, n, nn * nx, nx);
-    f_x.iter_mut().for_each(|x| *x *= 2.0);
-    let xr: Vec<f64> = (0..nn).flat_map(|_| bm.x_r.iter().copied()).collect();
-    let f_r: Vec<f64> = matvec(
-        &bt,
-        &matvec_blocks(&qb_blocks_q(bm, nn), &xr, nn, nx),
-        n,
-        nn * nx,
-    )
-    .iter()
-    .map(|x| -2.0 * x)
-    .collect();
-    // State bounds on x(1..N): B̄ row ≤ x_max − Ā row x0; −B̄ row ≤ −x_min + Ā row x0.
-    let (mut w, mut v_c, mut v_x) = (vec![], vec![], vec![]);
+    // The reference term of (x − x_r)ᵀQ(x − x_r): f_r = −2 Σ_k S_u,kᵀ Q_k x_r (Q_N = P).
+    let mut f_r = vec![0.0; n];
     for k in 0..nn {
-        for i in 0..nx {
-            let row = k * nx + i;
-            if bm.x_max[i] < 1e30 {
-                w.extend_from_slice(&bbar[row * n..(row + 1) * n]);
-                v_c.push(bm.x_max[i]);
-                v_x.extend(abar[row * nx..(row + 1) * nx].iter().map(|x| -x));
-            }
-            if bm.x_min[i] > -1e30 {
-                w.extend(bbar[row * n..(row + 1) * n].iter().map(|x| -x));
-                v_c.push(-bm.x_min[i]);
-                v_x.extend_from_slice(&abar[row * nx..(row + 1) * nx]);
+        let wq = if k == nn - 1 { &bm.p } else { &bm.q };
+        let qxr = matvec(wq, &bm.x_r, nx, nx);
+        for (c, fc) in f_r.iter_mut().enumerate() {
+            for (l, ql) in qxr.iter().enumerate() {
+                *fc -= 2.0 * su[(k * nx + l) * n + c] * ql;
             }
         }
     }
-    let m_in = v_c.len();
+    let mut eye = vec![0.0; nx * nx];
+    for i in 0..nx {
+        eye[i * nx + i] = 1.0;
+    }
+    let m_in = cd::count_bound_rows(&bm.x_min, &bm.x_max, nn);
+    let (mut w, mut v_c, mut v_x) = (vec![0.0; m_in * n], vec![0.0; m_in], vec![0.0; m_in * nx]);
+    let rows = cd::bound_rows(
+        &sx, &su, &eye, None, &bm.x_min, &bm.x_max, nx, nx, nu, nn, 1, nn, &mut w, &mut v_c,
+        &mut v_x,
+    )
+    .unwrap();
+    assert_eq!(rows, m_in);
     let lb = (0..nn).flat_map(|_| bm.u_min.iter().copied()).collect();
     let ub = (0..nn).flat_map(|_| bm.u_max.iter().copied()).collect();
     Condensed {
@@ -237,26 +208,6 @@ pub fn condense(bm: &Benchmark, horizon: usize) -> Condensed {
         lb,
         ub,
     }
-}
-
-/// Q̄ as blocks (Q, …, Q, P).
-fn qb_blocks_q(bm: &Benchmark, nn: usize) -> Vec<Vec<f64>> {
-    (0..nn)
-        .map(|k| {
-            if k == nn - 1 {
-                bm.p.clone()
-            } else {
-                bm.q.clone()
-            }
-        })
-        .collect()
-}
-
-/// Block-diagonal matrix times vector.
-fn matvec_blocks(blocks: &[Vec<f64>], x: &[f64], nn: usize, nx: usize) -> Vec<f64> {
-    (0..nn)
-        .flat_map(|k| matvec(&blocks[k], &x[k * nx..(k + 1) * nx], nx, nx))
-        .collect()
 }
 
 /// The same MPC problem posed sparsely (uncondensed), as a Clarabel user would: variables

@@ -1,0 +1,83 @@
+//! Criterion benchmark of the compile-time path (issue 6): `mpc_codegen::expand::linear_mpc` on
+//! the oscillating-masses declaration (12 states, 3 inputs, input and state bounds, continuous
+//! model discretised by the macro) at horizons N = 10, 30, 100 — parsing, ZOH, condensing,
+//! synthesis of every table and emission of the tokens, i.e. the macro's whole work in a build.
+//!
+//! Run: `cargo bench --bench expand` (full builds: `scripts/build_time.sh`).
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use proc_macro2::TokenStream;
+
+/// The attribute arguments of the oscillating masses (Wang & Boyd) at horizon `n`.
+pub fn masses_attr(n: usize) -> String {
+    let mut a = vec![vec![0.0; 12]; 12];
+    for i in 0..6 {
+        a[i][i + 6] = 1.0;
+        a[i + 6][i] = -2.0;
+        if i > 0 {
+            a[i + 6][i - 1] = 1.0;
+        }
+        if i < 5 {
+            a[i + 6][i + 1] = 1.0;
+        }
+    }
+    let mut b = vec![vec![0.0; 3]; 12];
+    b[6][0] = 1.0;
+    b[7][0] = -1.0;
+    b[8][1] = 1.0;
+    b[9][2] = 1.0;
+    b[10][1] = -1.0;
+    b[11][2] = -1.0;
+    let mat = |m: &Vec<Vec<f64>>| {
+        let rows: Vec<String> = m
+            .iter()
+            .map(|r| {
+                let v: Vec<String> = r.iter().map(|x| format!("{x:?}")).collect();
+                format!("[{}]", v.join(", "))
+            })
+            .collect();
+        format!("[{}]", rows.join(", "))
+    };
+    let ones = |k: usize, v: f64| vec![format!("{v:?}"); k].join(", ");
+    format!(
+        "a_c = {}, b_c = {}, sample_time = 0.5, q = diag({}), r = diag({}), p = diag({}), \
+         horizon = {n}, u_min = [{}], u_max = [{}], x_min = [{}], x_max = [{}]",
+        mat(&a),
+        mat(&b),
+        ones(12, 1.0),
+        ones(3, 1.0),
+        ones(12, 1.0),
+        ones(3, -0.5),
+        ones(3, 0.5),
+        ones(12, -4.0),
+        ones(12, 4.0),
+    )
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("expand_linear_mpc_masses");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(10));
+    let item: TokenStream = "pub struct Masses;".parse().unwrap();
+    for n in [10usize, 30, 100] {
+        let attr: TokenStream = masses_attr(n).parse().unwrap();
+        let out = mpc_codegen::expand::linear_mpc(attr.clone(), item.clone()).to_string();
+        assert!(
+            !out.contains("compile_error"),
+            "the declaration expands without errors"
+        );
+        println!("N = {n}: expansion is {} bytes of tokens", out.len());
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| {
+            bch.iter(|| {
+                mpc_codegen::expand::linear_mpc(black_box(attr.clone()), black_box(item.clone()))
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
