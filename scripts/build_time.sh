@@ -4,6 +4,8 @@
 #
 #   scripts/build_time.sh            # N = 10 30 100, dev profile (cargo's defaults)
 #   PROFILE=release scripts/build_time.sh 30
+#   OPT_MACROS=1 scripts/build_time.sh   # proc-macros built optimised:
+#                                        # [profile.dev.build-override] opt-level = 3
 #
 # A throw-away crate is generated under target/build_time/ (its own workspace and target dir,
 # cargo's default profiles, `mpc` by path without default features but `std`). Its dependencies
@@ -30,6 +32,9 @@ mpc = { path = "$root", default-features = false, features = ["std"] }
 
 [workspace]
 TOML
+if [ -n "${OPT_MACROS:-}" ]; then
+  printf '\n[profile.dev.build-override]\nopt-level = 3\n\n[profile.release.build-override]\nopt-level = 3\n' >> "$dir/Cargo.toml"
+fi
 decl() {
   local n="$1"
   cat <<RS
@@ -82,5 +87,5 @@ for n in "${ns[@]}"; do
   start=$(date +%s.%N)
   cargo build "${flag[@]}" -q
   end=$(date +%s.%N)
-  printf 'build_time profile=%s N=%s seconds=%.2f\n' "$profile" "$n" "$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')"
+  printf 'build_time profile=%s opt_macros=%s N=%s seconds=%.2f\n' "$profile" "${OPT_MACROS:-0}" "$n" "$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')"
 done
