@@ -5,8 +5,8 @@
 //!
 //! Per problem, one line:
 //! `bench problem=… n=… m=… N=… ours_us=… clarabel_us=… clarabel_sparse_us=… speedup=… max_abs_diff=…`
-//! with per-step medians in µs (`m` is the number of inequality rows of the condensed QP), then
-//! one indented line of details.
+//! with per-step medians in µs (`n` states, `m` inputs, `N` the horizon), then one indented
+//! line of details (QP sizes, the unconstrained-step comparison, statuses).
 //!
 //! - The problems are declared in `examples/bench_models/mod.rs` with `#[mpc::linear_mpc]`.
 //! - The closed loop x(k+1) = A x + B u(0) + w(k) is driven by Clarabel at gap and feasibility
@@ -236,6 +236,7 @@ fn run<C>(
     let mut t_unc = Vec::new();
     let mut max_diff: f64 = 0.0;
     let mut not_solved = 0;
+    let (mut unref_solved, mut unref_diff) = (0, 0.0f64);
     for r in &traj {
         let t0 = Instant::now();
         let (status, u) = step(&mut ctrl, black_box(&r.x));
@@ -251,6 +252,17 @@ fn run<C>(
             } else {
                 not_solved += 1;
             }
+        } else {
+            // Clarabel did not report solved: compare with its last iterate anyway.
+            if status == MpcStatus::Solved {
+                unref_solved += 1;
+            }
+            let dd = u
+                .iter()
+                .zip(&r.u_tight)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            unref_diff = unref_diff.max(dd);
         }
         if r.unconstrained {
             // Repeating the step at the same state leaves the controller as one call does.
@@ -337,11 +349,11 @@ fn run<C>(
         median(&mut t_scr),
     );
     println!(
-        "bench problem={name} n={n} m={m_in} N={horizon} ours_us={ours:.2} clarabel_us={cla:.1} clarabel_sparse_us={spa:.1} speedup={:.1} max_abs_diff={max_diff:.2e}",
+        "bench problem={name} n={n} m={m} N={horizon} ours_us={ours:.2} clarabel_us={cla:.1} clarabel_sparse_us={spa:.1} speedup={:.1} max_abs_diff={max_diff:.2e}",
         cla / ours
     );
     println!(
-        "      inputs={m} unconstrained_steps={n_unc}/{STEPS} ours_unc_us={unc:.3} fx_x0_us={mv:.3} ratio={:.1} screened_unc_us={scr_t:.3} screened_ratio={:.1} screen_certified={certified}/{n_unc} reference_not_solved={ref_not_solved} ours_not_solved={not_solved}",
+        "      qp_variables={nz} qp_rows={m_in} unconstrained_steps={n_unc}/{STEPS} ours_unc_us={unc:.3} fx_x0_us={mv:.3} ratio={:.1} screened_unc_us={scr_t:.3} screened_ratio={:.1} screen_certified={certified}/{n_unc} reference_not_solved={ref_not_solved} (ours solved {unref_solved}, max diff to its iterate {unref_diff:.1e}) ours_not_solved={not_solved}",
         unc / mv,
         scr_t / mv,
     );
