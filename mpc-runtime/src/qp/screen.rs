@@ -152,6 +152,35 @@ impl<'a, T: Real> Screen<'a, T> {
         }
     }
 
+    /// The screen again on a workspace a [`Screen::new`] on the same tables initialised (kept
+    /// between steps, e.g. in a controller struct): no row norms recomputed, the certified ball
+    /// kept. O(1).
+    pub fn attach(
+        wk_p: &'a [T],
+        wk0: &'a [T],
+        v_p: &'a [T],
+        v0: &'a [T],
+        np: usize,
+        work: &'a mut [T],
+    ) -> Self {
+        let m_in = v0.len();
+        let ok = np > 0
+            && wk0.len() == m_in
+            && wk_p.len() == m_in * np
+            && v_p.len() == m_in * np
+            && (m_in == 0 || work.len() >= work_len(m_in, np));
+        Screen {
+            ok,
+            wk_p,
+            wk0,
+            v_p,
+            v0,
+            np,
+            m_in: if ok { m_in } else { 0 },
+            work,
+        }
+    }
+
     /// Forgets the certified ball (the next call evaluates the rows).
     pub fn reset(&mut self) {
         if self.m_in > 0 {
@@ -241,6 +270,13 @@ mod tests {
         assert_eq!(s.certify(&[0.3]), Screened::Rows { feasible: true });
         s.reset();
         assert_eq!(s.certify(&[0.3]), Screened::Rows { feasible: true });
+        let mut s = Screen::attach(&wk_p, &wk0, &v_p, &v0, 1, &mut w);
+        assert_eq!(
+            s.certify(&[0.31]),
+            Screened::Ball,
+            "the ball survives re-attaching"
+        );
+        let mut s = Screen::attach(&wk_p, &wk0, &v_p, &v0, 1, &mut w);
         assert_eq!(s.certify(&[f64::NAN]), Screened::Rows { feasible: false });
     }
 
