@@ -208,8 +208,10 @@ impl ModelEmit<'_> {
                 c.r
             ));
             lines.push(String::new());
+            // A `text` block: an indented block would be a doctest in the user's crate.
+            lines.push("```text".into());
             for k in 1..c.r {
-                lines.push(format!("    {} = {}", deriv(yi, k), self.math(c.lie[k])));
+                lines.push(format!("{} = {}", deriv(yi, k), self.math(c.lie[k])));
             }
             let mut input_terms = Vec::new();
             for (j, a) in c.decoupling_row.iter().enumerate() {
@@ -218,11 +220,12 @@ impl ModelEmit<'_> {
                 }
             }
             lines.push(format!(
-                "    {} = {} + {}",
+                "{} = {} + {}",
                 deriv(yi, c.r),
                 self.math(c.lie[c.r]),
                 input_terms.join(" + ")
             ));
+            lines.push("```".into());
             lines.push(String::new());
         }
         lines

@@ -1,0 +1,40 @@
+//! The `#![no_std]` crate builds on its own, i.e. with `mpc` compiled without `std`, and its
+//! generated controllers compute.
+
+use std::process::Command;
+
+#[test]
+fn generated_controllers_compute_in_no_std_crate() {
+    let u = mpc_nostd_check::pendulum_torque(0.3, 0.0).expect("law defined");
+    // (2.153): u = m g l sin(x1) + m l² (−p0 x1 − p1 x2) with poles −2, −3: p0 = 6, p1 = 5.
+    let expected = 2.0 * 9.81 * 0.5 * 0.3f32.sin() + 2.0 * 0.25 * (-6.0 * 0.3);
+    assert!((u - expected).abs() < 1e-4, "{u} vs {expected}");
+    let u = mpc_nostd_check::mpc_input([5.0, 0.0]).expect("solved");
+    assert!((u + 1.0).abs() < 1e-9, "saturates at the lower bound: {u}");
+}
+
+#[test]
+fn builds_alone_without_the_std_feature() {
+    // Building only this package leaves `mpc`'s default features off (no workspace feature
+    // unification), so nalgebra, num-traits and mpc-runtime are compiled for `no_std`. A
+    // separate target directory avoids waiting on the lock of the running `cargo test`.
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml");
+    let target = concat!(env!("CARGO_MANIFEST_DIR"), "/../../target/no_std_check");
+    let out = Command::new(cargo)
+        .args([
+            "build",
+            "--quiet",
+            "--manifest-path",
+            manifest,
+            "--target-dir",
+            target,
+        ])
+        .output()
+        .expect("cargo runs");
+    assert!(
+        out.status.success(),
+        "no_std build failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
