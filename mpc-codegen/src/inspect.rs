@@ -100,17 +100,82 @@ fn collect<'m>(items: &[syn::Item], macros: &'m [Macro], out: &mut Vec<Found<'m>
     }
 }
 
+/// The `compile_error!("…")` invocations in emitted tokens, located at their span.
+pub fn emitted_errors(tokens: &TokenStream) -> Vec<Diagnostic> {
+    use proc_macro2::TokenTree;
+    let mut out = Vec::new();
+    let toks: Vec<TokenTree> = tokens.clone().into_iter().collect();
+    for (i, t) in toks.iter().enumerate() {
+        match t {
+            TokenTree::Ident(id) if id == "compile_error" => {
+                let bang =
+                    matches!(toks.get(i + 1), Some(TokenTree::Punct(p)) if p.as_char() == '!');
+                if let (true, Some(TokenTree::Group(g))) = (bang, toks.get(i + 2))
+                    && let Ok(msg) = syn::parse2::<syn::LitStr>(g.stream())
+                {
+                    let start = id.span().start();
+                    out.push(Diagnostic {
+                        line: start.line,
+                        column: start.column + 1,
+                        message: msg.value(),
+                    });
+                }
+            }
+            TokenTree::Group(g) => out.extend(emitted_errors(&g.stream())),
+            _ => {}
+        }
+    }
+    out
+}
+
 fn parse_source(src: &str) -> Result<syn::File, Vec<Diagnostic>> {
     syn::parse_file(src).map_err(diagnostics)
 }
 
-/// `mpc-codegen expand`: the code the macros emit for every annotated item, pretty-printed.
-pub fn expand_source(src: &str, macros: &[Macro]) -> Result<String, Vec<Diagnostic>> {
+/// The annotated items of `file`, or only the one named `only`.
+fn select<'m>(
+    file: &syn::File,
+    macros: &'m [Macro],
+    only: Option<&str>,
+) -> Result<Vec<Found<'m>>, Vec<Diagnostic>> {
+    let all = find(file, macros);
+    let Some(name) = only else { return Ok(all) };
+    let names: Vec<String> = all.iter().map(|f| f.name.clone()).collect();
+    let picked: Vec<Found<'m>> = all.into_iter().filter(|f| f.name == name).collect();
+    if picked.is_empty() {
+        return Err(vec![Diagnostic {
+            line: 1,
+            column: 1,
+            message: format!(
+                "no annotated struct named `{name}` in this file; annotated are: {}",
+                if names.is_empty() {
+                    "none".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ),
+        }]);
+    }
+    Ok(picked)
+}
+
+/// `mpc-codegen expand`: the code the macros emit for every annotated item (or only the one
+/// named `only`), pretty-printed.
+pub fn expand_source(
+    src: &str,
+    macros: &[Macro],
+    only: Option<&str>,
+) -> Result<String, Vec<Diagnostic>> {
     let file = parse_source(src)?;
     let mut out = String::new();
     let mut errors = Vec::new();
-    for found in find(&file, macros) {
+    for found in select(&file, macros, only)? {
         match (found.mac.expand)(found.args, found.item) {
+            // A part of the output may itself be an error (a stacked attribute's): report it as
+            // the compiler would.
+            Ok(tokens) if !emitted_errors(&tokens).is_empty() => {
+                errors.extend(emitted_errors(&tokens))
+            }
             Ok(tokens) => match syn::parse2::<syn::File>(tokens) {
                 Ok(f) => {
                     out += &format!(
@@ -136,16 +201,18 @@ pub fn expand_source(src: &str, macros: &[Macro]) -> Result<String, Vec<Diagnost
     }
 }
 
-/// `mpc-codegen report`: the derivation of every annotated item in `format`.
+/// `mpc-codegen report`: the derivation of every annotated item (or only the one named
+/// `only`) in `format`.
 pub fn report_source(
     src: &str,
     macros: &[Macro],
     format: Format,
+    only: Option<&str>,
 ) -> Result<String, Vec<Diagnostic>> {
     let file = parse_source(src)?;
     let mut items = Vec::new();
     let mut errors = Vec::new();
-    for found in find(&file, macros) {
+    for found in select(&file, macros, only)? {
         match (found.mac.report)(found.args, found.item) {
             Ok(r) => items.push(r),
             Err(e) => errors.extend(diagnostics(e)),
@@ -193,7 +260,7 @@ mod tests {
     fn expands_annotated_items_in_modules_too() {
         let src =
             "#[mpc::demo(a = 1)] pub struct A;\nmod m { #[demo(b = 2)] struct B; }\nstruct C;";
-        let out = expand_source(src, MACROS).unwrap();
+        let out = expand_source(src, MACROS, None).unwrap();
         assert!(out.contains("// ---- #[demo] A ----"), "{out}");
         assert!(
             out.contains("pub const ARGS: &str = stringify!(a = 1);"),
@@ -206,21 +273,29 @@ mod tests {
     #[test]
     fn errors_carry_line_and_column() {
         let src = "\n#[demo(a = 1)]\nstruct A {\n    x: f64,\n}\n";
-        let errs = report_source(src, MACROS, Format::Json).unwrap_err();
+        let errs = report_source(src, MACROS, Format::Json, None).unwrap_err();
         assert_eq!(errs.len(), 1);
         assert_eq!((errs[0].line, errs[0].column), (4, 5), "{errs:?}");
         assert_eq!(
             errs[0].to_string(),
             "4:5: error: fields are not allowed here"
         );
-        let errs = expand_source("struct {", MACROS).unwrap_err();
+        let errs = expand_source("struct {", MACROS, None).unwrap_err();
         assert_eq!(errs[0].line, 1);
     }
 
     #[test]
     fn report_json_lists_items() {
-        let out = report_source("#[demo(a = 1)] struct A;", MACROS, Format::Json).unwrap();
+        let src = "#[demo(a = 1)] struct A; #[demo(a = 2)] struct B;";
+        let out = report_source(src, MACROS, Format::Json, None).unwrap();
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
         assert_eq!(v["items"][0]["name"], "A");
+        assert_eq!(v["items"][1]["name"], "B");
+        let out = report_source(src, MACROS, Format::Json, Some("B")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["items"].as_array().unwrap().len(), 1);
+        assert_eq!(v["items"][0]["name"], "B");
+        let errs = report_source(src, MACROS, Format::Json, Some("C")).unwrap_err();
+        assert!(errs[0].message.contains("annotated are: A, B"), "{errs:?}");
     }
 }

@@ -1,17 +1,17 @@
 //! `mpc-codegen`: inspect what the mpc macros generate.
 //!
 //! ```text
-//! mpc-codegen expand FILE.rs                      the emitted code, pretty-printed
-//! mpc-codegen report FILE.rs [--format md|latex|json]   the derivation
+//! mpc-codegen expand FILE.rs [--item NAME]                             the emitted code, pretty-printed
+//! mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]     the derivation
 //! ```
+//! `--item NAME` restricts the output to the annotated struct `NAME`.
 //! Errors in FILE are reported as the compiler reports them, with line and column; exit status 1.
 
 use mpc_codegen::emit::report::Format;
 use mpc_codegen::inspect;
 use std::process::ExitCode;
 
-const USAGE: &str =
-    "usage: mpc-codegen expand FILE.rs\n       mpc-codegen report FILE.rs [--format md|latex|json]";
+const USAGE: &str = "usage: mpc-codegen expand FILE.rs [--item NAME]\n       mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -31,6 +31,7 @@ fn run(args: &[String]) -> Result<String, String> {
     let (cmd, rest) = args.split_first().ok_or(USAGE)?;
     let mut file = None;
     let mut format = Format::Markdown;
+    let mut only = None;
     let mut it = rest.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -39,6 +40,7 @@ fn run(args: &[String]) -> Result<String, String> {
                 format = Format::from_name(f)
                     .ok_or_else(|| format!("unknown format `{f}`: accepted are md, latex, json"))?;
             }
+            "--item" => only = Some(it.next().ok_or("--item needs a struct name")?.clone()),
             "-h" | "--help" => return Ok(format!("{USAGE}\n")),
             _ if file.is_none() => file = Some(a.clone()),
             _ => return Err(format!("unexpected argument `{a}`\n{USAGE}")),
@@ -48,8 +50,8 @@ fn run(args: &[String]) -> Result<String, String> {
     let src = std::fs::read_to_string(&path).map_err(|e| format!("{path}: {e}"))?;
     let macros = mpc_codegen::expand::MACROS;
     let result = match cmd.as_str() {
-        "expand" => inspect::expand_source(&src, macros),
-        "report" => inspect::report_source(&src, macros, format),
+        "expand" => inspect::expand_source(&src, macros, only.as_deref()),
+        "report" => inspect::report_source(&src, macros, format, only.as_deref()),
         _ => return Err(format!("unknown command `{cmd}`\n{USAGE}")),
     };
     result.map_err(|errs| {

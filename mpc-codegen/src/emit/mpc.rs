@@ -166,15 +166,41 @@ pub fn expand_with_model(
     source: ModelSource,
 ) -> TokenStream {
     let cx = Ctxt::new();
+    let out = synthesize_with_model(&cx, args, item, &source).map(|s| {
+        let op_ref = s.op.as_ref().map(|(x, u)| (&x[..], &u[..]));
+        emit_with(&s.decl, &s.synth, item, op_ref, false)
+    });
+    finish_with(cx, out, item, false)
+}
+
+/// A controller synthesised from a [`ModelSource`] (what [`expand_with_model`] emits, and what
+/// the `mpc-codegen report` shows).
+pub struct Synthesized {
+    /// The declaration, in deviations from the operating point when there is one.
+    pub decl: MpcDecl,
+    /// The QP data.
+    pub synth: MpcSynth,
+    /// The operating point (x*, u*) of a linearised model.
+    pub op: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+/// Stages 1–3 of [`expand_with_model`]: the arguments parsed, the model discretised, the QP
+/// data synthesised. Errors go to `cx`.
+pub fn synthesize_with_model(
+    cx: &Ctxt,
+    args: TokenStream,
+    item: &syn::ItemStruct,
+    source: &ModelSource,
+) -> Option<Synthesized> {
     let span = item.ident.span();
-    let out = Args::parse(args)
+    Args::parse(args)
         .map_err(|e| cx.syn_error(e))
         .ok()
-        .and_then(|args| pmpc::parse(&args, &cx, span, true))
+        .and_then(|args| pmpc::parse(&args, cx, span, true))
         .and_then(|decl| {
             let spans = ModelSpans { a: None, b: None };
-            let (a, b) = discretize(&cx, &decl, &source, &spans)?;
-            let op = match &source {
+            let (a, b) = discretize(cx, &decl, source, &spans)?;
+            let op = match source {
                 ModelSource::ContinuousAt { x_op, u_op, .. } => {
                     if x_op.len() != a.rows || u_op.len() != b.cols {
                         cx.error_at(
@@ -191,11 +217,9 @@ pub fn expand_with_model(
                 Some((x, u)) => shift_decl(&decl, x, u),
                 None => decl,
             };
-            let syn = smpc::synthesize(&cx, &decl, &a, &b, &spans)?;
-            let op_ref = op.as_ref().map(|(x, u)| (&x[..], &u[..]));
-            Some(emit_with(&decl, &syn, item, op_ref, false))
-        });
-    finish_with(cx, out, item, false)
+            let synth = smpc::synthesize(cx, &decl, &a, &b, &spans)?;
+            Some(Synthesized { decl, synth, op })
+        })
 }
 
 /// The declaration in deviations from (x*, u*): bounds and references shifted.
@@ -983,8 +1007,14 @@ pub fn declared_source(decl: &MpcDecl) -> Option<(ModelSource, ModelSpans<'_>)> 
 
 /// Synthesises and emits a declaration whose model is written in it.
 pub fn emit_declared(cx: &Ctxt, decl: &MpcDecl, item: &syn::ItemStruct) -> Option<TokenStream> {
+    let s = synthesize_declared(cx, decl)?;
+    Some(emit(decl, &s, item))
+}
+
+/// Discretises and synthesises a declaration whose model is written in it (the data
+/// [`emit_declared`] emits). Errors go to `cx`.
+pub fn synthesize_declared(cx: &Ctxt, decl: &MpcDecl) -> Option<MpcSynth> {
     let (source, spans) = declared_source(decl)?;
     let (a, b) = discretize(cx, decl, &source, &spans)?;
-    let s = smpc::synthesize(cx, decl, &a, &b, &spans)?;
-    Some(emit(decl, &s, item))
+    smpc::synthesize(cx, decl, &a, &b, &spans)
 }

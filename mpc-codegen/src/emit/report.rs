@@ -54,10 +54,14 @@ pub struct ModelReport {
     pub outputs: Vec<OutputReport>,
     /// n − Σ r_i.
     pub zero_dynamics_dim: usize,
-    /// det A(x) of the decoupling matrix.
-    pub decoupling_det: Formula,
-    /// The linearising law u = A(x)⁻¹(v − b(x)), one entry per input, in the original coordinates.
+    /// det A(x) of the decoupling matrix (when computed: square, up to 4 inputs).
+    pub decoupling_det: Option<Formula>,
+    /// The linearising law u = A(x)⁻¹(v − b(x)), one entry per input, in the original coordinates
+    /// (empty when it is only solved numerically).
     pub control_law: Vec<Formula>,
+    /// The names of the virtual inputs v in `control_law` (`v`, or `v1`, `v2`, …; another letter
+    /// when those are taken by the model).
+    pub virtual_inputs: Vec<String>,
     /// Present for single-input models.
     pub linearizability: Option<Linearizability>,
     /// Remarks (e.g. "2 zero dynamics remain").
@@ -77,6 +81,14 @@ pub struct MpcReport {
     pub terminal: String,
     /// A (2.112).
     pub a: Vec<Vec<f64>>,
+    /// The continuous A_c that A was discretised from, if any.
+    pub a_c: Option<Vec<Vec<f64>>>,
+    /// The continuous B_c, if any.
+    pub b_c: Option<Vec<Vec<f64>>>,
+    /// The sample time of the discretisation, if any.
+    pub sample_time: Option<f64>,
+    /// The operating point (x*, u*) of a linearised model.
+    pub operating_point: Option<(Vec<f64>, Vec<f64>)>,
     /// B (2.112).
     pub b: Vec<Vec<f64>>,
     /// H = 2(B̄ᵀQ̄B̄ + R̄) (2.135).
@@ -87,6 +99,8 @@ pub struct MpcReport {
     pub cond_h: f64,
     /// The constraint types that are active in the QP.
     pub constraints: Vec<String>,
+    /// Remarks (decision-vector layout, prestabilisation, offset-free tracking).
+    pub notes: Vec<String>,
 }
 
 /// Everything reported for one annotated item.
@@ -194,8 +208,11 @@ fn item_json(it: &ItemReport) -> Value {
             Value::Array(m.g.iter().map(|c| maths(c)).collect()),
         );
         o.insert("zero_dynamics_dim".into(), json!(m.zero_dynamics_dim));
-        o.insert("decoupling_det".into(), json!(m.decoupling_det.math));
+        if let Some(d) = &m.decoupling_det {
+            o.insert("decoupling_det".into(), json!(d.math));
+        }
         o.insert("control_law".into(), maths(&m.control_law));
+        o.insert("virtual_inputs".into(), strings(&m.virtual_inputs));
         if let Some(l) = &m.linearizability {
             o.insert(
                 "linearizability".into(),
@@ -209,21 +226,41 @@ fn item_json(it: &ItemReport) -> Value {
         o.insert("notes".into(), strings(&m.notes));
     }
     if let Some(p) = &it.mpc {
-        o.insert(
-            "mpc".into(),
-            json!({
-                "horizon": p.horizon,
-                "source": p.source,
-                "indexing": p.indexing,
-                "terminal": p.terminal,
-                "A": matrix_json(&p.a),
-                "B": matrix_json(&p.b),
-                "H": matrix_json(&p.h),
-                "F_x": matrix_json(&p.f_x),
-                "cond_H": finite_json(p.cond_h),
-                "constraints": strings(&p.constraints),
-            }),
-        );
+        let mut q = json!({
+            "horizon": p.horizon,
+            "source": p.source,
+            "indexing": p.indexing,
+            "terminal": p.terminal,
+            "A": matrix_json(&p.a),
+            "B": matrix_json(&p.b),
+            "H": matrix_json(&p.h),
+            "F_x": matrix_json(&p.f_x),
+            "cond_H": finite_json(p.cond_h),
+            "constraints": strings(&p.constraints),
+            "notes": strings(&p.notes),
+        });
+        if let Value::Object(q) = &mut q {
+            if let Some(a_c) = &p.a_c {
+                q.insert("A_c".into(), matrix_json(a_c));
+            }
+            if let Some(b_c) = &p.b_c {
+                q.insert("B_c".into(), matrix_json(b_c));
+            }
+            if let Some(ts) = p.sample_time {
+                q.insert("sample_time".into(), finite_json(ts));
+            }
+            if let Some((x, u)) = &p.operating_point {
+                q.insert(
+                    "x_op".into(),
+                    matrix_json(std::slice::from_ref(x))[0].clone(),
+                );
+                q.insert(
+                    "u_op".into(),
+                    matrix_json(std::slice::from_ref(u))[0].clone(),
+                );
+            }
+        }
+        o.insert("mpc".into(), q);
     }
     Value::Object(o)
 }
@@ -326,27 +363,54 @@ fn item_markdown(it: &ItemReport) -> String {
                 (0..o.relative_degree).map(move |k| dot_name(&output_name(i, n_out), k))
             })
             .collect();
-        s += &format!("- normal form: z = ({})\n", z.join(", "));
-        s += &format!("- zero dynamics: dimension {}\n", m.zero_dynamics_dim);
+        s += &format!("- normal form (2.171): z = ({})\n", z.join(", "));
         s += &format!(
-            "- det of the decoupling matrix: {}\n",
-            m.decoupling_det.math
+            "- decoupling matrix A(x) = [{}]\n",
+            m.outputs
+                .iter()
+                .map(|o| format!(
+                    "[{}]",
+                    o.decoupling_row
+                        .iter()
+                        .map(|d| d.math.clone())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        if let Some(d) = &m.decoupling_det {
+            s += &format!("- det A(x) = {}\n", d.math);
+        }
+        s += &format!(
+            "- zero dynamics: dimension {} (n − Σr)\n",
+            m.zero_dynamics_dim
         );
         if let Some(l) = &m.linearizability {
             s += &format!(
-                "- exact state linearisation: rank [g, ad_f g, …] = {}, involutive: {}, linearisable: {}\n",
+                "- exact state linearisation: rank [g, ad_f g, …, ad_f^(n−1) g] = {} of {}, involutive: {}, linearisable: {}\n",
                 l.controllability_rank,
+                it.states.len(),
                 if l.involutive { "yes" } else { "no" },
                 if l.state_linearizable { "yes" } else { "no" }
             );
         }
-        s += "\n## Linearising law u = A(x)⁻¹(v − b(x))\n\n";
-        for (j, u) in m.control_law.iter().enumerate() {
-            let name = it.inputs.get(j).cloned().unwrap_or_default();
-            s += &format!("    {name} = {}\n", u.math);
+        if !m.control_law.is_empty() {
+            let v = match m.virtual_inputs.len() {
+                1 => m.virtual_inputs[0].clone(),
+                _ => format!("({})", m.virtual_inputs.join(", ")),
+            };
+            s += &format!("\n## Linearising law u = A(x)⁻¹({v} − b(x))\n\n");
+            for (j, u) in m.control_law.iter().enumerate() {
+                let name = it.inputs.get(j).cloned().unwrap_or_default();
+                s += &format!("    {name} = {}\n", u.math);
+            }
+        }
+        if !m.notes.is_empty() {
+            s += "\n";
         }
         for n in &m.notes {
-            s += &format!("\n> {n}\n");
+            s += &format!("- {n}\n");
         }
     }
     if let Some(p) = &it.mpc {
@@ -365,6 +429,16 @@ fn item_markdown(it: &ItemReport) -> String {
                 p.constraints.join(", ")
             }
         );
+        for n in &p.notes {
+            s += &format!("- {n}\n");
+        }
+        if let (Some(a_c), Some(b_c)) = (&p.a_c, &p.b_c) {
+            s += &format!(
+                "\nA_c =\n\n{}\nB_c =\n\n{}",
+                matrix_text(a_c),
+                matrix_text(b_c)
+            );
+        }
         s += &format!(
             "\nA =\n\n{}\nB =\n\n{}",
             matrix_text(&p.a),
@@ -503,8 +577,9 @@ mod tests {
                     decoupling_row: vec![f("1")],
                 }],
                 zero_dynamics_dim: 0,
-                decoupling_det: f("1"),
+                decoupling_det: Some(f("1")),
                 control_law: vec![f("-2*x1*(x1^2 + x2) - x1 + v")],
+                virtual_inputs: vec!["v".into()],
                 linearizability: None,
                 notes: vec![],
             }),

@@ -84,7 +84,20 @@ fn stacked_linear_mpc(
     analysis: &mut analyse::lie::Analysis,
     attr: &syn::Attribute,
 ) -> syn::Result<TokenStream> {
-    use crate::emit::mpc::{ModelSource, expand_with_model};
+    let (args, source) = stacked_source(decl, analysis, attr)?;
+    Ok(crate::emit::mpc::expand_with_model(
+        args, &decl.item, source,
+    ))
+}
+
+/// The stacked attribute's arguments and the linearised model it controls (shared with
+/// `mpc-codegen report`).
+pub(crate) fn stacked_source(
+    decl: &ModelDecl,
+    analysis: &mut analyse::lie::Analysis,
+    attr: &syn::Attribute,
+) -> syn::Result<(TokenStream, crate::emit::mpc::ModelSource)> {
+    use crate::emit::mpc::ModelSource;
     let x_op = analysis.x_op.clone();
     let u_op = decl
         .operating_input
@@ -124,7 +137,7 @@ fn stacked_linear_mpc(
             u_op,
         }
     };
-    Ok(expand_with_model(args, &decl.item, source))
+    Ok((args, source))
 }
 
 #[cfg(test)]

@@ -22,7 +22,27 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
             return quote!(#err #item);
         }
     };
+    match expand_struct(attr, &item) {
+        Ok(ts) => ts,
+        Err(err) => {
+            let err = err.to_compile_error();
+            let stub = emit::stub(&item);
+            quote!(#item #err #stub)
+        }
+    }
+}
+
+/// The `Result`-returning core of [`linear_mpc`] (what `mpc-codegen expand` prints): the item
+/// and its generated items, or every error of the declaration.
+pub fn expand_struct(attr: TokenStream, item: &syn::ItemStruct) -> syn::Result<TokenStream> {
     let cx = Ctxt::new();
+    let out = declaration(&cx, attr, item).and_then(|decl| emit::emit_declared(&cx, &decl, item));
+    cx.check()?;
+    out.ok_or_else(|| syn::Error::new(Span::call_site(), "linear_mpc: no output (compiler bug)"))
+}
+
+/// Stage 1: the struct checked and the arguments parsed into a declaration; errors go to `cx`.
+pub fn declaration(cx: &Ctxt, attr: TokenStream, item: &syn::ItemStruct) -> Option<parse::MpcDecl> {
     if !item.generics.params.is_empty() {
         cx.error_spanned_by(
             &item.generics,
@@ -32,16 +52,14 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
     // The attribute's own span is not available to an attribute macro; the struct name is the
     // closest user token for errors about missing arguments.
     let span = item.ident.span();
-    let out = match Args::parse(attr) {
+    match Args::parse(attr) {
         // Numeric checks run even after argument errors, so all are reported in one build.
-        Ok(args) => parse::parse(&args, &cx, span, false)
-            .and_then(|decl| emit::emit_declared(&cx, &decl, &item)),
+        Ok(args) => parse::parse(&args, cx, span, false),
         Err(e) => {
             cx.syn_error(e);
             None
         }
-    };
-    emit::finish(cx, out, &item)
+    }
 }
 
 #[cfg(test)]

@@ -3,9 +3,38 @@
 
 mod control_affine;
 pub mod linear_mpc;
+pub mod report;
 
 pub use control_affine::{control_affine, expand_model};
 pub use linear_mpc::linear_mpc;
 
-/// The attribute macros the `mpc-codegen` CLI knows (wired in by the CLI integration).
-pub const MACROS: &[crate::inspect::Macro] = &[];
+/// The attribute macros the `mpc-codegen` CLI knows: each expands exactly as its proc-macro does
+/// (the same functions, returning the errors instead of emitting them).
+pub const MACROS: &[crate::inspect::Macro] = &[
+    crate::inspect::Macro {
+        name: "control_affine",
+        expand: cli_control_affine,
+        report: report::control_affine,
+    },
+    crate::inspect::Macro {
+        name: "linear_mpc",
+        expand: cli_linear_mpc,
+        report: report::linear_mpc,
+    },
+];
+
+fn cli_control_affine(
+    attr: proc_macro2::TokenStream,
+    item: proc_macro2::TokenStream,
+) -> syn::Result<proc_macro2::TokenStream> {
+    let item: syn::ItemStruct = syn::parse2(item)?;
+    expand_model(attr, &item)
+}
+
+fn cli_linear_mpc(
+    attr: proc_macro2::TokenStream,
+    item: proc_macro2::TokenStream,
+) -> syn::Result<proc_macro2::TokenStream> {
+    let item: syn::ItemStruct = syn::parse2(item)?;
+    linear_mpc::expand_struct(attr, &item)
+}
