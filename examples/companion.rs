@@ -5,6 +5,8 @@
 //!     cargo run --release --example companion
 
 use mpc::__private::nalgebra::SVector;
+#[path = "common/mod.rs"]
+mod common;
 
 #[mpc::control_affine(
     state = [x1, x2, x3], input = [u],
@@ -35,11 +37,15 @@ fn main() {
     let mut x = SVector::<f64, 3>::zeros();
     let dt = 1e-3;
     println!("{:>6} {:>10} {:>11} {:>9}", "t", "y = x1", "error", "u");
+    let mut log = common::plot::Log::default();
     for k in 0..=10000 {
         let t = k as f64 * dt;
         let u = c
             .control(&x, &y_ref)
             .expect("decoupling is 1: never singular");
+        if k % 20 == 0 {
+            log.push(t, &[x[0]], &[u[0]]);
+        }
         if k % 500 == 0 {
             println!("{:6.2} {:10.6} {:11.3e} {:9.4}", t, x[0], x[0] - 1.0, u[0]);
         }
@@ -50,4 +56,10 @@ fn main() {
         let k4 = f(&(x + k3 * dt));
         x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
     }
+    log.write(
+        "companion",
+        "Companion form (2.146), n = 3, step to y = 1",
+        (&["y = x1"], &[("y_ref", 1.0)]),
+        (&["u"], &[]),
+    );
 }

@@ -6,6 +6,8 @@
 //!     cargo run --release --example double_integrator_mpc
 
 use mpc::controller::MpcStatus;
+#[path = "common/mod.rs"]
+mod common;
 
 /// x(k+1) = [[1, 0.1], [0, 1]] x(k) + [0.005, 0.1] u(k) (2.112).
 #[mpc::linear_mpc(
@@ -20,7 +22,7 @@ use mpc::controller::MpcStatus;
 )]
 pub struct DoubleIntegrator;
 
-fn main() {
+pub fn main() {
     println!(
         "double integrator: n = {}, m = {}, N = {}, cond(H) = {:.2}",
         DoubleIntegrator::NX,
@@ -34,6 +36,7 @@ fn main() {
         "{:>4} {:>10} {:>10} {:>8} {:>6}",
         "k", "position", "velocity", "u", "iters"
     );
+    let mut log = common::plot::Log::default();
     for k in 0..120 {
         let s = ctrl.step(&x).expect("finite state");
         assert_eq!(s.status, MpcStatus::Solved, "step {k}");
@@ -42,6 +45,7 @@ fn main() {
             (-1.0..=1.0).contains(&u),
             "input bound violated at step {k}: {u}"
         );
+        log.push(k as f64 * 0.1, &x, &[u]);
         if k % 5 == 0 {
             println!(
                 "{k:>4} {:>10.5} {:>10.5} {u:>8.4} {:>6}",
@@ -53,6 +57,12 @@ fn main() {
     println!(
         "final state [{:.2e}, {:.2e}]; every input within [-1, 1]",
         x[0], x[1]
+    );
+    log.write(
+        "double_integrator_mpc",
+        "Double integrator by MPC (N = 50, |u| ≤ 1)",
+        (&["position", "velocity"], &[]),
+        (&["u"], &[("u_min", -1.0), ("u_max", 1.0)]),
     );
     assert!(x[0].abs() < 1e-3 && x[1].abs() < 1e-3);
 }

@@ -11,6 +11,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use mpc::controller::MpcStatus;
+#[path = "common/mod.rs"]
+mod common;
 
 /// States: six positions then six velocities; inputs: a force on mass 1, and two tensions.
 #[mpc::linear_mpc(
@@ -88,12 +90,14 @@ fn main() {
         "k", "x1", "x2", "x3", "u1", "u2", "u3", "iters"
     );
     let mut worst = 0.0f64;
+    let mut log = common::plot::Log::default();
     for k in 0..100 {
         let s = ctrl.step(&x).expect("finite state");
         assert_eq!(s.status, MpcStatus::Solved, "step {k}");
         for u in s.u {
             assert!(u.abs() <= 0.5, "input bound violated at step {k}: {u}");
         }
+        log.push(k as f64 * 0.5, &x[..6], &s.u);
         if k % 5 == 0 {
             println!(
                 "{k:>4} {:>8.4} {:>8.4} {:>8.4} {:>8.4} {:>8.4} {:>8.4} {:>6}",
@@ -117,4 +121,10 @@ fn main() {
         assert!(worst <= 4.0, "state bound violated at step {k}");
     }
     println!("largest |x| over the run: {worst:.3} (bound 4); every input within ±0.5");
+    log.write(
+        "oscillating_masses",
+        "Oscillating masses by MPC (Ts = 0.5 s, N = 30)",
+        (&["x1", "x2", "x3", "x4", "x5", "x6"], &[("x_min", -4.0), ("x_max", 4.0)]),
+        (&["u1", "u2", "u3"], &[("u_min", -0.5), ("u_max", 0.5)]),
+    );
 }

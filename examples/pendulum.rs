@@ -5,6 +5,8 @@
 //!     cargo run --release --example pendulum
 
 use mpc::__private::nalgebra::SVector;
+#[path = "common/mod.rs"]
+mod common;
 
 /// ẋ1 = x2, ẋ2 = −(g/l) sin x1 + u/(m l²), y = x1 (2.150); the fields are the parameters.
 #[mpc::control_affine(
@@ -58,6 +60,7 @@ fn main() {
         "t [s]", "θ [rad]", "θ_ref", "error", "designed", "u [N·m]"
     );
     let mut worst: f64 = 0.0;
+    let mut log = common::plot::Log::default();
     for k in 0..=5000 {
         let t = k as f64 * dt;
         let u = match p.control(&x, &y_ref) {
@@ -69,6 +72,9 @@ fn main() {
         };
         let designed = e0 * (3.0 * (-2.0 * t).exp() - 2.0 * (-3.0 * t).exp());
         worst = worst.max((x[0] - target - designed).abs());
+        if k % 10 == 0 {
+            log.push(t, &[x[0], target + designed], &[u[0]]);
+        }
         if k % 250 == 0 {
             println!(
                 "{:6.2} {:10.6} {:10.6} {:12.3e} {:12.3e} {:9.4}",
@@ -87,6 +93,12 @@ fn main() {
         x[0],
         x[0] - target,
         worst
+    );
+    log.write(
+        "pendulum",
+        "Pendulum (2.150) swung up by feedback linearisation (2.152)",
+        (&["θ [rad]", "designed θ_ref + e(t)"], &[("θ_ref = π", core::f64::consts::PI)]),
+        (&["u [N·m]"], &[]),
     );
     let nan = SVector::<f64, 2>::new(f64::NAN, 0.0);
     println!(

@@ -10,6 +10,8 @@
 //!     cargo run --release --example pendulum_mpc
 
 use mpc::controller::MpcStatus;
+#[path = "common/mod.rs"]
+mod common;
 
 const G: f64 = 9.81;
 const L: f64 = 1.0;
@@ -68,12 +70,14 @@ fn main() {
     let pi = core::f64::consts::PI;
     let mut x = [pi + 0.2, 0.5];
     let mut saturated = 0;
+    let mut log = common::plot::Log::default();
     println!("{:>4} {:>10} {:>10} {:>8}", "k", "θ − π", "θ̇", "u");
     for k in 0..120 {
         let s = ctrl.step(&x).expect("finite state");
         assert_eq!(s.status, MpcStatus::Solved, "step {k}");
         let u = s.u[0];
         assert!(u.abs() <= 4.0, "torque bound violated at step {k}: {u}");
+        log.push(k as f64 * TS, &[x[0] - pi, x[1]], &[u]);
         if u.abs() >= 4.0 - 1e-9 {
             saturated += 1;
         }
@@ -88,6 +92,12 @@ fn main() {
         "{saturated} saturated steps; final θ − π = {:.2e}, θ̇ = {:.2e}",
         x[0] - pi,
         x[1]
+    );
+    log.write(
+        "pendulum_mpc",
+        "Pendulum (2.150) balanced by MPC, |u| ≤ 4 N·m",
+        (&["θ − π [rad]", "θ̇ [rad/s]"], &[]),
+        (&["u [N·m]"], &[("u_min", -4.0), ("u_max", 4.0)]),
     );
     assert!(
         saturated > 0,

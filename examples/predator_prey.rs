@@ -5,6 +5,8 @@
 //!     cargo run --release --example predator_prey
 
 use mpc::__private::nalgebra::{SMatrix, SVector};
+#[path = "common/mod.rs"]
+mod common;
 
 #[mpc::control_affine(
     state = [x1, x2], input = [u],
@@ -30,11 +32,15 @@ fn main() {
         "{:>6} {:>10} {:>10} {:>11} {:>9}",
         "t", "y = x1", "y_ref", "error", "u"
     );
+    let mut log = common::plot::Log::default();
     for k in 0..=8000 {
         let t = k as f64 * dt;
         let u = m
             .control(&x, &reference(t))
             .expect("decoupling is 1: never singular");
+        if k % 20 == 0 {
+            log.push(t, &[x[0], reference(t)[0]], &[u[0]]);
+        }
         if k % 500 == 0 {
             println!(
                 "{:6.2} {:10.6} {:10.6} {:11.3e} {:9.4}",
@@ -52,4 +58,10 @@ fn main() {
         let k4 = f(&(x + k3 * dt));
         x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
     }
+    log.write(
+        "predator_prey",
+        "Predator–prey (2.162), y = x1 tracking a sinusoid",
+        (&["y = x1", "y_ref"], &[]),
+        (&["u"], &[]),
+    );
 }

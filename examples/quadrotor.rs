@@ -9,6 +9,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use mpc::controller::MpcStatus;
+#[path = "common/mod.rs"]
+mod common;
 
 /// Twelve states and four inputs (rotor thrusts about hover) in the OSQP example's ordering.
 #[mpc::linear_mpc(
@@ -68,6 +70,7 @@ fn main() {
         "{:>4} {:>8} {:>8} {:>8} {:>8} {:>8} {:>6}",
         "k", "x1", "x2", "x3", "u1", "u2", "iters"
     );
+    let mut log = common::plot::Log::default();
     for k in 0..60 {
         let s = ctrl.step(&x).expect("finite state");
         assert_eq!(s.status, MpcStatus::Solved, "step {k}");
@@ -77,6 +80,7 @@ fn main() {
                 "thrust bound violated at step {k}: {u}"
             );
         }
+        log.push(k as f64 * 0.1, &x[..3], &s.u);
         if k % 3 == 0 {
             println!(
                 "{k:>4} {:>8.4} {:>8.4} {:>8.4} {:>8.4} {:>8.4} {:>6}",
@@ -102,6 +106,12 @@ fn main() {
     println!(
         "final third state {:.4} (reference 1); every bound respected",
         x[2]
+    );
+    log.write(
+        "quadrotor",
+        "Quadrotor by MPC (Ts = 0.1 s)",
+        (&["x1 (roll)", "x2 (pitch)", "x3"], &[("x_max = π/6", core::f64::consts::PI / 6.0), ("x_min = −π/6", -core::f64::consts::PI / 6.0), ("x3_ref", 1.0)]),
+        (&["u1", "u2", "u3", "u4"], &[("u_min", -0.9916), ("u_max", 2.4084)]),
     );
     assert!((x[2] - 1.0).abs() < 0.05);
 }

@@ -7,6 +7,8 @@
 //!     cargo run --release --example two_link_arm
 
 use mpc::__private::nalgebra::{SMatrix, SVector};
+#[path = "common/mod.rs"]
+mod common;
 
 /// The two-link arm in the general form, f and g as the fixture gives them (M⁻¹ expanded).
 #[mpc::control_affine(
@@ -100,6 +102,7 @@ fn main() {
         "{:>6} {:>9} {:>9} {:>9} {:>9} {:>11} {:>9} {:>9}",
         "t", "q1", "q1_ref", "q2", "q2_ref", "|Δ forms|", "τ1", "τ2"
     );
+    let mut log = common::plot::Log::default();
     for k in 0..=6000 {
         let t = k as f64 * dt;
         let r = reference(t);
@@ -107,6 +110,9 @@ fn main() {
             .control(&xg, &r)
             .expect("M(q) is positive definite: never singular");
         let um = mech.control(&xm, &r).expect("finite state");
+        if k % 10 == 0 {
+            log.push(t, &[xm[0], r[(0, 0)], xm[1], r[(1, 0)]], &[um[0], um[1]]);
+        }
         if k % 500 == 0 {
             println!(
                 "{:6.2} {:9.5} {:9.5} {:9.5} {:9.5} {:11.2e} {:9.4} {:9.4}",
@@ -123,4 +129,10 @@ fn main() {
         xg = rk4(&|x| general.dynamics(x, &ug), &xg, dt);
         xm = rk4(&|x| mech.dynamics(x, &um), &xm, dt);
     }
+    log.write(
+        "two_link_arm",
+        "Two-link arm (2.154) tracking a joint trajectory, law (2.158)",
+        (&["q1", "q1_ref", "q2", "q2_ref"], &[]),
+        (&["τ1", "τ2"], &[]),
+    );
 }

@@ -49,3 +49,21 @@ fn closed_loop_plot_is_well_formed_svg() {
     assert!(lines >= 4, "{lines} line elements");
     assert!(svg.contains("u_max"));
 }
+
+/// The double-integrator example, compiled into this test: running its closed loop writes its
+/// plot.
+#[path = "../examples/double_integrator_mpc.rs"]
+mod double_integrator_mpc;
+
+#[test]
+fn running_an_example_loop_writes_its_plot() {
+    let path = plot::plot_dir().join("double_integrator_mpc.svg");
+    let _ = std::fs::remove_file(&path);
+    double_integrator_mpc::main();
+    let svg = std::fs::read_to_string(&path).expect("the example wrote its plot");
+    let doc = roxmltree::Document::parse(&svg).expect("well-formed XML");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    for label in ["position", "velocity", "u_min", "u_max"] {
+        assert!(svg.contains(label), "legend `{label}` missing");
+    }
+}

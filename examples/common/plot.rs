@@ -115,3 +115,75 @@ pub fn write_svg(name: &str, title: &str, t: &[f64], panels: &[Panel]) -> Result
     }
     Ok(path)
 }
+
+/// A closed-loop run sampled over time: the outputs and inputs at every sample.
+#[derive(Default)]
+pub struct Log {
+    /// Sample times.
+    pub t: Vec<f64>,
+    /// Outputs, one row per output channel.
+    pub y: Vec<Vec<f64>>,
+    /// Inputs, one row per input channel.
+    pub u: Vec<Vec<f64>>,
+}
+
+impl Log {
+    /// Records one sample.
+    pub fn push(&mut self, t: f64, y: &[f64], u: &[f64]) {
+        self.t.push(t);
+        self.y.resize(y.len(), Vec::new());
+        self.u.resize(u.len(), Vec::new());
+        for (row, v) in self.y.iter_mut().zip(y) {
+            row.push(*v);
+        }
+        for (row, v) in self.u.iter_mut().zip(u) {
+            row.push(*v);
+        }
+    }
+
+    /// Writes `target/plots/<name>.svg`: a panel of the outputs and one of the inputs, each with
+    /// its horizontal bound (or reference) lines, and prints where it went.
+    pub fn write(
+        &self,
+        name: &str,
+        title: &str,
+        (y_names, y_bounds): (&[&str], &[(&str, f64)]),
+        (u_names, u_bounds): (&[&str], &[(&str, f64)]),
+    ) {
+        let series = |names: &[&str], rows: &'_ [Vec<f64>]| -> Vec<(String, usize)> {
+            (0..rows.len())
+                .map(|i| (names.get(i).map_or(format!("#{i}"), |s| s.to_string()), i))
+                .collect()
+        };
+        let ys = series(y_names, &self.y);
+        let us = series(u_names, &self.u);
+        let panels = [
+            Panel {
+                title: "outputs",
+                series: ys
+                    .iter()
+                    .map(|(n, i)| Series {
+                        name: n,
+                        values: &self.y[*i],
+                    })
+                    .collect(),
+                bounds: y_bounds.to_vec(),
+            },
+            Panel {
+                title: "inputs",
+                series: us
+                    .iter()
+                    .map(|(n, i)| Series {
+                        name: n,
+                        values: &self.u[*i],
+                    })
+                    .collect(),
+                bounds: u_bounds.to_vec(),
+            },
+        ];
+        match write_svg(name, title, &self.t, &panels) {
+            Ok(p) => println!("plot: {}", p.display()),
+            Err(e) => eprintln!("plot not written: {e}"),
+        }
+    }
+}
