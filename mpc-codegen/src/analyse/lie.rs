@@ -59,7 +59,7 @@ pub struct OutputChain {
 /// Exact state linearisability of a single-input model at the operating point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Linearizability {
-    /// rank [g, ad_f g, …, ad_f^(n−1) g](x*).
+    /// `rank [g, ad_f g, …, ad_f^(n−1) g](x*)`.
     pub rank: usize,
     /// Whether span{g, …, ad_f^(n−2) g} is involutive at x*.
     pub involutive: bool,
