@@ -124,7 +124,10 @@ fn main() {
     log.write(
         "oscillating_masses",
         "Oscillating masses by MPC (Ts = 0.5 s, N = 30)",
-        (&["x1", "x2", "x3", "x4", "x5", "x6"], &[("x_min", -4.0), ("x_max", 4.0)]),
+        (
+            &["x1", "x2", "x3", "x4", "x5", "x6"],
+            &[("x_min", -4.0), ("x_max", 4.0)],
+        ),
         (&["u1", "u2", "u3"], &[("u_min", -0.5), ("u_max", 0.5)]),
     );
 }

@@ -97,7 +97,10 @@ fn main() {
     log.write(
         "pendulum",
         "Pendulum (2.150) swung up by feedback linearisation (2.152)",
-        (&["θ [rad]", "designed θ_ref + e(t)"], &[("θ_ref = π", core::f64::consts::PI)]),
+        (
+            &["θ [rad]", "designed θ_ref + e(t)"],
+            &[("θ_ref = π", core::f64::consts::PI)],
+        ),
         (&["u [N·m]"], &[]),
     );
     let nan = SVector::<f64, 2>::new(f64::NAN, 0.0);

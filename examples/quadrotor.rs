@@ -110,8 +110,18 @@ fn main() {
     log.write(
         "quadrotor",
         "Quadrotor by MPC (Ts = 0.1 s)",
-        (&["x1 (roll)", "x2 (pitch)", "x3"], &[("x_max = π/6", core::f64::consts::PI / 6.0), ("x_min = −π/6", -core::f64::consts::PI / 6.0), ("x3_ref", 1.0)]),
-        (&["u1", "u2", "u3", "u4"], &[("u_min", -0.9916), ("u_max", 2.4084)]),
+        (
+            &["x1 (roll)", "x2 (pitch)", "x3"],
+            &[
+                ("x_max = π/6", core::f64::consts::PI / 6.0),
+                ("x_min = −π/6", -core::f64::consts::PI / 6.0),
+                ("x3_ref", 1.0),
+            ],
+        ),
+        (
+            &["u1", "u2", "u3", "u4"],
+            &[("u_min", -0.9916), ("u_max", 2.4084)],
+        ),
     );
     assert!((x[2] - 1.0).abs() < 0.05);
 }

@@ -1,6 +1,9 @@
 //! The plots the closed-loop examples write are produced and are well-formed SVG.
+// The helper is loaded directly and again through the example compiled in below.
+#![allow(clippy::duplicate_mod)]
 
 #[path = "../examples/common/plot.rs"]
+#[allow(dead_code)]
 mod plot;
 
 use plot::{Panel, Series};
