@@ -137,6 +137,8 @@ pub enum MpcError {
     NonFiniteReference(usize),
     /// Misuse of the QP interface (wrong sizes): a bug in the generated code.
     Qp(QpError),
+    /// The controller could not be built for these model parameters (run-time synthesis).
+    Setup(&'static str),
 }
 
 impl core::fmt::Display for MpcError {
@@ -145,6 +147,7 @@ impl core::fmt::Display for MpcError {
             MpcError::NonFiniteState(i) => write!(f, "state entry {i} is not finite"),
             MpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
             MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
+            MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
         }
     }
 }
@@ -483,4 +486,254 @@ pub const fn cast_f32<const L: usize>(a: &[f64; L]) -> [f32; L] {
 pub trait Tables<T: 'static> {
     /// The data, all in `'static` tables computed by the compiler.
     const DATA: MpcData<'static, T>;
+}
+
+/// Terminal ingredient of [`PlainSpec`].
+#[derive(Debug, Clone, Copy)]
+pub enum PlainTerminal<'a, T> {
+    /// P from the discrete Riccati equation.
+    Riccati,
+    /// No terminal weight (the seed's indexing; state bounds on x(1..N−1)).
+    None,
+    /// A given P (n×n).
+    Given(&'a [T]),
+}
+
+/// A plain MPC problem — (2.111)–(2.115) with input, state and output bounds, no references —
+/// whose model is only known at run time (struct-field parameters): [`build_plain`] computes
+/// its tables in the controller's constructor, with the same functions the compiler runs.
+#[derive(Debug, Clone, Copy)]
+pub struct PlainSpec<'a, T> {
+    /// States n.
+    pub nx: usize,
+    /// Inputs m.
+    pub nu: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Continuous A_c (n×n).
+    pub a_c: &'a [T],
+    /// Continuous B_c (n×m).
+    pub b_c: &'a [T],
+    /// Sample time of the zero-order hold.
+    pub ts: T,
+    /// State weight Q (n×n).
+    pub q: &'a [T],
+    /// Input weight R (m×m).
+    pub r: &'a [T],
+    /// Terminal ingredient.
+    pub terminal: PlainTerminal<'a, T>,
+    /// Output matrix C (ny×n) of the output bounds (empty: none).
+    pub c: &'a [T],
+    /// Outputs ny.
+    pub ny: usize,
+    /// State bounds (n each, or empty).
+    pub x_min: &'a [T],
+    /// Upper state bounds.
+    pub x_max: &'a [T],
+    /// Output bounds (ny each, or empty).
+    pub y_min: &'a [T],
+    /// Upper output bounds.
+    pub y_max: &'a [T],
+    /// Input bounds (m each; ±1e30 = none).
+    pub u_min: &'a [T],
+    /// Upper input bounds.
+    pub u_max: &'a [T],
+}
+
+/// The tables [`build_plain`] fills (sizes as in [`MpcData`] with np = n).
+#[derive(Debug)]
+pub struct PlainTables<'a, T> {
+    /// Discrete A (n×n).
+    pub a: &'a mut [T],
+    /// Discrete B (n×m).
+    pub b: &'a mut [T],
+    /// Terminal weight used (n×n; zero without one).
+    pub p: &'a mut [T],
+    /// H (nz×nz), nz = N·m.
+    pub h: &'a mut [T],
+    /// L⁻¹ with H = LLᵀ.
+    pub linv: &'a mut [T],
+    /// F_x (nz×n).
+    pub f_p: &'a mut [T],
+    /// K = −H⁻¹F_x (nz×n).
+    pub k_p: &'a mut [T],
+    /// W (m_in×nz).
+    pub w: &'a mut [T],
+    /// W K (m_in×n).
+    pub wk_p: &'a mut [T],
+    /// v_p (m_in×n).
+    pub v_p: &'a mut [T],
+    /// v0 (m_in).
+    pub v0: &'a mut [T],
+    /// Simple bounds on U (nz each).
+    pub lb: &'a mut [T],
+    /// Upper simple bounds.
+    pub ub: &'a mut [T],
+}
+
+/// Workspace length of [`build_plain`].
+pub const fn plain_work_len(n: usize, m: usize, horizon: usize) -> usize {
+    let nn = horizon * n;
+    let nm = horizon * m;
+    let zw = crate::zoh::zoh_work_len(n, m);
+    let dw = crate::riccati::dare_work_len(n, m);
+    let cw = crate::condense::cost_work_len(n, m, horizon);
+    let big = if zw > dw { zw } else { dw };
+    let big = if big > cw { big } else { cw };
+    let big = if big > nm * n { big } else { nm * n };
+    nn * n + nn * nm + big + m * n + n * n
+}
+
+/// Number of inequality rows of a [`PlainSpec`]: finite state and output bounds at each stage.
+pub fn plain_rows<T: Real>(spec: &PlainSpec<'_, T>) -> usize {
+    let stages = match spec.terminal {
+        PlainTerminal::None => spec.horizon.saturating_sub(1),
+        _ => spec.horizon,
+    };
+    crate::condense::count_bound_rows(spec.x_min, spec.x_max, stages)
+        + crate::condense::count_bound_rows(spec.y_min, spec.y_max, stages)
+}
+
+/// Computes the tables of a plain MPC at run time: ZOH, terminal weight, condensing
+/// (2.128)–(2.136), state/output bound rows (2.118), the factor of H and K = −H⁻¹F_x.
+/// Errors (as [`MpcError::Setup`]) when the model is not finite, the Riccati equation has no
+/// stabilising solution, or H is not positive definite for these parameters.
+pub fn build_plain<T: Real>(
+    spec: &PlainSpec<'_, T>,
+    out: &mut PlainTables<'_, T>,
+    work: &mut [T],
+) -> Result<(), MpcError> {
+    use crate::{condense, qp, riccati, zoh};
+    let (n, m, nh) = (spec.nx, spec.nu, spec.horizon);
+    let (nn, nm) = (nh * n, nh * m);
+    if work.len() < plain_work_len(n, m, nh) || spec.u_min.len() != m || spec.u_max.len() != m {
+        return Err(MpcError::Setup("workspace or bounds of the wrong size"));
+    }
+    let (sx, rest) = work.split_at_mut(nn * n);
+    let (su, rest) = rest.split_at_mut(nn * nm);
+    let (scratch, rest) = rest.split_at_mut(rest.len() - m * n - n * n);
+    let (kq, rest) = rest.split_at_mut(m * n);
+    let (pw, _) = rest.split_at_mut(n * n);
+    zoh::zoh(spec.a_c, spec.b_c, n, m, spec.ts, out.a, out.b, scratch)
+        .map_err(|_| MpcError::Setup("zero-order hold failed: model or sample time not finite"))?;
+    let p: Option<&[T]> = match spec.terminal {
+        PlainTerminal::Riccati => {
+            riccati::dare(out.a, out.b, spec.q, spec.r, n, m, pw, kq, scratch)
+                .map_err(|_| MpcError::Setup("the Riccati equation has no stabilising solution"))?;
+            Some(&pw[..])
+        }
+        PlainTerminal::None => None,
+        PlainTerminal::Given(p) => Some(p),
+    };
+    match p {
+        Some(p) => out.p[..n * n].copy_from_slice(&p[..n * n]),
+        None => out.p.iter_mut().for_each(|v| *v = T::zero()),
+    }
+    condense::prediction(out.a, out.b, n, m, nh, sx, su)
+        .map_err(|_| MpcError::Setup("the prediction overflows"))?;
+    condense::cost(
+        sx, su, spec.q, spec.r, None, p, n, m, nh, out.h, out.f_p, scratch,
+    )
+    .map_err(|_| MpcError::Setup("condensing failed"))?;
+    // Bound rows: states (C = I), then outputs.
+    let stages = match spec.terminal {
+        PlainTerminal::None => nh.saturating_sub(1),
+        _ => nh,
+    };
+    let mut r = 0;
+    if !spec.x_min.is_empty() {
+        let eye = &mut scratch[..n * n];
+        for i in 0..n {
+            for j in 0..n {
+                eye[i * n + j] = if i == j { T::one() } else { T::zero() };
+            }
+        }
+        let rows = condense::count_bound_rows(spec.x_min, spec.x_max, stages);
+        r += condense::bound_rows(
+            sx,
+            su,
+            eye,
+            None,
+            spec.x_min,
+            spec.x_max,
+            n,
+            n,
+            m,
+            nh,
+            1,
+            stages,
+            &mut out.w[..rows * nm],
+            &mut out.v0[..rows],
+            &mut out.v_p[..rows * n],
+        )
+        .map_err(|_| MpcError::Setup("state bound rows"))?;
+    }
+    if !spec.y_min.is_empty() {
+        let rows = condense::count_bound_rows(spec.y_min, spec.y_max, stages);
+        let got = condense::bound_rows(
+            sx,
+            su,
+            spec.c,
+            None,
+            spec.y_min,
+            spec.y_max,
+            spec.ny,
+            n,
+            m,
+            nh,
+            1,
+            stages,
+            &mut out.w[r * nm..(r + rows) * nm],
+            &mut out.v0[r..r + rows],
+            &mut out.v_p[r * n..(r + rows) * n],
+        )
+        .map_err(|_| MpcError::Setup("output bound rows"))?;
+        r += got;
+    }
+    let m_in = r;
+    qp::dense::inverse_factor(&out.h[..nm * nm], nm, &mut out.linv[..nm * nm])
+        .map_err(|_| MpcError::Setup("H is not positive definite for these parameters"))?;
+    // K = −L⁻ᵀ (L⁻¹ F_x): first t = L⁻¹F_x into scratch, then K = −L⁻ᵀ t.
+    let t = &mut scratch[..nm * n];
+    let l = &out.linv[..nm * nm];
+    for i in 0..nm {
+        for j in 0..n {
+            let mut s = T::zero();
+            for k in 0..=i {
+                s += l[i * nm + k] * out.f_p[k * n + j];
+            }
+            t[i * n + j] = s;
+        }
+    }
+    for i in 0..nm {
+        for j in 0..n {
+            let mut s = T::zero();
+            for k in i..nm {
+                s += l[k * nm + i] * t[k * n + j];
+            }
+            out.k_p[i * n + j] = -s;
+        }
+    }
+    for i in 0..m_in {
+        for j in 0..n {
+            let mut s = T::zero();
+            for k in 0..nm {
+                s += out.w[i * nm + k] * out.k_p[k * n + j];
+            }
+            out.wk_p[i * n + j] = s;
+        }
+    }
+    for k in 0..nh {
+        for j in 0..m {
+            out.lb[k * m + j] = spec.u_min[j];
+            out.ub[k * m + j] = spec.u_max[j];
+        }
+    }
+    let all = out.h.iter().chain(out.k_p.iter()).chain(out.wk_p.iter());
+    if all.into_iter().any(|v| !v.is_finite()) {
+        return Err(MpcError::Setup(
+            "the tables are not finite for these parameters",
+        ));
+    }
+    Ok(())
 }

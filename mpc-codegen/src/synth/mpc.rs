@@ -271,28 +271,15 @@ fn check_order(
     }
 }
 
-/// Synthesises the QP data. `a`, `b` are the discrete model (2.112). Errors go to `cx`
-/// spanned on the declaration's tokens; `None` when nothing can be emitted.
-pub fn synthesize(
+/// Checks the declaration's weights, bounds and options against the model's sizes (n states,
+/// m inputs), every error spanned on the user's tokens. Returns Q, R, C and the output count.
+#[allow(clippy::type_complexity)]
+pub fn check_declaration(
     cx: &Ctxt,
     decl: &MpcDecl,
-    a_m: &Matrix,
-    b_m: &Matrix,
-    spans: &ModelSpans<'_>,
-) -> Option<MpcSynth> {
-    let (n, m) = check_model(cx, decl.span, spans, a_m, b_m, ("A", "B"))?;
-    if a_m.data.iter().chain(&b_m.data).any(|v| !v.is_finite()) {
-        err_at(
-            cx,
-            spans.a,
-            decl.span,
-            "the model has a non-finite entry".into(),
-        );
-        return None;
-    }
-    let nh = decl.horizon.value;
-    let a = dm(a_m);
-    let b = dm(b_m);
+    n: usize,
+    m: usize,
+) -> Option<(DMatrix<f64>, DMatrix<f64>, Option<DMatrix<f64>>, usize)> {
     let mut bad = false;
     // Weights.
     let q = dm(&decl.q.value);
@@ -444,7 +431,6 @@ pub fn synthesize(
         );
         bad = true;
     }
-    let soft = decl.soft.as_ref().map(|s| s.value);
     let has_state_bounds = decl.x_min.is_some()
         || decl.x_max.is_some()
         || decl.y_min.is_some()
@@ -458,6 +444,33 @@ pub fn synthesize(
     if bad || cx.has_errors() {
         return None;
     }
+    Some((q, r, c, ny))
+}
+
+/// Synthesises the QP data. `a`, `b` are the discrete model (2.112). Errors go to `cx`
+/// spanned on the declaration's tokens; `None` when nothing can be emitted.
+pub fn synthesize(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    a_m: &Matrix,
+    b_m: &Matrix,
+    spans: &ModelSpans<'_>,
+) -> Option<MpcSynth> {
+    let (n, m) = check_model(cx, decl.span, spans, a_m, b_m, ("A", "B"))?;
+    if a_m.data.iter().chain(&b_m.data).any(|v| !v.is_finite()) {
+        err_at(
+            cx,
+            spans.a,
+            decl.span,
+            "the model has a non-finite entry".into(),
+        );
+        return None;
+    }
+    let nh = decl.horizon.value;
+    let a = dm(a_m);
+    let b = dm(b_m);
+    let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
+    let soft = decl.soft.as_ref().map(|s| s.value);
 
     // Terminal weight and LQR gain.
     let need_lqr = decl.terminal == Terminal::Riccati || decl.prestabilize.is_some();
