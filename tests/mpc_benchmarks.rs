@@ -265,3 +265,96 @@ fn emitted_qp_data_solved_by_clarabel_match_the_fixture() {
     check_clarabel!(Afti16, "afti16");
     check_clarabel!(Masses, "oscillating_masses");
 }
+
+/// Run-time synthesis (`build_plain`, used for models with parameters) against compile-time
+/// synthesis on the oscillating masses: every table equal.
+#[test]
+fn run_time_synthesis_equals_compile_time_synthesis() {
+    use mpc::controller::{PlainSpec, PlainTables, PlainTerminal, build_plain, plain_work_len};
+    type P = Masses;
+    let p = problem("oscillating_masses");
+    let flat = |v: &Value| {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .flat_map(vecf)
+            .collect::<Vec<_>>()
+    };
+    let (n, m, nh) = (P::NX, P::NU, P::HORIZON);
+    let (nz, m_in) = (P::N_VAR, P::N_INEQ);
+    let (a_c, b_c, q, r, pt) = (
+        flat(&p["Ac"]),
+        flat(&p["Bc"]),
+        flat(&p["Q"]),
+        flat(&p["R"]),
+        flat(&p["P"]),
+    );
+    let (x_min, x_max, u_min, u_max) = (
+        vecf(&p["x_min"]),
+        vecf(&p["x_max"]),
+        vecf(&p["u_min"]),
+        vecf(&p["u_max"]),
+    );
+    let spec = PlainSpec {
+        nx: n,
+        nu: m,
+        horizon: nh,
+        a_c: &a_c,
+        b_c: &b_c,
+        ts: 0.5,
+        q: &q,
+        r: &r,
+        terminal: PlainTerminal::Given(&pt),
+        c: &[],
+        ny: 0,
+        x_min: &x_min,
+        x_max: &x_max,
+        y_min: &[],
+        y_max: &[],
+        u_min: &u_min,
+        u_max: &u_max,
+    };
+    let z = |len: usize| vec![0.0; len];
+    let (mut a, mut b, mut pp, mut h, mut linv) =
+        (z(n * n), z(n * m), z(n * n), z(nz * nz), z(nz * nz));
+    let (mut f_p, mut k_p, mut w, mut wk_p) = (z(nz * n), z(nz * n), z(m_in * nz), z(m_in * n));
+    let (mut v_p, mut v0, mut lb, mut ub) = (z(m_in * n), z(m_in), z(nz), z(nz));
+    let mut work = z(plain_work_len(n, m, nh));
+    let mut out = PlainTables {
+        a: &mut a,
+        b: &mut b,
+        p: &mut pp,
+        h: &mut h,
+        linv: &mut linv,
+        f_p: &mut f_p,
+        k_p: &mut k_p,
+        w: &mut w,
+        wk_p: &mut wk_p,
+        v_p: &mut v_p,
+        v0: &mut v0,
+        lb: &mut lb,
+        ub: &mut ub,
+    };
+    build_plain(&spec, &mut out, &mut work).unwrap();
+    let rel = |x: &[f64], y: &[f64]| {
+        let s = y.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+        max_diff(x, y) / s
+    };
+    for (name, ours, theirs) in [
+        ("A", &a[..], &P::A[..]),
+        ("B", &b, &P::B),
+        ("H", &h, &P::H),
+        ("LINV", &linv, &P::__MPC_LINV),
+        ("F_X", &f_p, &P::F_X),
+        ("K", &k_p, &P::K),
+        ("W", &w, &P::__MPC_W),
+        ("WK_P", &wk_p, &P::__MPC_WK_P),
+        ("V_P", &v_p, &P::__MPC_V_P),
+        ("V0", &v0, &P::__MPC_V0),
+        ("LB", &lb, &P::__MPC_LB),
+        ("UB", &ub, &P::__MPC_UB),
+    ] {
+        let d = rel(ours, theirs);
+        assert!(d <= 1e-12, "{name}: relative difference {d:e}");
+    }
+}

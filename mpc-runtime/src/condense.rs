@@ -281,6 +281,16 @@ pub fn cost<T: Real>(
             }
         }
     }
+    // H is symmetric in exact arithmetic; make it so in floating point (the two triangles are
+    // summed in different orders), as the factorisation checks symmetry.
+    let half = T::lit(0.5);
+    for i in 0..nm {
+        for j in 0..i {
+            let v = (h[i * nm + j] + h[j * nm + i]) * half;
+            h[i * nm + j] = v;
+            h[j * nm + i] = v;
+        }
+    }
     if !finite(&h[..nm * nm]) || !finite(&f_x[..nm * n]) {
         return Err(CondenseError::NonFinite);
     }

@@ -691,8 +691,15 @@ pub fn build_plain<T: Real>(
         r += got;
     }
     let m_in = r;
-    qp::dense::inverse_factor(&out.h[..nm * nm], nm, &mut out.linv[..nm * nm])
-        .map_err(|_| MpcError::Setup("H is not positive definite for these parameters"))?;
+    qp::dense::inverse_factor(&out.h[..nm * nm], nm, &mut out.linv[..nm * nm]).map_err(|e| {
+        MpcError::Setup(match e {
+            qp::QpError::NotPositiveDefinite => {
+                "H is not (numerically) positive definite for these parameters"
+            }
+            qp::QpError::NotSymmetric => "H is not symmetric",
+            _ => "H cannot be factored (not finite)",
+        })
+    })?;
     // K = −L⁻ᵀ (L⁻¹ F_x): first t = L⁻¹F_x into scratch, then K = −L⁻ᵀ t.
     let t = &mut scratch[..nm * n];
     let l = &out.linv[..nm * nm];

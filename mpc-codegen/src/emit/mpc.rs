@@ -172,6 +172,18 @@ pub fn expand_with_model(
         .ok()
         .and_then(|args| pmpc::parse(&args, &cx, span, true))
         .and_then(|decl| {
+            if let ModelSource::Linearized {
+                a_c,
+                b_c,
+                ts,
+                params,
+                x_op,
+                u_op,
+            } = &source
+            {
+                let decl = shift_decl(&decl, x_op, u_op);
+                return emit_parametric(&cx, &decl, item, a_c, b_c, *ts, params, x_op, u_op);
+            }
             let spans = ModelSpans { a: None, b: None };
             let (a, b) = discretize(&cx, &decl, &source, &spans)?;
             let op = match &source {
@@ -604,8 +616,10 @@ pub fn emit_with(
                 let x = &__mpc_dx;
             },
             quote! {
-                for (i, v) in u_seq.iter_mut().enumerate() {
-                    *v += T::lit(#name::U_OP[i % #nu_l]);
+                for chunk in u_seq.chunks_exact_mut(#nu_l) {
+                    for (v, o) in chunk.iter_mut().zip(#name::U_OP.iter()) {
+                        *v += T::lit(*o);
+                    }
                 }
             },
             quote! {
@@ -764,7 +778,7 @@ pub fn emit_with(
             }
         }
 
-        #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T>
         where
             #name: ::mpc::__private::controller::Tables<T>,
@@ -798,7 +812,7 @@ pub fn emit_with(
             }
         }
 
-        #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl<T: ::mpc::__private::Real> #ctrl<T>
         where
             #name: ::mpc::__private::controller::Tables<T>,
@@ -987,4 +1001,437 @@ pub fn emit_declared(cx: &Ctxt, decl: &MpcDecl, item: &syn::ItemStruct) -> Optio
     let (a, b) = discretize(cx, decl, &source, &spans)?;
     let s = smpc::synthesize(cx, decl, &a, &b, &spans)?;
     Some(emit(decl, &s, item))
+}
+
+/// A model whose Jacobians depend on struct-field parameters: the tables are computed when the
+/// controller is constructed ([`mpc_runtime::controller::build_plain`], the same condensing
+/// functions the compiler runs) and kept in the controller's own fixed-size arrays.
+/// Supported: input, state and output bounds with `terminal = riccati | none` or `p = …`.
+#[allow(clippy::too_many_arguments)]
+fn emit_parametric(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    item: &syn::ItemStruct,
+    a_c: &[Vec<TokenStream>],
+    b_c: &[Vec<TokenStream>],
+    ts: f64,
+    params: &[Ident],
+    x_op: &[f64],
+    u_op: &[f64],
+) -> Option<TokenStream> {
+    use crate::parse::mpc::Terminal;
+    let n = a_c.len();
+    let m = b_c.first().map_or(0, |r| r.len());
+    if n == 0 || m == 0 || a_c.iter().any(|r| r.len() != n) || b_c.len() != n {
+        cx.error_at(
+            decl.span,
+            "the linearised model has inconsistent sizes (compiler bug)",
+        );
+        return None;
+    }
+    let ts = match &decl.model {
+        DeclModel::External { ts: Some(t) } => t.value,
+        _ => ts,
+    };
+    if !(ts.is_finite() && ts > 0.0) {
+        cx.error_at(decl.span, "`linear_mpc` on a continuous model needs its sample time: add `sample_time = …` (seconds)");
+        return None;
+    }
+    let unsupported: Vec<(&str, bool)> = vec![
+        (
+            "references (`x_ref`, `u_ref`, `y_ref`, `tracking`)",
+            decl.tracking || decl.x_ref.is_some() || decl.u_ref.is_some() || decl.y_ref.is_some(),
+        ),
+        ("`offset_free`", decl.offset_free.is_some()),
+        ("soft constraints", decl.soft.is_some()),
+        ("`prestabilize`", decl.prestabilize.is_some()),
+        (
+            "rate bounds",
+            decl.du_min.is_some() || decl.du_max.is_some(),
+        ),
+        ("`terminal = equality`", decl.terminal == Terminal::Equality),
+    ];
+    for (what, used) in unsupported {
+        if used {
+            let p = params.first().map(|p| p.to_string()).unwrap_or_default();
+            cx.error_at(
+                decl.span,
+                format!(
+                    "{what} are not supported yet on a model with struct-field parameters (`{p}`, …), whose QP is built at run time; supported there: input, state and output bounds with `terminal = riccati | none` or `p = [[…]]`"
+                ),
+            );
+        }
+    }
+    let (q, r, c, ny) = smpc::check_declaration(cx, decl, n, m)?;
+    if cx.has_errors() {
+        return None;
+    }
+    let nh = decl.horizon.value;
+    let nz = nh * m;
+    let no = mpc_runtime::qp::NO_BOUND;
+    let list = |v: &Option<pmpc::Spanned<Vec<f64>>>, len: usize, d: f64| -> Vec<f64> {
+        v.as_ref()
+            .map(|s| s.value.clone())
+            .filter(|x| x.len() == len)
+            .unwrap_or_else(|| vec![d; len])
+    };
+    let has_x = decl.x_min.is_some() || decl.x_max.is_some();
+    let has_y = c.is_some() && (decl.y_min.is_some() || decl.y_max.is_some());
+    let (x_min, x_max) = if has_x {
+        (list(&decl.x_min, n, -no), list(&decl.x_max, n, no))
+    } else {
+        (vec![], vec![])
+    };
+    let (y_min, y_max) = if has_y {
+        (list(&decl.y_min, ny, -no), list(&decl.y_max, ny, no))
+    } else {
+        (vec![], vec![])
+    };
+    let u_min = list(&decl.u_min, m, -no);
+    let u_max = list(&decl.u_max, m, no);
+    let seed = decl.terminal == Terminal::None;
+    let stages = if seed { nh - 1 } else { nh };
+    let count = |lo: &[f64], hi: &[f64]| mpc_runtime::condense::count_bound_rows(lo, hi, stages);
+    let m_in = count(&x_min, &x_max) + count(&y_min, &y_max);
+    let bounds = u_min.iter().chain(&u_max).any(|b| b.abs() < no);
+    let p_given = match &decl.terminal {
+        Terminal::Given(p) => {
+            if p.rows != n || p.cols != n {
+                cx.error_at(decl.span, format!("P must be {n}×{n}"));
+                return None;
+            }
+            Some(p.data.clone())
+        }
+        _ => None,
+    };
+
+    let name = &item.ident;
+    let ctrl = controller_ident(item);
+    let vis = &item.vis;
+    let rows = |mat: &nalgebra::DMatrix<f64>| -> Vec<f64> {
+        let mut v = Vec::new();
+        for i in 0..mat.nrows() {
+            for j in 0..mat.ncols() {
+                v.push(mat[(i, j)]);
+            }
+        }
+        v
+    };
+    let (nx_l, nu_l, nh_l, nz_l, min_l) = (usz(n), usz(m), usz(nh), usz(nz), usz(m_in));
+    let lits = |v: &[f64]| {
+        let items = v.iter().map(|x| lit_t(*x));
+        quote!([#(#items),*])
+    };
+    let ac = a_c.iter().flatten();
+    let bc = b_c.iter().flatten();
+    let (q_t, r_t) = (lits(&rows(&q)), lits(&rows(&r)));
+    let c_t = lits(&c.as_ref().map(&rows).unwrap_or_default());
+    let (xmin_t, xmax_t, ymin_t, ymax_t) = (lits(&x_min), lits(&x_max), lits(&y_min), lits(&y_max));
+    let (umin_t, umax_t) = (lits(&u_min), lits(&u_max));
+    let (cx_len, xb_len, yb_len) = (
+        usz(ny * n * usize::from(has_y)),
+        usz(x_min.len()),
+        usz(y_min.len()),
+    );
+    let ny_l = usz(if has_y { ny } else { 0 });
+    let ts_t = lit_t(ts);
+    let terminal = match (&decl.terminal, &p_given) {
+        (_, Some(p)) => {
+            let p = lits(p);
+            quote!(::mpc::__private::controller::PlainTerminal::Given(&#p))
+        }
+        (Terminal::None, _) => quote!(::mpc::__private::controller::PlainTerminal::None),
+        _ => quote!(::mpc::__private::controller::PlainTerminal::Riccati),
+    };
+    let absolute = |v: &[f64]| -> Vec<f64> {
+        v.iter()
+            .zip(u_op)
+            .map(|(b, o)| if b.abs() < no { b + o } else { *b })
+            .collect()
+    };
+    let (umin_abs, umax_abs) = (arr(&absolute(&u_min)), arr(&absolute(&u_max)));
+    let (xop, uop) = (arr(x_op), arr(u_op));
+    let bounds_tok = if bounds { quote!(true) } else { quote!(false) };
+    let nb = if bounds { nz } else { 0 };
+    let nb_l = usz(nb);
+    let nzn = usz(nz * n);
+    let param_list = params
+        .iter()
+        .map(|p| p.to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
+    let doc_ctrl = format!(
+        "Receding-horizon controller generated by `#[linear_mpc]` for `{name}`, whose linearised model depends on its fields ({param_list}): the condensed QP (2.128)–(2.136) is built by `new` from the field values. {n} states, {m} inputs, horizon {nh}, {nz} QP variables, {m_in} inequality rows. Fixed-size arrays only: no heap."
+    );
+    let step_ty = format_ident!("{}Step", name, span = name.span());
+    let self_check = decl.self_check.then(|| {
+        let modname = format_ident!("__mpc_self_check_{}", name.to_string().to_lowercase());
+        quote! {
+            #[cfg(test)]
+            mod #modname {
+                // The run-time tables of a parametric model are checked where they are built:
+                // `build_plain` is tested against the compile-time synthesis in `mpc`'s tests.
+            }
+        }
+    });
+    let _ = self_check;
+    let out = quote! {
+        #[doc = "Compile-time data of the MPC generated by `#[linear_mpc]` (tables are built at run time from the fields)."]
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+        impl #name {
+            /// Horizon N (2.113).
+            pub const HORIZON: usize = #nh_l;
+            /// Number of QP decision variables N·m.
+            pub const N_VAR: usize = #nz_l;
+            /// Number of inequality rows W U ≤ v (2.118).
+            pub const N_INEQ: usize = #min_l;
+            /// Sizes of the QP (2.116)–(2.119).
+            pub const QP_DIMS: ::mpc::__private::qp::QpDims = ::mpc::__private::qp::QpDims {
+                n: #nz_l,
+                m_eq: 0,
+                m_in: #min_l,
+                bounds: #bounds_tok,
+            };
+            /// Operating point x* of the linearisation: the model (2.112) is in δx = x − x*.
+            pub const X_OP: [f64; #nx_l] = #xop;
+            /// Operating input u* of the linearisation: the model is in δu = u − u*.
+            pub const U_OP: [f64; #nu_l] = #uop;
+            /// Input lower bounds (2.115); ±1e30 means none.
+            pub const U_MIN: [f64; #nu_l] = #umin_abs;
+            /// Input upper bounds (2.115).
+            pub const U_MAX: [f64; #nu_l] = #umax_abs;
+        }
+
+        /// The result of one step of the generated controller.
+        #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l, #nz_l>;
+
+        #[doc = #doc_ctrl]
+        #[derive(Debug, Clone)]
+        #vis struct #ctrl<T = f64> {
+            __mpc_a: [T; #nx_l * #nx_l],
+            __mpc_b: [T; #nx_l * #nu_l],
+            __mpc_p: [T; #nx_l * #nx_l],
+            __mpc_h: [T; #nz_l * #nz_l],
+            __mpc_linv: [T; #nz_l * #nz_l],
+            __mpc_f_p: [T; #nzn],
+            __mpc_k_p: [T; #nzn],
+            __mpc_w: [T; #min_l * #nz_l],
+            __mpc_wk_p: [T; #min_l * #nx_l],
+            __mpc_v_p: [T; #min_l * #nx_l],
+            __mpc_v0: [T; #min_l],
+            __mpc_lb: [T; #nb_l],
+            __mpc_ub: [T; #nb_l],
+            __mpc_umin: [T; #nu_l],
+            __mpc_umax: [T; #nu_l],
+            __mpc_work: [T; ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
+            __mpc_iwork: [usize; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
+            __mpc_pv: [T; #nx_l],
+            __mpc_f: [T; #nz_l],
+            __mpc_v: [T; #min_l],
+            __mpc_z_unc: [T; #nz_l],
+            __mpc_z: [T; #nz_l],
+            __mpc_wz: [T; #min_l],
+            __mpc_u_seq: [T; #nz_l],
+            __mpc_x_prev: [T; #nx_l],
+            __mpc_u_prev: [T; #nu_l],
+            __mpc_have_prev: bool,
+            __mpc_output_tracking: bool,
+            __mpc_settings: ::mpc::__private::qp::QpSettings<T>,
+        }
+
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+        impl<T: ::mpc::__private::Real> #ctrl<T> {
+            /// Builds the controller for the model with these field values: zero-order hold,
+            /// terminal weight, condensing (2.128)–(2.136), constraint rows (2.118), the factor of
+            /// H and K = −H⁻¹F_x, all computed here without heap. Fails with
+            /// `MpcError::Setup` when the values give no valid controller (e.g. H not positive
+            /// definite, or no stabilising Riccati solution).
+            pub fn new(model: &#name) -> ::core::result::Result<Self, ::mpc::__private::controller::MpcError> {
+                let __mpc_model = model;
+                let a_c: [T; #nx_l * #nx_l] = [#(#ac),*];
+                let b_c: [T; #nx_l * #nu_l] = [#(#bc),*];
+                let q: [T; #nx_l * #nx_l] = #q_t;
+                let r: [T; #nu_l * #nu_l] = #r_t;
+                let c: [T; #cx_len] = #c_t;
+                let (x_min, x_max): ([T; #xb_len], [T; #xb_len]) = (#xmin_t, #xmax_t);
+                let (y_min, y_max): ([T; #yb_len], [T; #yb_len]) = (#ymin_t, #ymax_t);
+                let (u_min, u_max): ([T; #nu_l], [T; #nu_l]) = (#umin_t, #umax_t);
+                let spec = ::mpc::__private::controller::PlainSpec {
+                    nx: #nx_l,
+                    nu: #nu_l,
+                    horizon: #nh_l,
+                    a_c: &a_c,
+                    b_c: &b_c,
+                    ts: #ts_t,
+                    q: &q,
+                    r: &r,
+                    terminal: #terminal,
+                    c: &c,
+                    ny: #ny_l,
+                    x_min: &x_min,
+                    x_max: &x_max,
+                    y_min: &y_min,
+                    y_max: &y_max,
+                    u_min: &u_min,
+                    u_max: &u_max,
+                };
+                let z = T::zero();
+                let mut s = Self {
+                    __mpc_a: [z; #nx_l * #nx_l],
+                    __mpc_b: [z; #nx_l * #nu_l],
+                    __mpc_p: [z; #nx_l * #nx_l],
+                    __mpc_h: [z; #nz_l * #nz_l],
+                    __mpc_linv: [z; #nz_l * #nz_l],
+                    __mpc_f_p: [z; #nzn],
+                    __mpc_k_p: [z; #nzn],
+                    __mpc_w: [z; #min_l * #nz_l],
+                    __mpc_wk_p: [z; #min_l * #nx_l],
+                    __mpc_v_p: [z; #min_l * #nx_l],
+                    __mpc_v0: [z; #min_l],
+                    __mpc_lb: [z; #nb_l],
+                    __mpc_ub: [z; #nb_l],
+                    __mpc_umin: u_min,
+                    __mpc_umax: u_max,
+                    __mpc_work: [z; ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
+                    __mpc_iwork: [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
+                    __mpc_pv: [z; #nx_l],
+                    __mpc_f: [z; #nz_l],
+                    __mpc_v: [z; #min_l],
+                    __mpc_z_unc: [z; #nz_l],
+                    __mpc_z: [z; #nz_l],
+                    __mpc_wz: [z; #min_l],
+                    __mpc_u_seq: [z; #nz_l],
+                    __mpc_x_prev: [z; #nx_l],
+                    __mpc_u_prev: [z; #nu_l],
+                    __mpc_have_prev: false,
+                    __mpc_output_tracking: false,
+                    __mpc_settings: ::mpc::__private::qp::QpSettings::<T>::dense(),
+                };
+                let mut lb = [z; #nz_l];
+                let mut ub = [z; #nz_l];
+                let mut work = [z; ::mpc::__private::controller::plain_work_len(#nx_l, #nu_l, #nh_l)];
+                ::mpc::__private::controller::build_plain(
+                    &spec,
+                    &mut ::mpc::__private::controller::PlainTables {
+                        a: &mut s.__mpc_a,
+                        b: &mut s.__mpc_b,
+                        p: &mut s.__mpc_p,
+                        h: &mut s.__mpc_h,
+                        linv: &mut s.__mpc_linv,
+                        f_p: &mut s.__mpc_f_p,
+                        k_p: &mut s.__mpc_k_p,
+                        w: &mut s.__mpc_w,
+                        wk_p: &mut s.__mpc_wk_p,
+                        v_p: &mut s.__mpc_v_p,
+                        v0: &mut s.__mpc_v0,
+                        lb: &mut lb,
+                        ub: &mut ub,
+                    },
+                    &mut work,
+                )?;
+                let nb = s.__mpc_lb.len();
+                s.__mpc_lb.copy_from_slice(&lb[..nb]);
+                s.__mpc_ub.copy_from_slice(&ub[..nb]);
+                ::core::result::Result::Ok(s)
+            }
+
+            /// The discrete model (A, B) (2.112) computed for these parameters (row-major).
+            pub fn model(&self) -> (&[T; #nx_l * #nx_l], &[T; #nx_l * #nu_l]) {
+                (&self.__mpc_a, &self.__mpc_b)
+            }
+
+            /// The QP Hessian H (2.135) computed for these parameters (row-major).
+            pub fn hessian(&self) -> &[T; #nz_l * #nz_l] {
+                &self.__mpc_h
+            }
+
+            /// One receding-horizon step (2.113)–(2.114) from the measured (absolute) state `x`:
+            /// solves the condensed QP warm-started from the previous active set and returns the
+            /// absolute input u(k+0), the sequence U, the status and the iterations. A
+            /// non-finite state is an error before any solve; when the QP is not solved, `u` is
+            /// the unconstrained optimum clipped to the input bounds.
+            pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+                let mut dx = *x;
+                for (i, v) in dx.iter_mut().enumerate() {
+                    *v -= T::lit(#name::X_OP[i]);
+                }
+                let data = ::mpc::__private::controller::MpcData {
+                    nx: #nx_l,
+                    nu: #nu_l,
+                    horizon: #nh_l,
+                    np: #nx_l,
+                    dims: #name::QP_DIMS,
+                    layout: ::mpc::__private::controller::Layout { x_ref: None, u_ref: None, dist: None, u_prev: None },
+                    linv: &self.__mpc_linv,
+                    f_p: &self.__mpc_f_p,
+                    f0: &[],
+                    k_p: &self.__mpc_k_p,
+                    k0: &[],
+                    w: &self.__mpc_w,
+                    wk_p: &self.__mpc_wk_p,
+                    wk0: &[],
+                    v_p: &self.__mpc_v_p,
+                    v0: &self.__mpc_v0,
+                    g: &[],
+                    q_p: &[],
+                    q0: &[],
+                    lb: &self.__mpc_lb,
+                    ub: &self.__mpc_ub,
+                    t_z: &[],
+                    t_p: &[],
+                    u_min: &self.__mpc_umin,
+                    u_max: &self.__mpc_umax,
+                    du_min: &[],
+                    du_max: &[],
+                    a: &[],
+                    b: &[],
+                    l_obs: &[],
+                    ny: 0,
+                    m_target: &[],
+                };
+                let mut st = ::mpc::__private::controller::MpcState {
+                    work: &mut self.__mpc_work,
+                    iwork: &mut self.__mpc_iwork,
+                    p: &mut self.__mpc_pv,
+                    f: &mut self.__mpc_f,
+                    v: &mut self.__mpc_v,
+                    q: &mut [],
+                    z_unc: &mut self.__mpc_z_unc,
+                    z: &mut self.__mpc_z,
+                    wz: &mut self.__mpc_wz,
+                    u_seq: &mut self.__mpc_u_seq,
+                    x_ref: &mut [],
+                    u_ref: &mut [],
+                    y_ref: &mut [],
+                    d_hat: &mut [],
+                    x_prev: &mut self.__mpc_x_prev,
+                    u_prev: &mut self.__mpc_u_prev,
+                    have_prev: &mut self.__mpc_have_prev,
+                    output_tracking: &mut self.__mpc_output_tracking,
+                };
+                let (status, iterations, max_slack) = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
+                let mut u_seq = self.__mpc_u_seq;
+                for chunk in u_seq.chunks_exact_mut(#nu_l) {
+                    for (v, o) in chunk.iter_mut().zip(#name::U_OP.iter()) {
+                        *v += T::lit(*o);
+                    }
+                }
+                let mut u = [T::zero(); #nu_l];
+                u.copy_from_slice(&u_seq[..#nu_l]);
+                ::core::result::Result::Ok(::mpc::__private::controller::Step { u, u_seq, status, iterations, max_slack })
+            }
+
+            /// Forgets the history: the warm-start active set and the previous input.
+            pub fn reset(&mut self) {
+                self.__mpc_iwork = [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)];
+                self.__mpc_have_prev = false;
+            }
+
+            /// The QP solver settings (iteration limit, tolerances, warm start).
+            pub fn settings_mut(&mut self) -> &mut ::mpc::__private::qp::QpSettings<T> {
+                &mut self.__mpc_settings
+            }
+        }
+    };
+    Some(out)
 }
