@@ -4,3 +4,4 @@
 pub mod fallback;
 pub mod model;
 pub mod mpc;
+pub mod report;

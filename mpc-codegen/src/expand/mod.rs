@@ -6,3 +6,6 @@ pub mod linear_mpc;
 
 pub use control_affine::{control_affine, expand_model};
 pub use linear_mpc::linear_mpc;
+
+/// The attribute macros the CLI knows.
+pub const MACROS: &[crate::inspect::Macro] = &[];

@@ -14,6 +14,34 @@
 //!
 //! Used by the feedback-linearization compiler for the Lie derivatives of the seed's
 //! (2.166)–(2.172) and by the MPC compiler for the Jacobians of its linearisation.
+//!
+//! ```
+//! use mpc_codegen::expr::{EmitOptions, Graph};
+//! use quote::{format_ident, quote};
+//!
+//! // The seed's (2.162): x1' = x1² + x2, x2' = x1 + u, y = x1.
+//! let mut g = Graph::new();
+//! let x: Vec<String> = vec!["x1".into(), "x2".into()];
+//! let f = vec![
+//!     g.parse(&syn::parse_quote!(x1.powi(2) + x2), &x).unwrap(),
+//!     g.parse(&syn::parse_quote!(x1), &x).unwrap(),
+//! ];
+//! let h = g.var("x1");
+//! let lf_h = g.lie_derivative(h, &f, &x); // (2.166)
+//! let lf2_h = g.lie_derivative(lf_h, &f, &x);
+//! assert_eq!(g.to_math(lf2_h), "2*x1*(x1^2 + x2) + x1");
+//! assert_eq!(g.eval(lf2_h, &|v| (v == "x1").then_some(1.0).or(Some(2.0))).unwrap(), 7.0);
+//!
+//! let var = |n: &str| { let i = format_ident!("{}", n); quote!(#i) };
+//! let out = g.emit_rust(&[lf2_h], &EmitOptions { var: &var, temp_prefix: "__mpc_t" });
+//! assert_eq!(
+//!     out.roots[0].to_string(),
+//!     quote!(x1 * (T::lit(1.0_f64) + T::lit(2.0_f64) * (x1 * x1 + x2))).to_string()
+//! );
+//! assert_eq!(out.ops, 5);
+//! ```
+
+#![warn(missing_docs)]
 
 mod diff;
 mod emit;
@@ -124,7 +152,8 @@ impl Func {
 /// - `Mul(factors)` is `Π bᵢ^nᵢ` with integer exponents (`x/y` is `x·y⁻¹`): bases sorted by id,
 ///   distinct, non-zero exponents, no base is a constant, a `Mul` or a scaled term, and there is
 ///   never a coefficient (coefficients live in `Add`).
-/// - `Pow(a, b)` is a real power whose exponent is not an integer constant.
+/// - `Pow(a, b)` is a real power whose exponent is not an integer constant (except `c^n` for a
+///   constant `c` whose power is not finite, such as `0⁻¹`, kept unevaluated).
 #[derive(Clone, Debug)]
 pub enum Node {
     /// A finite constant (never `-0.0`).

@@ -1,0 +1,394 @@
+//! Side-by-side timing of the controller `#[mpc::linear_mpc]` emits against Clarabel (issue 6),
+//! on 200-step closed loops of the benchmark problems in `tests/fixtures/mpc_benchmarks.json`.
+//!
+//! Run: `cargo run --release --example bench_step`
+//!
+//! Per problem, one line:
+//! `bench problem=… n=… m=… N=… ours_us=… clarabel_us=… clarabel_sparse_us=… speedup=… max_abs_diff=…`
+//! with per-step medians in µs (`n` states, `m` inputs, `N` the horizon), then one indented
+//! line of details (QP sizes, the unconstrained-step comparison, statuses).
+//!
+//! - The problems are declared in `examples/bench_models/mod.rs` with `#[mpc::linear_mpc]`.
+//! - The closed loop x(k+1) = A x + B u(0) + w(k) is driven by Clarabel at gap and feasibility
+//!   tolerances 1e-12 on the emitted condensed QP (the accuracy reference), with seeded
+//!   disturbances w (uniform ±0.5 on the oscillating masses' velocities, ±0.01 elsewhere); each
+//!   solver is then timed on the identical sequence of states.
+//! - "ours" is `controller.step(&x)` of the emitted controller: everything from the measured
+//!   state to the input sequence (parameter vector, F, v, the unconstrained optimum, the
+//!   warm-started dual active-set solve, the projection of U), warm-started along the sequence.
+//! - "clarabel" is Clarabel at its default tolerances on the identical condensed QP (the
+//!   emitted H, W, F_p, v_p), set up once, then only q and b updated per step, presolve off,
+//!   solve time only (q and b are formed outside the timed region). "clarabel_sparse" is the
+//!   same on the uncondensed formulation (u and x as variables, dynamics as equalities), as a
+//!   Clarabel user would pose it.
+//! - `max_abs_diff` is max |U_ours − U_clarabel_tight| over all steps.
+//! - The detail line compares, on the steps where the unconstrained optimum is feasible, our
+//!   step (batched: 50 repeated calls) with a bare F_x·x0 product (batched the same way) timed
+//!   in the same run, and the same for the screened unconstrained path of
+//!   `mpc::qp::screen` (see `screened_step`).
+
+#[path = "../mpc-runtime/tests/qp_support/mod.rs"]
+mod qp_support;
+
+#[path = "bench_models/mod.rs"]
+mod bench_models;
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use bench_models::{Afti16, DoubleIntegrator, Masses, Quadrotor, Quadrotor20};
+use mpc::controller::{MpcData, MpcStatus, Tables};
+use mpc::qp::clarabel::ClarabelQp;
+use mpc::qp::screen::{self, Screen};
+use mpc::qp::{QpDims, QpSettings, QpSolver, QpStatus, QpStep};
+use qp_support::{Benchmark, benchmarks, matvec, sparse};
+
+const STEPS: usize = 200;
+const BATCH: usize = 50;
+
+struct Rng(u64);
+impl Rng {
+    fn uni(&mut self, a: f64, b: f64) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let r = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        a + (b - a) * ((r >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// y = M p + c, M rows×k row-major.
+fn affine(m: &[f64], p: &[f64], c: &[f64], rows: usize) -> Vec<f64> {
+    let k = p.len();
+    (0..rows)
+        .map(|i| c[i] + (0..k).map(|j| m[i * k + j] * p[j]).sum::<f64>())
+        .collect()
+}
+
+/// One recorded step of the reference closed loop.
+struct Rec {
+    x: Vec<f64>,
+    f: Vec<f64>,
+    v: Vec<f64>,
+    u_tight: Vec<f64>,
+    solved: bool,
+    /// Whether the unconstrained optimum K_p p + k0 meets every row and bound.
+    unconstrained: bool,
+    p: Vec<f64>,
+}
+
+/// The emitted tables of a problem, as plain slices (what the bench needs besides `step`).
+struct Emitted<'a> {
+    data: MpcData<'a, f64>,
+    h: &'a [f64],
+    a: &'a [f64],
+    b: &'a [f64],
+    f_x: &'a [f64],
+    x_ref: &'a [f64],
+}
+
+/// Parameter vector p = [x0; x_r; u_r = 0] (segments as the layout says).
+fn param(d: &MpcData<'_, f64>, x: &[f64], x_ref: &[f64]) -> Vec<f64> {
+    let mut p = vec![0.0; d.np];
+    p[..d.nx].copy_from_slice(x);
+    if let Some(o) = d.layout.x_ref {
+        p[o..o + d.nx].copy_from_slice(x_ref);
+    }
+    p
+}
+
+/// The reference closed loop, driven by Clarabel at tolerances 1e-12 on the emitted QP.
+fn reference_loop(e: &Emitted<'_>, x0: &[f64], masses: bool, seed: u64) -> Vec<Rec> {
+    let d = &e.data;
+    let (n, m, nz, m_in) = (d.nx, d.nu, d.dims.n, d.dims.m_in);
+    let dims = d.dims;
+    let mut rng = Rng(seed);
+    let mut x = x0.to_vec();
+    let p0 = param(d, &x, e.x_ref);
+    let f0 = affine(d.f_p, &p0, d.f0, nz);
+    let v0 = affine(d.v_p, &p0, d.v0, m_in);
+    let step0 = QpStep::new(&f0).ineq(&v0).bounds(d.lb, d.ub);
+    let mut tight =
+        ClarabelQp::new(dims, e.h, d.g, d.w, &step0, QpSettings::clarabel_tight()).unwrap();
+    let mut z = vec![0.0; nz];
+    let mut out = Vec::with_capacity(STEPS);
+    for _ in 0..STEPS {
+        let p = param(d, &x, e.x_ref);
+        let f = affine(d.f_p, &p, d.f0, nz);
+        let v = affine(d.v_p, &p, d.v0, m_in);
+        let info = tight
+            .solve(&QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub), &mut z)
+            .unwrap();
+        let solved = info.status == QpStatus::Solved;
+        let zu = affine(d.k_p, &p, d.k0, nz);
+        let wz = matvec(d.w, &zu, m_in, nz);
+        let unconstrained = wz.iter().zip(&v).all(|(a, b)| *a <= *b)
+            && zu
+                .iter()
+                .zip(d.lb.iter().zip(d.ub))
+                .all(|(z, (l, u))| *l <= *z && *z <= *u);
+        let u: Vec<f64> = if solved {
+            z[..m].to_vec()
+        } else {
+            vec![0.0; m]
+        };
+        let mut xn = matvec(e.a, &x, n, n);
+        for (xi, bi) in xn.iter_mut().zip(matvec(e.b, &u, n, m)) {
+            *xi += bi;
+        }
+        for (i, xi) in xn.iter_mut().enumerate() {
+            let amp = if masses {
+                if i >= n / 2 { 0.5 } else { 0.0 }
+            } else {
+                0.01
+            };
+            if amp > 0.0 {
+                *xi += rng.uni(-amp, amp);
+            }
+        }
+        out.push(Rec {
+            x: x.clone(),
+            f,
+            v,
+            u_tight: z.clone(),
+            solved,
+            unconstrained,
+            p,
+        });
+        x = xn;
+    }
+    out
+}
+
+/// What the emitted step would cost on an unconstrained-feasible step with the screen of
+/// `mpc::qp::screen`: z_unc = K_p p + k0, the ball test on p, the simple bounds. Returns
+/// whether the screen alone certified the unconstrained optimum (else the full step is needed).
+fn screened_step(
+    d: &MpcData<'_, f64>,
+    scr: &mut Screen<'_, f64>,
+    p: &[f64],
+    z: &mut [f64],
+) -> bool {
+    screen::affine(d.k_p, p, d.k0, d.dims.n, d.np, z);
+    scr.certify(p).feasible() && screen::within(z, d.lb, d.ub)
+}
+
+fn bare_fx(f_x: &[f64], x: &[f64], out: &mut [f64]) {
+    screen::affine(f_x, x, &[], out.len(), x.len(), out);
+}
+
+/// Times one problem. `$plant` is the declared struct, `$ctrl` its emitted controller.
+macro_rules! bench {
+    ($plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {{
+        type P = $plant;
+        let bm: &Benchmark = $bm;
+        let e = Emitted {
+            data: <P as Tables<f64>>::DATA,
+            h: &P::H,
+            a: &P::A,
+            b: &P::B,
+            f_x: &P::F_X,
+            x_ref: &bm.x_r,
+        };
+        run(
+            &e,
+            $name,
+            bm,
+            || <$ctrl>::new(),
+            |c: &mut $ctrl, x: &[f64]| {
+                let x: &[f64; P::NX] = x.try_into().unwrap();
+                let s = c.step(x).expect("finite state");
+                (s.status, s.u_seq.to_vec())
+            },
+        );
+    }};
+}
+
+fn run<C>(
+    e: &Emitted<'_>,
+    name: &str,
+    bm: &Benchmark,
+    new: impl Fn() -> C,
+    step: impl Fn(&mut C, &[f64]) -> (MpcStatus, Vec<f64>),
+) {
+    let d = &e.data;
+    let (n, m, horizon, nz, m_in) = (d.nx, d.nu, d.horizon, d.dims.n, d.dims.m_in);
+    let traj = reference_loop(
+        e,
+        &bm.first_step.0,
+        name == "oscillating_masses",
+        0x5EED_0000 + horizon as u64,
+    );
+    let n_unc = traj.iter().filter(|r| r.unconstrained).count();
+
+    // Ours: the emitted controller along the sequence; the first step of each closed loop
+    // from a fresh controller.
+    let mut ctrl = Box::new(new());
+    let mut t_ours = Vec::with_capacity(STEPS);
+    let mut t_unc = Vec::new();
+    let mut max_diff: f64 = 0.0;
+    let mut not_solved = 0;
+    let (mut unref_solved, mut unref_diff) = (0, 0.0f64);
+    for r in &traj {
+        let t0 = Instant::now();
+        let (status, u) = step(&mut ctrl, black_box(&r.x));
+        t_ours.push(t0.elapsed().as_secs_f64() * 1e6);
+        if r.solved {
+            if status == MpcStatus::Solved {
+                let dd = u
+                    .iter()
+                    .zip(&r.u_tight)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                max_diff = max_diff.max(dd);
+            } else {
+                not_solved += 1;
+            }
+        } else {
+            // Clarabel did not report solved: compare with its last iterate anyway.
+            if status == MpcStatus::Solved {
+                unref_solved += 1;
+            }
+            let dd = u
+                .iter()
+                .zip(&r.u_tight)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            unref_diff = unref_diff.max(dd);
+        }
+        if r.unconstrained {
+            // Repeating the step at the same state leaves the controller as one call does.
+            let t0 = Instant::now();
+            for _ in 0..BATCH {
+                black_box(step(&mut ctrl, black_box(&r.x)));
+            }
+            t_unc.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
+        }
+    }
+
+    // The bare F_x·x0 product and the screened unconstrained path, on the same steps.
+    let mut fbuf = vec![0.0; nz];
+    let mut t_mv = Vec::new();
+    let mut t_scr = Vec::new();
+    let mut sw = vec![0.0; screen::work_len(d.dims.m_in, d.np)];
+    let mut scr = Screen::new(d.wk_p, d.wk0, d.v_p, d.v0, d.np, &mut sw);
+    let mut certified = 0;
+    let mut zs = vec![0.0; nz];
+    for r in &traj {
+        // The screen sees every step (its reference point follows the loop).
+        let ok = screened_step(d, &mut scr, &r.p, &mut zs);
+        if !r.unconstrained {
+            continue;
+        }
+        if ok {
+            certified += 1;
+            let t0 = Instant::now();
+            for _ in 0..BATCH {
+                black_box(screened_step(d, &mut scr, black_box(&r.p), &mut zs));
+            }
+            t_scr.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
+        }
+        let t0 = Instant::now();
+        for _ in 0..BATCH {
+            bare_fx(e.f_x, black_box(&r.x), &mut fbuf);
+            black_box(&fbuf);
+        }
+        t_mv.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
+    }
+
+    // Clarabel at defaults on the same condensed QP, set up once, updated per step.
+    let dims = d.dims;
+    let step0 = QpStep::new(&traj[0].f).ineq(&traj[0].v).bounds(d.lb, d.ub);
+    let mut cl = ClarabelQp::new(dims, e.h, d.g, d.w, &step0, QpSettings::clarabel()).unwrap();
+    let mut z = vec![0.0; nz];
+    let mut t_cl = Vec::with_capacity(STEPS);
+    for r in &traj {
+        let s = QpStep::new(&r.f).ineq(&r.v).bounds(d.lb, d.ub);
+        let t0 = Instant::now();
+        cl.solve(&s, &mut z).unwrap();
+        t_cl.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+
+    // Clarabel at defaults on the sparse formulation.
+    let sp = sparse(bm, horizon);
+    let sdims = QpDims {
+        n: sp.n,
+        m_eq: sp.m_eq,
+        m_in: 0,
+        bounds: true,
+    };
+    let q0 = sp.q(&traj[0].x);
+    let sstep0 = QpStep::new(&sp.f).eq(&q0).bounds(&sp.lb, &sp.ub);
+    let mut cs =
+        ClarabelQp::new(sdims, &sp.h, &sp.g, &[], &sstep0, QpSettings::clarabel()).unwrap();
+    let mut zs = vec![0.0; sp.n];
+    let mut t_cs = Vec::with_capacity(STEPS);
+    for r in &traj {
+        let q = sp.q(&r.x);
+        let s = QpStep::new(&sp.f).eq(&q).bounds(&sp.lb, &sp.ub);
+        let t0 = Instant::now();
+        cs.solve(&s, &mut zs).unwrap();
+        t_cs.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+
+    let ref_not_solved = traj.iter().filter(|r| !r.solved).count();
+    let (ours, cla, spa, mv, unc, scr_t) = (
+        median(&mut t_ours),
+        median(&mut t_cl),
+        median(&mut t_cs),
+        median(&mut t_mv),
+        median(&mut t_unc),
+        median(&mut t_scr),
+    );
+    println!(
+        "bench problem={name} n={n} m={m} N={horizon} ours_us={ours:.2} clarabel_us={cla:.1} clarabel_sparse_us={spa:.1} speedup={:.1} max_abs_diff={max_diff:.2e}",
+        cla / ours
+    );
+    println!(
+        "      qp_variables={nz} qp_rows={m_in} unconstrained_steps={n_unc}/{STEPS} ours_unc_us={unc:.3} fx_x0_us={mv:.3} ratio={:.1} screened_unc_us={scr_t:.3} screened_ratio={:.1} screen_certified={certified}/{n_unc} reference_not_solved={ref_not_solved} (ours solved {unref_solved}, max diff to its iterate {unref_diff:.1e}) ours_not_solved={not_solved}",
+        unc / mv,
+        scr_t / mv,
+    );
+}
+
+fn main() {
+    let all = benchmarks(include_str!("../tests/fixtures/mpc_benchmarks.json"));
+    let by = |name: &str| {
+        all.iter()
+            .find(|b| b.name == name)
+            .expect("fixture problem")
+    };
+    bench!(
+        Masses,
+        bench_models::MassesMpc<f64>,
+        "oscillating_masses",
+        by("oscillating_masses")
+    );
+    bench!(
+        Quadrotor,
+        bench_models::QuadrotorMpc<f64>,
+        "quadrotor",
+        by("quadrotor")
+    );
+    bench!(
+        Quadrotor20,
+        bench_models::Quadrotor20Mpc<f64>,
+        "quadrotor",
+        by("quadrotor")
+    );
+    bench!(Afti16, bench_models::Afti16Mpc<f64>, "afti16", by("afti16"));
+    bench!(
+        DoubleIntegrator,
+        bench_models::DoubleIntegratorMpc<f64>,
+        "double_integrator",
+        by("double_integrator")
+    );
+}
