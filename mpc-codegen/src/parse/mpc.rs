@@ -33,12 +33,12 @@ pub enum DeclModel {
         /// B_c.
         b_c: Spanned<Matrix>,
         /// Sample time.
-        ts: Spanned<f64>,
+        ts: Box<Spanned<f64>>,
     },
     /// The model comes from another macro (`control_affine`); only `sample_time` may be given.
     External {
         /// Sample time, if written in this attribute.
-        ts: Option<Spanned<f64>>,
+        ts: Option<Box<Spanned<f64>>>,
     },
 }
 
@@ -202,7 +202,9 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
                 );
             }
         }
-        Some(DeclModel::External { ts })
+        Some(DeclModel::External {
+            ts: ts.map(Box::new),
+        })
     } else if has(symbol::A).is_some() || has(symbol::B).is_some() {
         for k in [symbol::A_C, symbol::B_C, symbol::SAMPLE_TIME] {
             if let Some(a) = has(k) {
@@ -251,7 +253,11 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         let a_c = mat(symbol::A_C, "A_c", false);
         let b_c = mat(symbol::B_C, "B_c", true);
         match (ok, a_c, b_c, ts) {
-            (true, Some(a_c), Some(b_c), Some(ts)) => Some(DeclModel::Continuous { a_c, b_c, ts }),
+            (true, Some(a_c), Some(b_c), Some(ts)) => Some(DeclModel::Continuous {
+                a_c,
+                b_c,
+                ts: Box::new(ts),
+            }),
             _ => None,
         }
     } else {
