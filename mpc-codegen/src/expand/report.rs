@@ -47,6 +47,24 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> syn::Result<ItemR
     let mpc = match &decl.stacked_mpc {
         Some(attr) => {
             let (args, source) = super::control_affine::stacked_source(&decl, &mut an, attr)?;
+            if matches!(source, ModelSource::Linearized { .. }) {
+                // Parameter-dependent tables exist only once the controller is constructed.
+                return Ok(ItemReport {
+                    name: decl.item.ident.to_string(),
+                    states: an.model.states.clone(),
+                    inputs: an.model.inputs.clone(),
+                    params: an.model.params.clone(),
+                    model: Some(ModelReport {
+                        notes: {
+                            let mut n = model.notes;
+                            n.push("The stacked MPC's tables depend on the struct-field parameters: they are computed when the controller is constructed (`new(&model)`), so the report shows none.".into());
+                            n
+                        },
+                        ..model
+                    }),
+                    mpc: None,
+                });
+            }
             let cx = Ctxt::new();
             let s = emit_mpc::synthesize_with_model(&cx, args, &decl.item, &source);
             cx.check()?;
