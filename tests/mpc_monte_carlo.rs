@@ -1,129 +1,29 @@
 //! Closed-loop Monte Carlo over 1,000 seeded initial states for each MPC example (the
-//! controllers of `examples/`, declared again here): no error and no panic, every applied input
+//! controllers of `examples/`, whose files are compiled into this test): no error and no panic, every applied input
 //! within its bounds whatever the status, and the state bounds honoured at the next step
 //! whenever the QP was solved (feasible). Statuses are counted and printed.
 #![allow(clippy::excessive_precision)]
 
 use mpc::controller::MpcStatus;
 
-/// The double integrator of `examples/double_integrator_mpc.rs`.
-#[mpc::linear_mpc(
-    a = [[1.0, 0.1], [0.0, 1.0]],
-    b = [[0.005], [0.1]],
-    q = diag(1.0, 1.0),
-    r = [[0.1]],
-    p = diag(1.0, 1.0),
-    horizon = 50,
-    u_min = [-1.0],
-    u_max = [1.0],
-)]
-pub struct DoubleIntegrator;
+// The controllers are the examples' own declarations, compiled into this test.
+#[path = "../examples/double_integrator_mpc.rs"]
+#[allow(dead_code)]
+mod double_integrator_mpc;
+#[path = "../examples/oscillating_masses.rs"]
+#[allow(dead_code)]
+mod oscillating_masses;
+#[path = "../examples/pendulum_mpc.rs"]
+#[allow(dead_code)]
+mod pendulum_mpc;
+#[path = "../examples/quadrotor.rs"]
+#[allow(dead_code)]
+mod quadrotor;
 
-/// The oscillating masses of `examples/oscillating_masses.rs`.
-#[mpc::linear_mpc(
-    a_c = [
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        [-2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    ],
-    b_c = [
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [1.0, 0.0, 0.0],
-        [-1.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0],
-        [0.0, 0.0, 1.0],
-        [0.0, -1.0, 0.0],
-        [0.0, 0.0, -1.0],
-    ],
-    sample_time = 0.5,
-    q = diag(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    r = diag(1.0, 1.0, 1.0),
-    p = diag(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    horizon = 30,
-    u_min = [-0.5, -0.5, -0.5],
-    u_max = [0.5, 0.5, 0.5],
-    x_min = [-4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0],
-    x_max = [4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0],
-)]
-pub struct Masses;
-
-/// The quadrotor of `examples/quadrotor.rs`.
-#[mpc::linear_mpc(
-    a = [
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
-        [0.0488, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0016, 0.0, 0.0, 0.0992, 0.0, 0.0],
-        [0.0, -0.0488, 0.0, 0.0, 1.0, 0.0, 0.0, -0.0016, 0.0, 0.0, 0.0992, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0992],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [0.9734, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0488, 0.0, 0.0, 0.9846, 0.0, 0.0],
-        [0.0, -0.9734, 0.0, 0.0, 0.0, 0.0, 0.0, -0.0488, 0.0, 0.0, 0.9846, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.9846],
-    ],
-    b = [
-        [0.0, -0.0726, 0.0, 0.0726],
-        [-0.0726, 0.0, 0.0726, 0.0],
-        [-0.0152, 0.0152, -0.0152, 0.0152],
-        [-0.0, -0.0006, -0.0, 0.0006],
-        [0.0006, 0.0, -0.0006, 0.0],
-        [0.0106, 0.0106, 0.0106, 0.0106],
-        [0.0, -1.4512, 0.0, 1.4512],
-        [-1.4512, 0.0, 1.4512, 0.0],
-        [-0.3049, 0.3049, -0.3049, 0.3049],
-        [-0.0, -0.0236, 0.0, 0.0236],
-        [0.0236, 0.0, -0.0236, 0.0],
-        [0.2107, 0.2107, 0.2107, 0.2107],
-    ],
-    q = diag(0.0, 0.0, 10.0, 10.0, 10.0, 10.0, 0.0, 0.0, 0.0, 5.0, 5.0, 5.0),
-    r = diag(0.1, 0.1, 0.1, 0.1),
-    p = diag(0.0, 0.0, 10.0, 10.0, 10.0, 10.0, 0.0, 0.0, 0.0, 5.0, 5.0, 5.0),
-    horizon = 10,
-    u_min = [-0.9916, -0.9916, -0.9916, -0.9916],
-    u_max = [2.4084, 2.4084, 2.4084, 2.4084],
-    x_min = [-PI / 6.0, -PI / 6.0, -1e30, -1e30, -1e30, -1.0, -1e30, -1e30, -1e30, -1e30, -1e30, -1e30],
-    x_max = [PI / 6.0, PI / 6.0, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30, 1e30],
-    x_ref = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-)]
-pub struct Quadrotor;
-
-/// The pendulum of `examples/pendulum_mpc.rs`: `control_affine` model, MPC on its
-/// linearisation at the upright operating point (stacked attributes).
-#[mpc::control_affine(
-    state = [x1, x2], input = [u],
-    f = [x2, -9.81 * x1.sin()],
-    g = [0.0, 1.0],
-    output = [x1],
-    operating_point = [PI, 0.0],
-    poles = [-2.0, -3.0],
-)]
-#[mpc::linear_mpc(
-    sample_time = 0.05,
-    q = diag(10.0, 1.0),
-    r = [[0.1]],
-    terminal = riccati,
-    horizon = 40,
-    u_min = [-4.0],
-    u_max = [4.0],
-    self_check = true,
-)]
-pub struct Pendulum;
+use double_integrator_mpc::{DoubleIntegrator, DoubleIntegratorMpc};
+use oscillating_masses::{Masses, MassesMpc};
+use pendulum_mpc::PendulumMpc;
+use quadrotor::{Quadrotor, QuadrotorMpc};
 
 /// splitmix64, uniform in [−1, 1).
 struct Rng(u64);
