@@ -3,6 +3,8 @@
 //! within its bounds whatever the status, and the state bounds honoured at the next step
 //! whenever the QP was solved (feasible). Statuses are counted and printed.
 #![allow(clippy::excessive_precision)]
+// Each example file brings its own `mod common;`: the helpers are compiled once per example.
+#![allow(clippy::duplicate_mod)]
 
 use mpc::controller::MpcStatus;
 
