@@ -190,16 +190,51 @@ mod never_panics {
         ]
     }
 
+    /// Expands random `key = value` arguments on a struct: the output is never empty and always
+    /// parses as items (generated code, or the errors with a stub of the API).
+    fn expands_to_items(args: &[(String, String)], prefix: &[String]) -> Result<(), TestCaseError> {
+        let mut text = prefix.to_vec();
+        text.extend(args.iter().map(|(k, v)| format!("{k} = {v}")));
+        if let Ok(attr) = text.join(", ").parse::<TokenStream>() {
+            let out = linear_mpc(
+                attr,
+                quote!(
+                    pub struct P;
+                ),
+            );
+            prop_assert!(!out.is_empty());
+            prop_assert!(syn::parse2::<syn::File>(out).is_ok(), "output is not items");
+        }
+        Ok(())
+    }
+
+    fn valid_model(n: usize) -> Vec<String> {
+        vec![
+            "a = [[1.0, 0.1], [0.0, 1.0]]".to_string(),
+            "b = [[0.005], [0.1]]".to_string(),
+            "q = diag(1.0, 0.5)".to_string(),
+            "r = [[0.1]]".to_string(),
+            format!("horizon = {n}"),
+        ]
+    }
+
+    fn token_soup(s: &str) {
+        if let Ok(attr) = s.parse::<TokenStream>() {
+            let _ = linear_mpc(
+                attr,
+                quote!(
+                    pub struct P;
+                ),
+            );
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
 
         #[test]
         fn random_declarations_never_panic(args in proptest::collection::vec((key(), value()), 0..12)) {
-            let text: Vec<String> = args.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-            if let Ok(attr) = text.join(", ").parse::<TokenStream>() {
-                let out = linear_mpc(attr, quote!(pub struct P;));
-                prop_assert!(!out.is_empty());
-            }
+            expands_to_items(&args, &[])?;
         }
 
         #[test]
@@ -207,25 +242,34 @@ mod never_panics {
             args in proptest::collection::vec((key(), value()), 0..6),
             n in 1usize..25,
         ) {
-            let mut text = vec![
-                "a = [[1.0, 0.1], [0.0, 1.0]]".to_string(),
-                "b = [[0.005], [0.1]]".to_string(),
-                "q = diag(1.0, 0.5)".to_string(),
-                "r = [[0.1]]".to_string(),
-                format!("horizon = {n}"),
-            ];
-            text.extend(args.iter().map(|(k, v)| format!("{k} = {v}")));
-            if let Ok(attr) = text.join(", ").parse::<TokenStream>() {
-                let out = linear_mpc(attr, quote!(pub struct P;));
-                prop_assert!(!out.is_empty());
-            }
+            expands_to_items(&args, &valid_model(n))?;
         }
 
         #[test]
         fn random_token_soup_never_panics(s in "[a-z0-9_=,.\\[\\]() +*/-]{0,80}") {
-            if let Ok(attr) = s.parse::<TokenStream>() {
-                let _ = linear_mpc(attr, quote!(pub struct P;));
-            }
+            token_soup(&s);
+        }
+    }
+
+    // The longer run: `cargo test -p mpc-codegen --lib long_run -- --ignored`.
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 20_000, ..ProptestConfig::default() })]
+
+        #[test]
+        #[ignore = "long run"]
+        fn long_run_random_declarations(
+            args in proptest::collection::vec((key(), value()), 0..12),
+            n in 1usize..25,
+            on_valid_model in proptest::bool::ANY,
+        ) {
+            let prefix = if on_valid_model { valid_model(n) } else { Vec::new() };
+            expands_to_items(&args, &prefix)?;
+        }
+
+        #[test]
+        #[ignore = "long run"]
+        fn long_run_token_soup(s in "[a-z0-9_=,.\\[\\]() +*/-]{0,120}") {
+            token_soup(&s);
         }
     }
 }
