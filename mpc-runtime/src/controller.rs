@@ -21,6 +21,7 @@
 
 use crate::Real;
 use crate::qp::dense::{DenseQp, DenseSolver};
+use crate::qp::screen::{self, Screen};
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -215,6 +216,18 @@ pub struct MpcState<'a, T> {
     pub have_prev: &'a mut bool,
     /// Whether the references are targets computed from `y_ref` (and d̂) at each step.
     pub output_tracking: &'a mut bool,
+    /// Workspace of the ball screen ([`screen::work_len`]`(m_in, np)`) initialised by
+    /// [`init_screen`]; empty: no screen (every step takes the full path).
+    pub screen: &'a mut [T],
+}
+
+/// Initialises the ball screen's workspace `work` ([`screen::work_len`]`(m_in, np)`) on the
+/// tables of `data`: the row norms of V_p − W K_p, once (O(m_in·np)), and no certified ball
+/// yet. Must run before the first [`step`] that gets this workspace (a workspace never
+/// initialised would certify wrongly). Without W K_p / W k0 tables (or with a short `work`) the
+/// screen answers "unavailable" and every step takes the full path.
+pub fn init_screen<T: Real>(data: &MpcData<'_, T>, work: &mut [T]) {
+    Screen::new(data.wk_p, data.wk0, data.v_p, data.v0, data.np, work);
 }
 
 /// y = M x + c with M r×k row-major (c may be empty: zero).
@@ -385,22 +398,46 @@ pub fn step<T: Real>(
 
     let np = data.np;
     let dims = data.dims;
-    affine(data.f_p, st.p, data.f0, nz, np, st.f);
     affine(data.k_p, st.p, data.k0, nz, np, st.z_unc);
-    affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
-    affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
 
-    let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
-    let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
-    let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
-    if dims.bounds {
-        qstep = qstep.bounds(data.lb, data.ub);
-    }
-    let info = if data.wk_p.is_empty() {
-        solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
+    // The unconstrained optimum z_unc = K_p p + k0 (2.136) is the QP's unique optimum when it
+    // meets every row and bound (H is positive definite). The ball screen certifies the rows in
+    // O(np) (`qp::screen`), so F, v and W z_unc are then not needed. Only taken where the full
+    // path is exactly this: no equality rows (2.117), no slacks (their optimum sits on a
+    // bound), an iteration budget, and a finite optimum; otherwise the full path below.
+    let shortcut = dims.m_eq == 0
+        && nz == num
+        && settings.max_iter > 0
+        && st.work.len() == crate::qp::dense::work_len(dims)
+        && st.iwork.len() == crate::qp::dense::iwork_len(dims)
+        && (dims.m_in == 0 || !st.screen.is_empty())
+        && check_finite(st.z_unc).is_ok()
+        && (!dims.bounds || screen::within(st.z_unc, data.lb, data.ub))
+        && Screen::attach(data.wk_p, data.wk0, data.v_p, data.v0, np, st.screen)
+            .certify(st.p)
+            .feasible();
+    let info = if shortcut {
+        settings.validate()?;
+        st.z.copy_from_slice(st.z_unc);
+        DenseSolver::<T>::clear_active_set(st.iwork);
+        crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
-        affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
-        solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+        affine(data.f_p, st.p, data.f0, nz, np, st.f);
+        affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
+        affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
+
+        let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
+        let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
+        let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
+        if dims.bounds {
+            qstep = qstep.bounds(data.lb, data.ub);
+        }
+        if data.wk_p.is_empty() {
+            solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
+        } else {
+            affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
+            solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+        }
     };
     let status = match info.status {
         QpStatus::Solved => MpcStatus::Solved,

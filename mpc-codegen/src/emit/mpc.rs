@@ -801,6 +801,7 @@ pub fn emit_with(
             __mpc_z_unc: [T; #nz_l],
             __mpc_z: [T; #nz_l],
             __mpc_wz: [T; #min_l],
+            __mpc_screen: [T; ::mpc::__private::qp::screen::work_len(#min_l, #np_l)],
             __mpc_u_seq: [T; #nun_l],
             __mpc_x_ref: [T; #nx_l],
             __mpc_u_ref: [T; #nu_l],
@@ -830,7 +831,7 @@ pub fn emit_with(
                 #[allow(unused_mut)]
                 let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
                 #max_iter
-                Self {
+                let mut __mpc_s = Self {
                     __mpc_work: [T::zero(); ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
                     __mpc_iwork: [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
                     __mpc_p: [T::zero(); #np_l],
@@ -840,6 +841,7 @@ pub fn emit_with(
                     __mpc_z_unc: [T::zero(); #nz_l],
                     __mpc_z: [T::zero(); #nz_l],
                     __mpc_wz: [T::zero(); #min_l],
+                    __mpc_screen: [T::zero(); ::mpc::__private::qp::screen::work_len(#min_l, #np_l)],
                     __mpc_u_seq: [T::zero(); #nun_l],
                     __mpc_x_ref: [#(#x_ref0),*],
                     __mpc_u_ref: [#(#u_ref0),*],
@@ -850,7 +852,13 @@ pub fn emit_with(
                     __mpc_have_prev: false,
                     __mpc_output_tracking: #out_track0,
                     __mpc_settings: settings,
-                }
+                };
+                // The ball screen of the unconstrained optimum: row norms once, here.
+                ::mpc::__private::controller::init_screen(
+                    &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                    &mut __mpc_s.__mpc_screen,
+                );
+                __mpc_s
             }
         }
 
@@ -879,6 +887,7 @@ pub fn emit_with(
                     u_prev: &mut self.__mpc_u_prev,
                     have_prev: &mut self.__mpc_have_prev,
                     output_tracking: &mut self.__mpc_output_tracking,
+                    screen: &mut self.__mpc_screen,
                 }
             }
 
@@ -1297,6 +1306,8 @@ fn emit_parametric(
             __mpc_z_unc: [T; #nz_l],
             __mpc_z: [T; #nz_l],
             __mpc_wz: [T; #min_l],
+            __mpc_wk0: [T; #min_l],
+            __mpc_screen: [T; ::mpc::__private::qp::screen::work_len(#min_l, #nx_l)],
             __mpc_u_seq: [T; #nz_l],
             __mpc_x_prev: [T; #nx_l],
             __mpc_u_prev: [T; #nu_l],
@@ -1366,6 +1377,8 @@ fn emit_parametric(
                     __mpc_z_unc: [z; #nz_l],
                     __mpc_z: [z; #nz_l],
                     __mpc_wz: [z; #min_l],
+                    __mpc_wk0: [z; #min_l],
+                    __mpc_screen: [z; ::mpc::__private::qp::screen::work_len(#min_l, #nx_l)],
                     __mpc_u_seq: [z; #nz_l],
                     __mpc_x_prev: [z; #nx_l],
                     __mpc_u_prev: [z; #nu_l],
@@ -1399,6 +1412,15 @@ fn emit_parametric(
                 let nb = s.__mpc_lb.len();
                 s.__mpc_lb.copy_from_slice(&lb[..nb]);
                 s.__mpc_ub.copy_from_slice(&ub[..nb]);
+                // The ball screen of the unconstrained optimum K x (W k0 = 0 here).
+                ::mpc::__private::qp::screen::Screen::new(
+                    &s.__mpc_wk_p,
+                    &s.__mpc_wk0,
+                    &s.__mpc_v_p,
+                    &s.__mpc_v0,
+                    #nx_l,
+                    &mut s.__mpc_screen,
+                );
                 ::core::result::Result::Ok(s)
             }
 
@@ -1436,7 +1458,7 @@ fn emit_parametric(
                     k0: &[],
                     w: &self.__mpc_w,
                     wk_p: &self.__mpc_wk_p,
-                    wk0: &[],
+                    wk0: &self.__mpc_wk0,
                     v_p: &self.__mpc_v_p,
                     v0: &self.__mpc_v0,
                     g: &[],
@@ -1475,6 +1497,7 @@ fn emit_parametric(
                     u_prev: &mut self.__mpc_u_prev,
                     have_prev: &mut self.__mpc_have_prev,
                     output_tracking: &mut self.__mpc_output_tracking,
+                    screen: &mut self.__mpc_screen,
                 };
                 let (status, iterations, max_slack) = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
                 let mut u_seq = self.__mpc_u_seq;

@@ -219,6 +219,16 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         self.iwork[3] = 0;
     }
 
+    /// Forgets the warm-start active set in an `iwork` of [`iwork_len`] as a solve that ends
+    /// at the unconstrained optimum does (the norms of W's rows are kept): for a caller that
+    /// certified that optimum itself and skipped the solve.
+    pub fn clear_active_set(iwork: &mut [usize]) {
+        if iwork.len() >= HDR {
+            iwork[0] = 0;
+            iwork[1] = 0;
+        }
+    }
+
     /// The settings in use.
     pub fn settings(&self) -> &QpSettings<T> {
         &self.settings
