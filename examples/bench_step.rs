@@ -208,6 +208,11 @@ macro_rules! bench {
                 let s = c.step(x).expect("finite state");
                 (s.status, s.u_seq.to_vec())
             },
+            // The same call for the batched timing, without copying U to the heap.
+            |c: &mut $ctrl, x: &[f64]| {
+                let x: &[f64; P::NX] = x.try_into().unwrap();
+                black_box(c.step(x).expect("finite state"));
+            },
         );
     }};
 }
@@ -218,6 +223,7 @@ fn run<C>(
     bm: &Benchmark,
     new: impl Fn() -> C,
     step: impl Fn(&mut C, &[f64]) -> (MpcStatus, Vec<f64>),
+    step_only: impl Fn(&mut C, &[f64]),
 ) {
     let d = &e.data;
     let (n, m, horizon, nz, m_in) = (d.nx, d.nu, d.horizon, d.dims.n, d.dims.m_in);
@@ -268,7 +274,7 @@ fn run<C>(
             // Repeating the step at the same state leaves the controller as one call does.
             let t0 = Instant::now();
             for _ in 0..BATCH {
-                black_box(step(&mut ctrl, black_box(&r.x)));
+                step_only(&mut ctrl, black_box(&r.x));
             }
             t_unc.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
         }

@@ -21,7 +21,7 @@
 
 use crate::Real;
 use crate::qp::dense::{DenseQp, DenseSolver};
-use crate::qp::screen::{self, Screen};
+use crate::qp::screen::Screen;
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -216,12 +216,12 @@ pub struct MpcState<'a, T> {
     pub have_prev: &'a mut bool,
     /// Whether the references are targets computed from `y_ref` (and d̂) at each step.
     pub output_tracking: &'a mut bool,
-    /// Workspace of the ball screen ([`screen::work_len`]`(m_in, np)`) initialised by
+    /// Workspace of the ball screen ([`crate::qp::screen::work_len`]`(m_in, np)`) initialised by
     /// [`init_screen`]; empty: no screen (every step takes the full path).
     pub screen: &'a mut [T],
 }
 
-/// Initialises the ball screen's workspace `work` ([`screen::work_len`]`(m_in, np)`) on the
+/// Initialises the ball screen's workspace `work` ([`crate::qp::screen::work_len`]`(m_in, np)`) on the
 /// tables of `data`: the row norms of V_p − W K_p, once (O(m_in·np)), and no certified ball
 /// yet. Must run before the first [`step`] that gets this workspace (a workspace never
 /// initialised would certify wrongly). Without W K_p / W k0 tables (or with a short `work`) the
@@ -250,6 +250,22 @@ fn affine<T: Real>(m: &[T], x: &[T], c: &[T], r: usize, k: usize, y: &mut [T]) {
         }
         y[i] = if c.is_empty() { s } else { s + c[i] };
     }
+}
+
+/// True when z is finite and lb ≤ z ≤ ub entrywise (`lb` empty: no bounds), in one pass.
+#[inline]
+fn finite_within<T: Real>(z: &[T], lb: &[T], ub: &[T]) -> bool {
+    let mut ok = true;
+    if lb.is_empty() {
+        for v in z {
+            ok &= v.is_finite();
+        }
+    } else {
+        for ((v, l), u) in z.iter().zip(lb).zip(ub) {
+            ok &= v.is_finite() && *l <= *v && *v <= *u;
+        }
+    }
+    ok
 }
 
 fn check_finite<T: Real>(x: &[T]) -> Result<(), usize> {
@@ -411,8 +427,7 @@ pub fn step<T: Real>(
         && st.work.len() == crate::qp::dense::work_len(dims)
         && st.iwork.len() == crate::qp::dense::iwork_len(dims)
         && (dims.m_in == 0 || !st.screen.is_empty())
-        && check_finite(st.z_unc).is_ok()
-        && (!dims.bounds || screen::within(st.z_unc, data.lb, data.ub))
+        && finite_within(st.z_unc, if dims.bounds { data.lb } else { &[] }, data.ub)
         && Screen::attach(data.wk_p, data.wk0, data.v_p, data.v0, np, st.screen)
             .certify(st.p)
             .feasible();
@@ -445,7 +460,8 @@ pub fn step<T: Real>(
         QpStatus::MaxIterations => MpcStatus::MaxIterations,
         QpStatus::NonFiniteData | QpStatus::NumericalError => MpcStatus::NumericalError,
     };
-    let solved = status.is_solved() && check_finite(st.z).is_ok();
+    // (The shortcut's z is the finite z_unc.)
+    let solved = status.is_solved() && (shortcut || check_finite(st.z).is_ok());
     let status = if status.is_solved() && !solved {
         MpcStatus::NumericalError
     } else {
@@ -496,10 +512,11 @@ pub fn step<T: Real>(
     }
     // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
     // the applied input is always within its bounds.
-    for k in 0..nh {
-        for j in 0..m {
-            let u = &mut st.u_seq[k * m + j];
-            *u = u.max(data.u_min[j]).min(data.u_max[j]);
+    if m > 0 {
+        for chunk in st.u_seq[..num].chunks_exact_mut(m) {
+            for ((u, lo), hi) in chunk.iter_mut().zip(data.u_min).zip(data.u_max) {
+                *u = u.max(*lo).min(*hi);
+            }
         }
     }
     st.x_prev.copy_from_slice(x);

@@ -1,0 +1,257 @@
+//! The screened step (the unconstrained optimum certified by `qp::screen`, F, v and W z
+//! skipped) gives what the full step gives: the same runtime step driven on the emitted tables
+//! twice along one closed loop, once with an initialised screen workspace and once without
+//! (every step solved in full), for models with state bounds, rate bounds, prestabilisation
+//! with a reference, and offset-free output tracking under a load.
+#![allow(clippy::needless_range_loop)]
+
+use mpc::controller::{self, MpcData, MpcState, MpcStatus, Tables};
+use mpc::qp::{QpSettings, dense, screen};
+
+/// Double integrator with a hard velocity bound.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]],
+    q = diag(1.0, 0.1), r = [[0.1]], horizon = 20,
+    u_min = [-1.0], u_max = [1.0], x_min = [-1e30, -0.5], x_max = [1e30, 0.5],
+)]
+pub struct HardDi;
+
+/// Input-rate bounds |u(k) − u(k−1)| ≤ 0.1 and a velocity bound.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]],
+    q = diag(1.0, 0.1), r = [[0.1]], horizon = 20,
+    u_min = [-1.0], u_max = [1.0], du_min = [-0.1], du_max = [0.1],
+    x_min = [-1e30, -1.5], x_max = [1e30, 1.5],
+)]
+pub struct RateDi;
+
+/// AFTI-16, prestabilised, tracking a state reference.
+#[mpc::linear_mpc(
+    a_c = [[-0.0151, -60.5651, 0.0, -32.174], [-0.0001, -1.3411, 0.9929, 0.0], [0.00018, 43.2541, -0.86939, 0.0], [0.0, 0.0, 1.0, 0.0]],
+    b_c = [[-2.516, -13.136], [-0.1689, -0.2514], [-17.251, -1.5766], [0.0, 0.0]],
+    sample_time = 0.05,
+    q = diag(1e-6, 10.000001, 1e-6, 10.000001), r = diag(0.01, 0.01), p = diag(1e-6, 10.000001, 1e-6, 10.000001),
+    horizon = 10, u_min = [-25.0, -25.0], u_max = [25.0, 25.0],
+    x_min = [-1e30, -0.5, -1e30, -1e30], x_max = [1e30, 0.5, 1e30, 1e30], x_ref = [0.0, 0.0, 0.0, 10.0],
+    prestabilize = true,
+)]
+pub struct AftiPre;
+
+/// Offset-free tracking of y = x1 with a velocity bound.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [-0.05, 0.95]], b = [[0.0], [0.1]], c = [[1.0, 0.0]],
+    q = diag(1.0, 0.1), r = [[0.01]], horizon = 20,
+    u_min = [-5.0], u_max = [5.0], x_min = [-1e30, -0.6], x_max = [1e30, 0.6],
+    y_ref = [1.0], offset_free = true,
+)]
+pub struct OffsetFree;
+
+/// The arrays of one controller state.
+struct Ws {
+    work: Vec<f64>,
+    iwork: Vec<usize>,
+    p: Vec<f64>,
+    f: Vec<f64>,
+    v: Vec<f64>,
+    q: Vec<f64>,
+    z_unc: Vec<f64>,
+    z: Vec<f64>,
+    wz: Vec<f64>,
+    u_seq: Vec<f64>,
+    x_ref: Vec<f64>,
+    u_ref: Vec<f64>,
+    y_ref: Vec<f64>,
+    d_hat: Vec<f64>,
+    x_prev: Vec<f64>,
+    u_prev: Vec<f64>,
+    have_prev: bool,
+    output_tracking: bool,
+    screen: Vec<f64>,
+}
+
+impl Ws {
+    fn new(d: &MpcData<'_, f64>, screened: bool, x_ref: &[f64]) -> Self {
+        let (n, m, nz) = (d.nx, d.nu, d.dims.n);
+        let mut screen = if screened {
+            vec![0.0; screen::work_len(d.dims.m_in, d.np)]
+        } else {
+            vec![]
+        };
+        if screened {
+            controller::init_screen(d, &mut screen);
+        }
+        Ws {
+            work: vec![0.0; dense::work_len(d.dims)],
+            iwork: vec![0; dense::iwork_len(d.dims)],
+            p: vec![0.0; d.np],
+            f: vec![0.0; nz],
+            v: vec![0.0; d.dims.m_in],
+            q: vec![0.0; d.dims.m_eq],
+            z_unc: vec![0.0; nz],
+            z: vec![0.0; nz],
+            wz: vec![0.0; d.dims.m_in],
+            u_seq: vec![0.0; d.horizon * m],
+            x_ref: x_ref.to_vec(),
+            u_ref: vec![0.0; m],
+            y_ref: vec![0.0; d.ny],
+            d_hat: vec![0.0; if d.l_obs.is_empty() { 0 } else { m }],
+            x_prev: vec![0.0; n],
+            u_prev: vec![0.0; m],
+            have_prev: false,
+            output_tracking: false,
+            screen,
+        }
+    }
+
+    fn state(&mut self) -> MpcState<'_, f64> {
+        MpcState {
+            work: &mut self.work,
+            iwork: &mut self.iwork,
+            p: &mut self.p,
+            f: &mut self.f,
+            v: &mut self.v,
+            q: &mut self.q,
+            z_unc: &mut self.z_unc,
+            z: &mut self.z,
+            wz: &mut self.wz,
+            u_seq: &mut self.u_seq,
+            x_ref: &mut self.x_ref,
+            u_ref: &mut self.u_ref,
+            y_ref: &mut self.y_ref,
+            d_hat: &mut self.d_hat,
+            x_prev: &mut self.x_prev,
+            u_prev: &mut self.u_prev,
+            have_prev: &mut self.have_prev,
+            output_tracking: &mut self.output_tracking,
+            screen: &mut self.screen,
+        }
+    }
+}
+
+/// Runs both states along the closed loop x⁺ = A x + B (u + load) + w (seeded w); returns on
+/// how many steps the screened state skipped the full path (its F was not recomputed).
+fn compare(
+    d: &MpcData<'_, f64>,
+    a: &[f64],
+    b: &[f64],
+    x0: &[f64],
+    x_ref: &[f64],
+    y_ref: Option<&[f64]>,
+    load: f64,
+    w: f64,
+) -> usize {
+    assert!(
+        d.dims.m_in > 0,
+        "the unscreened reference needs rows to fall through"
+    );
+    let (n, m) = (d.nx, d.nu);
+    let set = QpSettings::<f64>::dense();
+    let mut s = Ws::new(d, true, x_ref);
+    let mut r = Ws::new(d, false, x_ref);
+    if let Some(y) = y_ref {
+        controller::set_output_reference(d, &mut s.state(), y).unwrap();
+        controller::set_output_reference(d, &mut r.state(), y).unwrap();
+    }
+    let mut x = x0.to_vec();
+    let mut seed = 0x5C4EE7u64;
+    let (mut skipped, mut solved) = (0, 0);
+    for k in 0..300 {
+        let (st_s, _, _) = controller::step(d, &set, &mut s.state(), &x).unwrap();
+        let (st_r, _, _) = controller::step(d, &set, &mut r.state(), &x).unwrap();
+        assert_eq!(st_s, st_r, "status at step {k}");
+        let diff = s
+            .u_seq
+            .iter()
+            .zip(&r.u_seq)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
+        assert!(diff <= 1e-9, "step {k}: screened U differs by {diff:e}");
+        if st_s == MpcStatus::Solved {
+            solved += 1;
+        }
+        if s.f != r.f {
+            skipped += 1;
+        }
+        let mut xn = vec![0.0; n];
+        for i in 0..n {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let e = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * w;
+            xn[i] = e;
+            for j in 0..n {
+                xn[i] += a[i * n + j] * x[j];
+            }
+            for j in 0..m {
+                xn[i] += b[i * m + j] * (s.u_seq[j] + load);
+            }
+        }
+        x = xn;
+    }
+    assert!(solved > 250, "only {solved} of 300 steps solved");
+    skipped
+}
+
+#[test]
+fn screened_steps_equal_full_steps_with_state_bounds() {
+    let d = <HardDi as Tables<f64>>::DATA;
+    let z = compare(
+        &d,
+        &HardDi::A,
+        &HardDi::B,
+        &[3.0, 0.0],
+        &[0.0; 2],
+        None,
+        0.0,
+        0.05,
+    );
+    assert!(z > 50, "the shortcut was taken on {z} steps");
+}
+
+#[test]
+fn screened_steps_equal_full_steps_with_rate_bounds() {
+    let d = <RateDi as Tables<f64>>::DATA;
+    let z = compare(
+        &d,
+        &RateDi::A,
+        &RateDi::B,
+        &[2.0, 0.0],
+        &[0.0; 2],
+        None,
+        0.0,
+        0.02,
+    );
+    assert!(z > 50, "the shortcut was taken on {z} steps");
+}
+
+#[test]
+fn screened_steps_equal_full_steps_prestabilised_with_a_reference() {
+    let d = <AftiPre as Tables<f64>>::DATA;
+    let z = compare(
+        &d,
+        &AftiPre::A,
+        &AftiPre::B,
+        &[0.0; 4],
+        &[0.0, 0.0, 0.0, 10.0],
+        None,
+        0.0,
+        0.01,
+    );
+    assert!(z > 50, "the shortcut was taken on {z} steps");
+}
+
+#[test]
+fn screened_steps_equal_full_steps_offset_free_under_a_load() {
+    let d = <OffsetFree as Tables<f64>>::DATA;
+    let z = compare(
+        &d,
+        &OffsetFree::A,
+        &OffsetFree::B,
+        &[0.0; 2],
+        &[0.0; 2],
+        Some(&[1.0]),
+        -0.7,
+        0.001,
+    );
+    assert!(z > 50, "the shortcut was taken on {z} steps");
+}
