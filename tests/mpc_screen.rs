@@ -137,8 +137,7 @@ fn compare(
     x0: &[f64],
     x_ref: &[f64],
     y_ref: Option<&[f64]>,
-    load: f64,
-    w: f64,
+    (load, w): (f64, f64),
 ) -> usize {
     assert!(
         d.dims.m_in > 0,
@@ -202,8 +201,7 @@ fn screened_steps_equal_full_steps_with_state_bounds() {
         &[3.0, 0.0],
         &[0.0; 2],
         None,
-        0.0,
-        0.05,
+        (0.0, 0.05),
     );
     assert!(z > 50, "the shortcut was taken on {z} steps");
 }
@@ -218,8 +216,7 @@ fn screened_steps_equal_full_steps_with_rate_bounds() {
         &[2.0, 0.0],
         &[0.0; 2],
         None,
-        0.0,
-        0.02,
+        (0.0, 0.02),
     );
     assert!(z > 50, "the shortcut was taken on {z} steps");
 }
@@ -234,8 +231,7 @@ fn screened_steps_equal_full_steps_prestabilised_with_a_reference() {
         &[0.0; 4],
         &[0.0, 0.0, 0.0, 10.0],
         None,
-        0.0,
-        0.01,
+        (0.0, 0.01),
     );
     assert!(z > 50, "the shortcut was taken on {z} steps");
 }
@@ -250,8 +246,7 @@ fn screened_steps_equal_full_steps_offset_free_under_a_load() {
         &[0.0; 2],
         &[0.0; 2],
         Some(&[1.0]),
-        -0.7,
-        0.001,
+        (-0.7, 0.001),
     );
     assert!(z > 50, "the shortcut was taken on {z} steps");
 }
