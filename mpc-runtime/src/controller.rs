@@ -469,7 +469,15 @@ pub fn step<T: Real>(
     };
     let src: &[T] = if solved { st.z } else { st.z_unc };
     // U = T_z z + T_p p, or the first N·m entries of z.
-    if data.t_z.is_empty() {
+    // A solved U without T_z is copied and projected onto the input bounds (below) in one pass.
+    let projected = solved && data.t_z.is_empty() && m > 0;
+    if projected {
+        for (chunk, zs) in st.u_seq[..num].chunks_exact_mut(m).zip(src.chunks_exact(m)) {
+            for (((u, z), lo), hi) in chunk.iter_mut().zip(zs).zip(data.u_min).zip(data.u_max) {
+                *u = z.max(*lo).min(*hi);
+            }
+        }
+    } else if data.t_z.is_empty() {
         st.u_seq[..num].copy_from_slice(&src[..num]);
     } else {
         for i in 0..num {
@@ -512,7 +520,7 @@ pub fn step<T: Real>(
     }
     // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
     // the applied input is always within its bounds.
-    if m > 0 {
+    if m > 0 && !projected {
         for chunk in st.u_seq[..num].chunks_exact_mut(m) {
             for ((u, lo), hi) in chunk.iter_mut().zip(data.u_min).zip(data.u_max) {
                 *u = u.max(*lo).min(*hi);
