@@ -21,6 +21,7 @@
 
 use crate::Real;
 use crate::qp::dense::{DenseQp, DenseSolver};
+use crate::qp::screen::Screen;
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -215,6 +216,18 @@ pub struct MpcState<'a, T> {
     pub have_prev: &'a mut bool,
     /// Whether the references are targets computed from `y_ref` (and d̂) at each step.
     pub output_tracking: &'a mut bool,
+    /// Workspace of the ball screen ([`crate::qp::screen::work_len`]`(m_in, np)`) initialised by
+    /// [`init_screen`]; empty: no screen (every step takes the full path).
+    pub screen: &'a mut [T],
+}
+
+/// Initialises the ball screen's workspace `work` ([`crate::qp::screen::work_len`]`(m_in, np)`) on the
+/// tables of `data`: the row norms of V_p − W K_p, once (O(m_in·np)), and no certified ball
+/// yet. Must run before the first [`step`] that gets this workspace (a workspace never
+/// initialised would certify wrongly). Without W K_p / W k0 tables (or with a short `work`) the
+/// screen answers "unavailable" and every step takes the full path.
+pub fn init_screen<T: Real>(data: &MpcData<'_, T>, work: &mut [T]) {
+    Screen::new(data.wk_p, data.wk0, data.v_p, data.v0, data.np, work);
 }
 
 /// y = M x + c with M r×k row-major (c may be empty: zero).
@@ -237,6 +250,22 @@ fn affine<T: Real>(m: &[T], x: &[T], c: &[T], r: usize, k: usize, y: &mut [T]) {
         }
         y[i] = if c.is_empty() { s } else { s + c[i] };
     }
+}
+
+/// True when z is finite and lb ≤ z ≤ ub entrywise (`lb` empty: no bounds), in one pass.
+#[inline]
+fn finite_within<T: Real>(z: &[T], lb: &[T], ub: &[T]) -> bool {
+    let mut ok = true;
+    if lb.is_empty() {
+        for v in z {
+            ok &= v.is_finite();
+        }
+    } else {
+        for ((v, l), u) in z.iter().zip(lb).zip(ub) {
+            ok &= v.is_finite() && *l <= *v && *v <= *u;
+        }
+    }
+    ok
 }
 
 fn check_finite<T: Real>(x: &[T]) -> Result<(), usize> {
@@ -385,22 +414,45 @@ pub fn step<T: Real>(
 
     let np = data.np;
     let dims = data.dims;
-    affine(data.f_p, st.p, data.f0, nz, np, st.f);
     affine(data.k_p, st.p, data.k0, nz, np, st.z_unc);
-    affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
-    affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
 
-    let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
-    let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
-    let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
-    if dims.bounds {
-        qstep = qstep.bounds(data.lb, data.ub);
-    }
-    let info = if data.wk_p.is_empty() {
-        solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
+    // The unconstrained optimum z_unc = K_p p + k0 (2.136) is the QP's unique optimum when it
+    // meets every row and bound (H is positive definite). The ball screen certifies the rows in
+    // O(np) (`qp::screen`), so F, v and W z_unc are then not needed. Only taken where the full
+    // path is exactly this: no equality rows (2.117), no slacks (their optimum sits on a
+    // bound), an iteration budget, and a finite optimum; otherwise the full path below.
+    let shortcut = dims.m_eq == 0
+        && nz == num
+        && settings.max_iter > 0
+        && st.work.len() == crate::qp::dense::work_len(dims)
+        && st.iwork.len() == crate::qp::dense::iwork_len(dims)
+        && (dims.m_in == 0 || !st.screen.is_empty())
+        && finite_within(st.z_unc, if dims.bounds { data.lb } else { &[] }, data.ub)
+        && Screen::attach(data.wk_p, data.wk0, data.v_p, data.v0, np, st.screen)
+            .certify(st.p)
+            .feasible();
+    let info = if shortcut {
+        settings.validate()?;
+        st.z.copy_from_slice(st.z_unc);
+        DenseSolver::<T>::clear_active_set(st.iwork);
+        crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
-        affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
-        solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+        affine(data.f_p, st.p, data.f0, nz, np, st.f);
+        affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
+        affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
+
+        let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
+        let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
+        let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
+        if dims.bounds {
+            qstep = qstep.bounds(data.lb, data.ub);
+        }
+        if data.wk_p.is_empty() {
+            solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
+        } else {
+            affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
+            solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+        }
     };
     let status = match info.status {
         QpStatus::Solved => MpcStatus::Solved,
@@ -408,7 +460,8 @@ pub fn step<T: Real>(
         QpStatus::MaxIterations => MpcStatus::MaxIterations,
         QpStatus::NonFiniteData | QpStatus::NumericalError => MpcStatus::NumericalError,
     };
-    let solved = status.is_solved() && check_finite(st.z).is_ok();
+    // (The shortcut's z is the finite z_unc.)
+    let solved = status.is_solved() && (shortcut || check_finite(st.z).is_ok());
     let status = if status.is_solved() && !solved {
         MpcStatus::NumericalError
     } else {
@@ -416,7 +469,15 @@ pub fn step<T: Real>(
     };
     let src: &[T] = if solved { st.z } else { st.z_unc };
     // U = T_z z + T_p p, or the first N·m entries of z.
-    if data.t_z.is_empty() {
+    // A solved U without T_z is copied and projected onto the input bounds (below) in one pass.
+    let projected = solved && data.t_z.is_empty() && m > 0;
+    if projected {
+        for (chunk, zs) in st.u_seq[..num].chunks_exact_mut(m).zip(src.chunks_exact(m)) {
+            for (((u, z), lo), hi) in chunk.iter_mut().zip(zs).zip(data.u_min).zip(data.u_max) {
+                *u = z.max(*lo).min(*hi);
+            }
+        }
+    } else if data.t_z.is_empty() {
         st.u_seq[..num].copy_from_slice(&src[..num]);
     } else {
         for i in 0..num {
@@ -459,10 +520,11 @@ pub fn step<T: Real>(
     }
     // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
     // the applied input is always within its bounds.
-    for k in 0..nh {
-        for j in 0..m {
-            let u = &mut st.u_seq[k * m + j];
-            *u = u.max(data.u_min[j]).min(data.u_max[j]);
+    if m > 0 && !projected {
+        for chunk in st.u_seq[..num].chunks_exact_mut(m) {
+            for ((u, lo), hi) in chunk.iter_mut().zip(data.u_min).zip(data.u_max) {
+                *u = u.max(*lo).min(*hi);
+            }
         }
     }
     st.x_prev.copy_from_slice(x);
