@@ -32,6 +32,28 @@ impl core::fmt::Display for LinalgError {
 #[cfg(feature = "std")]
 impl std::error::Error for LinalgError {}
 
+/// The dot product of the common length of `a` and `b`, with four accumulators so that the
+/// loop vectorises without fast-math (used by the QP solver and the row screen).
+#[inline]
+pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [T::zero(); 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += *x * *y;
+    }
+    s
+}
+
 /// Solves `A x = b` in place by Gaussian elimination with partial pivoting.
 ///
 /// `a` is `n × n` (destroyed: it holds the eliminated factor afterwards); `b` is the right-hand

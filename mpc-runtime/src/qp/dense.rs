@@ -22,6 +22,7 @@ use super::{
     no_lower, no_upper,
 };
 use crate::Real;
+use crate::linalg::dot;
 
 /// Length of the `T` workspace the dense solver needs: J and R (n² each), eight n-vectors, and
 /// per row of W its norm, last slack and the path length at which that slack was computed (to
@@ -309,27 +310,6 @@ impl<T: Real> QpSolver<T> for DenseSolver<'_, T> {
     fn solve(&mut self, step: &QpStep<'_, T>, z: &mut [T]) -> Result<QpInfo, QpError> {
         self.solve_impl(step, None, None, z)
     }
-}
-
-/// Dot product with four accumulators (vectorizes without fast-math).
-#[inline]
-pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [T::zero(); 4];
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        s += *x * *y;
-    }
-    s
 }
 
 /// y += alpha·x.

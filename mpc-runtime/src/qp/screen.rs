@@ -18,6 +18,7 @@
 //! that margin. Allocation-free, `no_std`.
 
 use crate::Real;
+use crate::linalg::dot;
 
 /// Length of the workspace [`Screen::new`] needs (none without rows): slacks, inverse row norms (m_in each), the
 /// reference point (np) and the radius.
@@ -69,24 +70,6 @@ pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut
         let s = dot(&m[i * k..(i + 1) * k], x);
         *yi = if c.is_empty() { s } else { s + c[i] };
     }
-}
-
-#[inline(always)]
-fn dot<T: Real>(a: &[T], b: &[T]) -> T {
-    let mut acc = [T::zero(); 4];
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        s += *x * *y;
-    }
-    s
 }
 
 /// True when lb ≤ z ≤ ub entrywise (empty bounds: true).
