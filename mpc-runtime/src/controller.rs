@@ -20,6 +20,7 @@
 //! recovered as U = T_z z + T_p p.
 
 use crate::Real;
+use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
 use crate::qp::screen::Screen;
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
@@ -233,37 +234,32 @@ pub fn init_screen<T: Real>(data: &MpcData<'_, T>, work: &mut [T]) {
 /// y = M x + c with M r×k row-major (c may be empty: zero).
 #[inline]
 fn affine<T: Real>(m: &[T], x: &[T], c: &[T], r: usize, k: usize, y: &mut [T]) {
-    for i in 0..r {
-        let row = &m[i * k..(i + 1) * k];
-        let mut acc = [T::zero(); 4];
-        let mut cr = row.chunks_exact(4);
-        let mut cx = x.chunks_exact(4);
-        for (a, b) in (&mut cr).zip(&mut cx) {
-            acc[0] += a[0] * b[0];
-            acc[1] += a[1] * b[1];
-            acc[2] += a[2] * b[2];
-            acc[3] += a[3] * b[3];
-        }
-        let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-        for (a, b) in cr.remainder().iter().zip(cx.remainder()) {
-            s += *a * *b;
-        }
-        y[i] = if c.is_empty() { s } else { s + c[i] };
+    for (i, yi) in y.iter_mut().enumerate().take(r) {
+        let s = dot(&m[i * k..(i + 1) * k], x);
+        *yi = if c.is_empty() { s } else { s + c[i] };
     }
 }
 
-/// True when z is finite and lb ≤ z ≤ ub entrywise (`lb` empty: no bounds), in one pass.
-#[inline]
-fn finite_within<T: Real>(z: &[T], lb: &[T], ub: &[T]) -> bool {
-    let mut ok = true;
-    if lb.is_empty() {
-        for v in z {
-            ok &= v.is_finite();
-        }
-    } else {
-        for ((v, l), u) in z.iter().zip(lb).zip(ub) {
-            ok &= v.is_finite() && *l <= *v && *v <= *u;
-        }
+/// [`affine`] fused with the test that every entry of y is finite and, with bounds (`lb` not
+/// empty), within lb ≤ y ≤ ub: one pass instead of two on the step's hot path.
+#[allow(clippy::too_many_arguments)]
+fn affine_within<T: Real>(
+    m: &[T],
+    x: &[T],
+    c: &[T],
+    r: usize,
+    k: usize,
+    y: &mut [T],
+    lb: &[T],
+    ub: &[T],
+) -> bool {
+    let bounded = !lb.is_empty() && lb.len() >= r && ub.len() >= r;
+    let mut ok = lb.is_empty() || bounded;
+    for (i, yi) in y.iter_mut().enumerate().take(r) {
+        let s = dot(&m[i * k..(i + 1) * k], x);
+        let s = if c.is_empty() { s } else { s + c[i] };
+        *yi = s;
+        ok &= s.is_finite() && (!bounded || (lb[i] <= s && s <= ub[i]));
     }
     ok
 }
@@ -414,7 +410,16 @@ pub fn step<T: Real>(
 
     let np = data.np;
     let dims = data.dims;
-    affine(data.k_p, st.p, data.k0, nz, np, st.z_unc);
+    let unc_ok = affine_within(
+        data.k_p,
+        st.p,
+        data.k0,
+        nz,
+        np,
+        st.z_unc,
+        if dims.bounds { data.lb } else { &[] },
+        data.ub,
+    );
 
     // The unconstrained optimum z_unc = K_p p + k0 (2.136) is the QP's unique optimum when it
     // meets every row and bound (H is positive definite). The ball screen certifies the rows in
@@ -427,13 +432,13 @@ pub fn step<T: Real>(
         && st.work.len() == crate::qp::dense::work_len(dims)
         && st.iwork.len() == crate::qp::dense::iwork_len(dims)
         && (dims.m_in == 0 || !st.screen.is_empty())
-        && finite_within(st.z_unc, if dims.bounds { data.lb } else { &[] }, data.ub)
+        && unc_ok
         && Screen::attach(data.wk_p, data.wk0, data.v_p, data.v0, np, st.screen)
             .certify(st.p)
             .feasible();
     let info = if shortcut {
         settings.validate()?;
-        st.z.copy_from_slice(st.z_unc);
+        // z = z_unc: read from z_unc below (no slacks here, nz = N·m).
         DenseSolver::<T>::clear_active_set(st.iwork);
         crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
@@ -467,11 +472,15 @@ pub fn step<T: Real>(
     } else {
         status
     };
-    let src: &[T] = if solved { st.z } else { st.z_unc };
+    let src: &[T] = if solved && !shortcut { st.z } else { st.z_unc };
     // U = T_z z + T_p p, or the first N·m entries of z.
     // A solved U without T_z is copied and projected onto the input bounds (below) in one pass.
     let projected = solved && data.t_z.is_empty() && m > 0;
-    if projected {
+    if projected && shortcut && dims.bounds {
+        // The shortcut's z_unc already meets the simple bounds, which are the input bounds
+        // (2.115) tiled over the horizon: the projection would be the identity.
+        st.u_seq[..num].copy_from_slice(&src[..num]);
+    } else if projected {
         for (chunk, zs) in st.u_seq[..num].chunks_exact_mut(m).zip(src.chunks_exact(m)) {
             for (((u, z), lo), hi) in chunk.iter_mut().zip(zs).zip(data.u_min).zip(data.u_max) {
                 *u = z.max(*lo).min(*hi);
