@@ -22,7 +22,7 @@
 use crate::Real;
 use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
-use crate::qp::screen::Screen;
+use crate::qp::screen::{Screen, affine};
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -229,15 +229,6 @@ pub struct MpcState<'a, T> {
 /// screen answers "unavailable" and every step takes the full path.
 pub fn init_screen<T: Real>(data: &MpcData<'_, T>, work: &mut [T]) {
     Screen::new(data.wk_p, data.wk0, data.v_p, data.v0, data.np, work);
-}
-
-/// y = M x + c with M r×k row-major (c may be empty: zero).
-#[inline]
-fn affine<T: Real>(m: &[T], x: &[T], c: &[T], r: usize, k: usize, y: &mut [T]) {
-    for (i, yi) in y.iter_mut().enumerate().take(r) {
-        let s = dot(&m[i * k..(i + 1) * k], x);
-        *yi = if c.is_empty() { s } else { s + c[i] };
-    }
 }
 
 /// [`affine`] fused with the test that every entry of y is finite and, with bounds (`lb` not
