@@ -85,6 +85,16 @@ pub fn within<T: Real>(z: &[T], lb: &[T], ub: &[T]) -> bool {
     ok
 }
 
+/// Whether the tables fit together (W K_p and V_p m_in×np, W k0 of length m_in) and the
+/// workspace is long enough: the one check of [`Screen::new`] and [`Screen::attach`].
+fn consistent<T>(wk_p: &[T], wk0: &[T], v_p: &[T], m_in: usize, np: usize, work: usize) -> bool {
+    np > 0
+        && wk0.len() == m_in
+        && wk_p.len() == m_in * np
+        && v_p.len() == m_in * np
+        && (m_in == 0 || work >= work_len(m_in, np))
+}
+
 impl<'a, T: Real> Screen<'a, T> {
     /// A screen on the tables of an MPC problem: W K_p (m_in×np) and W k0, V_p (m_in×np) and
     /// v0, with `work` of [`work_len`]`(m_in, np)` (m_in = `v0.len()`). Computes the row norms
@@ -99,11 +109,7 @@ impl<'a, T: Real> Screen<'a, T> {
         work: &'a mut [T],
     ) -> Self {
         let m_in = v0.len();
-        let ok = np > 0
-            && wk0.len() == m_in
-            && wk_p.len() == m_in * np
-            && v_p.len() == m_in * np
-            && (m_in == 0 || work.len() >= work_len(m_in, np));
+        let ok = consistent(wk_p, wk0, v_p, m_in, np, work.len());
         let m_in = if ok { m_in } else { 0 };
         if ok && m_in > 0 {
             let (_, rest) = work.split_at_mut(m_in);
@@ -147,11 +153,7 @@ impl<'a, T: Real> Screen<'a, T> {
         work: &'a mut [T],
     ) -> Self {
         let m_in = v0.len();
-        let ok = np > 0
-            && wk0.len() == m_in
-            && wk_p.len() == m_in * np
-            && v_p.len() == m_in * np
-            && (m_in == 0 || work.len() >= work_len(m_in, np));
+        let ok = consistent(wk_p, wk0, v_p, m_in, np, work.len());
         Screen {
             ok,
             wk_p,
