@@ -39,12 +39,13 @@ use std::time::Instant;
 use bench_models::{Afti16, DoubleIntegrator, Masses, Quadrotor, Quadrotor20};
 use mpc::controller::{MpcData, MpcStatus, Tables};
 use mpc::qp::clarabel::ClarabelQp;
-use mpc::qp::screen::{self, Screen};
+use mpc::qp::screen;
 use mpc::qp::{QpDims, QpSettings, QpSolver, QpStatus, QpStep};
 use qp_support::{Benchmark, benchmarks, matvec, sparse};
 
 const STEPS: usize = 200;
-const BATCH: usize = 50;
+/// Replays of each run of unconstrained-feasible steps.
+const REPS: usize = 30;
 
 struct Rng(u64);
 impl Rng {
@@ -82,7 +83,6 @@ struct Rec {
     solved: bool,
     /// Whether the unconstrained optimum K_p p + k0 meets every row and bound.
     unconstrained: bool,
-    p: Vec<f64>,
 }
 
 /// The emitted tables of a problem, as plain slices (what the bench needs besides `step`).
@@ -91,7 +91,6 @@ struct Emitted<'a> {
     h: &'a [f64],
     a: &'a [f64],
     b: &'a [f64],
-    f_x: &'a [f64],
     x_ref: &'a [f64],
 }
 
@@ -161,28 +160,97 @@ fn reference_loop(e: &Emitted<'_>, x0: &[f64], masses: bool, seed: u64) -> Vec<R
             u_tight: z.clone(),
             solved,
             unconstrained,
-            p,
         });
         x = xn;
     }
     out
 }
 
-/// What the emitted step would cost on an unconstrained-feasible step with the screen of
-/// `mpc::qp::screen`: z_unc = K_p p + k0, the ball test on p, the simple bounds. Returns
-/// whether the screen alone certified the unconstrained optimum (else the full step is needed).
-fn screened_step(
-    d: &MpcData<'_, f64>,
-    scr: &mut Screen<'_, f64>,
-    p: &[f64],
-    z: &mut [f64],
-) -> bool {
-    screen::affine(d.k_p, p, d.k0, d.dims.n, d.np, z);
-    scr.certify(p).feasible() && screen::within(z, d.lb, d.ub)
+/// The bare F_x·x0 product three ways, each at its best: row by row with the runtime's
+/// four-accumulator dot (`mpc::qp::screen::affine`), as a nalgebra static-size matrix–vector
+/// product, and by columns in register blocks of eight rows with the sizes as const generics
+/// (the loop structure of `mpc::controller::fixed`, without its offset and tests).
+struct BareProducts<const R: usize, const K: usize> {
+    rows: Vec<f64>,
+    na: nalgebra::SMatrix<f64, R, K>,
+    cols: Box<[[f64; R]; K]>,
 }
 
-fn bare_fx(f_x: &[f64], x: &[f64], out: &mut [f64]) {
-    screen::affine(f_x, x, &[], out.len(), x.len(), out);
+impl<const R: usize, const K: usize> BareProducts<R, K> {
+    fn new(f_x: &[f64]) -> Self {
+        BareProducts {
+            rows: f_x.to_vec(),
+            na: nalgebra::SMatrix::<f64, R, K>::from_row_slice(f_x),
+            cols: Box::new(core::array::from_fn(|j| {
+                core::array::from_fn(|i| f_x[i * K + j])
+            })),
+        }
+    }
+
+    /// Seconds for the products at the states `xs` in turn, for each of the three ways.
+    fn time(&self, xs: &[&[f64]]) -> [f64; 3] {
+        let mut y = [0.0; R];
+        let t0 = Instant::now();
+        for x in xs {
+            screen::affine(&self.rows, black_box(x), &[], R, K, &mut y);
+            black_box(&y);
+        }
+        let rows = t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        for x in xs {
+            let xv = nalgebra::SVector::<f64, K>::from_column_slice(black_box(x));
+            black_box(self.na * xv);
+        }
+        let na = t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        for x in xs {
+            let x: &[f64; K] = (*x).try_into().unwrap();
+            column_blocks(&self.cols, black_box(x), &mut y);
+            black_box(&y);
+        }
+        let cols = t0.elapsed().as_secs_f64();
+        [rows, na, cols]
+    }
+}
+
+/// Median cost of one `Instant::now()` + `elapsed()` pair, subtracted from every timed region.
+fn timer_overhead() -> f64 {
+    let mut t: Vec<f64> = (0..20_000)
+        .map(|_| {
+            let t0 = Instant::now();
+            black_box(t0.elapsed().as_secs_f64())
+        })
+        .collect();
+    median(&mut t)
+}
+
+/// y = F x with F given by columns, rows in register blocks of eight.
+#[inline(never)]
+fn column_blocks<const R: usize, const K: usize>(
+    f: &[[f64; R]; K],
+    x: &[f64; K],
+    y: &mut [f64; R],
+) {
+    const B: usize = 8;
+    let full = R / B * B;
+    let mut b = 0;
+    while b < full {
+        let mut acc = [0.0; B];
+        for (col, xj) in f.iter().zip(x) {
+            for (a, v) in acc.iter_mut().zip(&col[b..b + B]) {
+                *a += *v * *xj;
+            }
+        }
+        y[b..b + B].copy_from_slice(&acc);
+        b += B;
+    }
+    for i in full..R {
+        let mut s = 0.0;
+        for (col, xj) in f.iter().zip(x) {
+            s += col[i] * *xj;
+        }
+        y[i] = s;
+    }
 }
 
 /// Times one problem. `$plant` is the declared struct, `$ctrl` its emitted controller.
@@ -190,12 +258,12 @@ macro_rules! bench {
     ($plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {{
         type P = $plant;
         let bm: &Benchmark = $bm;
+        let bare = BareProducts::<{ P::N_VAR }, { P::NX }>::new(&P::F_X);
         let e = Emitted {
             data: <P as Tables<f64>>::DATA,
             h: &P::H,
             a: &P::A,
             b: &P::B,
-            f_x: &P::F_X,
             x_ref: &bm.x_r,
         };
         run(
@@ -206,24 +274,26 @@ macro_rules! bench {
             |c: &mut $ctrl, x: &[f64]| {
                 let x: &[f64; P::NX] = x.try_into().unwrap();
                 let s = c.step(x).expect("finite state");
-                (s.status, s.u_seq.to_vec())
+                (s.status, c.u_seq().to_vec())
             },
             // The same call for the batched timing, without copying U to the heap.
             |c: &mut $ctrl, x: &[f64]| {
                 let x: &[f64; P::NX] = x.try_into().unwrap();
                 black_box(c.step(x).expect("finite state"));
             },
+            |xs: &[&[f64]]| bare.time(xs),
         );
     }};
 }
 
-fn run<C>(
+fn run<C: Clone>(
     e: &Emitted<'_>,
     name: &str,
     bm: &Benchmark,
     new: impl Fn() -> C,
     step: impl Fn(&mut C, &[f64]) -> (MpcStatus, Vec<f64>),
     step_only: impl Fn(&mut C, &[f64]),
+    bare: impl Fn(&[&[f64]]) -> [f64; 3],
 ) {
     let d = &e.data;
     let (n, m, horizon, nz, m_in) = (d.nx, d.nu, d.horizon, d.dims.n, d.dims.m_in);
@@ -235,18 +305,26 @@ fn run<C>(
     );
     let n_unc = traj.iter().filter(|r| r.unconstrained).count();
 
+    let timer = timer_overhead();
     // Ours: the emitted controller along the sequence; the first step of each closed loop
-    // from a fresh controller.
+    // from a fresh controller. Before each maximal run of consecutive unconstrained-feasible
+    // steps, the controller is cloned for the replays below.
     let mut ctrl = Box::new(new());
     let mut t_ours = Vec::with_capacity(STEPS);
-    let mut t_unc = Vec::new();
+    let mut runs: Vec<(usize, usize, Box<C>)> = Vec::new();
     let mut max_diff: f64 = 0.0;
     let mut not_solved = 0;
     let (mut unref_solved, mut unref_diff) = (0, 0.0f64);
-    for r in &traj {
+    for (k, r) in traj.iter().enumerate() {
+        if r.unconstrained {
+            match runs.last_mut() {
+                Some((start, len, _)) if *start + *len == k => *len += 1,
+                _ => runs.push((k, 1, ctrl.clone())),
+            }
+        }
         let t0 = Instant::now();
         let (status, u) = step(&mut ctrl, black_box(&r.x));
-        t_ours.push(t0.elapsed().as_secs_f64() * 1e6);
+        t_ours.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
         if r.solved {
             if status == MpcStatus::Solved {
                 let dd = u
@@ -270,45 +348,38 @@ fn run<C>(
                 .fold(0.0, f64::max);
             unref_diff = unref_diff.max(dd);
         }
-        if r.unconstrained {
-            // Repeating the step at the same state leaves the controller as one call does.
-            let t0 = Instant::now();
-            for _ in 0..BATCH {
-                step_only(&mut ctrl, black_box(&r.x));
-            }
-            t_unc.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
-        }
     }
 
-    // The bare F_x·x0 product and the screened unconstrained path, on the same steps.
-    let mut fbuf = vec![0.0; nz];
-    let mut t_mv = Vec::new();
-    let mut t_scr = Vec::new();
-    let mut sw = vec![0.0; screen::work_len(d.dims.m_in, d.np)];
-    let mut scr = Screen::new(d.wk_p, d.wk0, d.v_p, d.v0, d.np, &mut sw);
-    let mut certified = 0;
-    let mut zs = vec![0.0; nz];
-    for r in &traj {
-        // The screen sees every step (its reference point follows the loop).
-        let ok = screened_step(d, &mut scr, &r.p, &mut zs);
-        if !r.unconstrained {
-            continue;
-        }
-        if ok {
-            certified += 1;
+    // The unconstrained-feasible steps in their sequence: each run replayed REPS times from
+    // its clone (cloned outside the timed region), timed as a whole; the bare products timed
+    // on the same states in the same way. Per run the median over the replays, then the
+    // mean per step over all runs (weighted by their lengths).
+    let (mut sum_ours, mut sum_mv, mut count) = (0.0, [0.0; 3], 0usize);
+    for (start, len, c0) in &runs {
+        let xs: Vec<&[f64]> = traj[*start..start + len]
+            .iter()
+            .map(|r| r.x.as_slice())
+            .collect();
+        let mut t = Vec::with_capacity(REPS);
+        let mut t_mv: [Vec<f64>; 3] = Default::default();
+        for _ in 0..REPS {
+            let mut c = c0.clone();
             let t0 = Instant::now();
-            for _ in 0..BATCH {
-                black_box(screened_step(d, &mut scr, black_box(&r.p), &mut zs));
+            for x in &xs {
+                step_only(&mut c, black_box(x));
             }
-            t_scr.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
+            t.push(t0.elapsed().as_secs_f64() - timer);
+            for (tv, v) in t_mv.iter_mut().zip(bare(&xs)) {
+                tv.push(v - timer);
+            }
         }
-        let t0 = Instant::now();
-        for _ in 0..BATCH {
-            bare_fx(e.f_x, black_box(&r.x), &mut fbuf);
-            black_box(&fbuf);
+        sum_ours += median(&mut t);
+        for (s, tv) in sum_mv.iter_mut().zip(t_mv.iter_mut()) {
+            *s += median(tv);
         }
-        t_mv.push(t0.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
+        count += len;
     }
+    let per = |s: f64| s / count.max(1) as f64 * 1e6;
 
     // Clarabel at defaults on the same condensed QP, set up once, updated per step.
     let dims = d.dims;
@@ -346,22 +417,24 @@ fn run<C>(
     }
 
     let ref_not_solved = traj.iter().filter(|r| !r.solved).count();
-    let (ours, cla, spa, mv, unc, scr_t) = (
+    let (ours, cla, spa, unc) = (
         median(&mut t_ours),
         median(&mut t_cl),
         median(&mut t_cs),
-        median(&mut t_mv),
-        median(&mut t_unc),
-        median(&mut t_scr),
+        per(sum_ours),
     );
+    let [mv_rows, mv_na, mv_cols] = sum_mv.map(per);
+    // The fastest of the three is the reference.
+    let mv = mv_rows.min(mv_na).min(mv_cols);
     println!(
         "bench problem={name} n={n} m={m} N={horizon} ours_us={ours:.2} clarabel_us={cla:.1} clarabel_sparse_us={spa:.1} speedup={:.1} max_abs_diff={max_diff:.2e}",
         cla / ours
     );
     println!(
-        "      qp_variables={nz} qp_rows={m_in} unconstrained_steps={n_unc}/{STEPS} ours_unc_us={unc:.3} fx_x0_us={mv:.3} ratio={:.1} screened_unc_us={scr_t:.3} screened_ratio={:.1} screen_certified={certified}/{n_unc} reference_not_solved={ref_not_solved} (ours solved {unref_solved}, max diff to its iterate {unref_diff:.1e}) ours_not_solved={not_solved}",
+        "      qp_variables={nz} qp_rows={m_in} unconstrained_steps={n_unc}/{STEPS} ours_unc_us={unc:.4} fx_x0_us={mv:.4} (rows {mv_rows:.4}, nalgebra {mv_na:.4}, columns {mv_cols:.4}) ratio={:.2} unconstrained_runs={} timer_us={:.4} reference_not_solved={ref_not_solved} (ours solved {unref_solved}, max diff to its iterate {unref_diff:.1e}) ours_not_solved={not_solved}",
         unc / mv,
-        scr_t / mv,
+        runs.len(),
+        timer * 1e6,
     );
 }
 

@@ -60,7 +60,7 @@ macro_rules! check_problem {
             let mut c = <$ctrl>::new();
             let s = c.step(&x0).unwrap();
             assert_eq!(s.status, MpcStatus::Solved, "{}", $name);
-            let d = max_diff(&s.u_seq, &vecf(&case["U"]));
+            let d = max_diff(&c.u_seq(), &vecf(&case["U"]));
             assert!(d <= 1e-6, "{}: first-step U differs by {d:e}", $name);
         }
         // Closed loop: x(k+1) = A x(k) + B u(k) with the fixture's A, B.

@@ -63,15 +63,13 @@ fn violated_hard_bound_is_infeasible_with_a_fallback_and_soft_is_solved_with_sla
     assert_eq!(s.u[0], -1.0);
     // Exact penalty: where the hard problem is feasible, the soft one gives the same answer.
     let x0 = [1.0, 0.3];
-    let (h, sft) = (
-        HardDiMpc::new().step(&x0).unwrap(),
-        SoftDiMpc::new().step(&x0).unwrap(),
-    );
+    let (mut hc, mut sc) = (HardDiMpc::new(), SoftDiMpc::new());
+    let (h, sft) = (hc.step(&x0).unwrap(), sc.step(&x0).unwrap());
     assert_eq!(h.status, MpcStatus::Solved);
-    let d = h
-        .u_seq
+    let d = hc
+        .u_seq()
         .iter()
-        .zip(&sft.u_seq)
+        .zip(&sc.u_seq())
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(
@@ -104,9 +102,10 @@ pub struct LimitedDi;
 
 #[test]
 fn the_iteration_limit_is_a_status_never_solved() {
-    let s = LimitedDiMpc::new().step(&[10.0, 0.0]).unwrap();
+    let mut c = LimitedDiMpc::new();
+    let s = c.step(&[10.0, 0.0]).unwrap();
     assert_eq!(s.status, MpcStatus::MaxIterations);
-    assert!(s.u_seq.iter().all(|u| u.abs() <= 1.0));
+    assert!(c.u_seq().iter().all(|u| u.abs() <= 1.0));
     // With the default limit the same problem is solved.
     let mut c = LimitedDiMpc::new();
     c.settings_mut().max_iter = 1000;
@@ -207,8 +206,9 @@ fn rate_bounds_hold_in_closed_loop() {
         if let Some(p) = prev {
             assert!((s.u[0] - p).abs() <= 0.1 + 1e-9, "{} after {p}", s.u[0]);
         }
+        let u_seq = c.u_seq();
         for k in 1..20 {
-            assert!((s.u_seq[k] - s.u_seq[k - 1]).abs() <= 0.1 + 1e-9);
+            assert!((u_seq[k] - u_seq[k - 1]).abs() <= 0.1 + 1e-9);
         }
         prev = Some(s.u[0]);
         x = sim(&RateDi::A, &RateDi::B, &x, &s.u);
@@ -227,12 +227,14 @@ pub struct EqDi;
 #[test]
 fn terminal_equality_reaches_the_origin_in_the_prediction() {
     let x0 = [0.5, -0.2];
-    let s = EqDiMpc::new().step(&x0).unwrap();
+    let mut c = EqDiMpc::new();
+    let s = c.step(&x0).unwrap();
     assert_eq!(s.status, MpcStatus::Solved);
+    let u_seq = c.u_seq();
     let mut x = x0;
     for k in 0..30 {
-        assert!(s.u_seq[k].abs() <= 1.0 + 1e-9);
-        x = sim(&EqDi::A, &EqDi::B, &x, &[s.u_seq[k]]);
+        assert!(u_seq[k].abs() <= 1.0 + 1e-9);
+        x = sim(&EqDi::A, &EqDi::B, &x, &[u_seq[k]]);
     }
     assert!(x[0].abs() < 1e-9 && x[1].abs() < 1e-9, "x(N) = {x:?}");
 }
@@ -280,10 +282,10 @@ fn prestabilisation_gives_the_same_optimum_with_better_conditioning() {
     for _ in 0..15 {
         let (a, b) = (pre.step(&x).unwrap(), plain.step(&x).unwrap());
         assert_eq!((a.status, b.status), (MpcStatus::Solved, MpcStatus::Solved));
-        let d = a
-            .u_seq
+        let d = pre
+            .u_seq()
             .iter()
-            .zip(&b.u_seq)
+            .zip(&plain.u_seq())
             .map(|(p, q)| (p - q).abs())
             .fold(0.0, f64::max);
         assert!(d < 1e-6, "prestabilised and plain U differ by {d:e}");

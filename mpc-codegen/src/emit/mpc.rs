@@ -332,11 +332,13 @@ pub fn stub(item: &syn::ItemStruct) -> TokenStream {
             /// Stub after a declaration error.
             pub fn new() -> Self { ::core::unreachable!() }
             /// Stub after a declaration error.
-            pub fn step<X>(&mut self, x: X) -> ::core::result::Result<::mpc::__private::controller::Step<T, 64, 4096>, ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            pub fn step<X>(&mut self, x: X) -> ::core::result::Result<::mpc::__private::controller::Step<T, 64>, ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
             /// Stub after a declaration error.
             pub fn set_reference<X, U>(&mut self, x: X, u: U) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
             /// Stub after a declaration error.
             pub fn set_output_reference<Y>(&mut self, y: Y) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn u_seq(&self) -> [T; 4096] { ::core::unreachable!() }
             /// Stub after a declaration error.
             pub fn reset(&mut self) { ::core::unreachable!() }
         }
@@ -617,6 +619,200 @@ pub fn emit_with(
     let data64 = data_for(quote!(f64), false);
     let data32 = data_for(quote!(f32), true);
 
+    let unshift_u1 = op.is_some().then(|| {
+        quote! {
+            for (v, o) in u.iter_mut().zip(#name::U_OP.iter()) {
+                *v += T::lit(*o);
+            }
+        }
+    });
+    // The fixed-size unconstrained path (`controller::fixed`): the decision vector is U itself
+    // and, between reference changes, only x(0) moves the unconstrained optimum.
+    let fixed = s.m_eq == 0
+        && s.ns == 0
+        && !s.prestabilized
+        && s.t_z.is_empty()
+        && s.layout[2].is_none()
+        && s.layout[3].is_none()
+        && !observer
+        && s.nz == nun
+        && n > 0
+        && s.nz > 0;
+    let fixed_rows = FixedRows::new(s);
+    let gain_max = mpc_runtime::controller::fixed::GAIN_MAX;
+    let fixed = fixed
+        && (0..s.nz).all(|i| (0..n).all(|j| s.k_p[i * s.np + j].abs() <= gain_max))
+        && fixed_rows
+            .row
+            .iter()
+            .all(|&i| (0..n).all(|j| fixed_rows.d[i * s.np + j].abs() <= gain_max));
+    let mip_l = usz(fixed_rows.row.len());
+    let fixed_tables = fixed.then(|| {
+        let cols = |t: &[f64], rows: usize, j: usize| -> Vec<f64> {
+            (0..rows).map(|i| t[i * s.np + j]).collect()
+        };
+        let k_cols = (0..n).map(|j| arr(&cols(&s.k_p, s.nz, j)));
+        let fx = &fixed_rows;
+        let d_cols = (0..n).map(|j| {
+            let col: Vec<f64> = fx.row.iter().map(|&i| fx.d[i * s.np + j]).collect();
+            arr(&col)
+        });
+        let inv_norm: Vec<f64> = fx
+            .row
+            .iter()
+            .map(|&i| {
+                let nrm = (0..n).map(|j| fx.d[i * s.np + j].powi(2)).sum::<f64>().sqrt();
+                if nrm > 0.0 { 1.0 / nrm } else { 0.0 }
+            })
+            .collect();
+        let inv_norm = arr(&inv_norm);
+        let rows = fx.row.iter().map(|&i| usz(i));
+        let pairs = fx.pair.iter().map(|p| match p {
+            Some(j) => {
+                let j = usz(*j);
+                quote!(#j)
+            }
+            None => quote!(::mpc::__private::controller::fixed::NO_PAIR),
+        });
+        let no_bound = mpc_runtime::qp::NO_BOUND;
+        let (lb, ub) = if bounds {
+            (s.lb.clone(), s.ub.clone())
+        } else {
+            (vec![-no_bound; s.nz], vec![no_bound; s.nz])
+        };
+        let (lb, ub) = (arr(&lb), arr(&ub));
+        let fixed_for = |ty: TokenStream, f32: bool| {
+            let (cols_cast, cast) = if f32 {
+                (
+                    quote!(::mpc::__private::controller::fixed::cast_cols_f32),
+                    quote!(::mpc::__private::controller::cast_f32),
+                )
+            } else {
+                (TokenStream::new(), TokenStream::new())
+            };
+            quote! {
+                impl ::mpc::__private::controller::fixed::Fixed<#ty, #nx_l, #nz_l, #mip_l> for #name {
+                    const FIXED: ::mpc::__private::controller::fixed::FixedTables<'static, #ty, #nx_l, #nz_l, #mip_l> =
+                        ::mpc::__private::controller::fixed::FixedTables {
+                            k_x: &#cols_cast(&#name::__MPC_K_X),
+                            lb: &#cast(&#name::__MPC_LB_X),
+                            ub: &#cast(&#name::__MPC_UB_X),
+                            d_x: &#cols_cast(&#name::__MPC_D_X),
+                            inv_norm: &#cast(&#name::__MPC_INV_NORM_X),
+                            row: &#name::__MPC_ROW_X,
+                            pair: &#name::__MPC_PAIR_X,
+                        };
+                }
+            }
+        };
+        let (f64_impl, f32_impl) = (fixed_for(quote!(f64), false), fixed_for(quote!(f32), true));
+        quote! {
+            #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+            impl #name {
+                /// K_x by columns (`controller::fixed`): entry [j][i] is the gain of x(0)_j in
+                /// z_unc,i of (2.136).
+                #[doc(hidden)]
+                pub const __MPC_K_X: [[f64; #nz_l]; #nx_l] = [#(#k_cols),*];
+                #[doc(hidden)]
+                pub const __MPC_LB_X: [f64; #nz_l] = #lb;
+                #[doc(hidden)]
+                pub const __MPC_UB_X: [f64; #nz_l] = #ub;
+                /// D_x = (V_p − W K_p) restricted to x(0), by columns, one row per pair of
+                /// opposite rows: the slacks of the rows (2.118) at the unconstrained optimum are
+                /// D_x x(0) + s_off.
+                #[doc(hidden)]
+                pub const __MPC_D_X: [[f64; #mip_l]; #nx_l] = [#(#d_cols),*];
+                /// 1/‖D_x,i‖ (0 for rows independent of x(0)).
+                #[doc(hidden)]
+                pub const __MPC_INV_NORM_X: [f64; #mip_l] = #inv_norm;
+                /// The row of W z ≤ v each row of D_x is.
+                #[doc(hidden)]
+                pub const __MPC_ROW_X: [usize; #mip_l] = [#(#rows),*];
+                /// Its opposite row (D negated), or none.
+                #[doc(hidden)]
+                pub const __MPC_PAIR_X: [usize; #mip_l] = [#(#pairs),*];
+            }
+            #f64_impl
+            #f32_impl
+        }
+    });
+    // With the fixed path the rows are screened there; the general path needs no screen then.
+    let screen_len = if fixed {
+        quote!(0)
+    } else {
+        quote!(::mpc::__private::qp::screen::work_len(#min_l, #np_l))
+    };
+    let fixed_ty = quote!(::mpc::__private::controller::fixed::FixedState<T, #nx_l, #nz_l, #mip_l>);
+    let fixed_tab = quote!(&<#name as ::mpc::__private::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>>::FIXED);
+    let fixed_bound = fixed.then(
+        || quote!(#name: ::mpc::__private::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>,),
+    );
+    let z_off_field = fixed.then(|| quote!(__mpc_fixed: #fixed_ty,));
+    let z_off_init = fixed.then(|| {
+        quote! {
+            __mpc_fixed: <#fixed_ty>::new(
+                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                #fixed_tab,
+                &[],
+                &[],
+            ),
+        }
+    });
+    let z_off_default = fixed.then(|| {
+        quote! {
+            // z_off, s_off for the declared references (`controller::fixed`).
+            __mpc_s.__mpc_fixed.set_references(
+                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                #fixed_tab,
+                &__mpc_s.__mpc_x_ref,
+                &__mpc_s.__mpc_u_ref,
+            );
+        }
+    });
+    let z_off_set = fixed.then(|| {
+        quote! {
+            // z_off, s_off for the new references (`controller::fixed`).
+            self.__mpc_fixed.set_references(
+                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                #fixed_tab,
+                &self.__mpc_x_ref,
+                &self.__mpc_u_ref,
+            );
+        }
+    });
+    let tracking_off = (!s.m_target.is_empty()).then(|| quote!(&&!self.__mpc_output_tracking));
+    let fast_path = fixed.then(|| {
+        quote! {
+            // The unconstrained path (`controller::fixed`): when x(0) is finite and
+            // z = K_x x(0) + z_off meets the input bounds and every row W z ≤ v (certified by
+            // the ball around the last state whose slacks were evaluated, or evaluated now),
+            // z is the QP's optimum (H ≻ 0) and the step is one product.
+            if self.__mpc_settings.max_iter > 0
+                #tracking_off
+                && ::mpc::__private::controller::fixed::try_unconstrained(
+                    #fixed_tab,
+                    &mut self.__mpc_fixed,
+                    x,
+                    &mut self.__mpc_u_seq,
+                )
+            {
+                ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_iwork);
+                let mut u = [T::zero(); #nu_l];
+                u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+                self.__mpc_x_prev = *x;
+                self.__mpc_u_prev = u;
+                self.__mpc_have_prev = true;
+                #unshift_u1
+                return ::core::result::Result::Ok(::mpc::__private::controller::Step {
+                    u,
+                    status: ::mpc::__private::controller::MpcStatus::Solved,
+                    iterations: 0,
+                    max_slack: T::zero(),
+                });
+            }
+        }
+    });
+
     // The controller.
     let tracking = s.layout[0].is_some();
     let x_ref0 = s.x_ref0.iter().map(|v| lit_t(*v));
@@ -692,9 +888,10 @@ pub fn emit_with(
             /// the cost becomes Σ (x−x_r)ᵀQ(x−x_r) + (u−u_r)ᵀR(u−u_r). A non-finite entry is an
             /// error and changes nothing.
             pub fn set_reference(&mut self, x_r: &[T; #nx_l], u_r: &[T; #nu_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
-                let mut st = self.__mpc_state();
                 #shift_ref
-                ::mpc::__private::controller::set_reference(&mut st, x_r, u_r)
+                ::mpc::__private::controller::set_reference(&mut self.__mpc_state(), x_r, u_r)?;
+                #z_off_set
+                ::core::result::Result::Ok(())
             }
             /// The state and input references in use (targets, with an output reference), in the
             /// controller's coordinates: deviations from the operating point for a linearised model.
@@ -785,9 +982,10 @@ pub fn emit_with(
 
         #data64
         #data32
+        #fixed_tables
 
         /// The result of one step of the generated controller.
-        #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l, #nun_l>;
+        #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l>;
 
         #[doc = #doc_ctrl]
         #[derive(Debug, Clone)]
@@ -801,8 +999,9 @@ pub fn emit_with(
             __mpc_z_unc: [T; #nz_l],
             __mpc_z: [T; #nz_l],
             __mpc_wz: [T; #min_l],
-            __mpc_screen: [T; ::mpc::__private::qp::screen::work_len(#min_l, #np_l)],
+            __mpc_screen: [T; #screen_len],
             __mpc_u_seq: [T; #nun_l],
+            #z_off_field
             __mpc_x_ref: [T; #nx_l],
             __mpc_u_ref: [T; #nu_l],
             __mpc_y_ref: [T; #ny_l],
@@ -825,6 +1024,7 @@ pub fn emit_with(
         impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T>
         where
             #name: ::mpc::__private::controller::Tables<T>,
+            #fixed_bound
         {
             /// A controller with no history (cold start) and the declared references.
             fn default() -> Self {
@@ -841,8 +1041,9 @@ pub fn emit_with(
                     __mpc_z_unc: [T::zero(); #nz_l],
                     __mpc_z: [T::zero(); #nz_l],
                     __mpc_wz: [T::zero(); #min_l],
-                    __mpc_screen: [T::zero(); ::mpc::__private::qp::screen::work_len(#min_l, #np_l)],
+                    __mpc_screen: [T::zero(); #screen_len],
                     __mpc_u_seq: [T::zero(); #nun_l],
+                    #z_off_init
                     __mpc_x_ref: [#(#x_ref0),*],
                     __mpc_u_ref: [#(#u_ref0),*],
                     __mpc_y_ref: [#(#y_ref0),*],
@@ -858,6 +1059,7 @@ pub fn emit_with(
                     &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
                     &mut __mpc_s.__mpc_screen,
                 );
+                #z_off_default
                 __mpc_s
             }
         }
@@ -866,6 +1068,7 @@ pub fn emit_with(
         impl<T: ::mpc::__private::Real> #ctrl<T>
         where
             #name: ::mpc::__private::controller::Tables<T>,
+            #fixed_bound
         {
             fn __mpc_state(&mut self) -> ::mpc::__private::controller::MpcState<'_, T> {
                 ::mpc::__private::controller::MpcState {
@@ -893,8 +1096,16 @@ pub fn emit_with(
 
             #[doc = #step_doc]
             pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
-                let settings = self.__mpc_settings;
                 #shift_x
+                #fast_path
+                self.__mpc_step_qp(x)
+            }
+
+            /// The general step (`controller::step`) from the state in the controller's
+            /// coordinates: parameter vector, ball screen, warm-started dual active-set solve.
+            #[inline(never)]
+            fn __mpc_step_qp(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+                let settings = self.__mpc_settings;
                 let mut st = self.__mpc_state();
                 let (status, iterations, max_slack) = ::mpc::__private::controller::step(
                     &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
@@ -902,18 +1113,24 @@ pub fn emit_with(
                     &mut st,
                     x,
                 )?;
-                #[allow(unused_mut)]
-                let mut u_seq = self.__mpc_u_seq;
-                #unshift_u
                 let mut u = [T::zero(); #nu_l];
-                u.copy_from_slice(&u_seq[..#nu_l]);
+                u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+                #unshift_u1
                 ::core::result::Result::Ok(::mpc::__private::controller::Step {
                     u,
-                    u_seq,
                     status,
                     iterations,
                     max_slack,
                 })
+            }
+
+            /// The optimal input sequence U = [u(k+0); …; u(k+N−1)] (2.114) of the last step
+            /// (the fallback sequence when it was not solved; zeros before the first step).
+            pub fn u_seq(&self) -> [T; #nun_l] {
+                #[allow(unused_mut)]
+                let mut u_seq = self.__mpc_u_seq;
+                #unshift_u
+                u_seq
             }
 
             /// Forgets the history: the warm-start active set, the previous input and state,
@@ -935,6 +1152,46 @@ pub fn emit_with(
         }
 
         #self_check
+    }
+}
+
+/// The rows of the fixed path (`controller::fixed`): D = V_p − W K_p (m_in×np) and the rows
+/// screened, each with its opposite row when there is one (D of that row is exactly −D of
+/// the first, as for the two sides of a bound).
+struct FixedRows {
+    d: Vec<f64>,
+    row: Vec<usize>,
+    pair: Vec<Option<usize>>,
+}
+
+impl FixedRows {
+    fn new(s: &MpcSynth) -> Self {
+        let (np, n) = (s.np, s.n);
+        let d: Vec<f64> = s.v_p.iter().zip(&s.wk_p).map(|(v, w)| v - w).collect();
+        let key = |i: usize, sign: f64| -> Vec<u64> {
+            (0..n)
+                .map(|j| {
+                    let v = sign * d[i * np + j];
+                    // +0 and −0 are one key.
+                    if v == 0.0 { 0 } else { v.to_bits() }
+                })
+                .collect()
+        };
+        let mut open: std::collections::HashMap<Vec<u64>, Vec<usize>> = Default::default();
+        let (mut row, mut pair) = (Vec::new(), Vec::new());
+        let mut slot = vec![usize::MAX; s.m_in];
+        for i in 0..s.m_in {
+            // A row whose negation is waiting becomes its partner.
+            if let Some(k) = open.get_mut(&key(i, -1.0)).and_then(|v| v.pop()) {
+                pair[slot[k]] = Some(i);
+                continue;
+            }
+            slot[i] = row.len();
+            row.push(i);
+            pair.push(None);
+            open.entry(key(i, 1.0)).or_default().push(i);
+        }
+        FixedRows { d, row, pair }
     }
 }
 
@@ -1278,7 +1535,7 @@ fn emit_parametric(
         }
 
         /// The result of one step of the generated controller.
-        #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l, #nz_l>;
+        #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l>;
 
         #[doc = #doc_ctrl]
         #[derive(Debug, Clone)]
@@ -1500,15 +1757,24 @@ fn emit_parametric(
                     screen: &mut self.__mpc_screen,
                 };
                 let (status, iterations, max_slack) = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
+                let mut u = [T::zero(); #nu_l];
+                u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+                for (v, o) in u.iter_mut().zip(#name::U_OP.iter()) {
+                    *v += T::lit(*o);
+                }
+                ::core::result::Result::Ok(::mpc::__private::controller::Step { u, status, iterations, max_slack })
+            }
+
+            /// The optimal (absolute) input sequence U = [u(k+0); …; u(k+N−1)] (2.114) of the
+            /// last step (the fallback sequence when it was not solved; u* before the first).
+            pub fn u_seq(&self) -> [T; #nz_l] {
                 let mut u_seq = self.__mpc_u_seq;
                 for chunk in u_seq.chunks_exact_mut(#nu_l) {
                     for (v, o) in chunk.iter_mut().zip(#name::U_OP.iter()) {
                         *v += T::lit(*o);
                     }
                 }
-                let mut u = [T::zero(); #nu_l];
-                u.copy_from_slice(&u_seq[..#nu_l]);
-                ::core::result::Result::Ok(::mpc::__private::controller::Step { u, u_seq, status, iterations, max_slack })
+                u_seq
             }
 
             /// Forgets the history: the warm-start active set and the previous input.

@@ -19,6 +19,8 @@
 //! output channel when soft constraints are declared; with prestabilisation (u = −Kx + v) U is
 //! recovered as U = T_z z + T_p p.
 
+pub mod fixed;
+
 use crate::Real;
 use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
@@ -163,13 +165,12 @@ impl From<QpError> for MpcError {
     }
 }
 
-/// What [`MpcData`]-driven steps return: u(k+0), the whole sequence (2.114), and how it went.
+/// What a step of a generated controller returns: u(k+0) and how it went. The whole optimal
+/// sequence (2.114) stays in the controller (its `u_seq()`), so a step copies only u.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Step<T, const NU: usize, const NUN: usize> {
+pub struct Step<T, const NU: usize> {
     /// The input to apply now, u(k+0).
     pub u: [T; NU],
-    /// The optimal sequence U = [u(k+0); …; u(k+N−1)] (the fallback sequence when not solved).
-    pub u_seq: [T; NUN],
     /// Solved, or why not (then `u` is the fallback input).
     pub status: MpcStatus,
     /// QP iterations (active-set changes).
