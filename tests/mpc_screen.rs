@@ -3,8 +3,13 @@
 //! twice along one closed loop, once with an initialised screen workspace and once without
 //! (every step solved in full), for models with state bounds, rate bounds, prestabilisation
 //! with a reference, and offset-free output tracking under a load.
+//!
+//! The fixed-size unconstrained path of the emitted step (`controller::fixed`) is checked the
+//! same way: the emitted `step` (fixed path, else the general one) and the fixed path alone
+//! against the full step along closed loops, with rows and with a reference changed midway.
 #![allow(clippy::needless_range_loop)]
 
+use mpc::controller::fixed::{self, Fixed, FixedState};
 use mpc::controller::{self, MpcData, MpcState, MpcStatus, Tables};
 use mpc::qp::{QpSettings, dense, screen};
 
@@ -45,6 +50,27 @@ pub struct AftiPre;
     y_ref = [1.0], offset_free = true,
 )]
 pub struct OffsetFree;
+
+/// [`HardDi`] tracking a position reference.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]],
+    q = diag(1.0, 0.1), r = [[0.1]], horizon = 20,
+    u_min = [-1.0], u_max = [1.0], x_min = [-1e30, -0.5], x_max = [1e30, 0.5],
+    x_ref = [0.0, 0.0],
+)]
+pub struct HardDiRef;
+
+/// AFTI-16 (unstable, not prestabilised) tracking a pitch reference, with its angle-of-attack
+/// bound over the horizon: 20 rows in 10 opposite pairs.
+#[mpc::linear_mpc(
+    a_c = [[-0.0151, -60.5651, 0.0, -32.174], [-0.0001, -1.3411, 0.9929, 0.0], [0.00018, 43.2541, -0.86939, 0.0], [0.0, 0.0, 1.0, 0.0]],
+    b_c = [[-2.516, -13.136], [-0.1689, -0.2514], [-17.251, -1.5766], [0.0, 0.0]],
+    sample_time = 0.05,
+    q = diag(1e-6, 10.000001, 1e-6, 10.000001), r = diag(0.01, 0.01), p = diag(1e-6, 10.000001, 1e-6, 10.000001),
+    horizon = 10, u_min = [-25.0, -25.0], u_max = [25.0, 25.0],
+    x_min = [-1e30, -0.5, -1e30, -1e30], x_max = [1e30, 0.5, 1e30, 1e30], x_ref = [0.0, 0.0, 0.0, 10.0],
+)]
+pub struct AftiTrack;
 
 /// The arrays of one controller state.
 struct Ws {
@@ -249,4 +275,141 @@ fn screened_steps_equal_full_steps_offset_free_under_a_load() {
         (-0.7, 0.001),
     );
     assert!(z > 50, "the shortcut was taken on {z} steps");
+}
+
+/// Drives an emitted controller along x⁺ = A x + B u + w from `x0` and, on the same states,
+/// the full runtime step (no screen) and the fixed path alone (own [`FixedState`]); at step
+/// `switch` the state reference becomes `x_ref2`. Every emitted step equals the full one (status
+/// and U to 1e-9); wherever the fixed path accepts, the full step is solved with that U.
+/// Returns how often the fixed path accepted and how often it used its ball.
+macro_rules! fixed_loop {
+    ($plant:ty, $ctrl:ty, $mi:expr, $x0:expr, $x_ref2:expr, $switch:expr, $w:expr) => {{
+        type P = $plant;
+        const NX: usize = P::NX;
+        const NZ: usize = P::N_VAR;
+        let d = <P as Tables<f64>>::DATA;
+        let tab = <P as Fixed<f64, NX, NZ, { $mi }>>::FIXED;
+        let mut c = <$ctrl>::new();
+        let (x_ref1, u_ref) = (c.reference().0.to_vec(), vec![0.0; P::NU]);
+        let mut full = Ws::new(&d, false, &x_ref1);
+        let mut fx = FixedState::<f64, NX, NZ, { $mi }>::new(&d, &tab, &x_ref1, &u_ref);
+        let set = QpSettings::<f64>::dense();
+        let mut x: [f64; NX] = $x0;
+        let mut seed = 0xF1DEu64;
+        let (mut accepted, mut in_ball) = (0, 0);
+        for k in 0..300 {
+            if k == $switch {
+                let x_ref2: [f64; NX] = $x_ref2;
+                c.set_reference(&x_ref2, &[0.0; P::NU]).unwrap();
+                controller::set_reference(&mut full.state(), &x_ref2, &u_ref).unwrap();
+                fx.set_references(&d, &tab, &x_ref2, &u_ref);
+            }
+            let s = c.step(&x).unwrap();
+            let (st, _, _) = controller::step(&d, &set, &mut full.state(), &x).unwrap();
+            assert_eq!(s.status, st, "status at step {k}");
+            let u_seq = c.u_seq();
+            let diff = u_seq
+                .iter()
+                .zip(&full.u_seq)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                diff <= 1e-9,
+                "step {k}: emitted U differs from the full step by {diff:e}"
+            );
+            let r0 = fx.radius;
+            let mut z = [0.0; NZ];
+            if fixed::try_unconstrained(&tab, &mut fx, &x, &mut z) {
+                accepted += 1;
+                if r0 > 0.0 && fx.radius == r0 {
+                    in_ball += 1;
+                }
+                assert_eq!(st, MpcStatus::Solved, "step {k}");
+                let diff = z
+                    .iter()
+                    .zip(&full.u_seq)
+                    .map(|(p, q)| (p - q).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    diff <= 1e-9,
+                    "step {k}: the fixed path's U differs by {diff:e}"
+                );
+            }
+            let mut xn = [0.0; NX];
+            for i in 0..NX {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                xn[i] = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * $w;
+                for j in 0..NX {
+                    xn[i] += P::A[i * NX + j] * x[j];
+                }
+                for j in 0..P::NU {
+                    xn[i] += P::B[i * P::NU + j] * s.u[j];
+                }
+            }
+            x = xn;
+        }
+        (accepted, in_ball)
+    }};
+}
+
+#[test]
+fn fixed_path_equals_full_steps_with_state_bounds() {
+    // 2 × 20 velocity-bound rows in 20 pairs.
+    let (accepted, in_ball) = fixed_loop!(
+        HardDiRef,
+        HardDiRefMpc<f64>,
+        20,
+        [3.0, 0.0],
+        [0.5, 0.0],
+        150,
+        0.05
+    );
+    assert!(
+        accepted > 100 && in_ball > 20,
+        "accepted {accepted}, in the ball {in_ball}"
+    );
+}
+
+#[test]
+fn fixed_path_equals_full_steps_tracking_a_changed_reference() {
+    let (accepted, _) = fixed_loop!(
+        AftiTrack,
+        AftiTrackMpc<f64>,
+        10,
+        [0.0; 4],
+        [0.0, 0.0, 0.0, -5.0],
+        150,
+        0.01
+    );
+    assert!(accepted > 150, "accepted {accepted}");
+}
+
+#[test]
+fn fixed_path_refuses_what_it_cannot_certify() {
+    let d = <HardDi as Tables<f64>>::DATA;
+    let tab = <HardDi as Fixed<f64, 2, 20, 20>>::FIXED;
+    let mut fx = FixedState::<f64, 2, 20, 20>::new(&d, &tab, &[], &[]);
+    let mut z = [0.0; 20];
+    assert!(fixed::try_unconstrained(&tab, &mut fx, &[0.1, 0.0], &mut z));
+    for bad in [[f64::NAN, 0.0], [0.0, f64::INFINITY], [2e15, 0.0]] {
+        assert!(
+            !fixed::try_unconstrained(&tab, &mut fx, &bad, &mut z),
+            "{bad:?}"
+        );
+    }
+    // Far out: the input bound is met, so it is the QP's business.
+    assert!(!fixed::try_unconstrained(
+        &tab,
+        &mut fx,
+        &[30.0, 0.0],
+        &mut z
+    ));
+    // The emitted step reports the non-finite state as an error and leaves U as it was.
+    let mut c = HardDiMpc::<f64>::new();
+    c.step(&[0.2, 0.0]).unwrap();
+    let before = c.u_seq();
+    assert!(c.step(&[f64::NAN, 0.0]).is_err());
+    assert_eq!(c.u_seq(), before);
 }
