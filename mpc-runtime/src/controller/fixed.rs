@@ -63,9 +63,9 @@ pub struct FixedTables<'a, T, const NX: usize, const NZ: usize, const MI: usize>
     pub lb: &'a [T; NZ],
     /// Upper simple bounds on z.
     pub ub: &'a [T; NZ],
-    /// D_x by columns, screened rows only: `d_x[j][k]` = (V_p − W K_p)_{row[k], j}.
+    /// D_x by columns, screened rows only: `d_x[j][k]` = (V_p − W K_p) at row `row[k]`, column j.
     pub d_x: &'a [[T; MI]; NX],
-    /// 1/‖D_x,row[k]‖ (0 for a row whose slack does not depend on x(0): then the ball is never
+    /// 1/‖D_x‖ of row `row[k]` (0 for a row whose slack does not depend on x(0): then the ball is never
     /// certified and the rows are evaluated at every step).
     pub inv_norm: &'a [T; MI],
     /// The row of W z ≤ v each screened row is.
@@ -231,7 +231,7 @@ fn blocks<T: Real, const NX: usize, const R: usize>(
 
 /// z = z_off + K_x x(0) and whether lb ≤ z ≤ ub holds entrywise — false also when an entry of
 /// z is not finite (NaN fails every comparison, ±∞ fails the finite bounds). The bound test is
-/// fused into the product ([`blocks`]). Allocation-free, `no_std`.
+/// fused into the product (rows in register blocks of eight). Allocation-free, `no_std`.
 #[inline(always)]
 pub fn unconstrained<T: Real, const NX: usize, const NZ: usize>(
     k_x: &[[T; NZ]; NX],
