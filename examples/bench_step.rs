@@ -14,18 +14,24 @@
 //!   disturbances w (uniform ±0.5 on the oscillating masses' velocities, ±0.01 elsewhere); each
 //!   solver is then timed on the identical sequence of states.
 //! - "ours" is `controller.step(&x)` of the emitted controller: everything from the measured
-//!   state to the input sequence (parameter vector, F, v, the unconstrained optimum, the
-//!   warm-started dual active-set solve, the projection of U), warm-started along the sequence.
+//!   state to the input sequence (the fixed-size unconstrained path of `mpc::controller::fixed`
+//!   and, when it cannot certify the unconstrained optimum, the parameter vector, F, v, the
+//!   warm-started dual active-set solve, the projection of U), along the sequence.
 //! - "clarabel" is Clarabel at its default tolerances on the identical condensed QP (the
 //!   emitted H, W, F_p, v_p), set up once, then only q and b updated per step, presolve off,
 //!   solve time only (q and b are formed outside the timed region). "clarabel_sparse" is the
 //!   same on the uncondensed formulation (u and x as variables, dynamics as equalities), as a
 //!   Clarabel user would pose it.
 //! - `max_abs_diff` is max |U_ours − U_clarabel_tight| over all steps.
+//! - `BENCH_DEBUG=1` also prints, per run of unconstrained-feasible steps, its start, length and
+//!   per-step times (ours, the column-block product) to stderr.
 //! - The detail line compares, on the steps where the unconstrained optimum is feasible, our
-//!   step (batched: 50 repeated calls) with a bare F_x·x0 product (batched the same way) timed
-//!   in the same run, and the same for the screened unconstrained path of
-//!   `mpc::qp::screen` (see `screened_step`).
+//!   step with a bare F_x·x0 product timed in the same run: the fastest of three
+//!   implementations ([`BareProducts`]). Both are timed in sequence: each maximal run of
+//!   consecutive unconstrained-feasible steps is replayed `REPS` times from a clone of the
+//!   controller taken before it (outside the timed region), the products on the same states;
+//!   per run the median, then the mean per step (`ratio` = ours / fastest product).
+//! - Single-step times have the median cost of an `Instant` pair (`timer_us`) subtracted.
 
 #[path = "../mpc-runtime/tests/qp_support/mod.rs"]
 mod qp_support;
@@ -372,6 +378,15 @@ fn run<C: Clone>(
             for (tv, v) in t_mv.iter_mut().zip(bare(&xs)) {
                 tv.push(v - timer);
             }
+        }
+        if std::env::var("BENCH_DEBUG").is_ok() {
+            let mut tt = t.clone();
+            let mut tb = t_mv[2].clone();
+            eprintln!(
+                "run start {start} len {len} ours {:.3} us cols {:.3} us",
+                median(&mut tt) * 1e6 / *len as f64,
+                median(&mut tb) * 1e6 / *len as f64
+            );
         }
         sum_ours += median(&mut t);
         for (s, tv) in sum_mv.iter_mut().zip(t_mv.iter_mut()) {

@@ -657,15 +657,47 @@ pub fn emit_with(
             let col: Vec<f64> = fx.row.iter().map(|&i| fx.d[i * s.np + j]).collect();
             arr(&col)
         });
-        let inv_norm: Vec<f64> = fx
-            .row
-            .iter()
-            .map(|&i| {
-                let nrm = (0..n).map(|j| fx.d[i * s.np + j].powi(2)).sum::<f64>().sqrt();
-                if nrm > 0.0 { 1.0 / nrm } else { 0.0 }
+        let no_bound = mpc_runtime::qp::NO_BOUND;
+        let (lb, ub) = if bounds {
+            (s.lb.clone(), s.ub.clone())
+        } else {
+            (vec![-no_bound; s.nz], vec![no_bound; s.nz])
+        };
+        // The ball (`controller::fixed`) covers the bounded entries of z (rows ∓K_x) and the
+        // screened rows of D_x; its scaling w_j = max |entry| of column j over them, and each
+        // one's 1/‖· W⁻¹‖ (INV_FREE: does not depend on x(0), or not bounded).
+        let bounded: Vec<usize> = (0..s.nz)
+            .filter(|&i| lb[i] > -no_bound || ub[i] < no_bound)
+            .collect();
+        let kx = |i: usize, j: usize| s.k_p[i * s.np + j];
+        let dx = |i: usize, j: usize| fx.d[i * s.np + j];
+        let w: Vec<f64> = (0..n)
+            .map(|j| {
+                let k = bounded.iter().map(|&i| kx(i, j).abs());
+                let d = fx.row.iter().map(|&i| dx(i, j).abs());
+                k.chain(d).fold(0.0, f64::max)
             })
             .collect();
-        let inv_norm = arr(&inv_norm);
+        let inv_free = mpc_runtime::controller::fixed::INV_FREE;
+        let inv_scaled = |row: &dyn Fn(usize) -> f64| {
+            let nrm = (0..n)
+                .filter(|&j| w[j] > 0.0)
+                .map(|j| (row(j) / w[j]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if nrm > 0.0 { 1.0 / nrm } else { inv_free }
+        };
+        let inv_norm: Vec<f64> = fx.row.iter().map(|&i| inv_scaled(&|j| dx(i, j))).collect();
+        let inv_norm_z: Vec<f64> = (0..s.nz)
+            .map(|i| {
+                if bounded.contains(&i) {
+                    inv_scaled(&|j| kx(i, j))
+                } else {
+                    inv_free
+                }
+            })
+            .collect();
+        let (inv_norm, inv_norm_z, ball_w) = (arr(&inv_norm), arr(&inv_norm_z), arr(&w));
         let rows = fx.row.iter().map(|&i| usz(i));
         let pairs = fx.pair.iter().map(|p| match p {
             Some(j) => {
@@ -674,12 +706,6 @@ pub fn emit_with(
             }
             None => quote!(::mpc::__private::controller::fixed::NO_PAIR),
         });
-        let no_bound = mpc_runtime::qp::NO_BOUND;
-        let (lb, ub) = if bounds {
-            (s.lb.clone(), s.ub.clone())
-        } else {
-            (vec![-no_bound; s.nz], vec![no_bound; s.nz])
-        };
         let (lb, ub) = (arr(&lb), arr(&ub));
         let fixed_for = |ty: TokenStream, f32: bool| {
             let (cols_cast, cast) = if f32 {
@@ -699,6 +725,8 @@ pub fn emit_with(
                             ub: &#cast(&#name::__MPC_UB_X),
                             d_x: &#cols_cast(&#name::__MPC_D_X),
                             inv_norm: &#cast(&#name::__MPC_INV_NORM_X),
+                            inv_norm_z: &#cast(&#name::__MPC_INV_NORM_Z_X),
+                            ball_w: &#cast(&#name::__MPC_BALL_W_X),
                             row: &#name::__MPC_ROW_X,
                             pair: &#name::__MPC_PAIR_X,
                         };
@@ -722,9 +750,15 @@ pub fn emit_with(
                 /// D_x x(0) + s_off.
                 #[doc(hidden)]
                 pub const __MPC_D_X: [[f64; #mip_l]; #nx_l] = [#(#d_cols),*];
-                /// 1/‖D_x,i‖ (0 for rows independent of x(0)).
+                /// 1/‖D_x,i W⁻¹‖ (INV_FREE for rows independent of x(0)).
                 #[doc(hidden)]
                 pub const __MPC_INV_NORM_X: [f64; #mip_l] = #inv_norm;
+                /// 1/‖K_x,i W⁻¹‖ per entry of z (distances to its bounds in the ball).
+                #[doc(hidden)]
+                pub const __MPC_INV_NORM_Z_X: [f64; #nz_l] = #inv_norm_z;
+                /// The certified ball's scaling W = diag(max |K_x,ij|, |D_x,ij|).
+                #[doc(hidden)]
+                pub const __MPC_BALL_W_X: [f64; #nx_l] = #ball_w;
                 /// The row of W z ≤ v each row of D_x is.
                 #[doc(hidden)]
                 pub const __MPC_ROW_X: [usize; #mip_l] = [#(#rows),*];
@@ -797,11 +831,9 @@ pub fn emit_with(
                 )
             {
                 ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_iwork);
+                // (x_prev, u_prev serve rate bounds and the observer only: not here.)
                 let mut u = [T::zero(); #nu_l];
                 u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
-                self.__mpc_x_prev = *x;
-                self.__mpc_u_prev = u;
-                self.__mpc_have_prev = true;
                 #unshift_u1
                 return ::core::result::Result::Ok(::mpc::__private::controller::Step {
                     u,
@@ -825,12 +857,26 @@ pub fn emit_with(
         let k = Literal::u32_unsuffixed(k);
         quote!(settings.max_iter = #k;)
     });
-    let step_doc = "One receding-horizon step (2.113)–(2.114) from the measured state `x`: solves the \
+    let step_doc = String::from(
+        "One receding-horizon step (2.113)–(2.114) from the measured state `x`: solves the \
          condensed QP (2.116)–(2.119) warm-started from the previous active set and returns \
-         u(k+0), the whole sequence U (2.129), the status and the iterations. A non-finite \
-         state is an error before any solve. When the QP is not solved (status \
+         u(k+0) (the whole sequence U (2.129) is `u_seq()`), the status and the iterations. A \
+         non-finite state is an error before any solve. When the QP is not solved (status \
          `Infeasible`, `MaxIterations`, `NumericalError`), `u` is the fallback: the \
-         unconstrained optimum clipped to the input (and rate) bounds.";
+         unconstrained optimum clipped to the input (and rate) bounds.",
+    );
+    let step_doc_fixed = fixed.then(|| {
+        String::from(
+            "First the fixed-size unconstrained path (`mpc::controller::fixed`): the \
+             unconstrained optimum z = K_x x(0) + z_off (2.136) — z_off the reference part, \
+             kept from `set_reference` — is the QP's answer when it meets the input bounds and \
+             every row W z ≤ v (2.118); both are certified by a ball around the last state \
+             where they were evaluated (the slacks are affine in x(0)), else evaluated by \
+             fixed-size products and the ball re-centred. Only when that fails is the QP set \
+             up and solved.",
+        )
+    });
+    let step_doc_fixed = step_doc_fixed.map(|d| quote!(#[doc = ""] #[doc = #d]));
     // With an operating point: the API is absolute, the controller works in deviations.
     let (shift_x, unshift_u, shift_ref, shift_yref) = if op.is_some() {
         let y_op = if s.ny > 0 {
@@ -1095,6 +1141,7 @@ pub fn emit_with(
             }
 
             #[doc = #step_doc]
+            #step_doc_fixed
             pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
                 #shift_x
                 #fast_path

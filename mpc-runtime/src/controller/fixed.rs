@@ -22,11 +22,16 @@
 //! fixed-size arrays ([`FixedTables`]); the controller keeps z_off, s_off and the caps in a
 //! [`FixedState`], recomputed only when a reference changes ([`FixedState::set_references`]).
 //!
-//! A step on this path ([`try_unconstrained`]) is the NZ×NX product K_x x(0) with the
-//! simple-bound test fused into it and, with rows, an O(NX) ball test: every row is certified
-//! in the ball ‖x − x_c‖ < r with r = min_i s_i(x_c)/‖D_x,i‖ (a row's slack drops by at most
-//! ‖D_x,i‖·‖x − x_c‖), so the product with D_x is only needed when the state leaves the ball,
-//! and then re-centres it. The sizes are const generics, so the compiler unrolls and
+//! A step on this path ([`try_unconstrained`]) is an O(NX) ball test and the NZ×NX product
+//! K_x x(0): every simple bound and row is certified
+//! in the ball ‖W(x − x_c)‖ < r with r = min_i s_i(x_c)/‖D_x,i W⁻¹‖ (a row's slack drops by at
+//! most ‖D_x,i W⁻¹‖·‖W(x − x_c)‖, Cauchy–Schwarz; the bounds lb ≤ z ≤ ub are rows with
+//! D = ∓K_x), so the tests and the product with D_x are only needed when the state leaves the
+//! ball, and then re-centre it. The rows keep a second ball of their own (centred where they
+//! were last evaluated, not limited by the bounds): a state that leaves the first ball but not
+//! this one gets the rows' radius minus its distance, without evaluating them. The scaling W = diag(max_i |D_x,ij|)
+//! makes the ball long in the directions the slacks hardly see (a drifting, uncosted state of
+//! AFTI-16 would leave a round ball at every step). The sizes are const generics, so the compiler unrolls and
 //! vectorises the products for each controller. Anything else — a bound or row met, a state
 //! entry beyond ±[`X_MAX`] or not finite — sends the step to the general path of
 //! [`super::step`], which decides.
@@ -48,6 +53,9 @@ pub const X_MAX: f64 = 1e15;
 pub const GAIN_MAX: f64 = 1e15;
 /// Largest |entry| of z_off, s_off and the caps for which the path is used.
 pub const OFFSET_MAX: f64 = 1e30;
+/// The scale 1/‖·‖ of a bound or row that does not depend on x(0): it never limits the ball
+/// (its distance is checked when the ball is centred, and cannot change inside it).
+pub const INV_FREE: f64 = 1e30;
 /// No partner row.
 pub const NO_PAIR: usize = usize::MAX;
 
@@ -65,9 +73,15 @@ pub struct FixedTables<'a, T, const NX: usize, const NZ: usize, const MI: usize>
     pub ub: &'a [T; NZ],
     /// D_x by columns, screened rows only: `d_x[j][k]` = (V_p − W K_p) at row `row[k]`, column j.
     pub d_x: &'a [[T; MI]; NX],
-    /// 1/‖D_x‖ of row `row[k]` (0 for a row whose slack does not depend on x(0): then the ball is never
-    /// certified and the rows are evaluated at every step).
+    /// 1/‖D_x W⁻¹‖ of row `row[k]` in the ball's scaled norm ([`INV_FREE`] for a row whose
+    /// slack does not depend on x(0)).
     pub inv_norm: &'a [T; MI],
+    /// 1/‖K_x,i W⁻¹‖ per entry of z, for the distances to its bounds in the ball.
+    pub inv_norm_z: &'a [T; NZ],
+    /// The ball's scaling W = diag(w): w_j = max |entry| of column j of K_x (bounded entries)
+    /// and D_x, so a state coordinate that moves the bounded quantities little counts little
+    /// (0: it moves none).
+    pub ball_w: &'a [T; NX],
     /// The row of W z ≤ v each screened row is.
     pub row: &'a [usize; MI],
     /// Its opposite row (D of that row = −D of `row[k]`), or [`NO_PAIR`].
@@ -90,10 +104,14 @@ pub struct FixedState<T, const NX: usize, const NZ: usize, const MI: usize> {
     pub s_off: [T; MI],
     /// cap = s_off,row + s_off,pair: the pair's slacks are s and cap − s (∞ without a pair).
     pub cap: [T; MI],
-    /// Centre x_c of the certified ball.
+    /// Centre x_c of the certified ball (bounds and rows).
     pub centre: [T; NX],
     /// Its radius; negative: no ball.
     pub radius: T,
+    /// Centre of the rows' own ball: where their slacks were last evaluated.
+    pub row_centre: [T; NX],
+    /// Its radius (rows only, so usually much larger); negative: none.
+    pub row_radius: T,
     /// Whether the offsets are within ±[`OFFSET_MAX`] (else the path is not used).
     pub usable: bool,
 }
@@ -112,6 +130,8 @@ impl<T: Real, const NX: usize, const NZ: usize, const MI: usize> FixedState<T, N
             cap: [T::zero(); MI],
             centre: [T::zero(); NX],
             radius: -T::one(),
+            row_centre: [T::zero(); NX],
+            row_radius: -T::one(),
             usable: false,
         };
         s.set_references(data, tables, x_ref, u_ref);
@@ -183,12 +203,13 @@ impl<T: Real, const NX: usize, const NZ: usize, const MI: usize> FixedState<T, N
                 .iter()
                 .zip(tables.pair)
                 .all(|(c, p)| *p == NO_PAIR || small(c));
-        self.radius = -T::one();
+        self.forget_ball();
     }
 
-    /// Forgets the certified ball (the next step on this path evaluates the rows).
+    /// Forgets the certified balls (the next step on this path evaluates bounds and rows).
     pub fn forget_ball(&mut self) {
         self.radius = -T::one();
+        self.row_radius = -T::one();
     }
 }
 
@@ -229,25 +250,10 @@ fn blocks<T: Real, const NX: usize, const R: usize>(
     }
 }
 
-/// z = z_off + K_x x(0) and whether lb ≤ z ≤ ub holds entrywise — false also when an entry of
-/// z is not finite (NaN fails every comparison, ±∞ fails the finite bounds). The bound test is
-/// fused into the product (rows in register blocks of eight). Allocation-free, `no_std`.
+/// r > 0 (false for NaN).
 #[inline(always)]
-pub fn unconstrained<T: Real, const NX: usize, const NZ: usize>(
-    k_x: &[[T; NZ]; NX],
-    lb: &[T; NZ],
-    ub: &[T; NZ],
-    z_off: &[T; NZ],
-    x: &[T; NX],
-    z: &mut [T; NZ],
-) -> bool {
-    // One flag per block lane: no serial chain through the entries.
-    let mut ok = [true; BLOCK];
-    blocks(k_x, z_off, x, |i, v| {
-        ok[i % BLOCK] &= (lb[i] <= v) & (v <= ub[i]);
-        z[i] = v;
-    });
-    (ok[0] & ok[1] & ok[2] & ok[3]) & (ok[4] & ok[5] & ok[6] & ok[7])
+fn positive<T: Real>(r: T) -> bool {
+    r > T::zero()
 }
 
 /// min over the lanes as a tree (three levels instead of a chain of seven).
@@ -261,9 +267,9 @@ fn min_lanes<T: Real>(l: &[T; BLOCK]) -> T {
 }
 
 /// The whole fixed-size path: true when z = K_x x(0) + z_off, written to `z`, is the QP's
-/// optimum — |x(0)_j| ≤ [`X_MAX`], lb ≤ z ≤ ub, and every row met (by the ball, or by
-/// evaluating the slacks, which re-centres the ball on x(0)). False sends the step to the
-/// general path (`z` then holds no answer).
+/// optimum — |x(0)_j| ≤ [`X_MAX`] and, certified by the ball or else evaluated (which
+/// re-centres the ball on x(0)), lb < z < ub and every row met. False sends the step to the
+/// general path (`z` then holds no answer; the ball is kept, it is still a valid certificate).
 #[inline(always)]
 pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: usize>(
     tables: &FixedTables<'_, T, NX, NZ, MI>,
@@ -276,45 +282,80 @@ pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: us
     if !(state.usable & x.iter().fold(true, |ok, v| ok & (v.abs() <= lim))) {
         return false;
     }
-    if !unconstrained(tables.k_x, tables.lb, tables.ub, &state.z_off, x, z) {
-        return false;
-    }
-    if MI == 0 {
+    let dist2 = |c: &[T; NX]| {
+        let mut d2 = T::zero();
+        for ((a, c), w) in x.iter().zip(c).zip(tables.ball_w) {
+            let d = (*a - *c) * *w;
+            d2 += d * d;
+        }
+        d2
+    };
+    if state.radius > T::zero() && dist2(&state.centre) < state.radius * state.radius {
+        // In the ball: every bound and row holds; only the answer is computed.
+        blocks(tables.k_x, &state.z_off, x, |i, v| z[i] = v);
         return true;
     }
-    let mut d2 = T::zero();
-    for (a, c) in x.iter().zip(&state.centre) {
-        let d = *a - *c;
-        d2 += d * d;
-    }
-    if state.radius > T::zero() && d2 < state.radius * state.radius {
-        return true;
-    }
-    // Outside the ball: the slacks s and cap − s of each pair, scaled by 1/‖D_x,i‖; their
-    // minimum is the new radius, positive iff every row is met (all are finite here, and
-    // a row with 1/‖D_x,i‖ = 0 gives 0: not certified). One running minimum per block lane,
-    // so that the minima do not form one serial chain.
-    let (inv, cap) = (tables.inv_norm, &state.cap);
+    // Outside the ball: the distances to the bounds, each scaled by its 1/‖K_x,i W⁻¹‖; their
+    // minimum is the bounds' radius at x, positive iff every bound is met (all values are
+    // finite here). One running minimum per block lane, so that the minima do not form one
+    // serial chain.
+    let (lb, ub, inv_z) = (tables.lb, tables.ub, tables.inv_norm_z);
     let mut lanes = [T::infinity(); BLOCK];
-    blocks(tables.d_x, &state.s_off, x, |i, s| {
-        let t = cap[i] - s;
-        let low = if t < s { t } else { s };
-        let c = low * inv[i];
+    blocks(tables.k_x, &state.z_off, x, |i, v| {
+        let (lo, hi) = (v - lb[i], ub[i] - v);
+        let low = if hi < lo { hi } else { lo };
+        let c = low * inv_z[i];
         let l = &mut lanes[i % BLOCK];
         *l = if c < *l { c } else { *l };
+        z[i] = v;
     });
-    let r = min_lanes(&lanes);
-    let feasible = r > T::zero();
-    state.centre = *x;
-    state.radius = if !feasible {
-        -T::one()
-    } else if r.is_finite() {
-        r * (T::one() - T::lit(1e-9))
+    let r_bounds = min_lanes(&lanes);
+    let shrink = T::one() - T::lit(1e-9);
+    let r_rows = if MI == 0 {
+        T::infinity()
     } else {
-        // No row depends on x(0) (cannot happen with 1/‖D‖ > 0) : every state is certified.
+        // The rows' own ball (centred where they were last evaluated) usually still holds x:
+        // then the rows' radius around x is at least its radius minus the distance.
+        let d = dist2(&state.row_centre).sqrt();
+        if state.row_radius > T::zero() && d < state.row_radius {
+            state.row_radius - d
+        } else {
+            // Evaluate the slacks s, cap − s of each pair, scaled by 1/‖D_x,i W⁻¹‖ — also
+            // when a bound is met: the general path's QP solve that follows costs far more, and
+            // the rows' ball is then ready for the unconstrained steps to come.
+            let (inv, cap) = (tables.inv_norm, &state.cap);
+            let mut lanes = [T::infinity(); BLOCK];
+            blocks(tables.d_x, &state.s_off, x, |i, s| {
+                let t = cap[i] - s;
+                let low = if t < s { t } else { s };
+                let c = low * inv[i];
+                let l = &mut lanes[i % BLOCK];
+                *l = if c < *l { c } else { *l };
+            });
+            let r = min_lanes(&lanes);
+            if !positive(r) {
+                return false;
+            }
+            state.row_centre = *x;
+            state.row_radius = if r.is_finite() {
+                r * shrink
+            } else {
+                T::max_value()
+            };
+            state.row_radius
+        }
+    };
+    if !positive(r_bounds) {
+        return false;
+    }
+    let r = if r_rows < r_bounds { r_rows } else { r_bounds };
+    state.centre = *x;
+    state.radius = if r.is_finite() {
+        r * shrink
+    } else {
         T::max_value()
     };
-    feasible
+    true
 }
 
 /// Converts a compile-time `f64` table of columns to `f32` (for the `f32` instance of
@@ -337,21 +378,43 @@ pub const fn cast_cols_f32<const R: usize, const C: usize>(a: &[[f64; R]; C]) ->
 mod tests {
     use super::*;
 
+    /// The path with bounds only (MI = 0), from no ball: z and the verdict against a row-by-row
+    /// reference.
     fn check<const NX: usize, const NZ: usize>(
         k: &[[f64; NZ]; NX],
         lb: &[f64; NZ],
         ub: &[f64; NZ],
     ) -> [f64; NZ] {
-        let off: [f64; NZ] = core::array::from_fn(|i| 0.1 * i as f64 - 0.3);
+        let t = FixedTables {
+            k_x: k,
+            lb,
+            ub,
+            d_x: &[[]; NX],
+            inv_norm: &[],
+            inv_norm_z: &[1.0; NZ],
+            ball_w: &[1.0; NX],
+            row: &[],
+            pair: &[],
+        };
+        let mut st = FixedState::<f64, NX, NZ, 0> {
+            z_off: core::array::from_fn(|i| 0.1 * i as f64 - 0.3),
+            s_off: [],
+            cap: [],
+            centre: [0.0; NX],
+            radius: -1.0,
+            row_centre: [0.0; NX],
+            row_radius: -1.0,
+            usable: true,
+        };
         let x: [f64; NX] = core::array::from_fn(|j| 1.0 - 0.7 * j as f64);
         let mut z = [0.0; NZ];
-        let ok = unconstrained(k, lb, ub, &off, &x, &mut z);
+        let ok = try_unconstrained(&t, &mut st, &x, &mut z);
         let mut want_ok = true;
         for i in 0..NZ {
             // Reference: row by row.
-            let s = off[i] + (0..NX).map(|j| k[j][i] * x[j]).sum::<f64>();
+            let s = st.z_off[i] + (0..NX).map(|j| k[j][i] * x[j]).sum::<f64>();
             assert!((z[i] - s).abs() <= 1e-14 * (1.0 + s.abs()), "row {i}");
-            want_ok &= lb[i] <= s && s <= ub[i];
+            want_ok &= lb[i] < s && s < ub[i];
         }
         assert_eq!(ok, want_ok);
         z
@@ -375,18 +438,6 @@ mod tests {
         check(&k19, &lb, &[1e30; 19]);
     }
 
-    #[test]
-    fn non_finite_state_never_passes() {
-        let k: [[f64; 9]; 2] = [[0.0; 9], [1.0; 9]];
-        let mut z = [0.0; 9];
-        let (lb, ub, off) = ([-1e30; 9], [1e30; 9], [0.0; 9]);
-        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            assert!(!unconstrained(&k, &lb, &ub, &off, &[bad, 0.0], &mut z));
-            assert!(!unconstrained(&k, &lb, &ub, &off, &[0.0, bad], &mut z));
-        }
-        assert!(unconstrained(&k, &lb, &ub, &off, &[3.0, 1.0], &mut z));
-    }
-
     /// The rows test, with the ball in use along a random walk, against the exact slacks.
     #[test]
     fn rows_and_ball_never_certify_an_infeasible_state() {
@@ -403,6 +454,8 @@ mod tests {
             ub: &[1e30],
             d_x: &d_x,
             inv_norm: &inv_norm,
+            inv_norm_z: &[1.0 / nrm],
+            ball_w: &[1.0, 1.0],
             row: &[0],
             pair: &[1],
         };
@@ -412,6 +465,8 @@ mod tests {
             cap: [2.5],
             centre: [0.0; 2],
             radius: -1.0,
+            row_centre: [0.0; 2],
+            row_radius: -1.0,
             usable: true,
         };
         let mut seed = 11u64;
