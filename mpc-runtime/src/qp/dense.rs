@@ -539,7 +539,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             if b == T::zero() {
                 continue;
             }
-            let h = a.hypot(b);
+            let h = givens_norm(a, b);
             let (c, s) = (a / h, b / h);
             self.d[j - 1] = h;
             self.d[j] = T::zero();
@@ -578,7 +578,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             if b == T::zero() {
                 continue;
             }
-            let h = a.hypot(b);
+            let h = givens_norm(a, b);
             let (c, s) = (a / h, b / h);
             self.r[j * n + j] = h;
             self.r[(j + 1) * n + j] = T::zero();
@@ -707,12 +707,26 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         (best_id != usize::MAX).then_some((best_id, best_s))
     }
 
-    fn finish(&mut self, status: QpStatus, x: &[T]) -> QpInfo {
+    fn finish(&mut self, status: QpStatus, x: &mut [T]) -> QpInfo {
         let status = if status == QpStatus::Solved && x.iter().any(|v| !v.is_finite()) {
             QpStatus::NumericalError
         } else {
             status
         };
+        // An active simple bound holds to rounding; put the variable exactly on it (a
+        // saturated input is then exactly its limit).
+        let d = self.qp.dims;
+        if status == QpStatus::Solved && d.bounds {
+            let (n, lo) = (self.n, d.m_eq + d.m_in);
+            for k in 0..self.q {
+                let id = self.iw[HDR + k];
+                if (lo..lo + n).contains(&id) {
+                    x[id - lo] = self.st.lb[id - lo];
+                } else if (lo + n..lo + 2 * n).contains(&id) {
+                    x[id - lo - n] = self.st.ub[id - lo - n];
+                }
+            }
+        }
         // Keep the active set (equalities first) with J and R for the next solve's warm start,
         // and for `active_set`/`multipliers` (aligned with `u`).
         let q = self.q;
@@ -955,6 +969,18 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                 s = self.ndot(p, x) - b;
             }
         }
+    }
+}
+
+/// √(a² + b²) for a Givens rotation: the plain formula where a² + b² is finite and normal
+/// (the common case, a few cycles), `hypot` (no overflow or underflow, but a libm call) else.
+#[inline]
+fn givens_norm<T: Real>(a: T, b: T) -> T {
+    let s = a * a + b * b;
+    if s.is_finite() && s >= T::min_positive_value() {
+        s.sqrt()
+    } else {
+        a.hypot(b)
     }
 }
 
