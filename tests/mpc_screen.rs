@@ -413,3 +413,32 @@ fn fixed_path_refuses_what_it_cannot_certify() {
     assert!(c.step(&[f64::NAN, 0.0]).is_err());
     assert_eq!(c.u_seq(), before);
 }
+
+#[test]
+fn fixed_path_in_f32_follows_f64() {
+    // The same declaration in f32 (tables cast at compile time) along the f64 closed loop.
+    let (mut c64, mut c32) = (HardDiRefMpc::<f64>::new(), HardDiRefMpc::<f32>::default());
+    let tab = <HardDiRef as Fixed<f32, 2, 20, 20>>::FIXED;
+    let d32 = <HardDiRef as Tables<f32>>::DATA;
+    let mut fx = FixedState::<f32, 2, 20, 20>::new(&d32, &tab, &[0.0; 2], &[0.0]);
+    let mut x = [3.0f64, 0.0];
+    let mut accepted = 0;
+    for k in 0..200 {
+        let s64 = c64.step(&x).unwrap();
+        let x32 = [x[0] as f32, x[1] as f32];
+        let s32 = c32.step(&x32).unwrap();
+        assert_eq!(s32.status, MpcStatus::Solved, "step {k}");
+        assert!(
+            (s32.u[0] as f64 - s64.u[0]).abs() <= 2e-3,
+            "step {k}: f32 {} vs f64 {}",
+            s32.u[0],
+            s64.u[0]
+        );
+        let mut z = [0.0f32; 20];
+        if fixed::try_unconstrained(&tab, &mut fx, &x32, &mut z) {
+            accepted += 1;
+        }
+        x = [x[0] + 0.1 * x[1] + 0.005 * s64.u[0], x[1] + 0.1 * s64.u[0]];
+    }
+    assert!(accepted > 100, "f32 fixed path accepted {accepted}");
+}

@@ -22,21 +22,24 @@
 //! fixed-size arrays ([`FixedTables`]); the controller keeps z_off, s_off and the caps in a
 //! [`FixedState`], recomputed only when a reference changes ([`FixedState::set_references`]).
 //!
-//! A step on this path ([`try_unconstrained`]) is an O(NX) ball test and the NZ×NX product
-//! K_x x(0): every simple bound and row is certified
-//! in the ball ‖W(x − x_c)‖ < r with r = min_i s_i(x_c)/‖D_x,i W⁻¹‖ (a row's slack drops by at
-//! most ‖D_x,i W⁻¹‖·‖W(x − x_c)‖, Cauchy–Schwarz; the bounds lb ≤ z ≤ ub are rows with
-//! D = ∓K_x), so the tests and the product with D_x are only needed when the state leaves the
-//! ball, and then re-centre it. The rows keep a second ball of their own (centred where they
-//! were last evaluated, not limited by the bounds): a state that leaves the first ball but not
-//! this one gets the rows' radius minus its distance, without evaluating them. The scaling W = diag(max_i |D_x,ij|)
-//! makes the ball long in the directions the slacks hardly see (a drifting, uncosted state of
-//! AFTI-16 would leave a round ball at every step). The sizes are const generics, so the compiler unrolls and
-//! vectorises the products for each controller. Anything else — a bound or row met, a state
-//! entry beyond ±[`X_MAX`] or not finite — sends the step to the general path of
-//! [`super::step`], which decides.
+//! A step on this path ([`try_unconstrained`]) is, in the common case, an O(NX) ball test and
+//! the NZ×NX product K_x x(0) — nothing else. Every simple bound (rows with D = ∓K_x) and every
+//! row is certified in the ball ‖W(x − x_c)‖ < r, r = min_i s_i(x_c)/‖D_i W⁻¹‖ over bounds and
+//! rows (a slack drops by at most ‖D_i W⁻¹‖·‖W(x − x_c)‖, Cauchy–Schwarz). The scaling
+//! W = diag(w), w_j = max_i |D_ij| over the bounded entries of K_x and the rows of D_x, makes the
+//! ball long in the directions the slacks hardly see (AFTI-16's drifting, uncosted airspeed
+//! would leave a round ball at every step). Outside the ball the distances to the bounds are
+//! computed with the product (fused, in register blocks of eight rows) and the rows by a second
+//! fixed-size product — unless the rows' own ball (centred where they were last evaluated, not
+//! limited by the bounds, so much larger) still holds x: then their radius around x is at least
+//! that radius minus the distance, and nothing is evaluated. Both balls are re-centred on x.
+//! The rows are evaluated (and their ball kept) also on steps whose bounds fail: the QP solve
+//! that follows costs far more, and the ball is ready for the unconstrained steps to come. The
+//! sizes are const generics, so the compiler unrolls and vectorises the products for each
+//! controller. Anything else — a bound or row met, a state entry beyond ±[`X_MAX`] or not
+//! finite — sends the step to the general path of [`super::step`], which decides.
 //!
-//! The tests are strict (lb ≤ z ≤ ub, s > 0, and the radius shrunk by 1e-9 relative) on values
+//! The tests are strict (lb < z < ub, s > 0, and the radii shrunk by 1e-9 relative) on values
 //! computed in floating point: a certified optimum can miss a row only by rounding, orders of
 //! magnitude inside the QP solver's feasibility tolerance (`QpSettings::tol_feas`, 1e-9 relative
 //! in f64), by which the general path would return the same z. Overflow is excluded: the
