@@ -349,7 +349,10 @@ struct Gi<'s, 'a, T> {
     /// Copy of x before the final recomputation.
     xs: &'s mut [T],
     u: &'s mut [T],
+    /// Jᵀ f, kept up to date through the rotations of J once computed in a solve.
     wf: &'s mut [T],
+    /// Whether `wf` is Jᵀ f for the current J.
+    wf_valid: bool,
     bs: &'s mut [T],
     /// Per row of W: slack v − wᵀx when last computed, the path length `acc` then, and ‖w‖.
     sl: &'s mut [T],
@@ -412,6 +415,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             xs,
             u,
             wf,
+            wf_valid: false,
             bs,
             sl,
             at,
@@ -545,6 +549,11 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             self.d[j] = T::zero();
             let (lo, hi) = self.jt.split_at_mut(j * n);
             rotate(&mut lo[(j - 1) * n..], &mut hi[..n], c, s);
+            if self.wf_valid {
+                let (a, b) = (self.wf[j - 1], self.wf[j]);
+                self.wf[j - 1] = c * a + s * b;
+                self.wf[j] = c * b - s * a;
+            }
         }
         for i in 0..=q {
             self.r[i * n + q] = self.d[i];
@@ -593,6 +602,11 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             }
             let (lo, hi) = self.jt.split_at_mut((j + 1) * n);
             rotate(&mut lo[j * n..], &mut hi[..n], c, s);
+            if self.wf_valid {
+                let (a, b) = (self.wf[j], self.wf[j + 1]);
+                self.wf[j] = c * a + s * b;
+                self.wf[j + 1] = c * b - s * a;
+            }
         }
         self.q -= 1;
         self.iters += 1;
@@ -603,8 +617,12 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
     fn solve_on_active(&mut self, x: &mut [T]) {
         let n = self.n;
         let q = self.q;
-        for k in 0..n {
-            self.wf[k] = dot(&self.jt[k * n..(k + 1) * n], self.st.f);
+        // Jᵀ f once per solve (and after a rebuild); the rotations of J keep it up to date.
+        if !self.wf_valid {
+            for k in 0..n {
+                self.wf[k] = dot(&self.jt[k * n..(k + 1) * n], self.st.f);
+            }
+            self.wf_valid = true;
         }
         let cur = HDR;
         for i in 0..q {
@@ -753,6 +771,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             *f = NONE;
         }
         self.jt.copy_from_slice(self.qp.linv);
+        self.wf_valid = false;
         self.q = 0;
         self.iw[2] = 0;
         let dep2 = self.set.tol_dep * self.set.tol_dep;
