@@ -664,24 +664,31 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         let mut best_id = usize::MAX;
         let mut best_s = T::infinity();
         let screen = self.rows_valid && wx.is_none();
-        for i in 0..d.m_in {
-            let id = d.m_eq + i;
-            let v = self.st.v[i];
-            if self.iw[flags + id] != NONE || no_upper(v) {
+        let (m, acc, w) = (d.m_in, self.acc, self.qp.w);
+        let rows = self.st.v[..m]
+            .iter()
+            .zip(&self.iw[flags + d.m_eq..flags + d.m_eq + m])
+            .zip(self.sl[..m].iter_mut())
+            .zip(self.at[..m].iter_mut())
+            .zip(&self.wn[..m]);
+        for (i, ((((v, flag), sl), at), wn)) in rows.enumerate() {
+            let v = *v;
+            if *flag != NONE || no_upper(v) {
                 continue;
             }
             let thr = -tol * (T::one() + v.abs());
-            if screen && self.sl[i] - self.wn[i] * (self.acc - self.at[i]) >= thr {
+            if screen && *sl - *wn * (acc - *at) >= thr {
                 continue;
             }
             let wxi = match wx {
                 Some(wx) => wx[i],
-                None => dot(&self.qp.w[i * n..(i + 1) * n], x),
+                None => dot(&w[i * n..(i + 1) * n], x),
             };
             let s = v - wxi;
-            self.sl[i] = s;
-            self.at[i] = self.acc;
+            *sl = s;
+            *at = acc;
             if s < thr || s.is_nan() {
+                let id = d.m_eq + i;
                 if s.is_nan() {
                     return Some((id, s));
                 }
