@@ -694,7 +694,7 @@ impl ModelEmit<'_> {
         };
         quote! {
             #[cfg(test)]
-            #[allow(clippy::all, non_snake_case)]
+            #[allow(clippy::all, non_snake_case, unused_imports, dead_code)]
             mod #modname {
                 use ::mpc::__private::nalgebra::SVector;
 

@@ -1274,7 +1274,7 @@ fn self_check(name: &Ident, s: &MpcSynth) -> TokenStream {
     });
     quote_spanned! {sp=>
         #[cfg(test)]
-        #[allow(non_snake_case, clippy::all)]
+        #[allow(non_snake_case, unused_imports, dead_code, clippy::all)]
         mod #modname {
             use super::*;
 
