@@ -72,6 +72,14 @@ pub struct HardDiRef;
 )]
 pub struct AftiTrack;
 
+/// max_i |a_i − b_i|.
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f64::max)
+}
+
 /// The arrays of one controller state.
 struct Ws {
     work: Vec<f64>,
@@ -184,12 +192,7 @@ fn compare(
         let (st_s, _, _) = controller::step(d, &set, &mut s.state(), &x).unwrap();
         let (st_r, _, _) = controller::step(d, &set, &mut r.state(), &x).unwrap();
         assert_eq!(st_s, st_r, "status at step {k}");
-        let diff = s
-            .u_seq
-            .iter()
-            .zip(&r.u_seq)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f64::max);
+        let diff = max_diff(&s.u_seq, &r.u_seq);
         assert!(diff <= 1e-9, "step {k}: screened U differs by {diff:e}");
         if st_s == MpcStatus::Solved {
             solved += 1;
@@ -308,11 +311,7 @@ macro_rules! fixed_loop {
             let (st, _, _) = controller::step(&d, &set, &mut full.state(), &x).unwrap();
             assert_eq!(s.status, st, "status at step {k}");
             let u_seq = c.u_seq();
-            let diff = u_seq
-                .iter()
-                .zip(&full.u_seq)
-                .map(|(p, q)| (p - q).abs())
-                .fold(0.0, f64::max);
+            let diff = max_diff(&u_seq, &full.u_seq);
             assert!(
                 diff <= 1e-9,
                 "step {k}: emitted U differs from the full step by {diff:e}"
@@ -325,11 +324,7 @@ macro_rules! fixed_loop {
                     in_ball += 1;
                 }
                 assert_eq!(st, MpcStatus::Solved, "step {k}");
-                let diff = z
-                    .iter()
-                    .zip(&full.u_seq)
-                    .map(|(p, q)| (p - q).abs())
-                    .fold(0.0, f64::max);
+                let diff = max_diff(&z, &full.u_seq);
                 assert!(
                     diff <= 1e-9,
                     "step {k}: the fixed path's U differs by {diff:e}"

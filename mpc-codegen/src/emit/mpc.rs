@@ -776,6 +776,16 @@ pub fn emit_with(
     } else {
         quote!(::mpc::__private::qp::screen::work_len(#min_l, #np_l))
     };
+    // The general path's ball screen (row norms once, here), for controllers without the
+    // fixed path, which screens the rows itself.
+    let init_screen = (!fixed).then(|| {
+        quote! {
+            ::mpc::__private::controller::init_screen(
+                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                &mut __mpc_s.__mpc_screen,
+            );
+        }
+    });
     let fixed_ty = quote!(::mpc::__private::controller::fixed::FixedState<T, #nx_l, #nz_l, #mip_l>);
     let fixed_tab = quote!(&<#name as ::mpc::__private::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>>::FIXED);
     let fixed_bound = fixed.then(
@@ -1100,11 +1110,7 @@ pub fn emit_with(
                     __mpc_output_tracking: #out_track0,
                     __mpc_settings: settings,
                 };
-                // The ball screen of the unconstrained optimum: row norms once, here.
-                ::mpc::__private::controller::init_screen(
-                    &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
-                    &mut __mpc_s.__mpc_screen,
-                );
+                #init_screen
                 #z_off_default
                 __mpc_s
             }

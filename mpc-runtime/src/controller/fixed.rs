@@ -305,15 +305,10 @@ pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: us
     let (lb, ub, inv_z) = (tables.lb, tables.ub, tables.inv_norm_z);
     let mut lanes = [T::infinity(); BLOCK];
     blocks(tables.k_x, &state.z_off, x, |i, v| {
-        let (lo, hi) = (v - lb[i], ub[i] - v);
-        let low = if hi < lo { hi } else { lo };
-        let c = low * inv_z[i];
-        let l = &mut lanes[i % BLOCK];
-        *l = if c < *l { c } else { *l };
+        lane_min(&mut lanes, i, v - lb[i], ub[i] - v, inv_z[i]);
         z[i] = v;
     });
     let r_bounds = min_lanes(&lanes);
-    let shrink = T::one() - T::lit(1e-9);
     let r_rows = if MI == 0 {
         T::infinity()
     } else {
@@ -329,22 +324,14 @@ pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: us
             let (inv, cap) = (tables.inv_norm, &state.cap);
             let mut lanes = [T::infinity(); BLOCK];
             blocks(tables.d_x, &state.s_off, x, |i, s| {
-                let t = cap[i] - s;
-                let low = if t < s { t } else { s };
-                let c = low * inv[i];
-                let l = &mut lanes[i % BLOCK];
-                *l = if c < *l { c } else { *l };
+                lane_min(&mut lanes, i, s, cap[i] - s, inv[i]);
             });
             let r = min_lanes(&lanes);
             if !positive(r) {
                 return false;
             }
             state.row_centre = *x;
-            state.row_radius = if r.is_finite() {
-                r * shrink
-            } else {
-                T::max_value()
-            };
+            state.row_radius = certified_radius(r);
             state.row_radius
         }
     };
@@ -353,12 +340,28 @@ pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: us
     }
     let r = if r_rows < r_bounds { r_rows } else { r_bounds };
     state.centre = *x;
-    state.radius = if r.is_finite() {
-        r * shrink
+    state.radius = certified_radius(r);
+    true
+}
+
+/// Lane `i % BLOCK` of a running minimum takes min(a, b)·inv: the scaled distance of one
+/// bound pair or row pair.
+#[inline(always)]
+fn lane_min<T: Real>(lanes: &mut [T; BLOCK], i: usize, a: T, b: T, inv: T) {
+    let c = (if b < a { b } else { a }) * inv;
+    let l = &mut lanes[i % BLOCK];
+    *l = if c < *l { c } else { *l };
+}
+
+/// The radius kept for a positive minimum r: shrunk by 1e-9 relative; unbounded when nothing
+/// limits it.
+#[inline(always)]
+fn certified_radius<T: Real>(r: T) -> T {
+    if r.is_finite() {
+        r * (T::one() - T::lit(1e-9))
     } else {
         T::max_value()
-    };
-    true
+    }
 }
 
 /// Converts a compile-time `f64` table of columns to `f32` (for the `f32` instance of
