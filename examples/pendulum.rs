@@ -98,7 +98,7 @@ fn main() {
         "pendulum",
         "Pendulum (2.150) swung up by feedback linearisation (2.152)",
         (
-            &["θ [rad]", "designed θ_ref + e(t)"],
+            &["θ [rad]", "designed θ_ref + e(t) [rad]"],
             &[("θ_ref = π", core::f64::consts::PI)],
         ),
         (&["u [N·m]"], &[]),

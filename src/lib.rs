@@ -85,6 +85,9 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
+#[cfg(feature = "plot")]
+pub mod plot;
+
 pub use mpc_macros::*;
 pub use mpc_runtime::*;
 

@@ -1,6 +1,7 @@
-//! SVG plots of closed-loop runs (plotters' SVG backend: no system fonts needed).
+//! The examples' plots: a thin layer over the library's [`mpc::plot`] (feature `plot`) that
+//! groups channels by unit and writes `target/plots/<name>.svg`.
 
-use plotters::prelude::*;
+use mpc::plot::{Figure, Panel as LibPanel};
 use std::path::PathBuf;
 
 /// One curve of a panel.
@@ -25,124 +26,88 @@ pub struct Panel<'a> {
 pub fn plot_dir() -> PathBuf {
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/target")));
+        .unwrap_or_else(|| {
+            // The workspace's target folder, whichever package compiled this file.
+            let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+            let root = if here.join("examples").is_dir() {
+                here
+            } else {
+                here.parent().map_or(here.clone(), PathBuf::from)
+            };
+            root.join("target")
+        });
     target.join("plots")
 }
 
-const COLORS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-];
+/// The unit written in brackets at the end of a channel name, `"θ [rad]"` → `rad`.
+fn unit_of(name: &str) -> Option<&str> {
+    let open = name.rfind('[')?;
+    name[open + 1..].strip_suffix(']').map(str::trim)
+}
 
-/// Draws the panels stacked over the time axis `t` into `target/plots/<name>.svg` and returns
-/// the path.
+/// Draws the panels stacked over the time axis `t` (seconds) into `target/plots/<name>.svg`
+/// and returns the path; each panel's unit is the bracketed unit of its first curve.
 pub fn write_svg(name: &str, title: &str, t: &[f64], panels: &[Panel]) -> Result<PathBuf, String> {
-    let dir = plot_dir();
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let path = dir.join(format!("{name}.svg"));
-    let height = 260 * panels.len().max(1) as u32 + 40;
-    {
-        let root = SVGBackend::new(&path, (900, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let root = root
-            .titled(title, ("sans-serif", 22))
-            .map_err(|e| e.to_string())?;
-        let areas = root.split_evenly((panels.len().max(1), 1));
-        let (t0, t1) = (
-            t.first().copied().unwrap_or(0.0),
-            t.last().copied().unwrap_or(1.0),
-        );
-        for (area, panel) in areas.iter().zip(panels) {
-            let mut lo = f64::INFINITY;
-            let mut hi = f64::NEG_INFINITY;
-            for v in panel
-                .series
-                .iter()
-                .flat_map(|s| s.values.iter().copied())
-                .chain(panel.bounds.iter().map(|b| b.1))
-                .filter(|v| v.is_finite())
-            {
-                lo = lo.min(v);
-                hi = hi.max(v);
-            }
-            if !lo.is_finite() || !hi.is_finite() {
-                (lo, hi) = (-1.0, 1.0);
-            }
-            let pad = ((hi - lo) * 0.08).max(1e-9);
-            let mut chart = ChartBuilder::on(area)
-                .caption(panel.title, ("sans-serif", 16))
-                .margin(10)
-                .x_label_area_size(30)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1.max(t0 + 1e-9), (lo - pad)..(hi + pad))
-                .map_err(|e| e.to_string())?;
-            chart
-                .configure_mesh()
-                .x_desc("t")
-                .draw()
-                .map_err(|e| e.to_string())?;
-            for (k, s) in panel.series.iter().enumerate() {
-                let color = COLORS[k % COLORS.len()];
-                chart
-                    .draw_series(LineSeries::new(
-                        t.iter().copied().zip(s.values.iter().copied()),
-                        color.stroke_width(2),
-                    ))
-                    .map_err(|e| e.to_string())?
-                    .label(s.name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
-            }
-            for (name, b) in &panel.bounds {
-                let style = BLACK.mix(0.6).stroke_width(1);
-                chart
-                    .draw_series(DashedLineSeries::new([(t0, *b), (t1, *b)], 6, 4, style))
-                    .map_err(|e| e.to_string())?
-                    .label(*name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| e.to_string())?;
+    let mut fig = Figure::new(title, t, "s");
+    for p in panels {
+        let unit = p
+            .series
+            .first()
+            .and_then(|s| unit_of(s.name))
+            .unwrap_or("-");
+        let mut lp = LibPanel::new(p.title, unit);
+        for s in &p.series {
+            lp = lp.line(s.name, s.values);
         }
-        root.present().map_err(|e| e.to_string())?;
+        for (b, v) in &p.bounds {
+            lp = lp.limit(b, *v);
+        }
+        fig = fig.panel(lp);
     }
+    let path = plot_dir().join(format!("{name}.svg"));
+    fig.write_svg(&path).map_err(|e| e.to_string())?;
     Ok(path)
 }
 
-/// A closed-loop run sampled over time: the outputs and inputs at every sample.
+/// A closed-loop run sampled over time: the outputs and inputs at every sample, and the
+/// output references if the run has any.
 #[derive(Default)]
 pub struct Log {
     /// Sample times.
     pub t: Vec<f64>,
     /// Outputs, one row per output channel.
     pub y: Vec<Vec<f64>>,
-    /// Inputs, one row per input channel.
+    /// Inputs, one row per input channel (held over each sample).
     pub u: Vec<Vec<f64>>,
+    /// Output references, one row per output channel (empty if never pushed).
+    pub r: Vec<Vec<f64>>,
+}
+
+fn push_rows(rows: &mut Vec<Vec<f64>>, v: &[f64]) {
+    rows.resize(v.len(), Vec::new());
+    for (row, v) in rows.iter_mut().zip(v) {
+        row.push(*v);
+    }
 }
 
 impl Log {
     /// Records one sample.
     pub fn push(&mut self, t: f64, y: &[f64], u: &[f64]) {
         self.t.push(t);
-        self.y.resize(y.len(), Vec::new());
-        self.u.resize(u.len(), Vec::new());
-        for (row, v) in self.y.iter_mut().zip(y) {
-            row.push(*v);
-        }
-        for (row, v) in self.u.iter_mut().zip(u) {
-            row.push(*v);
-        }
+        push_rows(&mut self.y, y);
+        push_rows(&mut self.u, u);
     }
 
-    /// Writes `target/plots/<name>.svg`: a panel of the outputs and one of the inputs, each with
-    /// its horizontal bound (or reference) lines, and prints where it went.
+    /// Records the output reference of the last sample (call after `push`, at every sample).
+    pub fn push_reference(&mut self, y_ref: &[f64]) {
+        push_rows(&mut self.r, y_ref);
+    }
+
+    /// Writes `target/plots/<name>.svg` and prints where it went. Channels are grouped into
+    /// one panel per unit (the bracketed suffix of their names, `"θ [rad]"`), so every vertical
+    /// axis has one unit; references are drawn dashed beside their outputs, inputs as stairs
+    /// (held over each sample). A bound goes to the panel whose unit its name brackets, else to
+    /// the first panel of its kind.
     pub fn write(
         &self,
         name: &str,
@@ -150,40 +115,67 @@ impl Log {
         (y_names, y_bounds): (&[&str], &[(&str, f64)]),
         (u_names, u_bounds): (&[&str], &[(&str, f64)]),
     ) {
-        let series = |names: &[&str], rows: &'_ [Vec<f64>]| -> Vec<(String, usize)> {
-            (0..rows.len())
-                .map(|i| (names.get(i).map_or(format!("#{i}"), |s| s.to_string()), i))
-                .collect()
-        };
-        let ys = series(y_names, &self.y);
-        let us = series(u_names, &self.u);
-        let panels = [
-            Panel {
-                title: "outputs",
-                series: ys
-                    .iter()
-                    .map(|(n, i)| Series {
-                        name: n,
-                        values: &self.y[*i],
-                    })
-                    .collect(),
-                bounds: y_bounds.to_vec(),
-            },
-            Panel {
-                title: "inputs",
-                series: us
-                    .iter()
-                    .map(|(n, i)| Series {
-                        name: n,
-                        values: &self.u[*i],
-                    })
-                    .collect(),
-                bounds: u_bounds.to_vec(),
-            },
-        ];
-        match write_svg(name, title, &self.t, &panels) {
-            Ok(p) => println!("plot: {}", p.display()),
+        let mut fig = Figure::new(title, &self.t, "s");
+        for p in self.panels("outputs", y_names, &self.y, y_bounds, false) {
+            fig = fig.panel(p);
+        }
+        for p in self.panels("inputs", u_names, &self.u, u_bounds, true) {
+            fig = fig.panel(p);
+        }
+        let path = plot_dir().join(format!("{name}.svg"));
+        match fig.write_svg(&path) {
+            Ok(()) => println!("plot: {}", path.display()),
             Err(e) => eprintln!("plot not written: {e}"),
         }
+    }
+
+    fn panels(
+        &self,
+        kind: &str,
+        names: &[&str],
+        rows: &[Vec<f64>],
+        bounds: &[(&str, f64)],
+        held: bool,
+    ) -> Vec<LibPanel> {
+        let name = |i: usize| names.get(i).map_or(format!("#{i}"), |s| s.to_string());
+        let mut units: Vec<String> = Vec::new();
+        for i in 0..rows.len() {
+            let u = unit_of(&name(i)).unwrap_or("-").to_string();
+            if !units.contains(&u) {
+                units.push(u);
+            }
+        }
+        let mut panels: Vec<LibPanel> = units
+            .iter()
+            .map(|u| LibPanel::new(&format!("{kind} [{u}]"), u))
+            .collect();
+        for (i, row) in rows.iter().enumerate() {
+            let n = name(i);
+            let k = units
+                .iter()
+                .position(|u| u == unit_of(&n).unwrap_or("-"))
+                .unwrap();
+            let p = std::mem::replace(&mut panels[k], LibPanel::new("", ""));
+            let p = if held {
+                p.stairs(&n, row)
+            } else {
+                p.line(&n, row)
+            };
+            let p = match self.r.get(i).filter(|r| !held && r.len() == row.len()) {
+                Some(r) => p.reference(&format!("{n} ref"), r),
+                None => p,
+            };
+            panels[k] = p;
+        }
+        for (b, v) in bounds {
+            let k = unit_of(b)
+                .and_then(|u| units.iter().position(|x| x == u))
+                .unwrap_or(0);
+            if let Some(p) = panels.get_mut(k) {
+                let taken = std::mem::replace(p, LibPanel::new("", ""));
+                *p = taken.limit(b, *v);
+            }
+        }
+        panels
     }
 }
