@@ -60,6 +60,7 @@ pub mod analyse;
 pub mod emit;
 pub mod expand;
 pub mod expr;
+#[cfg(feature = "cli")]
 pub mod inspect;
 pub mod parse;
 pub mod synth;

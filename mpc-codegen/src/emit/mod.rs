@@ -4,4 +4,5 @@
 pub mod fallback;
 pub mod model;
 pub mod mpc;
+#[cfg(feature = "cli")]
 pub mod report;

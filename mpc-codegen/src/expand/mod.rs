@@ -3,11 +3,13 @@
 
 mod control_affine;
 pub mod linear_mpc;
+#[cfg(feature = "cli")]
 pub mod report;
 
 pub use control_affine::{control_affine, expand_model};
 pub use linear_mpc::linear_mpc;
 
+#[cfg(feature = "cli")]
 /// The attribute macros the `mpc-codegen` CLI knows: each expands exactly as its proc-macro does
 /// (the same functions, returning the errors instead of emitting them).
 pub const MACROS: &[crate::inspect::Macro] = &[
@@ -23,6 +25,7 @@ pub const MACROS: &[crate::inspect::Macro] = &[
     },
 ];
 
+#[cfg(feature = "cli")]
 fn cli_control_affine(
     attr: proc_macro2::TokenStream,
     item: proc_macro2::TokenStream,
@@ -31,6 +34,7 @@ fn cli_control_affine(
     expand_model(attr, &item)
 }
 
+#[cfg(feature = "cli")]
 fn cli_linear_mpc(
     attr: proc_macro2::TokenStream,
     item: proc_macro2::TokenStream,
