@@ -575,6 +575,11 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         let flags = HDR + 2 * n;
         let id = self.iw[cur + k];
         self.iw[flags + id] = NONE;
+        // The row's cached slack is from before it became active (or from an earlier solve):
+        // x has moved along it since, so it certifies nothing; the next scan evaluates it.
+        if let Kind::Row(i) = self.kind(id) {
+            self.sl[i] = T::neg_infinity();
+        }
         for j in k + 1..q {
             for i in 0..=j {
                 self.r[i * n + j - 1] = self.r[i * n + j];

@@ -1,0 +1,288 @@
+//! Seeded fuzz of the dense solver's warm start: every `Solved` answer meets every constraint
+//! to the solver's feasibility tolerance (1e-9·(1 + |b|) in f64) and equals the cold-started
+//! answer, warm-started from the active sets other problems on the same H, G, W left behind
+//! (random active sets) and along slowly drifting sequences (as MPC steps).
+//!
+//! Regression of issue 11, item 0: the row-skipping cache of the active-set scan kept the slack
+//! a row had before it entered the active set; when the row left it again (`drop_at`) the scan
+//! skipped it on that stale value and a `Solved` answer could violate it.
+
+#![allow(clippy::needless_range_loop)]
+
+use mpc_runtime::qp::dense::{self, DenseQp, DenseSolver};
+use mpc_runtime::qp::{QpDims, QpSettings, QpSolver, QpStatus, QpStep};
+
+/// xorshift64* — a deterministic generator so failures reproduce.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn uni(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+fn dotp(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The fixed part of a QP (H, G, W) with its factor.
+struct Fixed {
+    dims: QpDims,
+    h: Vec<f64>,
+    linv: Vec<f64>,
+    g: Vec<f64>,
+    w: Vec<f64>,
+}
+
+/// The per-solve data.
+#[derive(Clone)]
+struct Data {
+    f: Vec<f64>,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+}
+
+impl Data {
+    fn step(&self) -> QpStep<'_, f64> {
+        QpStep::new(&self.f)
+            .eq(&self.q)
+            .ineq(&self.v)
+            .bounds(&self.lb, &self.ub)
+    }
+}
+
+fn random_fixed(rng: &mut Rng) -> Fixed {
+    let n = 1 + rng.below(14);
+    let m_eq = rng.below(n / 3 + 1);
+    let m_in = rng.below(3 * n + 1);
+    let bounds = rng.below(3) != 0;
+    let mut m = vec![0.0; n * n];
+    for x in m.iter_mut() {
+        *x = rng.uni(-1.0, 1.0);
+    }
+    let mut h = vec![0.0; n * n];
+    let reg = [1e-3, 0.1, 1.0][rng.below(3)];
+    for i in 0..n {
+        for j in 0..n {
+            h[i * n + j] = (0..n).map(|k| m[k * n + i] * m[k * n + j]).sum::<f64>();
+        }
+        h[i * n + i] += reg;
+    }
+    let mut linv = vec![0.0; n * n];
+    dense::inverse_factor(&h, n, &mut linv).unwrap();
+    let g: Vec<f64> = (0..m_eq * n).map(|_| rng.uni(-1.0, 1.0)).collect();
+    let mut w: Vec<f64> = (0..m_in * n).map(|_| rng.uni(-1.0, 1.0)).collect();
+    // Some rows in opposite pairs (the two sides of a bound on a predicted state), some
+    // duplicated: the degenerate shapes MPC produces.
+    for i in 1..m_in {
+        match rng.below(6) {
+            0 => {
+                for j in 0..n {
+                    w[i * n + j] = -w[(i - 1) * n + j];
+                }
+            }
+            1 => {
+                for j in 0..n {
+                    w[i * n + j] = w[(i - 1) * n + j];
+                }
+            }
+            _ => {}
+        }
+    }
+    let dims = QpDims {
+        n,
+        m_eq,
+        m_in,
+        bounds,
+    };
+    Fixed {
+        dims,
+        h,
+        linv,
+        g,
+        w,
+    }
+}
+
+/// Data feasible at a random point z_f (so the problem is feasible), with margins `width`.
+fn random_data(rng: &mut Rng, p: &Fixed, scale: f64, width: f64) -> Data {
+    let d = p.dims;
+    let n = d.n;
+    let zf: Vec<f64> = (0..n).map(|_| rng.uni(-1.0, 1.0)).collect();
+    let f = (0..n).map(|_| rng.uni(-scale, scale)).collect();
+    let q = (0..d.m_eq)
+        .map(|i| dotp(&p.g[i * n..(i + 1) * n], &zf))
+        .collect();
+    let v = (0..d.m_in)
+        .map(|i| {
+            if rng.below(10) == 0 {
+                1e30
+            } else {
+                dotp(&p.w[i * n..(i + 1) * n], &zf) + rng.uni(0.0, width)
+            }
+        })
+        .collect();
+    let (mut lb, mut ub) = (Vec::new(), Vec::new());
+    if d.bounds {
+        for &z in &zf {
+            lb.push(if rng.below(6) == 0 {
+                -1e30
+            } else {
+                z - rng.uni(0.0, width)
+            });
+            ub.push(if rng.below(6) == 0 {
+                1e30
+            } else {
+                z + rng.uni(0.0, width)
+            });
+        }
+    }
+    Data { f, q, v, lb, ub }
+}
+
+/// Largest violation of any constraint at z, each relative to 1 + |right-hand side|.
+fn max_violation(p: &Fixed, dt: &Data, z: &[f64]) -> f64 {
+    let n = p.dims.n;
+    let mut worst = 0.0f64;
+    for i in 0..p.dims.m_eq {
+        let r = dotp(&p.g[i * n..(i + 1) * n], z) - dt.q[i];
+        worst = worst.max(r.abs() / (1.0 + dt.q[i].abs()));
+    }
+    for i in 0..p.dims.m_in {
+        if dt.v[i] < 1e30 {
+            let r = dotp(&p.w[i * n..(i + 1) * n], z) - dt.v[i];
+            worst = worst.max(r / (1.0 + dt.v[i].abs()));
+        }
+    }
+    for j in 0..dt.lb.len() {
+        if dt.lb[j] > -1e30 {
+            worst = worst.max((dt.lb[j] - z[j]) / (1.0 + dt.lb[j].abs()));
+        }
+        if dt.ub[j] < 1e30 {
+            worst = worst.max((z[j] - dt.ub[j]) / (1.0 + dt.ub[j].abs()));
+        }
+    }
+    worst
+}
+
+fn objective(p: &Fixed, f: &[f64], z: &[f64]) -> f64 {
+    let n = p.dims.n;
+    let mut s = dotp(f, z);
+    for i in 0..n {
+        s += 0.5 * z[i] * dotp(&p.h[i * n..(i + 1) * n], z);
+    }
+    s
+}
+
+/// Solves `dt` on the workspaces (warm or cold as `settings` say).
+fn solve(
+    p: &Fixed,
+    dt: &Data,
+    work: &mut [f64],
+    iwork: &mut [usize],
+    settings: QpSettings<f64>,
+) -> (Vec<f64>, QpStatus) {
+    let qp = DenseQp::new(p.dims, &p.linv, &p.g, &p.w).unwrap();
+    let mut s = DenseSolver::new(qp, work, iwork, settings).unwrap();
+    let mut z = vec![0.0; p.dims.n];
+    let info = s.solve(&dt.step(), &mut z).unwrap();
+    (z, info.status)
+}
+
+/// Counts of one fuzz run.
+#[derive(Default, Debug)]
+struct Tally {
+    solved: usize,
+    warm_solved: usize,
+    worst_violation: f64,
+}
+
+/// One problem: `k` solves, each warm-started from what the previous one (a random other
+/// problem on the same H, G, W, or a drift of the last) left, checked against a cold start.
+fn fuzz_problem(rng: &mut Rng, k: usize, tally: &mut Tally) {
+    let p = random_fixed(rng);
+    let cold = QpSettings {
+        warm_start: false,
+        ..QpSettings::dense()
+    };
+    let mut work = vec![0.0; dense::work_len(p.dims)];
+    let mut iwork = vec![0; dense::iwork_len(p.dims)];
+    let (mut wc, mut iwc) = (work.clone(), iwork.clone());
+    let mut dt = random_data(rng, &p, 10.0, 0.5);
+    for step in 0..k {
+        dt = match rng.below(3) {
+            // A random problem: the warm start is a random active set for it.
+            0 => {
+                let scale = [1.0, 10.0, 100.0][rng.below(3)];
+                random_data(rng, &p, scale, 0.5)
+            }
+            // A drift of the last one (MPC-like).
+            _ => {
+                let mut d = dt.clone();
+                let a = [0.05, 0.5, 3.0][rng.below(3)];
+                d.f.iter_mut().for_each(|x| *x += rng.uni(-a, a));
+                d.v.iter_mut()
+                    .filter(|x| **x < 1e30)
+                    .for_each(|x| *x += rng.uni(0.0, 0.05));
+                d
+            }
+        };
+        let (zw, sw) = solve(&p, &dt, &mut work, &mut iwork, QpSettings::dense());
+        let (zc, sc) = solve(&p, &dt, &mut wc, &mut iwc, cold);
+        assert_eq!(sc, QpStatus::Solved, "cold start on a feasible problem");
+        assert_eq!(sw, QpStatus::Solved, "warm start on a feasible problem");
+        for (z, warm) in [(&zw, true), (&zc, false)] {
+            let viol = max_violation(&p, &dt, z);
+            tally.worst_violation = tally.worst_violation.max(viol);
+            assert!(
+                viol <= 1e-9,
+                "step {step} (warm {warm}): a Solved answer violates a constraint by {viol:e} \
+                 (dims {:?})",
+                p.dims
+            );
+        }
+        let (jw, jc) = (objective(&p, &dt.f, &zw), objective(&p, &dt.f, &zc));
+        assert!(
+            (jw - jc).abs() <= 1e-7 * (1.0 + jc.abs()),
+            "step {step}: warm objective {jw} vs cold {jc}"
+        );
+        tally.solved += 2;
+        tally.warm_solved += 1;
+    }
+}
+
+fn run(seed: u64, problems: usize, k: usize) -> Tally {
+    let mut rng = Rng(seed);
+    let mut tally = Tally::default();
+    for _ in 0..problems {
+        fuzz_problem(&mut rng, k, &mut tally);
+    }
+    tally
+}
+
+#[test]
+fn warm_started_solved_answers_are_feasible() {
+    let t = run(0x9e37_79b9_7f4a_7c15, 1000, 20);
+    eprintln!("{t:?}");
+    assert_eq!(t.warm_solved, 20_000);
+}
+
+/// The long run of the same fuzz (`cargo test -p mpc-runtime --test qp_warm_fuzz -- --ignored`).
+#[test]
+#[ignore]
+fn warm_started_solved_answers_are_feasible_long() {
+    for seed in 1..=20u64 {
+        let t = run(seed.wrapping_mul(0x2545_F491_4F6C_DD1D), 500, 40);
+        eprintln!("seed {seed}: {t:?}");
+    }
+}
