@@ -165,23 +165,28 @@ fn worst(spec: &Spec, s: &Seen<'_>, rel: f64) -> (f64, String) {
         }
     };
     // below: b − value (lower bound), above: value − b.
-    let mut bound = |lo: f64, hi: f64, val: f64, mag: f64, slack: f64, what: &dyn Fn() -> String| {
-        if lo > -NONE {
-            note(lo - slack - val, mag + lo.abs(), what);
-        }
-        if hi < NONE {
-            note(val - hi - slack, mag + hi.abs(), what);
-        }
-    };
+    let mut bound =
+        |lo: f64, hi: f64, val: f64, mag: f64, slack: f64, what: &dyn Fn() -> String| {
+            if lo > -NONE {
+                note(lo - slack - val, mag + lo.abs(), what);
+            }
+            if hi < NONE {
+                note(val - hi - slack, mag + hi.abs(), what);
+            }
+        };
     let u = |k: usize, j: usize| s.u_seq[k * m + j];
     for k in 0..nh {
         for j in 0..m {
-            bound(spec.u_min[j], spec.u_max[j], u(k, j), 0.0, 0.0, &|| format!("u({k})[{j}]"));
+            bound(spec.u_min[j], spec.u_max[j], u(k, j), 0.0, 0.0, &|| {
+                format!("u({k})[{j}]")
+            });
             if !spec.du.is_empty() {
                 let prev = if k == 0 { s.u_prev[j] } else { u(k - 1, j) };
                 let (lo, hi) = (spec.du[2 * j], spec.du[2 * j + 1]);
                 let mag = prev.abs() + u(k, j).abs();
-                bound(lo, hi, u(k, j) - prev, mag, 0.0, &|| format!("Δu({k})[{j}]"));
+                bound(lo, hi, u(k, j) - prev, mag, 0.0, &|| {
+                    format!("Δu({k})[{j}]")
+                });
             }
         }
     }
@@ -190,7 +195,11 @@ fn worst(spec: &Spec, s: &Seen<'_>, rel: f64) -> (f64, String) {
     let mut x = s.x0.to_vec();
     let mut mag: Vec<f64> = x.iter().map(|v| v.abs()).collect();
     let slack = if spec.soft { s.max_slack } else { 0.0 };
-    let ny = if spec.c.is_empty() { 0 } else { spec.c.len() / n };
+    let ny = if spec.c.is_empty() {
+        0
+    } else {
+        spec.c.len() / n
+    };
     for k in 1..=nh {
         let (mut xn, mut mn) = (vec![0.0; n], vec![0.0; n]);
         for i in 0..n {
@@ -216,7 +225,9 @@ fn worst(spec: &Spec, s: &Seen<'_>, rel: f64) -> (f64, String) {
                     y += spec.c[r * n + i] * x[i];
                     my += spec.c[r * n + i].abs() * mag[i];
                 }
-                bound(spec.y_min[r], spec.y_max[r], y, my, slack, &|| format!("y({k})[{r}]"));
+                bound(spec.y_min[r], spec.y_max[r], y, my, slack, &|| {
+                    format!("y({k})[{r}]")
+                });
             }
         }
     }
@@ -234,7 +245,8 @@ fn worst(spec: &Spec, s: &Seen<'_>, rel: f64) -> (f64, String) {
 
 /// A generated controller as the loop drives it, in f64 at its interface.
 trait Ctl {
-    fn step(&mut self, x: &[f64]) -> (MpcStatus, u32, f64);
+    /// None: the state left the controller's range (the loop diverged; it restarts).
+    fn step(&mut self, x: &[f64]) -> Option<(MpcStatus, u32, f64)>;
     fn u_seq(&self) -> Vec<f64>;
     fn reset(&mut self);
     /// The disturbance estimate (empty without an observer).
@@ -248,10 +260,13 @@ trait Ctl {
 macro_rules! ctl {
     ($ctrl:ident, $t:ty, $n:literal, $m:literal, refs: $refs:tt, dist: $dist:tt) => {
         impl Ctl for $ctrl<$t> {
-            fn step(&mut self, x: &[f64]) -> (MpcStatus, u32, f64) {
+            fn step(&mut self, x: &[f64]) -> Option<(MpcStatus, u32, f64)> {
                 let x: [$t; $n] = core::array::from_fn(|i| x[i] as $t);
-                let s = $ctrl::<$t>::step(self, &x).expect("finite state");
-                (s.status, s.iterations, s.max_slack as f64)
+                match $ctrl::<$t>::step(self, &x) {
+                    Ok(s) => Some((s.status, s.iterations, s.max_slack as f64)),
+                    Err(mpc::controller::MpcError::StateOutOfRange(_)) => None,
+                    Err(e) => panic!("{e}"),
+                }
             }
             fn u_seq(&self) -> Vec<f64> {
                 $ctrl::<$t>::u_seq(self).iter().map(|v| *v as f64).collect()
@@ -320,6 +335,7 @@ struct Tally {
     steps: usize,
     solved: usize,
     constrained: usize,
+    restarts: usize,
     worst: f64,
 }
 
@@ -356,7 +372,14 @@ fn closed_loop(
             }
             _ => {}
         }
-        let (status, iterations, max_slack) = ctl.step(&x);
+        let Some((status, iterations, max_slack)) = ctl.step(&x) else {
+            // Diverged beyond the controller's range (after infeasible steps): start again.
+            x = x_scale.iter().map(|s| rng.uni(-s, *s)).collect();
+            ctl.reset();
+            u_prev = None;
+            t.restarts += 1;
+            continue;
+        };
         let u_seq = ctl.u_seq();
         let (x_ref, u_ref) = ctl.refs();
         t.steps += 1;
@@ -618,6 +641,7 @@ fn run_all(loops: u64, steps: usize) {
                 total.steps += t.steps;
                 total.solved += t.solved;
                 total.constrained += t.constrained;
+                total.restarts += t.restarts;
                 total.worst = total.worst.max(t.worst);
             }
             eprintln!("{name} f32={f32}: {total:?}");

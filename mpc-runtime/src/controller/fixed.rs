@@ -270,7 +270,7 @@ fn min_lanes<T: Real>(l: &[T; BLOCK]) -> T {
 }
 
 /// The whole fixed-size path: true when z = K_x x(0) + z_off, written to `z`, is the QP's
-/// optimum — |x(0)_j| ≤ [`X_MAX`] and, certified by the ball or else evaluated (which
+/// optimum — |x(0)_j| ≤ [`X_MAX`] and ≤ [`super::state_limit`] and, certified by the ball or else evaluated (which
 /// re-centres the ball on x(0)), lb < z < ub and every row met. False sends the step to the
 /// general path (`z` then holds no answer; the ball is kept, it is still a valid certificate).
 #[inline(always)]
@@ -280,8 +280,9 @@ pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: us
     x: &[T; NX],
     z: &mut [T; NZ],
 ) -> bool {
-    let lim = T::lit(X_MAX);
-    // NaN fails the comparison too.
+    // Beyond the step's range (`super::state_limit`, below X_MAX) the general path reports
+    // the error. NaN fails the comparison too.
+    let lim = super::state_limit::<T>().min(T::lit(X_MAX));
     if !(state.usable & x.iter().fold(true, |ok, v| ok & (v.abs() <= lim))) {
         return false;
     }

@@ -137,6 +137,10 @@ impl MpcStatus {
 pub enum MpcError {
     /// The measured state has a NaN or infinite entry (its index).
     NonFiniteState(usize),
+    /// The measured state has an entry beyond ±[`state_limit`] (its index): the QP cannot
+    /// resolve the declared bounds against it in this float type, and an observer would be
+    /// corrupted by it. Nothing in the controller changed.
+    StateOutOfRange(usize),
     /// A reference has a NaN or infinite entry (its index).
     NonFiniteReference(usize),
     /// Misuse of the QP interface (wrong sizes): a bug in the generated code.
@@ -149,6 +153,12 @@ impl core::fmt::Display for MpcError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             MpcError::NonFiniteState(i) => write!(f, "state entry {i} is not finite"),
+            MpcError::StateOutOfRange(i) => {
+                write!(
+                    f,
+                    "state entry {i} is beyond the controller's range (state_limit)"
+                )
+            }
             MpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
             MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
             MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
@@ -263,6 +273,29 @@ fn check_finite<T: Real>(x: &[T]) -> Result<(), usize> {
     }
 }
 
+/// The largest |x_i| of a measured state a step accepts: 0.01/ε of the float type
+/// (4.5e13 for `f64`, 8.4e4 for `f32`).
+///
+/// Beyond about 0.2/ε the QP can no longer tell the declared bounds (of order 1) from rounding
+/// of the state's terms: the dense solver then fails (soft state bounds came back
+/// `Infeasible` from |x| ≈ 1e15 in `f64`, 3e6 in `f32`). A step refuses such a state with
+/// [`MpcError::StateOutOfRange`] before anything changes — in particular before the
+/// disturbance observer sees it, so one wild measurement cannot corrupt the estimate.
+pub fn state_limit<T: Real>() -> T {
+    T::lit(1e-2) / T::epsilon()
+}
+
+/// Checks a measured state before a step: every entry finite ([`MpcError::NonFiniteState`])
+/// and within ±[`state_limit`] ([`MpcError::StateOutOfRange`]).
+pub fn check_state<T: Real>(x: &[T]) -> Result<(), MpcError> {
+    check_finite(x).map_err(MpcError::NonFiniteState)?;
+    let lim = state_limit::<T>();
+    match x.iter().position(|v| v.abs() > lim) {
+        Some(i) => Err(MpcError::StateOutOfRange(i)),
+        None => Ok(()),
+    }
+}
+
 /// Sets the state and input references (x_r, u_r) used from the next step on; a non-finite entry
 /// is an error and changes nothing.
 pub fn set_reference<T: Real>(
@@ -302,9 +335,10 @@ pub fn set_output_reference<T: Real>(
 /// builds p, F, v, q, solves the QP warm-started from the previous active set, and writes the
 /// input sequence to `st.u_seq`. Returns the status, the iteration count and the largest slack.
 ///
-/// A non-finite state is an error before anything is changed. When the QP is not solved, the
-/// sequence is the *fallback*: the unconstrained optimum with each input clipped to its bounds
-/// (and the first one to its rate bounds), so the input applied is always within bounds.
+/// A state that is not finite or beyond ±[`state_limit`] is an error before anything is
+/// changed ([`check_state`]). When the QP is not solved, the sequence is the *fallback*: the
+/// unconstrained optimum with each input clipped to its bounds (and the first one to its rate
+/// bounds), so the input applied is always within bounds.
 pub fn step<T: Real>(
     data: &MpcData<'_, T>,
     settings: &QpSettings<T>,
@@ -321,37 +355,127 @@ pub fn step<T: Real>(
             got: x.len(),
         }));
     }
-    check_finite(x).map_err(MpcError::NonFiniteState)?;
+    check_state(x)?;
+    observe(data, st, x);
+    parameters(data, st, x);
 
-    // Disturbance observer: d̂ ← d̂ + L (x − A x⁻ − B (u⁻ + d̂)).
-    if !data.l_obs.is_empty() && *st.have_prev {
-        // innovation into z_unc[..n] as scratch
-        let innov = &mut st.z_unc[..n];
-        for (i, out) in innov.iter_mut().enumerate() {
-            let mut s = x[i];
-            for j in 0..n {
-                s -= data.a[i * n + j] * st.x_prev[j];
-            }
-            for j in 0..m {
-                s -= data.b[i * m + j] * (st.u_prev[j] + st.d_hat[j]);
-            }
-            *out = s;
+    let np = data.np;
+    let dims = data.dims;
+    let unc_ok = affine_within(
+        data.k_p,
+        st.p,
+        data.k0,
+        nz,
+        np,
+        st.z_unc,
+        if dims.bounds { data.lb } else { &[] },
+        data.ub,
+    );
+
+    // The unconstrained optimum z_unc = K_p p + k0 (2.136) is the QP's unique optimum when it
+    // meets every row and bound (H is positive definite). The ball screen certifies the rows in
+    // O(np) (`qp::screen`), so F, v and W z_unc are then not needed. Only taken where the full
+    // path is exactly this: no equality rows (2.117), no slacks (their optimum sits on a
+    // bound), an iteration budget, and a finite optimum; otherwise the full path below.
+    let shortcut = dims.m_eq == 0
+        && nz == num
+        && settings.max_iter > 0
+        && st.work.len() == crate::qp::dense::work_len(dims)
+        && st.iwork.len() == crate::qp::dense::iwork_len(dims)
+        && (dims.m_in == 0 || !st.screen.is_empty())
+        && unc_ok
+        && Screen::attach(data.wk_p, data.wk0, data.v_p, data.v0, np, st.screen)
+            .certify(st.p)
+            .feasible();
+    let info = if shortcut {
+        settings.validate()?;
+        // z = z_unc: read from z_unc below (no slacks here, nz = N·m).
+        DenseSolver::<T>::clear_active_set(st.iwork);
+        crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
+    } else {
+        solve_qp(data, settings, st)?
+    };
+    let status = match info.status {
+        QpStatus::Solved => MpcStatus::Solved,
+        QpStatus::PrimalInfeasible => MpcStatus::Infeasible,
+        QpStatus::MaxIterations => MpcStatus::MaxIterations,
+        QpStatus::NonFiniteData | QpStatus::NumericalError => MpcStatus::NumericalError,
+    };
+    // (The shortcut's z is the finite z_unc.)
+    let solved = status.is_solved() && (shortcut || check_finite(st.z).is_ok());
+    let status = if status.is_solved() && !solved {
+        MpcStatus::NumericalError
+    } else {
+        status
+    };
+    write_sequence(data, st, solved, shortcut);
+    let mut max_slack = T::zero();
+    if solved {
+        for s in &st.z[num.min(nz)..nz] {
+            max_slack = max_slack.max(*s);
         }
-        for j in 0..m {
-            let mut s = T::zero();
-            for (i, e) in innov.iter().enumerate() {
-                s += data.l_obs[j * n + i] * *e;
-            }
-            st.d_hat[j] += s;
-        }
-        if check_finite(st.d_hat).is_err() {
-            for d in st.d_hat.iter_mut() {
-                *d = T::zero();
+    } else {
+        fallback(data, st);
+    }
+    // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
+    // the applied input is always within its bounds.
+    if m > 0 && !(solved && data.t_z.is_empty()) {
+        for chunk in st.u_seq[..num].chunks_exact_mut(m) {
+            for ((u, lo), hi) in chunk.iter_mut().zip(data.u_min).zip(data.u_max) {
+                *u = u.max(*lo).min(*hi);
             }
         }
     }
+    st.x_prev.copy_from_slice(x);
+    st.u_prev.copy_from_slice(&st.u_seq[..m]);
+    *st.have_prev = true;
+    Ok((status, info.iterations, max_slack))
+}
 
-    // Parameter vector.
+/// The disturbance observer (offset-free tracking): d̂ ← d̂ + L (x − A x⁻ − B (u⁻ + d̂)).
+///
+/// The update is skipped (d̂ kept) when it is implausible: not finite, or taking some |d̂_j|
+/// beyond the span u_max,j − u_min,j of its input (a larger input disturbance cannot be
+/// compensated by any admissible input, so no such estimate is of use). So a wild measurement
+/// within range moves the estimate at most once by a bounded amount, and the step after it —
+/// whose innovation compares with that measurement — is skipped too: the estimate recovers in
+/// two steps.
+fn observe<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T]) {
+    let (n, m) = (data.nx, data.nu);
+    if data.l_obs.is_empty() || !*st.have_prev {
+        return;
+    }
+    // The innovation into z_unc[..n], the candidate estimate into z[..m] (scratch).
+    let (innov, cand) = (&mut st.z_unc[..n], &mut st.z[..m]);
+    for (i, out) in innov.iter_mut().enumerate() {
+        let mut s = x[i];
+        for j in 0..n {
+            s -= data.a[i * n + j] * st.x_prev[j];
+        }
+        for j in 0..m {
+            s -= data.b[i * m + j] * (st.u_prev[j] + st.d_hat[j]);
+        }
+        *out = s;
+    }
+    let mut plausible = true;
+    for (j, c) in cand.iter_mut().enumerate() {
+        let mut s = st.d_hat[j];
+        for (i, e) in innov.iter().enumerate() {
+            s += data.l_obs[j * n + i] * *e;
+        }
+        let span = data.u_max[j] - data.u_min[j];
+        let bounded = span.is_finite() && span < T::lit(crate::qp::NO_BOUND);
+        plausible &= s.is_finite() && (!bounded || s.abs() <= span);
+        *c = s;
+    }
+    if plausible {
+        st.d_hat.copy_from_slice(cand);
+    }
+}
+
+/// The parameter vector p = [x(0); x_r; u_r; e; u(−1)], with the targets of output tracking.
+fn parameters<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T]) {
+    let (n, m) = (data.nx, data.nu);
     st.p[..n].copy_from_slice(x);
     if *st.output_tracking && !data.m_target.is_empty() {
         // [x_s; u_s] = M [d̂; y_r], written to the reference segments.
@@ -399,76 +523,48 @@ pub fn step<T: Real>(
             st.p[o..o + m].copy_from_slice(st.u_ref);
         }
     }
+}
 
-    let np = data.np;
-    let dims = data.dims;
-    let unc_ok = affine_within(
-        data.k_p,
-        st.p,
-        data.k0,
-        nz,
-        np,
-        st.z_unc,
-        if dims.bounds { data.lb } else { &[] },
-        data.ub,
-    );
+/// The full path: F, v, q from p and the dense solve warm-started from the kept active set.
+fn solve_qp<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+) -> Result<crate::qp::QpInfo, MpcError> {
+    let (np, dims, nz) = (data.np, data.dims, data.dims.n);
+    affine(data.f_p, st.p, data.f0, nz, np, st.f);
+    affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
+    affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
 
-    // The unconstrained optimum z_unc = K_p p + k0 (2.136) is the QP's unique optimum when it
-    // meets every row and bound (H is positive definite). The ball screen certifies the rows in
-    // O(np) (`qp::screen`), so F, v and W z_unc are then not needed. Only taken where the full
-    // path is exactly this: no equality rows (2.117), no slacks (their optimum sits on a
-    // bound), an iteration budget, and a finite optimum; otherwise the full path below.
-    let shortcut = dims.m_eq == 0
-        && nz == num
-        && settings.max_iter > 0
-        && st.work.len() == crate::qp::dense::work_len(dims)
-        && st.iwork.len() == crate::qp::dense::iwork_len(dims)
-        && (dims.m_in == 0 || !st.screen.is_empty())
-        && unc_ok
-        && Screen::attach(data.wk_p, data.wk0, data.v_p, data.v0, np, st.screen)
-            .certify(st.p)
-            .feasible();
-    let info = if shortcut {
-        settings.validate()?;
-        // z = z_unc: read from z_unc below (no slacks here, nz = N·m).
-        DenseSolver::<T>::clear_active_set(st.iwork);
-        crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
+    let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
+    let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
+    let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
+    if dims.bounds {
+        qstep = qstep.bounds(data.lb, data.ub);
+    }
+    let info = if data.wk_p.is_empty() {
+        solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
     } else {
-        affine(data.f_p, st.p, data.f0, nz, np, st.f);
-        affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
-        affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
+        affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
+        solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+    };
+    Ok(info)
+}
 
-        let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
-        let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
-        let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
-        if dims.bounds {
-            qstep = qstep.bounds(data.lb, data.ub);
-        }
-        if data.wk_p.is_empty() {
-            solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
-        } else {
-            affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
-            solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
-        }
-    };
-    let status = match info.status {
-        QpStatus::Solved => MpcStatus::Solved,
-        QpStatus::PrimalInfeasible => MpcStatus::Infeasible,
-        QpStatus::MaxIterations => MpcStatus::MaxIterations,
-        QpStatus::NonFiniteData | QpStatus::NumericalError => MpcStatus::NumericalError,
-    };
-    // (The shortcut's z is the finite z_unc.)
-    let solved = status.is_solved() && (shortcut || check_finite(st.z).is_ok());
-    let status = if status.is_solved() && !solved {
-        MpcStatus::NumericalError
-    } else {
-        status
-    };
+/// U from the solution (solved) or the unconstrained optimum (not solved, or the shortcut):
+/// U = T_z z + T_p p, or the first N·m entries of z; a solved U without T_z is projected onto
+/// the input bounds in the same pass.
+fn write_sequence<T: Real>(
+    data: &MpcData<'_, T>,
+    st: &mut MpcState<'_, T>,
+    solved: bool,
+    shortcut: bool,
+) {
+    let (m, nz, np) = (data.nu, data.dims.n, data.np);
+    let num = data.horizon * m;
     let src: &[T] = if solved && !shortcut { st.z } else { st.z_unc };
-    // U = T_z z + T_p p, or the first N·m entries of z.
-    // A solved U without T_z is copied and projected onto the input bounds (below) in one pass.
     let projected = solved && data.t_z.is_empty() && m > 0;
-    if projected && shortcut && dims.bounds {
+    if projected && shortcut && data.dims.bounds {
         // The shortcut's z_unc already meets the simple bounds, which are the input bounds
         // (2.115) tiled over the horizon: the projection would be the identity.
         st.u_seq[..num].copy_from_slice(&src[..num]);
@@ -492,46 +588,31 @@ pub fn step<T: Real>(
             st.u_seq[i] = s;
         }
     }
-    let mut max_slack = T::zero();
-    if solved {
-        for s in &st.z[num.min(nz)..nz] {
-            max_slack = max_slack.max(*s);
-        }
-    } else {
-        // Fallback: clip every input to its bounds, the first also to its rate bounds.
-        for k in 0..nh {
-            for j in 0..m {
-                let mut u = st.u_seq[k * m + j];
-                if !u.is_finite() {
-                    u = if st.u_ref.is_empty() {
-                        T::zero()
-                    } else {
-                        st.u_ref[j]
-                    };
-                }
-                if k == 0 && !data.du_min.is_empty() && *st.have_prev {
-                    u = u
-                        .max(st.u_prev[j] + data.du_min[j])
-                        .min(st.u_prev[j] + data.du_max[j]);
-                }
-                u = u.max(data.u_min[j]).min(data.u_max[j]);
-                st.u_seq[k * m + j] = u;
+}
+
+/// The fallback sequence of a step that was not solved: every input clipped to its bounds,
+/// the first also to its rate bounds (a non-finite entry replaced by the input reference).
+fn fallback<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>) {
+    let m = data.nu;
+    for k in 0..data.horizon {
+        for j in 0..m {
+            let mut u = st.u_seq[k * m + j];
+            if !u.is_finite() {
+                u = if st.u_ref.is_empty() {
+                    T::zero()
+                } else {
+                    st.u_ref[j]
+                };
             }
+            if k == 0 && !data.du_min.is_empty() && *st.have_prev {
+                u = u
+                    .max(st.u_prev[j] + data.du_min[j])
+                    .min(st.u_prev[j] + data.du_max[j]);
+            }
+            u = u.max(data.u_min[j]).min(data.u_max[j]);
+            st.u_seq[k * m + j] = u;
         }
     }
-    // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
-    // the applied input is always within its bounds.
-    if m > 0 && !projected {
-        for chunk in st.u_seq[..num].chunks_exact_mut(m) {
-            for ((u, lo), hi) in chunk.iter_mut().zip(data.u_min).zip(data.u_max) {
-                *u = u.max(*lo).min(*hi);
-            }
-        }
-    }
-    st.x_prev.copy_from_slice(x);
-    st.u_prev.copy_from_slice(&st.u_seq[..m]);
-    *st.have_prev = true;
-    Ok((status, info.iterations, max_slack))
 }
 
 /// Converts a compile-time `f64` table to `f32` (for the `f32` instance of the constants).
