@@ -792,16 +792,6 @@ pub fn emit_with(
         || quote!(#name: ::mpc::__private::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>,),
     );
     let z_off_field = fixed.then(|| quote!(__mpc_fixed: #fixed_ty,));
-    let z_off_init = fixed.then(|| {
-        quote! {
-            __mpc_fixed: <#fixed_ty>::new(
-                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
-                #fixed_tab,
-                &[],
-                &[],
-            ),
-        }
-    });
     let z_off_default = fixed.then(|| {
         quote! {
             // z_off, s_off for the declared references (`controller::fixed`).
@@ -857,9 +847,6 @@ pub fn emit_with(
 
     // The controller.
     let tracking = s.layout[0].is_some();
-    let x_ref0 = s.x_ref0.iter().map(|v| lit_t(*v));
-    let u_ref0 = s.u_ref0.iter().map(|v| lit_t(*v));
-    let y_ref0 = s.y_ref0.iter().map(|v| lit_t(*v));
     let nd = if observer { m } else { 0 };
     let nd_l = usz(nd);
     let out_track0 = s.output_tracking0;
@@ -1002,6 +989,30 @@ pub fn emit_with(
     );
     let bounds_tok = if bounds { quote!(true) } else { quote!(false) };
 
+    let init_in_place = init_in_place_tokens(&InPlaceParts {
+        name,
+        ctrl: &ctrl,
+        fixed_bound: fixed_bound.clone(),
+        max_iter: max_iter.clone(),
+        z_off_write: fixed.then(|| {
+            quote! {
+                ::core::ptr::addr_of_mut!((*p).__mpc_fixed).write(<#fixed_ty>::new(
+                    &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                    #fixed_tab,
+                    &[],
+                    &[],
+                ));
+            }
+        }),
+        refs: [
+            s.x_ref0.iter().map(|v| lit_t(*v)).collect(),
+            s.u_ref0.iter().map(|v| lit_t(*v)).collect(),
+            s.y_ref0.iter().map(|v| lit_t(*v)).collect(),
+        ],
+        out_track0,
+        after: quote!(#init_screen #z_off_default),
+    });
+    let large_warning = large_warning(decl, s, &ctrl, fixed.then_some(fixed_rows.row.len()));
     quote! {
         #item_tok
 
@@ -1076,52 +1087,38 @@ pub fn emit_with(
             }
         }
 
-        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T>
         where
             #name: ::mpc::__private::controller::Tables<T>,
             #fixed_bound
         {
-            /// A controller with no history (cold start) and the declared references.
+            /// A controller with no history (cold start) and the declared references, built
+            /// in place and returned by value (one copy on the stack; see `SIZE_BYTES`).
             fn default() -> Self {
-                #[allow(unused_mut)]
-                let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
-                #max_iter
-                let mut __mpc_s = Self {
-                    __mpc_work: [T::zero(); ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
-                    __mpc_iwork: [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
-                    __mpc_p: [T::zero(); #np_l],
-                    __mpc_f: [T::zero(); #nz_l],
-                    __mpc_v: [T::zero(); #min_l],
-                    __mpc_q: [T::zero(); #meq_l],
-                    __mpc_z_unc: [T::zero(); #nz_l],
-                    __mpc_z: [T::zero(); #nz_l],
-                    __mpc_wz: [T::zero(); #min_l],
-                    __mpc_screen: [T::zero(); #screen_len],
-                    __mpc_u_seq: [T::zero(); #nun_l],
-                    #z_off_init
-                    __mpc_x_ref: [#(#x_ref0),*],
-                    __mpc_u_ref: [#(#u_ref0),*],
-                    __mpc_y_ref: [#(#y_ref0),*],
-                    __mpc_d_hat: [T::zero(); #nd_l],
-                    __mpc_x_prev: [T::zero(); #nx_l],
-                    __mpc_u_prev: [T::zero(); #nu_l],
-                    __mpc_have_prev: false,
-                    __mpc_output_tracking: #out_track0,
-                    __mpc_settings: settings,
-                };
-                #init_screen
-                #z_off_default
-                __mpc_s
+                <Self as ::mpc::__private::controller::place::InPlace>::new_by_value()
             }
         }
 
+        #init_in_place
+
+        #large_warning
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl<T: ::mpc::__private::Real> #ctrl<T>
         where
             #name: ::mpc::__private::controller::Tables<T>,
             #fixed_bound
         {
+            /// Size of the controller in bytes: what `new()` or `default()` put on the stack.
+            /// Above a thread's stack (2 MiB for `std::thread`) build it in place instead:
+            /// `InPlace::new_boxed()` or [`Self::init_in_place`].
+            pub const SIZE_BYTES: usize = ::core::mem::size_of::<Self>();
+
+            /// Initialises the controller in caller storage (a `static`, a `Box::new_uninit()`,
+            /// …) field by field, without building it anywhere else; returns it.
+            pub fn init_in_place(slot: &mut ::core::mem::MaybeUninit<Self>) -> &mut Self {
+                <Self as ::mpc::__private::controller::place::InPlace>::init_in_place(slot)
+            }
+
             fn __mpc_state(&mut self) -> ::mpc::__private::controller::MpcState<'_, T> {
                 ::mpc::__private::controller::MpcState {
                     work: &mut self.__mpc_work,
@@ -1189,9 +1186,9 @@ pub fn emit_with(
             /// Forgets the history: the warm-start active set, the previous input and state,
             /// and the disturbance estimate.
             pub fn reset(&mut self) {
-                self.__mpc_iwork = [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)];
+                self.__mpc_iwork.fill(0);
                 self.__mpc_have_prev = false;
-                self.__mpc_d_hat = [T::zero(); #nd_l];
+                self.__mpc_d_hat.fill(T::zero());
             }
 
             /// The QP solver settings (iteration limit, tolerances, warm start).
@@ -1843,4 +1840,147 @@ fn emit_parametric(
         }
     };
     Some(out)
+}
+
+/// What the emitted `InPlace::init_in_place` writes (see [`init_in_place_tokens`]).
+struct InPlaceParts<'a> {
+    name: &'a Ident,
+    ctrl: &'a Ident,
+    fixed_bound: Option<TokenStream>,
+    max_iter: Option<TokenStream>,
+    /// Writes `__mpc_fixed` through the slot pointer `p` (fixed path only).
+    z_off_write: Option<TokenStream>,
+    /// Initial x_r, u_r, y_r (as `T` expressions).
+    refs: [Vec<TokenStream>; 3],
+    out_track0: bool,
+    /// Run on `__mpc_s: &mut Self` once every field is written (screen, references).
+    after: TokenStream,
+}
+
+/// `unsafe impl InPlace` of the controller (`controller::place`): every field written once
+/// through its raw pointer into the caller's slot — arrays element by element — so no copy
+/// of the controller is built anywhere else (a controller at horizon 500 is 4 MB).
+fn init_in_place_tokens(ip: &InPlaceParts<'_>) -> TokenStream {
+    let (name, ctrl, fixed_bound, max_iter) = (ip.name, ip.ctrl, &ip.fixed_bound, &ip.max_iter);
+    let (z_off_write, after) = (&ip.z_off_write, &ip.after);
+    let [x_ref0, u_ref0, y_ref0] = &ip.refs;
+    let out_track0 = ip.out_track0;
+    let zeroed = [
+        "__mpc_p",
+        "__mpc_f",
+        "__mpc_v",
+        "__mpc_q",
+        "__mpc_z_unc",
+        "__mpc_z",
+        "__mpc_wz",
+        "__mpc_screen",
+        "__mpc_u_seq",
+        "__mpc_d_hat",
+        "__mpc_x_prev",
+        "__mpc_u_prev",
+        "__mpc_work",
+    ]
+    .map(|f| format_ident!("{}", f));
+    quote! {
+        #[allow(unsafe_code)]
+        // SAFETY: `init_in_place` writes every field of the slot (below), as `InPlace` requires.
+        unsafe impl<T: ::mpc::__private::Real> ::mpc::__private::controller::place::InPlace for #ctrl<T>
+        where
+            #name: ::mpc::__private::controller::Tables<T>,
+            #fixed_bound
+        {
+            #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+            fn init_in_place(slot: &mut ::core::mem::MaybeUninit<Self>) -> &mut Self {
+                #[allow(unused_mut)]
+                let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
+                #max_iter
+                let p = slot.as_mut_ptr();
+                // SAFETY: `p` is the slot's (valid, aligned) pointer; each field is written
+                // exactly once through `addr_of_mut!` (no reference to uninitialised memory
+                // is formed), and after the last write every field of `Self` is initialised.
+                let __mpc_s = unsafe {
+                    #(::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).#zeroed), T::zero());)*
+                    ::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_iwork), 0usize);
+                    #z_off_write
+                    ::core::ptr::addr_of_mut!((*p).__mpc_x_ref).write([#(#x_ref0),*]);
+                    ::core::ptr::addr_of_mut!((*p).__mpc_u_ref).write([#(#u_ref0),*]);
+                    ::core::ptr::addr_of_mut!((*p).__mpc_y_ref).write([#(#y_ref0),*]);
+                    ::core::ptr::addr_of_mut!((*p).__mpc_have_prev).write(false);
+                    ::core::ptr::addr_of_mut!((*p).__mpc_output_tracking).write(#out_track0);
+                    ::core::ptr::addr_of_mut!((*p).__mpc_settings).write(settings);
+                    slot.assume_init_mut()
+                };
+                #after
+                __mpc_s
+            }
+        }
+    }
+}
+
+/// Bytes of the `f64` controller `emit_with` declares (its fields; `SIZE_BYTES` is exact).
+fn controller_bytes(s: &MpcSynth, fixed_rows: Option<usize>) -> usize {
+    use mpc_runtime::qp::{QpDims, dense};
+    let dims = QpDims {
+        n: s.nz,
+        m_eq: s.m_eq,
+        m_in: s.m_in,
+        bounds: s.bounds,
+    };
+    let (n, m, nh) = (s.n, s.m, s.horizon);
+    let screen = match fixed_rows {
+        Some(_) => 0,
+        None => mpc_runtime::qp::screen::work_len(s.m_in, s.np),
+    };
+    let fixed = fixed_rows.map_or(0, |mi| s.nz + 2 * mi + 2 * n + 3);
+    let nd = if s.offset_free { m } else { 0 };
+    let words = dense::work_len(dims)
+        + dense::iwork_len(dims)
+        + s.np
+        + 3 * s.nz
+        + 2 * s.m_in
+        + s.m_eq
+        + screen
+        + nh * m
+        + fixed
+        + 2 * n
+        + 2 * m
+        + s.ny
+        + nd
+        + 8;
+    8 * words
+}
+
+/// The compile-time warning for a controller above `place::LARGE_BYTES` (proc-macro warnings
+/// are not stable: the use of a `#[deprecated]` constant, spanned on the user's `horizon`).
+/// Silenced by `allow_large = true`.
+fn large_warning(
+    decl: &MpcDecl,
+    s: &MpcSynth,
+    ctrl: &Ident,
+    fixed_rows: Option<usize>,
+) -> Option<TokenStream> {
+    use syn::spanned::Spanned as _;
+    let bytes = controller_bytes(s, fixed_rows);
+    if decl.allow_large || bytes <= mpc_runtime::controller::place::LARGE_BYTES {
+        return None;
+    }
+    let note = format!(
+        "`{ctrl}` takes about {:.1} MB in f64 (`{ctrl}::<f64>::SIZE_BYTES`), more than \
+         1 MiB (`mpc::controller::place::LARGE_BYTES`): `{ctrl}::new()` builds it on the \
+         stack, which overflows a thread's stack (2 MiB for `std::thread`). Build it in place \
+         with `{ctrl}::<f64>::new_boxed()` (trait `mpc::controller::place::InPlace`) or \
+         `{ctrl}::init_in_place` into a `static` or caller storage; `allow_large = true` \
+         silences this warning",
+        bytes as f64 / 1e6
+    );
+    let span = decl.horizon.expr.span();
+    let id = Ident::new("large_controller", Span::mixed_site().located_at(span));
+    Some(quote_spanned! {span=>
+        const _: () = {
+            #[deprecated(note = #note)]
+            #[allow(non_upper_case_globals)]
+            const #id: () = ();
+            #id
+        };
+    })
 }

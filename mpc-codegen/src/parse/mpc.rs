@@ -110,6 +110,8 @@ pub struct MpcDecl {
     pub max_condition: f64,
     /// Emit the `#[cfg(test)]` self-check module.
     pub self_check: bool,
+    /// No warning for a controller too large for a thread's stack (`allow_large = true`).
+    pub allow_large: bool,
 }
 
 /// Every argument `#[linear_mpc]` accepts.
@@ -144,6 +146,7 @@ pub const KEYS: &[Symbol] = &[
     symbol::MAX_ITERATIONS,
     symbol::MAX_CONDITION,
     symbol::SELF_CHECK,
+    symbol::ALLOW_LARGE,
 ];
 
 fn spanned<T>(
@@ -403,6 +406,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     let offset_free = flag(cx, args, symbol::OFFSET_FREE, "`offset_free`");
     let prestabilize = flag(cx, args, symbol::PRESTABILIZE, "`prestabilize`");
     let self_check = flag(cx, args, symbol::SELF_CHECK, "`self_check`").is_some();
+    let allow_large = flag(cx, args, symbol::ALLOW_LARGE, "`allow_large`").is_some();
     let decl = MpcDecl {
         span,
         model: model?,
@@ -430,6 +434,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         max_iterations,
         max_condition,
         self_check,
+        allow_large,
     };
     Some(decl)
 }
