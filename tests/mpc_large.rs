@@ -83,3 +83,55 @@ fn default_is_the_in_place_controller() {
     }
     assert_eq!(a.u_seq(), b.u_seq());
 }
+
+/// Horizon 40: H and B̄ are emitted packed (symmetric, block Toeplitz) and expanded by a
+/// `const fn` when read; they equal the condensed matrices (2.132), (2.135) recomputed here.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]],
+    q = diag(1.0, 1.0), r = [[0.1]], p = diag(1.0, 1.0), horizon = 40,
+    u_min = [-1.0], u_max = [1.0],
+)]
+pub struct Mid;
+
+#[test]
+fn packed_tables_expand_to_the_condensed_matrices() {
+    const N: usize = 40;
+    let (a, b) = (&Mid::A, &Mid::B);
+    // Blocks A^k B of B̄ (X = x(1..N)).
+    let mut blocks = vec![[b[0], b[1]]];
+    for k in 1..N {
+        let p = blocks[k - 1];
+        blocks.push([a[0] * p[0] + a[1] * p[1], a[2] * p[0] + a[3] * p[1]]);
+    }
+    let bb = &Mid::B_BAR;
+    for i in 0..N {
+        for j in 0..N {
+            for r in 0..2 {
+                let want = if i >= j { blocks[i - j][r] } else { 0.0 };
+                let got = bb[(i * 2 + r) * N + j];
+                assert!(
+                    (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                    "B̄ ({i},{j},{r})"
+                );
+            }
+        }
+    }
+    // H = c (B̄ᵀB̄ + 0.1 I) (Q̄ = I, P = Q): symmetric, and proportional entry by entry.
+    let h = &Mid::H;
+    let btb = |i: usize, j: usize| {
+        (0..2 * N)
+            .map(|r| bb[r * N + i] * bb[r * N + j])
+            .sum::<f64>()
+    };
+    let c = h[0] / (btb(0, 0) + 0.1);
+    for i in 0..N {
+        for j in 0..N {
+            assert_eq!(h[i * N + j], h[j * N + i]);
+            let want = c * (btb(i, j) + if i == j { 0.1 } else { 0.0 });
+            assert!(
+                (h[i * N + j] - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                "H ({i},{j})"
+            );
+        }
+    }
+}

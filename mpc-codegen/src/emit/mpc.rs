@@ -376,18 +376,20 @@ pub fn emit_with(
     let bounds = s.bounds;
     let seed = s.indexing == Some(Indexing::Seed);
 
-    // Public tables.
-    let table = |v: &[f64]| {
+    // Public tables (each distinct table emitted once: `TableSet`).
+    let tables = std::cell::RefCell::new(TableSet::new(name, n, m, nh));
+    let table = |id: &Ident, v: &[f64]| {
         let len = usz(v.len());
-        let a = arr(v);
+        let a = tables.borrow_mut().init(id, v);
         (len, a)
     };
     let mut consts = Vec::new();
     let mut push = |id: &str, doc: String, v: &[f64]| {
-        let (len, a) = table(v);
         let id = format_ident!("{}", id);
+        let (len, a) = table(&id, v);
         consts.push(quote! {
             #[doc = #doc]
+            #[allow(long_running_const_eval)]
             pub const #id: [f64; #len] = #a;
         });
     };
@@ -544,8 +546,8 @@ pub fn emit_with(
         ("U_MIN_DEV", &s.u_min),
         ("U_MAX_DEV", &s.u_max),
     ] {
-        let (len, a) = table(v);
         let ident = format_ident!("__MPC_{}", id);
+        let (len, a) = table(&ident, v);
         hidden.push(quote! {
             #[doc(hidden)]
             pub const #ident: [f64; #len] = #a;
@@ -1983,4 +1985,106 @@ fn large_warning(
             #id
         };
     })
+}
+
+/// The tables of one controller as emitted: each distinct table once (a later identical one,
+/// e.g. K and K_P without references, refers to the first), and the two large public tables
+/// that the step never reads — H, symmetric, and B̄, block lower-triangular Toeplitz (2.132)
+/// — from their independent entries, expanded by a `const fn` only if the user's code reads
+/// them (associated consts are evaluated lazily). At horizon 1000 that is 1.5 of H's and B̄'s
+/// 3 million literals fewer for rustc to parse and lower.
+struct TableSet<'a> {
+    name: &'a Ident,
+    n: usize,
+    m: usize,
+    horizon: usize,
+    seen: std::collections::HashMap<Vec<u64>, Ident>,
+}
+
+/// Tables smaller than this are always plain literals.
+const PACK_MIN: usize = 1024;
+
+impl<'a> TableSet<'a> {
+    fn new(name: &'a Ident, n: usize, m: usize, horizon: usize) -> Self {
+        TableSet {
+            name,
+            n,
+            m,
+            horizon,
+            seen: Default::default(),
+        }
+    }
+
+    /// The initialiser of the table const `id` with entries `v`.
+    fn init(&mut self, id: &Ident, v: &[f64]) -> TokenStream {
+        let name = self.name;
+        let key: Vec<u64> = v.iter().map(|x| x.to_bits()).collect();
+        if let Some(first) = self.seen.get(&key) {
+            return quote!(#name::#first);
+        }
+        self.seen.insert(key, id.clone());
+        let packed = if v.len() < PACK_MIN {
+            None
+        } else if id == "H" {
+            symmetric_upper(v)
+        } else if id == "B_BAR" {
+            self.toeplitz_column(v)
+        } else {
+            None
+        };
+        match packed {
+            Some((f, data, dims)) => {
+                let data = arr(&data);
+                let dims = dims.iter().map(|d| usz(*d));
+                quote!(::mpc::__private::controller::tables::#f(&#data, #(#dims),*))
+            }
+            None => arr(v),
+        }
+    }
+
+    /// B̄ (N·n × N·m) from its first block column when block (i, j) = block (i − j, 0) for
+    /// i ≥ j and 0 above (checked exactly).
+    fn toeplitz_column(&self, v: &[f64]) -> Option<(Ident, Vec<f64>, Vec<usize>)> {
+        let (n, m, nh) = (self.n, self.m, self.horizon);
+        let cols = nh * m;
+        if v.len() != nh * n * cols {
+            return None;
+        }
+        let at = |r: usize, c: usize| v[r * cols + c];
+        for i in 0..nh {
+            for j in 0..nh {
+                for r in 0..n {
+                    for c in 0..m {
+                        let want = if i >= j { at((i - j) * n + r, c) } else { 0.0 };
+                        if at(i * n + r, j * m + c).to_bits() != want.to_bits() {
+                            return None;
+                        }
+                    }
+                }
+            }
+        }
+        let col: Vec<f64> = (0..nh * n)
+            .flat_map(|r| (0..m).map(move |c| (r, c)))
+            .map(|(r, c)| at(r, c))
+            .collect();
+        Some((format_ident!("block_toeplitz"), col, vec![n, m, nh]))
+    }
+}
+
+/// A square, exactly symmetric table from its upper triangle (row by row).
+fn symmetric_upper(v: &[f64]) -> Option<(Ident, Vec<f64>, Vec<usize>)> {
+    let k = (v.len() as f64).sqrt().round() as usize;
+    if k * k != v.len() {
+        return None;
+    }
+    let mut up = Vec::with_capacity(k * (k + 1) / 2);
+    for i in 0..k {
+        for j in i..k {
+            if v[i * k + j].to_bits() != v[j * k + i].to_bits() {
+                return None;
+            }
+            up.push(v[i * k + j]);
+        }
+    }
+    Some((format_ident!("symmetric"), up, vec![k]))
 }

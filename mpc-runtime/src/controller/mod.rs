@@ -21,6 +21,7 @@
 
 pub mod fixed;
 pub mod place;
+pub mod tables;
 
 use crate::Real;
 use crate::linalg::dot;
