@@ -840,10 +840,11 @@ pub fn synthesize(
             ceq.view_mut((0, ox_r), (n, n))
                 .copy_from(&(-DMatrix::<f64>::identity(n, n)));
         }
-        let gu = &ceq * sum.view(((nh - 1) * na, 0), (na, nm));
-        let qx = -(&ceq * sxm.view(((nh - 1) * na, 0), (na, na)));
-        let gz = &gu * &tz;
-        let qxz = qx - &gu * &tp;
+        // The prediction (sxm, sum) is of the model the QP decides on: with prestabilisation
+        // the closed loop Ã − B̃K̃ driven by v, so x(N) − x_r = ceq (Sx x̃0 + Su v) is already
+        // in the decision variable (not in U = T_z v + T_p x̃0).
+        let gz = &ceq * sum.view(((nh - 1) * na, 0), (na, nm));
+        let qxz = -(&ceq * sxm.view(((nh - 1) * na, 0), (na, na)));
         for i in 0..n {
             let mut row: Vec<f64> = gz.row(i).iter().cloned().collect();
             row.extend(std::iter::repeat_n(0.0, nz - nm));
