@@ -72,6 +72,62 @@ pub fn linearize(model: &mut Model, x_op: &[f64], u_op: &[f64]) -> Linearization
     }
 }
 
+/// The drift at the operating point, f(x*) + g(x*)u*: the state derivative the linearisation
+/// ẋ ≈ A_c (x − x*) + B_c (u − u*) leaves out. It must vanish (x* an equilibrium held by u*) for
+/// an MPC on the linearised model to hold x*.
+pub struct Drift {
+    /// f(x*), n entries (expressions of the parameters).
+    pub f: Vec<ExprId>,
+    /// g(x*), n × m.
+    pub g: Vec<Vec<ExprId>>,
+    /// f(x*) + g(x*)u*.
+    pub residual: Vec<ExprId>,
+}
+
+/// f(x*), g(x*) and the drift f(x*) + g(x*)u* (states substituted, simplified).
+pub fn drift(model: &mut Model, x_op: &[f64], u_op: &[f64]) -> Drift {
+    let n = model.states.len();
+    let m = model.inputs.len();
+    let gr = &mut model.graph;
+    let f: Vec<ExprId> = (0..n)
+        .map(|i| at_point(gr, model.f[i], &model.states, x_op))
+        .collect();
+    let g: Vec<Vec<ExprId>> = (0..n)
+        .map(|i| {
+            (0..m)
+                .map(|j| at_point(gr, model.g[j][i], &model.states, x_op))
+                .collect()
+        })
+        .collect();
+    let residual = (0..n)
+        .map(|i| {
+            let mut acc = f[i];
+            for (j, uj) in u_op.iter().enumerate().take(m) {
+                let t = gr.scale(g[i][j], *uj);
+                acc = gr.add(acc, t);
+            }
+            gr.simplify(acc)
+        })
+        .collect();
+    Drift { f, g, residual }
+}
+
+/// The least-squares input holding x*: u minimising ‖f(x*) + g(x*)u‖ (minimum norm when g(x*) is
+/// rank deficient), and the drift f(x*) + g(x*)u left with it. `g` is n × m.
+pub fn holding_input(f: &[f64], g: &Matrix) -> (Vec<f64>, Vec<f64>) {
+    let gm = nalgebra::DMatrix::from_row_slice(g.rows, g.cols, &g.data);
+    let rhs = -nalgebra::DVector::from_column_slice(f);
+    let scale = gm.amax().max(1e-300);
+    let u = gm
+        .clone()
+        .svd(true, true)
+        .solve(&rhs, 1e-12 * scale)
+        .map(|u| u.iter().copied().collect::<Vec<f64>>())
+        .unwrap_or_else(|_| vec![0.0; g.cols]);
+    let left = (&gm * nalgebra::DVector::from_column_slice(&u)) - rhs;
+    (u, left.iter().copied().collect())
+}
+
 impl Linearization {
     /// A_c and B_c as numbers, when no entry depends on a parameter without a value in `params`.
     pub fn numeric(&self, gr: &Graph, params: &[(String, f64)]) -> Option<(Matrix, Matrix)> {
@@ -181,6 +237,41 @@ mod tests {
             t.contains("g / l") && t.contains("0.955336489125606"),
             "{t}"
         );
+    }
+
+    #[test]
+    fn drift_of_the_pendulum_off_its_equilibrium() {
+        // ẋ2 = −9.81 sin x1 + u: at x* = (1, 0) with u* = 0 the drift is (0, −9.81 sin 1).
+        let mut m = model_of(
+            quote!(
+                state = [x1, x2],
+                input = [u],
+                f = [x2, -9.81 * x1.sin()],
+                g = [0.0, 1.0],
+                output = [x1]
+            ),
+            quote!(
+                struct S;
+            ),
+        );
+        let d = drift(&mut m, &[1.0, 0.0], &[0.0]);
+        let r = m.graph.eval_many(&d.residual, &|_| None).unwrap();
+        assert_eq!(r[0], 0.0);
+        assert!((r[1] + 9.81 * 1f64.sin()).abs() < 1e-14, "{r:?}");
+        let g = Matrix {
+            rows: 2,
+            cols: 1,
+            data: vec![0.0, 1.0],
+        };
+        let (u, left) = holding_input(&[0.0, -9.81 * 1f64.sin()], &g);
+        assert!((u[0] - 9.81 * 1f64.sin()).abs() < 1e-13 && left[1].abs() < 1e-13);
+        // No input moves x1: the drift (1, 0) stays.
+        let (u, left) = holding_input(&[1.0, 0.0], &g);
+        assert_eq!((u[0], left[0]), (0.0, 1.0));
+        let d = drift(&mut m, &[1.0, 0.0], &[9.81 * 1f64.sin()]);
+        let r = m.graph.eval_many(&d.residual, &|_| None).unwrap();
+        assert!(r[1].abs() < 1e-14, "{r:?}");
+        assert_eq!(m.graph.eval_many(&d.g[1], &|_| None).unwrap(), vec![1.0]);
     }
 
     #[test]

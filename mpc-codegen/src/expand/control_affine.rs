@@ -2,6 +2,7 @@
 
 use crate::emit::fallback;
 use crate::emit::model::ModelEmit;
+use crate::expand::linear_mpc::{LINEAR_MPC, is_attr, without_attr};
 use crate::parse::ctxt::Ctxt;
 use crate::parse::model::{self, ModelDecl};
 use crate::{analyse, synth};
@@ -30,7 +31,17 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
     };
     match expand_model(attr.clone(), &parsed) {
         Ok(ts) => ts,
-        Err(err) => fallback::control_affine(&parsed, &model::shape(&attr), err),
+        Err(err) => {
+            // A stacked `#[linear_mpc]` left on the item would expand on its own and report a
+            // missing model after the error that matters: it is taken off, and its controller
+            // type stubbed.
+            let item = without_attr(&parsed, LINEAR_MPC);
+            let mut out = fallback::control_affine(&item, &model::shape(&attr), err);
+            if item.attrs.len() != parsed.attrs.len() {
+                out.extend(crate::emit::mpc::stub(&item));
+            }
+            out
+        }
     }
 }
 
@@ -61,6 +72,17 @@ pub fn expand_model(attr: TokenStream, item: &ItemStruct) -> syn::Result<TokenSt
             "this `control_affine` declaration could not be read",
         )
     })?;
+    // parse/model.rs takes the first `#[linear_mpc]` off the item; another one is an error here.
+    if let Some(a) = decl.item.attrs.iter().find(|a| is_attr(a, LINEAR_MPC)) {
+        return Err(syn::Error::new_spanned(
+            a.path(),
+            format!(
+                "a second `#[linear_mpc]` under `#[control_affine]`: only one MPC is compiled from the model of `{}` \
+                 (it would emit `{}Mpc` twice); keep one `#[mpc::linear_mpc(…)]` directly below `#[control_affine]`",
+                decl.item.ident, decl.item.ident
+            ),
+        ));
+    }
     let mut analysis = analyse::lie::analyse(&decl)?;
     let outer = synth::feedback::outer_gains(&decl, &analysis)?;
     let mut out = ModelEmit {
@@ -104,6 +126,7 @@ pub(crate) fn stacked_source(
         .as_ref()
         .map(|u| u.value.clone())
         .unwrap_or_else(|| vec![0.0; decl.nu()]);
+    check_equilibrium(decl, analysis, attr, &x_op, &u_op)?;
     let lin = analyse::linearize::linearize(&mut analysis.model, &x_op, &u_op);
     let args = match &attr.meta {
         syn::Meta::List(l) => l.tokens.clone(),
@@ -138,6 +161,143 @@ pub(crate) fn stacked_source(
         }
     };
     Ok((args, source))
+}
+
+/// A few significant digits, for values quoted in a message.
+fn short(v: &[f64]) -> String {
+    let items: Vec<String> = v
+        .iter()
+        .map(|x| {
+            let t = format!("{:.6}", x);
+            let t = t.trim_end_matches('0').trim_end_matches('.');
+            if t == "-0" {
+                "0".to_string()
+            } else {
+                t.to_string()
+            }
+        })
+        .collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// The values to paste into the declaration (shortest round-trip form).
+fn exact(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// Whether the drift is rounding-sized against the terms it sums, at three sets of parameter
+/// values (when it depends on them).
+fn drift_negligible(
+    gr: &crate::expr::Graph,
+    d: &analyse::linearize::Drift,
+    u_op: &[f64],
+    params: &[syn::Ident],
+) -> bool {
+    let names: Vec<String> = params.iter().map(|p| p.to_string()).collect();
+    [0.7, 1.3, 2.9].iter().all(|base| {
+        let env = |name: &str| {
+            let i = names.iter().position(|p| p == name)?;
+            Some(base * (1.0 + 0.37 * i as f64))
+        };
+        let ev = |es: &[crate::expr::ExprId]| gr.eval_many(es, &env).ok();
+        let g: Vec<crate::expr::ExprId> = d.g.iter().flatten().copied().collect();
+        let (Some(f), Some(r), Some(g)) = (ev(&d.f), ev(&d.residual), ev(&g)) else {
+            return false;
+        };
+        let gu = g
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (v * u_op.get(k % u_op.len().max(1)).copied().unwrap_or(0.0)).abs())
+            .fold(0.0, f64::max);
+        let size = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        r.iter().all(|x| x.is_finite()) && size(&r) <= 1e-9 * size(&f).max(gu).max(1.0)
+    })
+}
+
+/// A stacked MPC is compiled from the linearisation at (x*, u*), which drops the drift
+/// f(x*) + g(x*)u*: refused unless it vanishes, with the input that holds x* (least squares on
+/// g(x*)u* = −f(x*)) when there is one. Spanned on `operating_input`, else `operating_point`.
+fn check_equilibrium(
+    decl: &ModelDecl,
+    analysis: &mut analyse::lie::Analysis,
+    attr: &syn::Attribute,
+    x_op: &[f64],
+    u_op: &[f64],
+) -> syn::Result<()> {
+    let d = analyse::linearize::drift(&mut analysis.model, x_op, u_op);
+    let gr = &mut analysis.model.graph;
+    let given = if decl.operating_input.is_some() {
+        "`operating_input`"
+    } else {
+        "`operating_input` not given, so 0"
+    };
+    let span: &dyn ToTokens = match (&decl.operating_input, &decl.operating_point) {
+        (Some(u), _) => &u.expr,
+        (None, Some(x)) => &x.expr,
+        (None, None) => attr,
+    };
+    let head = format!(
+        "the operating point x* = {} is not an equilibrium with u* = {} ({given}): f(x*) + g(x*)u* = ",
+        short(x_op),
+        short(u_op)
+    );
+    let tail = "the linearised model ẋ ≈ A_c(x − x*) + B_c(u − u*) the MPC is compiled from leaves this drift out, so \
+                the controller would hold another state";
+    let g_rows: Vec<crate::expr::ExprId> = d.g.iter().flatten().copied().collect();
+    let num =
+        |gr: &crate::expr::Graph, es: &[crate::expr::ExprId]| gr.eval_many(es, &|_| None).ok();
+    let (Some(f), Some(r), Some(g_num)) = (num(gr, &d.f), num(gr, &d.residual), num(gr, &g_rows))
+    else {
+        // The drift depends on the parameters: it must vanish for every value of them
+        // (identically, or to rounding at a few parameter values: sin(π) is 1.2e-16).
+        if d.residual.iter().all(|e| gr.is_zero(*e)) || drift_negligible(gr, &d, u_op, &decl.params)
+        {
+            return Ok(());
+        }
+        let r: Vec<String> = d.residual.iter().map(|e| gr.to_math(*e)).collect();
+        return Err(syn::Error::new_spanned(
+            span,
+            format!(
+                "{head}[{}], not zero for every value of the parameters; {tail}; choose an operating point that is \
+                 an equilibrium for all of them",
+                r.join(", ")
+            ),
+        ));
+    };
+    let gu: f64 = (0..x_op.len())
+        .flat_map(|i| (0..u_op.len()).map(move |j| (i, j)))
+        .map(|(i, j)| (g_num[i * u_op.len() + j] * u_op[j]).abs())
+        .fold(0.0, f64::max);
+    let size = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let tol = 1e-9 * size(&f).max(gu).max(1.0);
+    if size(&r) <= tol {
+        return Ok(());
+    }
+    let g = crate::parse::attr::Matrix {
+        rows: x_op.len(),
+        cols: u_op.len(),
+        data: g_num,
+    };
+    let (u_hold, left) = analyse::linearize::holding_input(&f, &g);
+    let fix = if size(&left) <= tol {
+        format!(
+            "the input that holds x* is u* = {}: write `operating_input = {}`",
+            short(&u_hold),
+            exact(&u_hold)
+        )
+    } else {
+        format!(
+            "no constant input holds x* (the least-squares u* = {} still leaves f + g u* = {}); choose an \
+             operating point that is an equilibrium, f(x*) + g(x*)u* = 0",
+            short(&u_hold),
+            short(&left)
+        )
+    };
+    Err(syn::Error::new_spanned(
+        span,
+        format!("{head}{}; {tail}; {fix}", short(&r)),
+    ))
 }
 
 #[cfg(test)]

@@ -27,9 +27,59 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
         Err(err) => {
             let err = err.to_compile_error();
             let stub = emit::stub(&item);
+            // A second `#[linear_mpc]` left on the item would expand again (a cascade of
+            // duplicate definitions after the error that says so).
+            let item = without_attr(&item, LINEAR_MPC);
             quote!(#item #err #stub)
         }
     }
+}
+
+/// The name `#[linear_mpc]` is recognised by (the last path segment: `linear_mpc`,
+/// `mpc::linear_mpc`).
+pub(crate) const LINEAR_MPC: &str = "linear_mpc";
+/// The name `#[control_affine]` is recognised by.
+pub(crate) const CONTROL_AFFINE: &str = "control_affine";
+
+/// Whether `a` is the attribute `name` (by its last path segment).
+pub(crate) fn is_attr(a: &syn::Attribute, name: &str) -> bool {
+    a.path().segments.last().is_some_and(|s| s.ident == name)
+}
+
+/// The item without its attributes named `name`.
+pub(crate) fn without_attr(item: &syn::ItemStruct, name: &str) -> syn::ItemStruct {
+    let mut item = item.clone();
+    item.attrs.retain(|a| !is_attr(a, name));
+    item
+}
+
+/// Attributes stacked in an order that cannot work, found on the item `#[linear_mpc]` is
+/// expanded on (the attributes below it): `#[control_affine]` below (it would expand second,
+/// after this one found no model) or a second `#[linear_mpc]` (both would emit `PlantMpc`).
+fn check_stacking(cx: &Ctxt, item: &syn::ItemStruct) -> bool {
+    let name = &item.ident;
+    let mut ok = true;
+    for a in &item.attrs {
+        if is_attr(a, CONTROL_AFFINE) {
+            cx.error_spanned_by(
+                a.path(),
+                "`#[linear_mpc]` is written above `#[control_affine]`: attributes expand from the top, so \
+                 `linear_mpc` runs first and finds no model; write `#[mpc::linear_mpc(…)]` directly below \
+                 `#[mpc::control_affine(…)]`, which linearises its model and hands it on"
+            );
+            ok = false;
+        } else if is_attr(a, LINEAR_MPC) {
+            cx.error_spanned_by(
+                a.path(),
+                format!(
+                    "a second `#[linear_mpc]` on `{name}`: both would emit `{name}Mpc`; one struct has one MPC \
+                     controller, so declare the other one on a struct of its own"
+                ),
+            );
+            ok = false;
+        }
+    }
+    ok
 }
 
 /// The `Result`-returning core of [`linear_mpc`] (what `mpc-codegen expand` prints): the item
@@ -52,6 +102,10 @@ pub fn declaration(cx: &Ctxt, attr: TokenStream, item: &syn::ItemStruct) -> Opti
     // The attribute's own span is not available to an attribute macro; the struct name is the
     // closest user token for errors about missing arguments.
     let span = item.ident.span();
+    if !check_stacking(cx, item) {
+        // The order is the error: the arguments are not read (one message, not a cascade).
+        return None;
+    }
     match Args::parse(attr) {
         // Numeric checks run even after argument errors, so all are reported in one build.
         Ok(args) => parse::parse(&args, cx, span, false),

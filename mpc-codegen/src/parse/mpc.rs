@@ -260,6 +260,15 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
             }),
             _ => None,
         }
+    } else if let Some(ts) = has(symbol::SAMPLE_TIME) {
+        cx.error_spanned_by(
+            &ts.key,
+            "`sample_time` without a model: a model from `#[control_affine]` reaches only an attribute named \
+             `linear_mpc` written directly below `#[control_affine]` (`#[mpc::linear_mpc(…)]` or `#[linear_mpc(…)]`; \
+             a renamed import such as `use mpc::linear_mpc as lmpc` is not recognised); otherwise give the \
+             continuous model `a_c = [[…]], b_c = [[…]]` with it",
+        );
+        None
     } else {
         cx.error_at(
             span,
