@@ -141,7 +141,11 @@ fn discretize(
                     },
                 )),
                 Err(e) => {
-                    cx.error_at(decl.span, format!("zero-order hold failed: {e}"));
+                    let msg = smpc::zoh_diagnosis(a_c, b_c, *ts, e);
+                    match smpc::ts_expr(decl) {
+                        Some(t) => cx.error_spanned_by(t, msg),
+                        None => cx.error_at(decl.span, msg),
+                    }
                     None
                 }
             }

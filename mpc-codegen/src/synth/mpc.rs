@@ -21,7 +21,7 @@
 
 use crate::parse::attr::Matrix;
 use crate::parse::ctxt::Ctxt;
-use crate::parse::mpc::{MpcDecl, Spanned, Terminal};
+use crate::parse::mpc::{DeclModel, MpcDecl, Spanned, Terminal};
 use mpc_runtime::condense::{self, Indexing};
 use mpc_runtime::qp::NO_BOUND;
 use mpc_runtime::riccati;
@@ -447,6 +447,162 @@ pub fn check_declaration(
     Some((q, r, c, ny))
 }
 
+/// The declared sample time's tokens (continuous or stacked model), if written.
+pub fn ts_expr(decl: &MpcDecl) -> Option<&syn::Expr> {
+    match &decl.model {
+        DeclModel::Continuous { ts, .. } => Some(&ts.expr),
+        DeclModel::External { ts: Some(ts) } => Some(&ts.expr),
+        _ => None,
+    }
+}
+
+/// Where a badly scaled discrete model is blamed: the sample time that made it, else A.
+fn scale_span<'a>(decl: &'a MpcDecl, spans: &ModelSpans<'a>) -> Option<&'a dyn ToTokens> {
+    match ts_expr(decl) {
+        Some(e) => Some(e),
+        None => spans.a,
+    }
+}
+
+fn max_abs(m: &DMatrix<f64>) -> f64 {
+    m.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+}
+
+/// Why the Riccati equation (A, B, Q, R) failed when the model is too badly scaled for `f64`:
+/// entries so large that AᵀPA, P ~ ρ(A)²·R overflow, or a model that barely moves in one sample
+/// (A = I to working precision, BᵀPB and BR⁻¹Bᵀ below resolution). `None` when the scaling is
+/// ordinary (then the pair itself is not stabilisable or (A, Q) not detectable).
+pub fn scale_diagnosis(decl: &MpcDecl, a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<String> {
+    let n = a.nrows();
+    let (amax, bmax) = (max_abs(a), max_abs(b));
+    let dmax = max_abs(&(a - DMatrix::<f64>::identity(n, n)));
+    let rho = a
+        .clone()
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max);
+    let ts = match &decl.model {
+        DeclModel::Continuous { ts, .. } => Some(ts.value),
+        DeclModel::External { ts: Some(ts) } => Some(ts.value),
+        _ => None,
+    };
+    if amax > 1e15 || bmax > 1e15 || rho > 1e15 {
+        let hint = match ts {
+            Some(t) => format!(
+                "`sample_time = {t:?}` is too long for this model: use a shorter one (or rescale the model)"
+            ),
+            None => {
+                "rescale the model (state and input units) so its entries are moderate".to_string()
+            }
+        };
+        return Some(format!(
+            "the discrete model is too badly scaled for the Riccati equation: A has entries up to {amax:.1e} \
+             (spectral radius {rho:.1e}) and B up to {bmax:.1e}, so its products (AᵀPA, with P growing like \
+             ρ(A)²·R) overflow or lose every digit in f64; {hint}"
+        ));
+    }
+    if bmax < 1e-100 || (dmax < 1e-12 && bmax < 1e-12) {
+        let hint = match ts {
+            Some(t) => format!(
+                "`sample_time = {t:?}` is too short for this model: use one comparable to its time constants"
+            ),
+            None => "rescale the model (state and input units)".to_string(),
+        };
+        return Some(format!(
+            "the discrete model barely moves in one sample: A differs from I by at most {dmax:.1e} and B has \
+             entries of at most {bmax:.1e}, so BR⁻¹Bᵀ and BᵀPB fall below what f64 resolves and (A, B) is \
+             numerically not stabilisable; {hint}"
+        ));
+    }
+    None
+}
+
+/// Why the zero-order hold of (A_c, B_c) over `ts` failed, for a message: e^(A_c·ts) overflows
+/// when an eigenvalue's real part α has α·ts > ln(f64::MAX) ≈ 709.8.
+pub fn zoh_diagnosis(a_c: &Matrix, b_c: &Matrix, ts: f64, e: mpc_runtime::zoh::ZohError) -> String {
+    let finite = a_c.data.iter().chain(&b_c.data).all(|v| v.is_finite());
+    if e != mpc_runtime::zoh::ZohError::NonFinite || !finite {
+        return format!("zero-order hold failed: {e}");
+    }
+    let alpha = dm(a_c)
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let ln_max = f64::MAX.ln();
+    if alpha * ts > ln_max {
+        format!(
+            "the zero-order hold overflows: A_c has an eigenvalue with real part {alpha:?}, so over one sample \
+             (`sample_time = {ts:?}`) the state grows by e^{:?}, beyond the largest f64 (≈ e^709.8); use a \
+             sample time below {:.3e} s (a few times shorter for a usable prediction)",
+            alpha * ts,
+            ln_max / alpha
+        )
+    } else {
+        let norm = (0..a_c.cols)
+            .map(|j| (0..a_c.rows).map(|i| a_c.at(i, j).abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        format!(
+            "the zero-order hold overflowed computing e^(A_c·ts): ‖A_c‖₁·ts = {:.3e} with `sample_time = {ts:?}` \
+             (the exponential and the input integral exceed the largest f64); use a shorter sample time or \
+             rescale the model",
+            norm * ts
+        )
+    }
+}
+
+/// The terminal equality x(N) = x_r (2.117) keeps the QP feasible from one step to the next only if
+/// x_r can be held: some constant u with x_r = A x_r + B u. A declared `x_ref` that is not such an
+/// equilibrium is refused (output references give equilibrium targets and are not checked here).
+fn check_terminal_reference(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+) -> Option<()> {
+    let Some(xr) = &decl.x_ref else {
+        return Some(());
+    };
+    if decl.terminal != Terminal::Equality
+        || decl.y_ref.is_some()
+        || decl.offset_free.is_some()
+        || xr.value.len() != a.nrows()
+    {
+        return Some(());
+    }
+    let n = a.nrows();
+    let x = nalgebra::DVector::from_column_slice(&xr.value);
+    let need = (DMatrix::<f64>::identity(n, n) - a) * &x;
+    let scale = max_abs(b).max(1e-300);
+    let u = b
+        .clone()
+        .svd(true, true)
+        .solve(&need, 1e-12 * scale)
+        .unwrap_or_else(|_| nalgebra::DVector::zeros(b.ncols()));
+    let left = &need - b * &u;
+    let size = max_abs(a).max(1.0) * x.amax().max(1.0);
+    if left.amax() <= 1e-9 * size {
+        return Some(());
+    }
+    let list = |v: &nalgebra::DVector<f64>| {
+        let items: Vec<String> = v.iter().map(|x| format!("{x:.4}")).collect();
+        format!("[{}]", items.join(", "))
+    };
+    cx.error_spanned_by(
+        &xr.expr,
+        format!(
+            "`terminal = equality` needs x_r to be an equilibrium of x(k+1) = Ax(k) + Bu(k) (2.117), but no \
+             constant input holds this `x_ref`: the least-squares input {} leaves x_r − (A x_r + B u) = {}, so \
+             x(N) = x_r cannot be kept and the QP turns infeasible; give an `x_ref` with (I − A)x_r in the range \
+             of B, an output reference `y_ref` (its targets are equilibria), or `terminal = riccati`",
+            list(&u),
+            list(&left)
+        ),
+    );
+    None
+}
+
 /// Synthesises the QP data. `a`, `b` are the discrete model (2.112). Errors go to `cx`
 /// spanned on the declaration's tokens; `None` when nothing can be emitted.
 pub fn synthesize(
@@ -470,6 +626,7 @@ pub fn synthesize(
     let a = dm(a_m);
     let b = dm(b_m);
     let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
+    check_terminal_reference(cx, decl, &a, &b)?;
     let soft = decl.soft.as_ref().map(|s| s.value);
 
     // Terminal weight and LQR gain.
@@ -489,6 +646,10 @@ pub fn synthesize(
                 k_lqr = Some(DMatrix::from_row_slice(m, n, &kv));
             }
             Err(e) => {
+                if let Some(msg) = scale_diagnosis(decl, &a, &b) {
+                    err_at(cx, scale_span(decl, spans), decl.span, msg);
+                    return None;
+                }
                 let msg = format!(
                     "the discrete Riccati equation has no stabilising solution ({e}); give `p = [[…]]` or `terminal = none`"
                 );
