@@ -327,3 +327,7 @@ mod never_panics {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "linear_mpc_fuzz.rs"]
+mod feature_fuzz;

@@ -1,7 +1,7 @@
 //! The macro entry points, `TokenStream → TokenStream`: parse, analyse, synthesise, emit; after
 //! an error, the error and a stub of the API.
 
-mod control_affine;
+pub(crate) mod control_affine;
 pub mod linear_mpc;
 pub mod report;
 
