@@ -267,7 +267,10 @@ mod tests {
         assert!((u[0] - 9.81 * 1f64.sin()).abs() < 1e-13 && left[1].abs() < 1e-13);
         // No input moves x1: the drift (1, 0) stays.
         let (u, left) = holding_input(&[1.0, 0.0], &g);
-        assert!(u[0].abs() < 1e-14 && (left[0] - 1.0).abs() < 1e-14, "{u:?} {left:?}");
+        assert!(
+            u[0].abs() < 1e-14 && (left[0] - 1.0).abs() < 1e-14,
+            "{u:?} {left:?}"
+        );
         let d = drift(&mut m, &[1.0, 0.0], &[9.81 * 1f64.sin()]);
         let r = m.graph.eval_many(&d.residual, &|_| None).unwrap();
         assert!(r[1].abs() < 1e-14, "{r:?}");

@@ -464,6 +464,15 @@ fn scale_span<'a>(decl: &'a MpcDecl, spans: &ModelSpans<'a>) -> Option<&'a dyn T
     }
 }
 
+/// A number as a user would write it: `1e10`, `1e-300`, `0.05`.
+fn num(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v:?}")
+    }
+}
+
 fn max_abs(m: &DMatrix<f64>) -> f64 {
     m.iter().fold(0.0f64, |a, v| a.max(v.abs()))
 }
@@ -490,7 +499,8 @@ pub fn scale_diagnosis(decl: &MpcDecl, a: &DMatrix<f64>, b: &DMatrix<f64>) -> Op
     if amax > 1e15 || bmax > 1e15 || rho > 1e15 {
         let hint = match ts {
             Some(t) => format!(
-                "`sample_time = {t:?}` is too long for this model: use a shorter one (or rescale the model)"
+                "`sample_time = {}` is too long for this model: use a shorter one (or rescale the model)",
+                num(t)
             ),
             None => {
                 "rescale the model (state and input units) so its entries are moderate".to_string()
@@ -505,7 +515,8 @@ pub fn scale_diagnosis(decl: &MpcDecl, a: &DMatrix<f64>, b: &DMatrix<f64>) -> Op
     if bmax < 1e-100 || (dmax < 1e-12 && bmax < 1e-12) {
         let hint = match ts {
             Some(t) => format!(
-                "`sample_time = {t:?}` is too short for this model: use one comparable to its time constants"
+                "`sample_time = {}` is too short for this model: use one comparable to its time constants",
+                num(t)
             ),
             None => "rescale the model (state and input units)".to_string(),
         };
@@ -533,21 +544,24 @@ pub fn zoh_diagnosis(a_c: &Matrix, b_c: &Matrix, ts: f64, e: mpc_runtime::zoh::Z
     let ln_max = f64::MAX.ln();
     if alpha * ts > ln_max {
         format!(
-            "the zero-order hold overflows: A_c has an eigenvalue with real part {alpha:?}, so over one sample \
-             (`sample_time = {ts:?}`) the state grows by e^{:?}, beyond the largest f64 (≈ e^709.8); use a \
-             sample time below {:.3e} s (a few times shorter for a usable prediction)",
-            alpha * ts,
-            ln_max / alpha
+            "the zero-order hold overflows: A_c has an eigenvalue with real part {}, so over one sample \
+             (`sample_time = {}`) the state grows by e^{}, beyond the largest f64 (≈ e^709.8); use a \
+             sample time below {} s (a few times shorter for a usable prediction)",
+            num(alpha),
+            num(ts),
+            num(alpha * ts),
+            num((ln_max / alpha * 1e3).floor() / 1e3)
         )
     } else {
         let norm = (0..a_c.cols)
             .map(|j| (0..a_c.rows).map(|i| a_c.at(i, j).abs()).sum::<f64>())
             .fold(0.0, f64::max);
         format!(
-            "the zero-order hold overflowed computing e^(A_c·ts): ‖A_c‖₁·ts = {:.3e} with `sample_time = {ts:?}` \
+            "the zero-order hold overflowed computing e^(A_c·ts): ‖A_c‖₁·ts = {:.3e} with `sample_time = {}` \
              (the exponential and the input integral exceed the largest f64); use a shorter sample time or \
              rescale the model",
-            norm * ts
+            norm * ts,
+            num(ts)
         )
     }
 }
