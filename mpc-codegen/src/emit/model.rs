@@ -8,7 +8,7 @@ use crate::analyse::lie::Analysis;
 use crate::expr::{EmitOptions, ExprId, Graph};
 use crate::parse::model::ModelDecl;
 use crate::synth::feedback::OuterGains;
-use proc_macro2::{Ident, TokenStream};
+use proc_macro2::{Group, Ident, Span, TokenStream, TokenTree};
 use quote::{format_ident, quote};
 use std::collections::BTreeSet;
 
@@ -36,6 +36,26 @@ fn fl(v: f64) -> TokenStream {
         format!("{t}.0")
     };
     t.parse().unwrap_or_else(|_| quote!(0.0))
+}
+
+/// Re-spans every emitted local (`__mpc_x`, `__mpc_t0`, …) at `Span::mixed_site()`, so no user
+/// name can reach one and no emitted binding can shadow a user's state or parameter (bound with
+/// the user's own token). Names with the prefix are refused in the declaration
+/// (`parse::model::reserved_name`), so every such identifier here is the macro's own.
+pub fn hygienic(ts: TokenStream) -> TokenStream {
+    ts.into_iter()
+        .map(|tt| match tt {
+            TokenTree::Ident(id) if id.to_string().starts_with("__mpc_") => {
+                TokenTree::Ident(Ident::new(&id.to_string(), Span::mixed_site()))
+            }
+            TokenTree::Group(g) => {
+                let mut out = Group::new(g.delimiter(), hygienic(g.stream()));
+                out.set_span(g.span());
+                TokenTree::Group(out)
+            }
+            other => other,
+        })
+        .collect()
 }
 
 fn rt() -> TokenStream {
@@ -628,11 +648,24 @@ impl ModelEmit<'_> {
         } else {
             quote!()
         };
+        let items = hygienic(quote! {
+                #f_fn
+                #g_fn
+                #h_fn
+                #dyn_fn
+                #mech_fns
+                #nf_fn
+                #b_fn
+                #a_fn
+                #law_fn
+                #outer_items
+        });
         quote! {
             #item
 
             #head
-            #[allow(clippy::all, unused_parens)]
+            // States and parameters are bound under the user's own names, in any case.
+            #[allow(clippy::all, unused_parens, non_snake_case)]
             impl #ig #name #tg #wc {
                 /// Number of states n.
                 pub const NX: usize = #nxl;
@@ -649,16 +682,7 @@ impl ModelEmit<'_> {
                 /// `linearizing_control` refuses states where |det A(x)| falls below this.
                 pub const SINGULAR_TOLERANCE: f64 = #tol;
 
-                #f_fn
-                #g_fn
-                #h_fn
-                #dyn_fn
-                #mech_fns
-                #nf_fn
-                #b_fn
-                #a_fn
-                #law_fn
-                #outer_items
+                #items
             }
 
             #self_check
@@ -671,7 +695,8 @@ impl ModelEmit<'_> {
     fn self_check(&self) -> TokenStream {
         let decl = self.decl;
         let name = &decl.item.ident;
-        let modname = format_ident!("__mpc_self_check_{}", name.to_string().to_lowercase());
+        // The name as written (`r#` dropped, case kept: `Plant` and `PLANT` are two modules).
+        let modname = format_ident!("__mpc_self_check_{}", name);
         let (nx, nu, ny) = (decl.nx(), decl.nu(), decl.ny());
         let r = self.an.relative_degree();
         let x_op = &self.an.x_op;

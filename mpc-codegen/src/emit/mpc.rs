@@ -1251,7 +1251,8 @@ impl FixedRows {
 /// The optional `#[cfg(test)]` module: the condensed prediction Āx0 + B̄U (2.131) equals a
 /// step-by-step simulation of (2.112), and K x0 is a stationary point of the QP cost.
 fn self_check(name: &Ident, s: &MpcSynth) -> TokenStream {
-    let modname = format_ident!("__mpc_self_check_{}", name.to_string().to_lowercase());
+    // `r#` dropped, case kept (`Plant`/`PLANT`); not the model's `__mpc_self_check_` prefix.
+    let modname = format_ident!("__mpc_mpc_self_check_{}", name);
     let seed = s.indexing == Some(Indexing::Seed);
     let first = if seed { quote!(0) } else { quote!(1) };
     let (n, m, nh, nz) = (usz(s.n), usz(s.m), usz(s.horizon), usz(s.nz));

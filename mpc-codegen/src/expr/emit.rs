@@ -520,7 +520,12 @@ impl Graph {
         for &i in &order {
             let op = low.ops[i as usize];
             if op.is_op() && uses[&i] > 1 {
-                let name = format_ident!("{}{}", opts.temp_prefix, lets.len());
+                let name = format_ident!(
+                    "{}{}",
+                    opts.temp_prefix,
+                    lets.len(),
+                    span = Span::mixed_site()
+                );
                 let (body, _) = w.inline(i);
                 lets.push(quote!(let #name = #body;));
                 w.temps.insert(i, name);

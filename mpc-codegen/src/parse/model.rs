@@ -310,24 +310,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     let n = states.len();
     let m = inputs.len();
 
-    // Names: states, inputs and parameters are distinct.
-    let mut seen: Vec<(&Ident, &str)> = Vec::new();
-    for (list, what) in [
-        (&states, "a state"),
-        (&inputs, "an input"),
-        (&params, "a parameter (struct field)"),
-    ] {
-        for id in list.iter() {
-            if let Some((_, other)) = seen.iter().find(|(s, _)| *s == id) {
-                cx.error_spanned_by(
-                    id,
-                    format!("`{id}` is already {other}: states, inputs and parameters need distinct names"),
-                );
-            } else {
-                seen.push((id, what));
-            }
-        }
-    }
+    check_names(cx, &states, &inputs, &params);
 
     // Outputs.
     let output_arg = args.get(symbol::OUTPUT);
@@ -573,6 +556,65 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         self_check,
         stacked_mpc,
     })
+}
+
+/// The prefix of every name the macros emit (locals, hidden items, test modules).
+pub const RESERVED_PREFIX: &str = "__mpc";
+
+/// Keywords an identifier token can spell but no binding may use.
+const KEYWORD_NAMES: &[&str] = &["self", "Self", "super", "crate"];
+
+/// Variants of the standard prelude: bound by `let NAME: T = …` they would be patterns.
+const PRELUDE_VARIANTS: &[&str] = &["None", "Some", "Ok", "Err"];
+
+/// Why `id` cannot name a state, input or parameter, if it cannot. `bound` says whether the
+/// name becomes a local binding of the emitted code (states and parameters do).
+pub fn reserved_name(id: &Ident, bound: bool) -> Option<String> {
+    let name = syn::ext::IdentExt::unraw(id).to_string();
+    if name.to_lowercase().starts_with(RESERVED_PREFIX) {
+        return Some(format!(
+            "`{id}` starts with `{RESERVED_PREFIX}`, the prefix reserved for the names the macro emits; \
+             choose a name without it (any other identifier, raw or unicode, is accepted)"
+        ));
+    }
+    if KEYWORD_NAMES.contains(&name.as_str()) {
+        return Some(format!(
+            "`{id}` is a Rust keyword and cannot name a variable of the model; choose an ordinary identifier"
+        ));
+    }
+    if bound && PRELUDE_VARIANTS.contains(&name.as_str()) {
+        return Some(format!(
+            "`{id}` is a variant of the standard prelude (`Option`/`Result`), so it cannot name a state or \
+             a parameter (the generated code binds them as local variables); choose another name"
+        ));
+    }
+    None
+}
+
+/// States, inputs and parameters: none reserved, all distinct (`r#x` and `x` are one name).
+fn check_names(cx: &Ctxt, states: &[Ident], inputs: &[Ident], params: &[Ident]) {
+    let mut seen: Vec<(String, &str)> = Vec::new();
+    for (list, what, bound) in [
+        (states, "a state", true),
+        (inputs, "an input", false),
+        (params, "a parameter (struct field)", true),
+    ] {
+        for id in list {
+            if let Some(why) = reserved_name(id, bound) {
+                cx.error_spanned_by(id, why);
+                continue;
+            }
+            let key = syn::ext::IdentExt::unraw(id).to_string();
+            if let Some((_, other)) = seen.iter().find(|(s, _)| *s == key) {
+                cx.error_spanned_by(
+                    id,
+                    format!("`{id}` is already {other}: states, inputs and parameters need distinct names"),
+                );
+            } else {
+                seen.push((key, what));
+            }
+        }
+    }
 }
 
 fn plural(n: usize) -> &'static str {
