@@ -73,6 +73,9 @@ pub struct Analysis {
     pub chains: Vec<OutputChain>,
     /// det A(x), when computed symbolically (up to 4 inputs).
     pub det: Option<ExprId>,
+    /// Magnitudes S_ij(x) ≥ |a_ij(x)| of the entries of A(x), row by row
+    /// (analyse/magnitude.rs): the law refuses det A small relative to them.
+    pub magnitude: Vec<Vec<ExprId>>,
     /// n − Σ r_i.
     pub zero_dynamics: usize,
     /// Eigenvalues (re, im) of the linearised zero dynamics at the operating point, when checked.
@@ -243,6 +246,7 @@ pub fn build_model(cx: &Ctxt, decl: &ModelDecl) -> Option<Model> {
             mass,
             coriolis,
             gravity,
+            ..
         } => {
             let nq = position.len();
             if nq > MAX_JOINTS {
@@ -269,6 +273,7 @@ pub fn build_model(cx: &Ctxt, decl: &ModelDecl) -> Option<Model> {
             if cx.has_errors() {
                 return None;
             }
+            check_mass_matrix(cx, decl, &mut graph, &mass)?;
             // (2.156): q̇ = v, v̇ = M⁻¹(q)(τ − C(q, v)v − g(q)).
             let (minv, _) = inverse(&mut graph, &mass);
             let vel: Vec<ExprId> = velocity.iter().map(|v| graph.var(&v.to_string())).collect();
@@ -322,6 +327,95 @@ pub fn build_model(cx: &Ctxt, decl: &ModelDecl) -> Option<Model> {
     })
 }
 
+/// The inertia matrix M(q) of (2.154) must be symmetric (as an expression), not singular for
+/// every q, and positive definite at the operating point (declared, or q = 0) for the nominal
+/// parameters (or, without them, for one of the trial sets).
+fn check_mass_matrix(
+    cx: &Ctxt,
+    decl: &ModelDecl,
+    gr: &mut Graph,
+    mass: &[Vec<ExprId>],
+) -> Option<()> {
+    let Form::Mechanical {
+        mass: exprs,
+        mass_expr,
+        ..
+    } = &decl.form
+    else {
+        return Some(());
+    };
+    let nq = mass.len();
+    for i in 0..nq {
+        for j in i + 1..nq {
+            let d = gr.sub(mass[i][j], mass[j][i]);
+            let d = gr.simplify(d);
+            if !gr.is_zero(d) {
+                cx.error_spanned_by(
+                    &exprs[i][j],
+                    format!(
+                        "the inertia matrix M(q) must be symmetric, but M[{i}][{j}] = {} and M[{j}][{i}] = {}; an \
+                         inertia matrix is the Hessian of the kinetic energy ½q̇ᵀM(q)q̇",
+                        gr.to_math(mass[i][j]),
+                        gr.to_math(mass[j][i])
+                    ),
+                );
+                return None;
+            }
+        }
+    }
+    let d = det(gr, mass);
+    let whole = mass_expr.to_token_stream();
+    if gr.is_zero(d) {
+        cx.error_spanned_by(
+            &whole,
+            format!(
+                "the inertia matrix M(q) is singular for every q (det M ≡ 0, det M = {}): the joint accelerations \
+                 q̈ = M⁻¹(τ − C q̇ − g) are undefined; an inertia matrix is positive definite",
+                gr.to_math(d)
+            ),
+        );
+        return None;
+    }
+    let states: Vec<String> = decl.states.iter().map(|s| s.to_string()).collect();
+    let x_op = decl
+        .operating_point
+        .as_ref()
+        .map(|p| p.value.clone())
+        .unwrap_or_else(|| vec![0.0; states.len()]);
+    let flat: Vec<ExprId> = mass.iter().flatten().copied().collect();
+    let mut last = None;
+    for t in param_trials(decl) {
+        let env = with_states(&t, &states, &x_op);
+        let Ok(v) = eval_all(gr, &flat, &env) else {
+            return Some(());
+        };
+        let mm = DMatrix::from_row_slice(nq, nq, &v);
+        if mm.clone().cholesky().is_some() {
+            return Some(());
+        }
+        last = Some(mm.symmetric_eigenvalues());
+    }
+    let eig = last?;
+    cx.error_spanned_by(
+        whole,
+        format!(
+            "the inertia matrix M(q) is not positive definite at {} (eigenvalues {}{}): the kinetic energy \
+             ½q̇ᵀM(q)q̇ must be positive for every q̇ ≠ 0",
+            if decl.operating_point.is_some() { "the operating point" } else { "q = 0" },
+            eig.iter()
+                .map(|v| format!("{}", round(*v)))
+                .collect::<Vec<_>>()
+                .join(", "),
+            if decl.params.is_empty() {
+                String::new()
+            } else {
+                " for the parameter values tried".to_string()
+            }
+        ),
+    );
+    None
+}
+
 /// The span to blame for output `i`.
 fn output_token(decl: &ModelDecl, i: usize) -> proc_macro2::TokenStream {
     match &decl.output_expr {
@@ -342,9 +436,53 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
     let mut model = build_model(cx, decl)?;
     let n = model.states.len();
     let m = model.inputs.len();
-    let gr = &mut model.graph;
+    let chains = output_chains(cx, decl, &mut model)?;
+    let (det, magnitude) = check_decoupling(cx, decl, &mut model, &chains)?;
+    let x_op = decl
+        .operating_point
+        .as_ref()
+        .map(|p| p.value.clone())
+        .unwrap_or_else(|| vec![0.0; n]);
+    let nz: usize = chains.iter().map(|c| c.r).sum();
+    let zero_dynamics = n.saturating_sub(nz);
+    let env_names: Vec<(String, f64)> = decl
+        .nominal
+        .iter()
+        .map(|(k, v)| (k.to_string(), *v))
+        .chain(model.states.iter().cloned().zip(x_op.iter().copied()))
+        .collect();
+    let zero_dynamics_eigenvalues = if zero_dynamics > 0 && !decl.allow_non_minimum_phase {
+        Some(check_zero_dynamics(
+            cx, decl, &mut model, &chains, &env_names, nz,
+        )?)
+    } else {
+        None
+    };
 
-    // Relative degree: differentiate each output along f until an input appears (2.166)–(2.170).
+    // Exact state linearisability, one input (beyond the seed's scope).
+    let linearizability = if m == 1 {
+        state_linearizability(&mut model, &env_names)
+    } else {
+        None
+    };
+
+    Some(Analysis {
+        model,
+        chains,
+        det,
+        magnitude,
+        zero_dynamics,
+        zero_dynamics_eigenvalues,
+        linearizability,
+        x_op,
+    })
+}
+
+/// Relative degree: differentiate each output along f until an input appears (2.166)–(2.170);
+/// checked against `expect_relative_degree`.
+fn output_chains(cx: &Ctxt, decl: &ModelDecl, model: &mut Model) -> Option<Vec<OutputChain>> {
+    let n = model.states.len();
+    let gr = &mut model.graph;
     let mut chains = Vec::new();
     for (i, &hi) in model.h.iter().enumerate() {
         let mut lie = vec![hi];
@@ -427,9 +565,33 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
             ),
         );
     }
+    Some(chains)
+}
 
-    // Decoupling matrix: singular everywhere, or at the operating point.
+/// The span to blame for the decoupling matrix: the outputs, or the struct.
+fn outputs_token(decl: &ModelDecl) -> proc_macro2::TokenStream {
+    decl.output_expr
+        .as_ref()
+        .map(|e| e.to_token_stream())
+        .unwrap_or_else(|| decl.item.ident.to_token_stream())
+}
+
+/// Decoupling matrix: refused when singular everywhere (det A ≡ 0; or, by the run-time rule
+/// of `mpc_runtime::feedback::solve_decoupling`, at every state tried), or at the operating
+/// point (exactly, or by that same rule). Returns det A (up to 4 inputs) and the magnitudes of
+/// the entries of A that the rule compares it with (analyse/magnitude.rs).
+fn check_decoupling(
+    cx: &Ctxt,
+    decl: &ModelDecl,
+    model: &mut Model,
+    chains: &[OutputChain],
+) -> Option<(Option<ExprId>, Vec<Vec<ExprId>>)> {
+    let m = model.inputs.len();
+    let gr = &mut model.graph;
     let a: Vec<Vec<ExprId>> = chains.iter().map(|c| c.decoupling_row.clone()).collect();
+    let flat_a: Vec<ExprId> = a.iter().flatten().copied().collect();
+    let flat_s = super::magnitude::magnitudes(gr, &flat_a, &model.states);
+    let magnitude: Vec<Vec<ExprId>> = flat_s.chunks(m.max(1)).map(|c| c.to_vec()).collect();
     let det = if m <= 4 && a.len() == m {
         Some(det(gr, &a))
     } else {
@@ -455,10 +617,7 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
         && gr.is_zero(d)
     {
         cx.error_spanned_by(
-            decl.output_expr
-                .as_ref()
-                .map(|e| e.to_token_stream())
-                .unwrap_or_else(|| decl.item.ident.to_token_stream()),
+            outputs_token(decl),
             format!(
                 "the decoupling matrix A(x) = {} is singular for every state (det A ≡ 0): the inputs cannot set \
                  these outputs independently, so no law u = A(x)⁻¹(v − b(x)) exists; choose other outputs \
@@ -468,14 +627,66 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
         );
         return None;
     }
+    let trials = param_trials(decl);
+    let tol = decl.singular_tolerance;
     let x_op = decl
         .operating_point
         .as_ref()
         .map(|p| p.value.clone())
-        .unwrap_or_else(|| vec![0.0; n]);
-    if let (Some(d), Some(op)) = (det, &decl.operating_point) {
+        .unwrap_or_else(|| vec![0.0; model.states.len()]);
+    // Singular everywhere by the run-time rule: at every state tried around x*.
+    let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+    let (mut tried, mut worst) = (0usize, 0.0f64);
+    for k in 0..SINGULAR_PROBES {
+        let x: Vec<f64> = x_op.iter().map(|v| v + unit(&mut rng)).collect();
+        let env = with_states(&trials[k % trials.len()], &model.states, &x);
+        match ratio_at(gr, &flat_a, &flat_s, m, &env, tol) {
+            Some(Err(r)) => {
+                tried += 1;
+                worst = worst.max(r.abs());
+            }
+            Some(Ok(())) => {
+                return check_at_operating_point(cx, decl, gr, &a, &flat_s, det, &trials)
+                    .map(|()| (det, magnitude));
+            }
+            None => {}
+        }
+    }
+    if tried > 0 {
+        cx.error_spanned_by(
+            outputs_token(decl),
+            format!(
+                "the decoupling matrix A(x) = {} is singular at every one of {tried} states tried around the \
+                 operating point: det A relative to the magnitudes of its entries is at most {worst:e}, below \
+                 `singular_tolerance` = {tol:e}, so the law u = A(x)⁻¹(v − b(x)) would refuse them all; choose \
+                 other outputs",
+                a_text(gr)
+            ),
+        );
+        return None;
+    }
+    check_at_operating_point(cx, decl, gr, &a, &flat_s, det, &trials).map(|()| (det, magnitude))
+}
+
+/// How many random states `check_decoupling` tries for "singular everywhere".
+const SINGULAR_PROBES: usize = 8;
+
+/// The operating point: det A(x*) ≡ 0 symbolically, or singular by the run-time rule for every
+/// parameter set tried.
+fn check_at_operating_point(
+    cx: &Ctxt,
+    decl: &ModelDecl,
+    gr: &mut Graph,
+    a: &[Vec<ExprId>],
+    flat_s: &[ExprId],
+    det: Option<ExprId>,
+    trials: &[Vec<(String, f64)>],
+) -> Option<()> {
+    let op = decl.operating_point.as_ref()?;
+    let states: Vec<String> = decl.states.iter().map(|s| s.to_string()).collect();
+    if let Some(d) = det {
         let mut at = d;
-        for (s, v) in model.states.iter().zip(&op.value) {
+        for (s, v) in states.iter().zip(&op.value) {
             let c = gr.constant(*v);
             at = gr.substitute(at, s, c);
         }
@@ -493,72 +704,170 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
             return None;
         }
     }
+    let flat_a: Vec<ExprId> = a.iter().flatten().copied().collect();
+    let m = a.len();
+    let mut worst = None;
+    for t in trials {
+        let env = with_states(t, &states, &op.value);
+        match ratio_at(gr, &flat_a, flat_s, m, &env, decl.singular_tolerance) {
+            Some(Ok(())) | None => return Some(()),
+            Some(Err(r)) => worst = Some(r),
+        }
+    }
+    let r = worst?;
+    let det_text = det
+        .map(|d| format!(" (det A(x) = {})", gr.to_math(d)))
+        .unwrap_or_default();
+    cx.error_spanned_by(
+        &op.expr,
+        format!(
+            "the decoupling matrix is singular at the operating point: det A(x*) relative to the magnitudes of the \
+             entries of A is {:e}, below `singular_tolerance` = {:e}{det_text}, so the law u = A(x)⁻¹(v − b(x)) \
+             would refuse this state at run time (a value such as cos(π/2) = 6e-17 is zero up to rounding); choose \
+             another operating point or other outputs",
+            r.abs(),
+            decl.singular_tolerance
+        ),
+    );
+    None
+}
 
-    let nz: usize = r.iter().sum();
-    let zero_dynamics = n.saturating_sub(nz);
-    let env_names: Vec<(String, f64)> = decl
+/// The run-time rule at one point: `Some(Ok)` accepted, `Some(Err(ratio))` refused, `None` when
+/// A or its magnitudes are not finite there.
+fn ratio_at(
+    gr: &Graph,
+    flat_a: &[ExprId],
+    flat_s: &[ExprId],
+    m: usize,
+    env: &[(String, f64)],
+    tol: f64,
+) -> Option<Result<(), f64>> {
+    let mut av = eval_all(gr, flat_a, env).ok()?;
+    let sv = eval_all(gr, flat_s, env).ok()?;
+    let mut w = vec![1.0; m];
+    match mpc_runtime::feedback::solve_decoupling(&mut av, &sv, m, &mut w, tol) {
+        Ok(()) => Some(Ok(())),
+        Err(mpc_runtime::feedback::FeedbackError::SingularDecoupling { ratio, .. }) => {
+            Some(Err(ratio))
+        }
+        Err(_) => None,
+    }
+}
+
+/// Parameter values for compile-time checks: the nominal values, and for parameters without
+/// one a few distinct trial values (a check refuses only if it fails for every set).
+fn param_trials(decl: &ModelDecl) -> Vec<Vec<(String, f64)>> {
+    let missing: Vec<String> = decl
+        .params
+        .iter()
+        .filter(|p| !decl.nominal.iter().any(|(k, _)| k == *p))
+        .map(|p| p.to_string())
+        .collect();
+    let nominal: Vec<(String, f64)> = decl
         .nominal
         .iter()
         .map(|(k, v)| (k.to_string(), *v))
-        .chain(model.states.iter().cloned().zip(x_op.iter().copied()))
         .collect();
-
-    // Zero dynamics at the operating point (refused when unstable, unless allowed).
-    let mut zero_dynamics_eigenvalues = None;
-    if zero_dynamics > 0 && !decl.allow_non_minimum_phase {
-        match zero_dynamics_eigs(&mut model, &chains, &env_names) {
-            Ok(eigs) => {
-                let unstable: Vec<&(f64, f64)> = eigs.iter().filter(|(re, _)| *re > 1e-9).collect();
-                if !unstable.is_empty() {
-                    cx.error_at(
-                        decl.operating_point
-                            .as_ref()
-                            .map(|p| syn::spanned::Spanned::span(&p.expr))
-                            .unwrap_or(decl.span),
-                        format!(
-                            "the model is non-minimum-phase: its {zero_dynamics}-dimensional zero dynamics (the motion \
-                             left when the outputs are held) linearised at the operating point have the unstable \
-                             eigenvalue{} {}, so the linearising law would drive the hidden states away; choose \
-                             other outputs, or accept it with `allow_non_minimum_phase = true`",
-                            if unstable.len() == 1 { "" } else { "s" },
-                            fmt_eigs(&unstable)
-                        ),
-                    );
-                    return None;
-                }
-                zero_dynamics_eigenvalues = Some(eigs);
-            }
-            Err(why) => {
-                cx.error_at(
-                    decl.span,
-                    format!(
-                        "{zero_dynamics} state{} of zero dynamics remain (n − Σr = {n} − {nz}), and their stability \
-                         at the operating point cannot be checked: {why}; or accept them unchecked with \
-                         `allow_non_minimum_phase = true`",
-                        if zero_dynamics == 1 { "" } else { "s" }
-                    ),
-                );
-                return None;
-            }
-        }
+    if missing.is_empty() {
+        return vec![nominal];
     }
+    [1.0, 0.618_033_988_749_895, 1.732_050_807_568_877]
+        .iter()
+        .map(|base| {
+            let mut t = nominal.clone();
+            for (k, p) in missing.iter().enumerate() {
+                t.push((p.clone(), base * (1.0 + 0.1 * k as f64)));
+            }
+            t
+        })
+        .collect()
+}
 
-    // Exact state linearisability, one input (beyond the seed's scope).
-    let linearizability = if m == 1 {
-        state_linearizability(&mut model, &env_names)
-    } else {
-        None
+/// `params` followed by the states at `x`.
+fn with_states(params: &[(String, f64)], states: &[String], x: &[f64]) -> Vec<(String, f64)> {
+    params
+        .iter()
+        .cloned()
+        .chain(states.iter().cloned().zip(x.iter().copied()))
+        .collect()
+}
+
+/// A deterministic pseudo-random number in [−1, 1) (xorshift).
+fn unit(s: &mut u64) -> f64 {
+    *s ^= *s << 13;
+    *s ^= *s >> 7;
+    *s ^= *s << 17;
+    (*s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+/// Eigenvalues of the zero dynamics at the operating point within this margin (relative to
+/// 1 + the largest modulus) of the imaginary axis are on it: the linearisation cannot show
+/// asymptotic stability (a double 0 is computed only to about √ε).
+const IMAGINARY_AXIS_MARGIN: f64 = 1e-6;
+
+/// Zero dynamics at the operating point: refused unless asymptotically stable (every
+/// eigenvalue of the linearisation in the open left half-plane), unless allowed.
+fn check_zero_dynamics(
+    cx: &Ctxt,
+    decl: &ModelDecl,
+    model: &mut Model,
+    chains: &[OutputChain],
+    env: &[(String, f64)],
+    nz: usize,
+) -> Option<Vec<(f64, f64)>> {
+    let n = model.states.len();
+    let zero_dynamics = n - nz;
+    let span = decl
+        .operating_point
+        .as_ref()
+        .map(|p| syn::spanned::Spanned::span(&p.expr))
+        .unwrap_or(decl.span);
+    let eigs = match zero_dynamics_eigs(model, chains, env) {
+        Ok(eigs) => eigs,
+        Err(why) => {
+            cx.error_at(
+                decl.span,
+                format!(
+                    "{zero_dynamics} state{} of zero dynamics remain (n − Σr = {n} − {nz}), and their stability \
+                     at the operating point cannot be checked: {why}; or accept them unchecked with \
+                     `allow_non_minimum_phase = true`",
+                    if zero_dynamics == 1 { "" } else { "s" }
+                ),
+            );
+            return None;
+        }
     };
-
-    Some(Analysis {
-        model,
-        chains,
-        det,
-        zero_dynamics,
-        zero_dynamics_eigenvalues,
-        linearizability,
-        x_op,
-    })
+    let margin = IMAGINARY_AXIS_MARGIN
+        * (1.0 + eigs.iter().fold(0.0f64, |s, (re, im)| s.max(re.hypot(*im))));
+    let unstable: Vec<&(f64, f64)> = eigs.iter().filter(|(re, _)| *re > margin).collect();
+    let on_axis: Vec<&(f64, f64)> = eigs.iter().filter(|(re, _)| re.abs() <= margin).collect();
+    let which = if !unstable.is_empty() {
+        format!(
+            "is non-minimum-phase: its {zero_dynamics}-dimensional zero dynamics (the motion left when the outputs \
+             are held) linearised at the operating point have the unstable eigenvalue{} {}, so the linearising law \
+             would drive the hidden states away",
+            if unstable.len() == 1 { "" } else { "s" },
+            fmt_eigs(&unstable)
+        )
+    } else if !on_axis.is_empty() {
+        format!(
+            "is not known to be minimum-phase: its {zero_dynamics}-dimensional zero dynamics (the motion left when \
+             the outputs are held) linearised at the operating point have the eigenvalue{} {} on the imaginary \
+             axis, so they are not asymptotically stable there and the linearisation cannot decide their \
+             stability (ẇ = eʷ − 1 − w has the eigenvalue 0 and is unstable)",
+            if on_axis.len() == 1 { "" } else { "s" },
+            fmt_eigs(&on_axis)
+        )
+    } else {
+        return Some(eigs);
+    };
+    cx.error_at(
+        span,
+        format!(
+            "the model {which}; choose other outputs, or accept it with `allow_non_minimum_phase = true`"
+        ),
+    );
+    None
 }
 
 fn fmt_list(v: &[usize]) -> String {
@@ -575,8 +884,10 @@ fn fmt_list(v: &[usize]) -> String {
     }
 }
 
-fn fmt_eigs(e: &[&(f64, f64)]) -> String {
+/// Eigenvalues as text, a conjugate pair once as `re ± im·i`.
+pub fn fmt_eigs(e: &[&(f64, f64)]) -> String {
     e.iter()
+        .filter(|(_, im)| *im >= -1e-12)
         .map(|(re, im)| {
             if im.abs() < 1e-12 {
                 format!("{}", round(*re))

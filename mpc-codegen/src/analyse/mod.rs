@@ -3,3 +3,4 @@
 
 pub mod lie;
 pub mod linearize;
+pub mod magnitude;

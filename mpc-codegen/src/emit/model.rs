@@ -323,6 +323,8 @@ impl ModelEmit<'_> {
                     format!(
                         " (linearised at the operating point, eigenvalues {})",
                         e.iter()
+                            // A conjugate pair once, as re ± im·i.
+                            .filter(|(_, im)| *im >= -1e-12)
                             .map(|(re, im)| if im.abs() < 1e-12 {
                                 format!("{re:.6}")
                             } else {
@@ -499,8 +501,10 @@ impl ModelEmit<'_> {
         } else {
             let mut roots: Vec<ExprId> = a_rows.iter().flatten().copied().collect();
             roots.extend(b_roots.iter().copied());
+            roots.extend(an.magnitude.iter().flatten().copied());
             let (body, out) = self.body(&roots);
-            let (ao, bo) = out.split_at(nu * ny);
+            let (ao, rest) = out.split_at(nu * ny);
+            let (bo, so) = rest.split_at(ny);
             let w = bo.iter().enumerate().map(|(i, b)| {
                 let i = n(i);
                 quote!(__mpc_v[#i] - (#b))
@@ -509,8 +513,10 @@ impl ModelEmit<'_> {
             let nu = n(nu);
             quote! {
                 /// The feedback-linearising law u = A(x)⁻¹(v − b(x)) ((2.152), (2.173) are special cases): with
-                /// it every output obeys y_i^(r_i) = v_i. Errors (never NaN, never a panic) where
-                /// |det A(x)| < `SINGULAR_TOLERANCE`, or the state, `v`, a parameter or the result is not finite.
+                /// it every output obeys y_i^(r_i) = v_i. Errors (never NaN, never a panic) where det A(x),
+                /// relative to the magnitudes of the entries of each row of A(x), is below
+                /// `SINGULAR_TOLERANCE` (the rule of `mpc::feedback::solve_decoupling`, also applied at the
+                /// operating point at compile time), or the state, `v`, a parameter or the result is not finite.
                 pub fn linearizing_control<T: ::mpc::__private::Real>(&self, x: &#xs, v: &#ys)
                     -> ::core::result::Result<#us, #rt::feedback::FeedbackError> {
                     let __mpc_x = x;
@@ -522,8 +528,9 @@ impl ModelEmit<'_> {
                     #pchecks
                     #body
                     let mut __mpc_a: [T; #mm] = [#(#ao),*];
+                    let __mpc_s: [T; #mm] = [#(#so),*];
                     let mut __mpc_w: [T; #nu] = [#(#w),*];
-                    #rt::feedback::solve_decoupling(&mut __mpc_a, #nu, &mut __mpc_w, Self::SINGULAR_TOLERANCE)?;
+                    #rt::feedback::solve_decoupling(&mut __mpc_a, &__mpc_s, #nu, &mut __mpc_w, Self::SINGULAR_TOLERANCE)?;
                     ::core::result::Result::Ok(<#us>::from(__mpc_w))
                 }
             }
@@ -624,7 +631,16 @@ impl ModelEmit<'_> {
                     if let ::core::option::Option::Some(index) = #rt::feedback::first_non_finite(x.as_slice()) {
                         return ::core::result::Result::Err(#rt::feedback::FeedbackError::NonFiniteState { index });
                     }
-                    let __mpc_v = self.outer_loop(&self.normal_form(x), y_ref);
+                    #pchecks
+                    // A finite state can still overflow z(x) or v: name that cause, not the reference.
+                    let __mpc_z = self.normal_form(x);
+                    if let ::core::option::Option::Some(index) = #rt::feedback::first_non_finite(__mpc_z.as_slice()) {
+                        return ::core::result::Result::Err(#rt::feedback::FeedbackError::NonFiniteNormalForm { index });
+                    }
+                    let __mpc_v = self.outer_loop(&__mpc_z, y_ref);
+                    if let ::core::option::Option::Some(index) = #rt::feedback::first_non_finite(__mpc_v.as_slice()) {
+                        return ::core::result::Result::Err(#rt::feedback::FeedbackError::NonFiniteVirtualInput { index });
+                    }
                     self.linearizing_control(x, &__mpc_v)
                 }
 
@@ -679,7 +695,8 @@ impl ModelEmit<'_> {
                 pub const RELATIVE_DEGREE: [usize; #nyl] = [#(#rl),*];
                 /// Dimension of the zero dynamics, n − Σ r_i.
                 pub const ZERO_DYNAMICS: usize = #zdl;
-                /// `linearizing_control` refuses states where |det A(x)| falls below this.
+                /// `linearizing_control` refuses states where det A(x), relative to the magnitudes of the
+                /// entries of each row of A(x), falls below this.
                 pub const SINGULAR_TOLERANCE: f64 = #tol;
 
                 #items

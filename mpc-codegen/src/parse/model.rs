@@ -72,6 +72,8 @@ pub enum Form {
         velocity: Vec<Ident>,
         /// M(q), nq × nq.
         mass: Vec<Vec<Expr>>,
+        /// The whole `mass = ...` value.
+        mass_expr: Box<Expr>,
         /// C(q, q̇), nq × nq.
         coriolis: Vec<Vec<Expr>>,
         /// g(q), nq.
@@ -799,6 +801,7 @@ fn parse_mechanical(
         );
     }
     let (mass, coriolis, gravity) = (mass?, coriolis?, gravity?);
+    let mass_expr = Box::new(mass_arg?.value.clone());
     let states = position.iter().chain(velocity.iter()).cloned().collect();
     Some((
         states,
@@ -806,6 +809,7 @@ fn parse_mechanical(
             position,
             velocity,
             mass,
+            mass_expr,
             coriolis,
             gravity,
         },

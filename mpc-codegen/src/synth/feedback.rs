@@ -107,6 +107,17 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
                     ));
                 }
                 let k = poly_from_poles(list);
+                if let Some((j, kj)) = k.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                    return Err(syn::Error::new_spanned(
+                        &lists.expr,
+                        format!(
+                            "the poles of output {} give the gain k_{j} = {kj} (Π(s − p) overflows f64): the outer \
+                             loop cannot be emitted; choose poles of moderate size (|p| well below 1e{})",
+                            i + 1,
+                            308 / r[i].max(1)
+                        ),
+                    ));
+                }
                 poles.push(roots_of_gains(&k));
                 gains.push(k);
             }
