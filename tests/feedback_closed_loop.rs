@@ -200,17 +200,23 @@ fn ball_beam_near_the_singular_set_is_an_error_never_nan() {
             rng.next() * scale,
         );
         let v = SVector::<f64, 1>::new(rng.next());
+        // The rule: det A relative to the magnitude of its terms, here
+        // S = 2|B|(1 + |x1|)(1 + |x4|) (states on a unit scale near zero).
+        let det = 2.0 * bb.B * x[0] * x[3];
+        let ratio = det.abs() / (2.0 * bb.B.abs() * (1.0 + x[0].abs()) * (1.0 + x[3].abs()));
         match bb.linearizing_control(&x, &v) {
             Ok(u) => {
                 assert!(u[0].is_finite());
-                let det = 2.0 * bb.B * x[0] * x[3];
                 assert!(
-                    det.abs() >= BallBeam::SINGULAR_TOLERANCE * 0.999,
-                    "accepted det {det:e}"
+                    ratio >= BallBeam::SINGULAR_TOLERANCE * 0.999,
+                    "accepted det {det:e}, ratio {ratio:e}"
                 );
             }
-            Err(FeedbackError::SingularDecoupling { det, .. }) => {
-                assert!(det.abs() < BallBeam::SINGULAR_TOLERANCE);
+            Err(FeedbackError::SingularDecoupling { det: d, ratio: r, .. }) => {
+                assert!(r.abs() < BallBeam::SINGULAR_TOLERANCE);
+                assert!(ratio < BallBeam::SINGULAR_TOLERANCE * 1.001, "refused ratio {ratio:e}");
+                assert!((r.abs() - ratio).abs() <= 1e-9 * ratio, "{r:e} vs {ratio:e}");
+                assert!((d - det).abs() <= 1e-9 * det.abs(), "{d:e} vs {det:e}");
                 refused += 1;
             }
             Err(e) => panic!("unexpected {e:?}"),

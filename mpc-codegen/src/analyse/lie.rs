@@ -395,7 +395,9 @@ fn check_mass_matrix(
         }
         last = Some(mm.symmetric_eigenvalues());
     }
-    let eig = last?;
+    let Some(eig) = last else {
+        return Some(());
+    };
     cx.error_spanned_by(
         whole,
         format!(
@@ -682,7 +684,9 @@ fn check_at_operating_point(
     det: Option<ExprId>,
     trials: &[Vec<(String, f64)>],
 ) -> Option<()> {
-    let op = decl.operating_point.as_ref()?;
+    let Some(op) = decl.operating_point.as_ref() else {
+        return Some(());
+    };
     let states: Vec<String> = decl.states.iter().map(|s| s.to_string()).collect();
     if let Some(d) = det {
         let mut at = d;
@@ -714,7 +718,9 @@ fn check_at_operating_point(
             Some(Err(r)) => worst = Some(r),
         }
     }
-    let r = worst?;
+    let Some(r) = worst else {
+        return Some(());
+    };
     let det_text = det
         .map(|d| format!(" (det A(x) = {})", gr.to_math(d)))
         .unwrap_or_default();
