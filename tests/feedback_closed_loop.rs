@@ -212,10 +212,18 @@ fn ball_beam_near_the_singular_set_is_an_error_never_nan() {
                     "accepted det {det:e}, ratio {ratio:e}"
                 );
             }
-            Err(FeedbackError::SingularDecoupling { det: d, ratio: r, .. }) => {
+            Err(FeedbackError::SingularDecoupling {
+                det: d, ratio: r, ..
+            }) => {
                 assert!(r.abs() < BallBeam::SINGULAR_TOLERANCE);
-                assert!(ratio < BallBeam::SINGULAR_TOLERANCE * 1.001, "refused ratio {ratio:e}");
-                assert!((r.abs() - ratio).abs() <= 1e-9 * ratio, "{r:e} vs {ratio:e}");
+                assert!(
+                    ratio < BallBeam::SINGULAR_TOLERANCE * 1.001,
+                    "refused ratio {ratio:e}"
+                );
+                assert!(
+                    (r.abs() - ratio).abs() <= 1e-9 * ratio,
+                    "{r:e} vs {ratio:e}"
+                );
                 assert!((d - det).abs() <= 1e-9 * det.abs(), "{d:e} vs {det:e}");
                 refused += 1;
             }
