@@ -6,4 +6,6 @@
 fn ui() {
     let t = trybuild::TestCases::new();
     t.compile_fail("tests/ui/*.rs");
+    // Odd but valid declarations compile under `deny(warnings)` and run.
+    t.pass("tests/ui_pass/*.rs");
 }
