@@ -288,3 +288,25 @@ fn the_singularity_rule_is_relative_to_the_magnitudes() {
         );
     }
 }
+
+// A struct named like the generated functions' type parameter (in its own module: a unit
+// struct `T` in scope would make the parameter `T` above a pattern, rustc's error on that token).
+mod named_t {
+    #[mpc::control_affine(
+        state = [x1], input = [u], f = [-x1], g = [2.0], output = [x1], poles = [-1.0],
+        self_check = true,
+    )]
+    pub struct T;
+}
+
+#[test]
+fn a_struct_named_t_keeps_its_numbers() {
+    use named_t::T;
+    let x = SVector::<f64, 1>::new(0.5);
+    let u = T
+        .linearizing_control(&x, &SVector::<f64, 1>::new(1.0))
+        .unwrap();
+    assert_eq!(u[0], 0.75);
+    let r = T::constant_reference(&SVector::<f64, 1>::new(0.0));
+    assert_eq!(T.control(&x, &r).unwrap()[0], 0.0);
+}

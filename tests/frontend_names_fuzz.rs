@@ -13,16 +13,75 @@ use std::str::FromStr;
 /// Variable names: the first group is accepted everywhere, then the refused ones.
 const NAMES: &[&str] = &[
     // plain, case collisions, unicode
-    "x1", "x2", "a", "x", "X", "θ", "Θ", "ω", "λ", "Λ", "é", "变量", "_x", "x_",
+    "x1",
+    "x2",
+    "a",
+    "x",
+    "X",
+    "θ",
+    "Θ",
+    "ω",
+    "λ",
+    "Λ",
+    "é",
+    "变量",
+    "_x",
+    "x_",
     // raw identifiers, keywords made raw
-    "r#x1", "r#fn", "r#type", "r#match", "r#loop", "r#async", "r#dyn",
+    "r#x1",
+    "r#fn",
+    "r#type",
+    "r#match",
+    "r#loop",
+    "r#async",
+    "r#dyn",
     // names the generated code uses for its arguments, items, types and methods
-    "v", "u", "z", "y", "y_ref", "T", "f", "g", "h", "dynamics", "normal_form", "control",
-    "linearizing_control", "NX", "GAINS", "SINGULAR_TOLERANCE", "model", "lit", "abs", "sin",
-    "Real", "core", "std", "mpc", "Option", "Result", "f64", "index", "tau", "checked",
+    "v",
+    "u",
+    "z",
+    "y",
+    "y_ref",
+    "T",
+    "f",
+    "g",
+    "h",
+    "dynamics",
+    "normal_form",
+    "control",
+    "linearizing_control",
+    "NX",
+    "GAINS",
+    "SINGULAR_TOLERANCE",
+    "model",
+    "lit",
+    "abs",
+    "sin",
+    "Real",
+    "core",
+    "std",
+    "mpc",
+    "Option",
+    "Result",
+    "f64",
+    "index",
+    "tau",
+    "checked",
     // refused: the emitted prefix, keywords, prelude variants (when bound)
-    "__mpc_t0", "__mpc_x", "__mpc_lin0", "__mpc_model", "__MPC_A", "__Mpc_v", "r#__mpc_t1",
-    "self", "Self", "super", "crate", "None", "Some", "Ok", "Err",
+    "__mpc_t0",
+    "__mpc_x",
+    "__mpc_lin0",
+    "__mpc_model",
+    "__MPC_A",
+    "__Mpc_v",
+    "r#__mpc_t1",
+    "self",
+    "Self",
+    "super",
+    "crate",
+    "None",
+    "Some",
+    "Ok",
+    "Err",
 ];
 
 const STRUCTS: &[&str] = &[
@@ -67,11 +126,10 @@ fn model(
         "state = [{s1}, {s2}], input = [{u}], f = [{s2}, -{p} * {s1}.sin()], g = [0.0, 1.0 / {p}], \
          output = [{s1}], poles = [-1.0, -2.0], parameters = [{p} = 1.5], self_check = {self_check}{op}"
     );
+    // (A stacked MPC on a model with parameters has no `self_check`: its QP is built at run time.)
     let mpc = if stacked {
-        format!(
-            "#[mpc::linear_mpc(sample_time = 0.1, q = diag(1.0, 1.0), r = [[0.1]], horizon = 3, \
-             self_check = {self_check})]"
-        )
+        "#[mpc::linear_mpc(sample_time = 0.1, q = diag(1.0, 1.0), r = [[0.1]], horizon = 3)]"
+            .to_string()
     } else {
         String::new()
     };
@@ -116,9 +174,22 @@ fn run_control_affine(cases: u32) {
                 || refused(u, false)
                 || refused(p, true)
                 || twice
-                || ["self", "Self", "super", "crate"].contains(&unraw(p));
-            prop_assert_eq!(is_error(&out), bad, "{} {} {} {} {}: {}", s1, s2, u, p, name, text);
-            if bad && !twice && refused(s1, true) {
+                || ["self", "Self", "super", "crate"].contains(&unraw(p))
+                || (stacked && unraw(name) == "T");
+            prop_assert_eq!(
+                is_error(&out),
+                bad,
+                "{} {} {} {} {}: {}",
+                s1,
+                s2,
+                u,
+                p,
+                name,
+                text
+            );
+            // (A keyword field makes the struct itself unparseable: that error comes first.)
+            let keyword_field = ["self", "Self", "super", "crate"].contains(&unraw(p));
+            if bad && !twice && !keyword_field && refused(s1, true) {
                 prop_assert!(text.contains(s1), "the error names `{}`: {}", s1, text);
             }
             Ok(())
@@ -143,7 +214,7 @@ fn run_linear_mpc(cases: u32) {
             };
             let out = mpc_codegen::expand::linear_mpc(attr, item);
             prop_assert!(syn::parse2::<syn::File>(out.clone()).is_ok());
-            prop_assert!(!is_error(&out), "{}: {}", name, out);
+            prop_assert_eq!(is_error(&out), unraw(name) == "T", "{}: {}", name, out);
             Ok(())
         })
         .unwrap();

@@ -19,15 +19,15 @@ pub struct Pendulum {
 
 #[mpc::control_affine(
     state = [θ, r#fn], input = [v],
-    f = [r#fn, -(G / L) * θ.sin()], g = [0.0, 1.0 / (M * L.powi(2))],
-    output = [θ], poles = [-2.0, -3.0], parameters = [M = 2.0, L = 0.5, G = 9.81],
+    f = [r#fn, -(λ / L) * θ.sin()], g = [0.0, 1.0 / (M * L.powi(2))],
+    output = [θ], poles = [-2.0, -3.0], parameters = [M = 2.0, L = 0.5, λ = 9.81],
     self_check = true,
 )]
 #[allow(non_snake_case)]
 pub struct r#PENDULUM {
     pub M: f64,
     pub L: f64,
-    pub G: f64,
+    pub λ: f64,
 }
 
 #[mpc::linear_mpc(
@@ -45,7 +45,7 @@ pub struct OSC;
 
 fn main() {
     let a = Pendulum { m: 2.0, l: 0.5, g: 9.81 };
-    let b = PENDULUM { M: 2.0, L: 0.5, G: 9.81 };
+    let b = PENDULUM { M: 2.0, L: 0.5, λ: 9.81 };
     let x = SVector::<f64, 2>::new(0.3, -0.2);
     let r = Pendulum::constant_reference(&SVector::<f64, 1>::new(0.1));
     assert_eq!(a.control(&x, &r), b.control(&x, &r));

@@ -369,9 +369,8 @@ fn check_mass_matrix(
         cx.error_spanned_by(
             &whole,
             format!(
-                "the inertia matrix M(q) is singular for every q (det M ≡ 0, det M = {}): the joint accelerations \
-                 q̈ = M⁻¹(τ − C q̇ − g) are undefined; an inertia matrix is positive definite",
-                gr.to_math(d)
+                "the inertia matrix M(q) is singular for every q (det M ≡ 0): the joint accelerations \
+                 q̈ = M⁻¹(τ − C q̇ − g) are undefined; an inertia matrix is positive definite"
             ),
         );
         return None;
@@ -658,11 +657,12 @@ fn check_decoupling(
         cx.error_spanned_by(
             outputs_token(decl),
             format!(
-                "the decoupling matrix A(x) = {} is singular at every one of {tried} states tried around the \
-                 operating point: det A relative to the magnitudes of its entries is at most {worst:e}, below \
-                 `singular_tolerance` = {tol:e}, so the law u = A(x)⁻¹(v − b(x)) would refuse them all; choose \
-                 other outputs",
-                a_text(gr)
+                "the decoupling matrix A(x) = {} is singular at every one of the {tried} states tried around the \
+                 operating point (or the origin): det A relative to the magnitudes of its entries is at most {}, \
+                 below `singular_tolerance` = {tol:e}, so the law u = A(x)⁻¹(v − b(x)) would refuse them all; \
+                 choose other outputs",
+                a_text(gr),
+                if worst == 0.0 { "0".to_string() } else { format!("{worst:e}") }
             ),
         );
         return None;

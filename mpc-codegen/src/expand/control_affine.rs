@@ -15,17 +15,21 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
     let parsed: ItemStruct = match syn::parse2(item.clone()) {
         Ok(s) => s,
         Err(_) => {
-            let err = match syn::parse2::<syn::Item>(item.clone()) {
-                Ok(other) => syn::Error::new_spanned(
-                    item_head(&other),
-                    "`#[control_affine]` goes on a struct: `pub struct Pendulum { pub m: f64 }` \
-                     (its fields are the model's parameters)",
-                ),
-                Err(e) => e,
+            return match syn::parse2::<syn::Item>(item.clone()) {
+                Ok(other) => {
+                    let mut out = syn::Error::new_spanned(
+                        item_head(&other),
+                        "`#[control_affine]` goes on a struct: `pub struct Pendulum { pub m: f64 }` \
+                         (its fields are the model's parameters)",
+                    )
+                    .into_compile_error();
+                    out.extend(item);
+                    out
+                }
+                // Not an item at all (`struct S { pub self: f64 }`): the parse error alone, not
+                // the broken tokens again.
+                Err(e) => e.into_compile_error(),
             };
-            let mut out = err.into_compile_error();
-            out.extend(item);
-            return out;
         }
     };
     match expand_model(attr.clone(), &parsed) {

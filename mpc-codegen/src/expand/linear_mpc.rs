@@ -19,7 +19,14 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
                 "`#[linear_mpc]` goes on a struct (e.g. `pub struct Plant;`)",
             )
             .to_compile_error();
-            return quote!(#err #item);
+            // Re-emit the item only if it is one (never tokens that do not parse).
+            return match syn::parse2::<syn::Item>(item.clone()) {
+                Ok(_) => quote!(#err #item),
+                Err(e) => {
+                    let e = e.to_compile_error();
+                    quote!(#err #e)
+                }
+            };
         }
     };
     match expand_struct(attr, &item) {
@@ -48,6 +55,9 @@ pub fn declaration(cx: &Ctxt, attr: TokenStream, item: &syn::ItemStruct) -> Opti
             &item.generics,
             "`#[linear_mpc]` does not support generic structs: the controller is generic over its float type instead",
         );
+    }
+    if let Some(why) = crate::parse::model::reserved_controller_name(&item.ident) {
+        cx.error_spanned_by(&item.ident, why);
     }
     // The attribute's own span is not available to an attribute macro; the struct name is the
     // closest user token for errors about missing arguments.

@@ -220,50 +220,11 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     let args = cx.ok(Args::parse(attr))?;
     args.check_keys(cx, "`control_affine`", KEYS);
 
-    // The struct: no generics, named f64 fields (the parameters), possibly a stacked linear_mpc.
     let mut item = item.clone();
-    if !item.generics.params.is_empty() {
-        cx.error_spanned_by(
-            &item.generics,
-            "a `control_affine` struct cannot be generic: its fields are the model's `f64` parameters",
-        );
+    let (params, stacked_mpc) = struct_params(cx, &mut item);
+    if let (Some(_), Some(why)) = (&stacked_mpc, reserved_controller_name(&item.ident)) {
+        cx.error_spanned_by(&item.ident, why);
     }
-    let mut params = Vec::new();
-    match &item.fields {
-        Fields::Named(named) => {
-            for field in &named.named {
-                let is_f64 = matches!(&field.ty, syn::Type::Path(p) if p.qself.is_none() && p.path.is_ident("f64"));
-                if !is_f64 {
-                    cx.error_spanned_by(
-                        &field.ty,
-                        "the fields of a `control_affine` struct are the model's parameters and must be `f64`",
-                    );
-                }
-                if let Some(id) = &field.ident {
-                    params.push(id.clone());
-                }
-            }
-        }
-        Fields::Unnamed(u) => cx.error_spanned_by(
-            u,
-            "use named fields (`struct Pendulum { m: f64, l: f64 }`): they are the parameters, named in the expressions",
-        ),
-        Fields::Unit => {}
-    }
-    let mut stacked_mpc = None;
-    item.attrs.retain(|a| {
-        let is_mpc = a
-            .path()
-            .segments
-            .last()
-            .is_some_and(|s| s.ident == "linear_mpc");
-        if is_mpc && stacked_mpc.is_none() {
-            stacked_mpc = Some(a.clone());
-            false
-        } else {
-            true
-        }
-    });
 
     let ids = |key: Symbol, what: &str| -> Option<Vec<Ident>> {
         let arg = args.get(key)?;
@@ -314,9 +275,140 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
 
     check_names(cx, &states, &inputs, &params);
 
-    // Outputs.
     let output_arg = args.get(symbol::OUTPUT);
-    let outputs: Vec<Expr> = match (output_arg, &form) {
+    let outputs = parse_outputs(cx, &args, span, &form, m)?;
+    let p = outputs.len();
+
+    // Operating point and input.
+    let numbers = |key: Symbol, what: &str, len: usize| -> Option<Located<Vec<f64>>> {
+        let a = args.get(key)?;
+        let v = cx.ok(attr::number_list(&a.value, what))?;
+        if v.len() != len {
+            cx.error_spanned_by(
+                &a.value,
+                format!(
+                    "{what} has {} entr{}, but the model has {len}: one per {}",
+                    v.len(),
+                    if v.len() == 1 { "y" } else { "ies" },
+                    if key == symbol::OPERATING_POINT {
+                        "state"
+                    } else {
+                        "input"
+                    }
+                ),
+            );
+            return None;
+        }
+        Some(Located {
+            value: v,
+            expr: a.value.clone(),
+        })
+    };
+    let operating_point = numbers(symbol::OPERATING_POINT, "`operating_point`", n);
+    let operating_input = numbers(symbol::OPERATING_INPUT, "`operating_input`", m);
+
+    let expect_relative_degree = parse_expect(cx, &args, p);
+
+    let outer = parse_outer(cx, &args);
+    let nominal = parse_nominal(cx, &args, &params);
+
+    let flag = |key: Symbol, what: &str| {
+        args.get(key)
+            .and_then(|a| cx.ok(attr::bool_lit(&a.value, what)))
+            .unwrap_or(false)
+    };
+    let allow_non_minimum_phase =
+        flag(symbol::ALLOW_NON_MINIMUM_PHASE, "`allow_non_minimum_phase`");
+    let self_check = flag(symbol::SELF_CHECK, "`self_check`");
+    let singular_tolerance = match args.get(symbol::SINGULAR_TOLERANCE) {
+        Some(a) => match cx.ok(attr::number(&a.value)) {
+            Some(t) if t > 0.0 => t,
+            Some(_) => {
+                cx.error_spanned_by(
+                    &a.value,
+                    "`singular_tolerance` must be positive (it bounds |det A(x)| from below)",
+                );
+                DEFAULT_SINGULAR_TOLERANCE
+            }
+            None => DEFAULT_SINGULAR_TOLERANCE,
+        },
+        None => DEFAULT_SINGULAR_TOLERANCE,
+    };
+
+    Some(ModelDecl {
+        item,
+        span,
+        params,
+        states,
+        inputs,
+        form,
+        outputs,
+        output_expr: output_arg.map(|a| a.value.clone()),
+        operating_point,
+        operating_input,
+        expect_relative_degree,
+        outer,
+        nominal,
+        allow_non_minimum_phase,
+        singular_tolerance,
+        self_check,
+        stacked_mpc,
+    })
+}
+
+/// The struct: no generics, named `f64` fields (the parameters, returned), and a stacked
+/// `#[linear_mpc(...)]` taken off its attributes (returned).
+fn struct_params(cx: &Ctxt, item: &mut ItemStruct) -> (Vec<Ident>, Option<Attribute>) {
+    // The struct: no generics, named f64 fields (the parameters), possibly a stacked linear_mpc.
+    if !item.generics.params.is_empty() {
+        cx.error_spanned_by(
+            &item.generics,
+            "a `control_affine` struct cannot be generic: its fields are the model's `f64` parameters",
+        );
+    }
+    let mut params = Vec::new();
+    match &item.fields {
+        Fields::Named(named) => {
+            for field in &named.named {
+                let is_f64 = matches!(&field.ty, syn::Type::Path(p) if p.qself.is_none() && p.path.is_ident("f64"));
+                if !is_f64 {
+                    cx.error_spanned_by(
+                        &field.ty,
+                        "the fields of a `control_affine` struct are the model's parameters and must be `f64`",
+                    );
+                }
+                if let Some(id) = &field.ident {
+                    params.push(id.clone());
+                }
+            }
+        }
+        Fields::Unnamed(u) => cx.error_spanned_by(
+            u,
+            "use named fields (`struct Pendulum { m: f64, l: f64 }`): they are the parameters, named in the expressions",
+        ),
+        Fields::Unit => {}
+    }
+    let mut stacked_mpc = None;
+    item.attrs.retain(|a| {
+        let is_mpc = a
+            .path()
+            .segments
+            .last()
+            .is_some_and(|s| s.ident == "linear_mpc");
+        if is_mpc && stacked_mpc.is_none() {
+            stacked_mpc = Some(a.clone());
+            false
+        } else {
+            true
+        }
+    });
+    (params, stacked_mpc)
+}
+
+/// `output = [...]` (in mechanical form, by default the positions): one output per input.
+fn parse_outputs(cx: &Ctxt, args: &Args, span: Span, form: &Form, m: usize) -> Option<Vec<Expr>> {
+    let output_arg = args.get(symbol::OUTPUT);
+    let outputs: Vec<Expr> = match (output_arg, form) {
         (Some(a), _) => {
             let list = cx.ok(attr::expr_list(&a.value, "outputs"))?;
             if list.is_empty() {
@@ -361,7 +453,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
             );
         }
     }
-    if let (Form::Mechanical { position, .. }, Some(a)) = (&form, output_arg) {
+    if let (Form::Mechanical { position, .. }, Some(a)) = (form, output_arg) {
         let is_q = outputs.len() == position.len()
             && outputs
                 .iter()
@@ -382,37 +474,13 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
             );
         }
     }
+    Some(outputs)
+}
 
-    // Operating point and input.
-    let numbers = |key: Symbol, what: &str, len: usize| -> Option<Located<Vec<f64>>> {
-        let a = args.get(key)?;
-        let v = cx.ok(attr::number_list(&a.value, what))?;
-        if v.len() != len {
-            cx.error_spanned_by(
-                &a.value,
-                format!(
-                    "{what} has {} entr{}, but the model has {len}: one per {}",
-                    v.len(),
-                    if v.len() == 1 { "y" } else { "ies" },
-                    if key == symbol::OPERATING_POINT {
-                        "state"
-                    } else {
-                        "input"
-                    }
-                ),
-            );
-            return None;
-        }
-        Some(Located {
-            value: v,
-            expr: a.value.clone(),
-        })
-    };
-    let operating_point = numbers(symbol::OPERATING_POINT, "`operating_point`", n);
-    let operating_input = numbers(symbol::OPERATING_INPUT, "`operating_input`", m);
-
+/// Expected relative degree: one number (every output) or one per output.
+fn parse_expect(cx: &Ctxt, args: &Args, p: usize) -> Option<Located<Vec<usize>>> {
     // Expected relative degree: one number (every output) or one per output.
-    let expect_relative_degree = args.get(symbol::EXPECT_RELATIVE_DEGREE).and_then(|a| {
+    args.get(symbol::EXPECT_RELATIVE_DEGREE).and_then(|a| {
         let v = match attr::unparen(&a.value) {
             Expr::Array(_) => attr::array_elems(&a.value, "relative degrees").and_then(|els| {
                 els.into_iter()
@@ -437,10 +505,13 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
             value: v,
             expr: a.value.clone(),
         })
-    });
+    })
+}
 
+/// The outer loop: `poles` or `gains`, not both.
+fn parse_outer(cx: &Ctxt, args: &Args) -> OuterLoop {
     // Outer loop.
-    let outer = match (args.get(symbol::POLES), args.get(symbol::GAINS)) {
+    match (args.get(symbol::POLES), args.get(symbol::GAINS)) {
         (Some(a), Some(b)) => {
             cx.error_spanned_by(
                 &b.key,
@@ -464,8 +535,11 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
             None => OuterLoop::None,
         },
         (None, None) => OuterLoop::None,
-    };
+    }
+}
 
+/// Nominal parameter values `parameters = [m = 1.0, …]`, each naming a field.
+fn parse_nominal(cx: &Ctxt, args: &Args, params: &[Ident]) -> Vec<(Ident, f64)> {
     // Nominal parameter values.
     let mut nominal = Vec::new();
     if let Some(a) = args.get(symbol::PARAMETERS)
@@ -515,49 +589,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
             }
         }
     }
-
-    let flag = |key: Symbol, what: &str| {
-        args.get(key)
-            .and_then(|a| cx.ok(attr::bool_lit(&a.value, what)))
-            .unwrap_or(false)
-    };
-    let allow_non_minimum_phase =
-        flag(symbol::ALLOW_NON_MINIMUM_PHASE, "`allow_non_minimum_phase`");
-    let self_check = flag(symbol::SELF_CHECK, "`self_check`");
-    let singular_tolerance = match args.get(symbol::SINGULAR_TOLERANCE) {
-        Some(a) => match cx.ok(attr::number(&a.value)) {
-            Some(t) if t > 0.0 => t,
-            Some(_) => {
-                cx.error_spanned_by(
-                    &a.value,
-                    "`singular_tolerance` must be positive (it bounds |det A(x)| from below)",
-                );
-                DEFAULT_SINGULAR_TOLERANCE
-            }
-            None => DEFAULT_SINGULAR_TOLERANCE,
-        },
-        None => DEFAULT_SINGULAR_TOLERANCE,
-    };
-
-    Some(ModelDecl {
-        item,
-        span,
-        params,
-        states,
-        inputs,
-        form,
-        outputs,
-        output_expr: output_arg.map(|a| a.value.clone()),
-        operating_point,
-        operating_input,
-        expect_relative_degree,
-        outer,
-        nominal,
-        allow_non_minimum_phase,
-        singular_tolerance,
-        self_check,
-        stacked_mpc,
-    })
+    nominal
 }
 
 /// The prefix of every name the macros emit (locals, hidden items, test modules).
@@ -593,9 +625,21 @@ pub fn reserved_name(id: &Ident, bound: bool) -> Option<String> {
     None
 }
 
+/// Why `id` cannot name a struct carrying a `#[linear_mpc]` controller, if it cannot: the
+/// controller `<Name>Mpc<T>` is generic over the float type `T`, and its code names the struct,
+/// which `T` would shadow.
+pub fn reserved_controller_name(id: &Ident) -> Option<String> {
+    (syn::ext::IdentExt::unraw(id) == "T").then(|| {
+        format!(
+            "`{id}` cannot name a struct with a `linear_mpc` controller: the generated `{id}Mpc<T>` is generic \
+             over its float type `T`, which would hide the struct; choose another name"
+        )
+    })
+}
+
 /// States, inputs and parameters: none reserved, all distinct (`r#x` and `x` are one name).
 fn check_names(cx: &Ctxt, states: &[Ident], inputs: &[Ident], params: &[Ident]) {
-    let mut seen: Vec<(String, &str)> = Vec::new();
+    let mut seen: Vec<(String, &str, &Ident)> = Vec::new();
     for (list, what, bound) in [
         (states, "a state", true),
         (inputs, "an input", false),
@@ -607,13 +651,20 @@ fn check_names(cx: &Ctxt, states: &[Ident], inputs: &[Ident], params: &[Ident]) 
                 continue;
             }
             let key = syn::ext::IdentExt::unraw(id).to_string();
-            if let Some((_, other)) = seen.iter().find(|(s, _)| *s == key) {
+            if let Some((_, other, first)) = seen.iter().find(|(s, _, _)| *s == key) {
+                let spelled = if first.to_string() != id.to_string() {
+                    format!(" (written `{first}`, the same identifier)")
+                } else {
+                    String::new()
+                };
                 cx.error_spanned_by(
                     id,
-                    format!("`{id}` is already {other}: states, inputs and parameters need distinct names"),
+                    format!(
+                        "`{id}` is already {other}{spelled}: states, inputs and parameters need distinct names"
+                    ),
                 );
             } else {
-                seen.push((key, what));
+                seen.push((key, what, id));
             }
         }
     }
