@@ -256,6 +256,8 @@ fn model_report(decl: &ModelDecl, an: &mut Analysis, outer: Option<&OuterGains>)
                 "{} states of zero dynamics; linearised at x* their eigenvalues are {}",
                 an.zero_dynamics,
                 e.iter()
+                    // A conjugate pair once, as re ± im·i.
+                    .filter(|(_, im)| *im >= -1e-12)
                     .map(|(re, im)| if im.abs() < 1e-12 {
                         format!("{re:.6}")
                     } else {

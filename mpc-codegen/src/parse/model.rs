@@ -38,7 +38,8 @@ pub const KEYS: &[Symbol] = &[
     symbol::SELF_CHECK,
 ];
 
-/// Default tolerance on |det A(x)| for the run-time law.
+/// Default tolerance of the singularity rule (`mpc_runtime::feedback::solve_decoupling`): det A(x)
+/// relative to the magnitudes of its entries, at compile time and in the run-time law.
 pub const DEFAULT_SINGULAR_TOLERANCE: f64 = 1e-9;
 
 /// A value read from the declaration together with the expression it came from (for spans).
@@ -154,7 +155,7 @@ pub struct ModelDecl {
     pub nominal: Vec<(Ident, f64)>,
     /// Accept unstable zero dynamics.
     pub allow_non_minimum_phase: bool,
-    /// Tolerance on |det A(x)|.
+    /// Tolerance of the singularity rule: det A(x) relative to the magnitudes of its entries.
     pub singular_tolerance: f64,
     /// Emit the `#[cfg(test)]` self-check module.
     pub self_check: bool,
@@ -326,7 +327,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
             Some(_) => {
                 cx.error_spanned_by(
                     &a.value,
-                    "`singular_tolerance` must be positive (it bounds |det A(x)| from below)",
+                    "`singular_tolerance` must be positive (it bounds det A(x), relative to the magnitudes of its entries, from below)",
                 );
                 DEFAULT_SINGULAR_TOLERANCE
             }
