@@ -174,16 +174,18 @@ pub fn solve_decoupling<T: Real>(
         let norm = big * sum.sqrt();
         log_scale += norm.to_f64_lossless().ln();
         for j in 0..m {
-            a[i * m + j] = a[i * m + j] / norm;
+            a[i * m + j] /= norm;
         }
-        w[i] = w[i] / norm;
+        w[i] /= norm;
     }
     let ratio = match crate::linalg::solve_in_place(a, m, w) {
         Ok(det) => det.to_f64_lossless(),
         Err(crate::linalg::LinalgError::Singular) => 0.0,
         Err(_) => return Err(FeedbackError::NonFiniteResult),
     };
-    if !(ratio.abs() >= tolerance) {
+    // A NaN ratio compares false: refused too.
+    let accepted = ratio.abs() >= tolerance;
+    if !accepted {
         return Err(FeedbackError::SingularDecoupling {
             det: ratio * log_scale.exp(),
             ratio,

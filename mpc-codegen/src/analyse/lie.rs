@@ -368,10 +368,8 @@ fn check_mass_matrix(
     if gr.is_zero(d) {
         cx.error_spanned_by(
             &whole,
-            format!(
-                "the inertia matrix M(q) is singular for every q (det M ≡ 0): the joint accelerations \
-                 q̈ = M⁻¹(τ − C q̇ − g) are undefined; an inertia matrix is positive definite"
-            ),
+            "the inertia matrix M(q) is singular for every q (det M ≡ 0): the joint accelerations \
+             q̈ = M⁻¹(τ − C q̇ − g) are undefined; an inertia matrix is positive definite",
         );
         return None;
     }

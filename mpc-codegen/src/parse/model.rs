@@ -653,7 +653,7 @@ fn check_names(cx: &Ctxt, states: &[Ident], inputs: &[Ident], params: &[Ident]) 
             }
             let key = syn::ext::IdentExt::unraw(id).to_string();
             if let Some((_, other, first)) = seen.iter().find(|(s, _, _)| *s == key) {
-                let spelled = if first.to_string() != id.to_string() {
+                let spelled = if *id != first.to_string() {
                     format!(" (written `{first}`, the same identifier)")
                 } else {
                     String::new()
