@@ -309,6 +309,9 @@ proptest! {
         let id = build(&mut g, &e);
         let var = |n: &str| { let i = format_ident!("{}", n); quote!(#i) };
         prop_assume!(g.eval(id, &env).is_ok());
+        // A non-finite constant part (`0^-1` under an `atan2`, whose value is finite) is refused
+        // by `Graph::parse` since issue 11 (item 2), so it cannot round-trip.
+        prop_assume!(!g.is_poisoned(id));
         let out = g.emit_rust(&[id], &EmitOptions { var: &var, temp_prefix: "t" });
         prop_assume!(out.lets.is_empty());
         let text = out.roots[0].to_string().replace("T :: lit", "");
@@ -341,8 +344,10 @@ fn zero_test_never_calls_a_nonzero_expression_zero() {
             nonzero += 1;
         }
         let again = build(&mut g, &e);
-        if g.eval(id, &env).is_err() {
-            continue; // a division by zero folded to ∞ (∞ − ∞ is not zero)
+        if g.eval(id, &env).is_err() || g.is_poisoned(id) {
+            // A division by zero folded to ∞ (∞ − ∞ is not zero), also under a function whose
+            // value stays finite (`atan2(y, 1/0)`): such a term never cancels (issue 11, item 2).
+            continue;
         }
         let z = g.sub(again, id);
         assert!(

@@ -134,7 +134,18 @@ fn parse_expr(
         );
         return None;
     }
-    let id = cx.ok(graph.parse(e, known))?;
+    // Every subexpression must be finite at the declared operating point (parameters at their
+    // nominal values; those without one are not checked).
+    let op = decl.operating_point.as_ref().map(|p| &p.value[..]);
+    let at = |name: &str| {
+        let state = decl.states.iter().position(|s| s == name);
+        match (state, op) {
+            (Some(i), Some(x)) => x.get(i).copied(),
+            (Some(_), None) => None,
+            _ => decl.nominal.iter().find(|(k, _)| k == name).map(|(_, v)| *v),
+        }
+    };
+    let id = cx.ok(graph.parse_at(e, known, &at))?;
     Some(graph.simplify(id))
 }
 
@@ -343,6 +354,16 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
     let n = model.states.len();
     let m = model.inputs.len();
     let gr = &mut model.graph;
+    // The zero tests sample around the operating point and the nominal parameters too.
+    let centre: Vec<(String, f64)> = decl
+        .nominal
+        .iter()
+        .map(|(k, v)| (k.to_string(), *v))
+        .chain(decl.operating_point.iter().flat_map(|p| {
+            model.states.iter().cloned().zip(p.value.iter().copied())
+        }))
+        .collect();
+    gr.set_zero_test_centre(&centre);
 
     // Relative degree: differentiate each output along f until an input appears (2.166)–(2.170).
     let mut chains = Vec::new();

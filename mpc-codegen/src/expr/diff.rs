@@ -28,6 +28,10 @@ impl Graph {
     /// Derivative of one node, its children's derivatives being memoized already.
     fn diff_node(&mut self, n: ExprId, v: ExprId) -> ExprId {
         let zero = self.constant(0.0);
+        // The derivative of a term with a non-finite constant part is undefined, not a number.
+        if self.is_poisoned(n) {
+            return self.nan();
+        }
         let d = |g: &Self, c: ExprId| g.derivs[&(c, v)];
         match self.node(n).clone() {
             Node::Const(_) => zero,

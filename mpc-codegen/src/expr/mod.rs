@@ -57,7 +57,7 @@ use std::hash::{BuildHasherDefault, Hash, Hasher};
 
 pub use emit::{EmitOptions, Emitted};
 pub use eval::EvalError;
-pub use parse::{ACCEPTED, CONSTS, did_you_mean};
+pub use parse::{ACCEPTED, CONSTS, MAX_NESTING, did_you_mean};
 pub use simplify::RULES;
 pub use text::MathError;
 pub use zero::ZERO_RTOL;
@@ -282,11 +282,18 @@ pub(crate) type FxMap<K, V> = HashMap<K, V, BuildHasherDefault<FxHasher>>;
 #[derive(Clone, Default)]
 pub struct Graph {
     nodes: Vec<Node>,
+    /// Per node: its value when it has no variables (`None` otherwise), and whether it is
+    /// *poisoned*: it has a non-finite constant part (a non-finite constant, coefficient or
+    /// variable-free subterm such as `0⁻¹` or `ln 0`). Folding never turns a poisoned term into a
+    /// number: an absorbing zero or a cancellation meeting one gives NaN instead.
+    meta: Vec<(Option<f64>, bool)>,
     table: FxMap<Node, ExprId>,
     /// Memo of [`Graph::simplify`]: node → simplified node.
     simplified: FxMap<ExprId, ExprId>,
     /// Memo of derivatives: (node, variable) → derivative.
     derivs: FxMap<(ExprId, ExprId), ExprId>,
+    /// Centres of the zero test's sample points (operating point, nominal parameters).
+    zero_centre: FxMap<String, f64>,
 }
 
 impl std::fmt::Debug for Graph {
@@ -326,9 +333,51 @@ impl Graph {
         let id = ExprId(u32::try_from(self.nodes.len()).expect("expression arena overflow"));
         #[cfg(debug_assertions)]
         n.for_each_child(|c| debug_assert!(c < id, "children must precede parents"));
+        let meta = self.meta_of(&n);
+        self.meta.push(meta);
         self.nodes.push(n.clone());
         self.table.insert(n, id);
         id
+    }
+
+    /// Value (when variable-free) and poison flag of a node about to be interned.
+    fn meta_of(&self, n: &Node) -> (Option<f64>, bool) {
+        let mut poisoned = false;
+        let mut free = true;
+        n.for_each_child(|c| {
+            let (v, p) = self.meta[c.index()];
+            poisoned |= p;
+            free &= v.is_some();
+        });
+        match n {
+            Node::Var(_) => return (None, false),
+            Node::Const(v) => return (Some(*v), !v.is_finite()),
+            Node::Add(ts, c) => {
+                poisoned |= !c.is_finite() || ts.iter().any(|t| !t.1.is_finite());
+            }
+            _ => {}
+        }
+        let value = free.then(|| eval::eval_node(n, |c| self.meta[c.index()].0.unwrap_or(f64::NAN)));
+        poisoned |= value.is_some_and(|v| !v.is_finite());
+        (value, poisoned)
+    }
+
+    /// Whether `e` has a non-finite constant part (see [`Graph::nan`]): `1/0`, `ln 0`, `√-1`,
+    /// a coefficient that overflowed. Such a term is never folded into a number.
+    pub fn is_poisoned(&self, e: ExprId) -> bool {
+        self.meta[e.index()].1
+    }
+
+    /// The value of `e` if it has no variables (folded constants, and the unevaluated
+    /// non-finite ones such as `0⁻¹`).
+    pub fn constant_value(&self, e: ExprId) -> Option<f64> {
+        self.meta[e.index()].0
+    }
+
+    /// The constant NaN: what absorbing elements and cancellations give when they meet a
+    /// poisoned term (`0 · (1/0)`, `(1/0) − (1/0)`), so evaluation reports it.
+    pub fn nan(&mut self) -> ExprId {
+        self.constant(f64::NAN)
     }
 
     /// The variable `name`.

@@ -1,7 +1,14 @@
 //! `syn::Expr` → [`ExprId`]: what users write inside the macro attributes.
 
-use super::{ExprId, Func, Graph};
+use super::eval::eval_node;
+use super::{ExprId, Func, FxMap, Graph, Node};
+use std::cell::{Cell, RefCell};
 use syn::{BinOp, Expr, Lit, UnOp};
+
+/// Deepest nesting of parentheses, calls, method receivers and unary minus accepted in one
+/// expression. Chains of `+ - * /` (`a + b + … + z`, any length) do not nest and are not
+/// limited; the limit keeps the compiler's recursion (and rustc's, on the emitted code) bounded.
+pub const MAX_NESTING: usize = 200;
 
 /// The constants of `std::f64::consts`, accepted as `PI`, `f64::consts::PI`,
 /// `std::f64::consts::PI` or `core::f64::consts::PI`.
@@ -98,12 +105,152 @@ fn kind(e: &Expr) -> &'static str {
     }
 }
 
+/// Values of the variables at a point (`None`: unknown there, not checked).
+pub type Env<'a> = &'a dyn Fn(&str) -> Option<f64>;
+
 struct Parser<'a> {
     known: &'a [String],
+    /// The point (the operating point) at which every subexpression must be finite.
+    at: Option<Env<'a>>,
+    /// Values of nodes at `at`, memoized.
+    vals: RefCell<FxMap<ExprId, Option<f64>>>,
+    depth: Cell<usize>,
+}
+
+/// The source text of `e`, shortened for a message.
+fn text_of(e: &Expr) -> String {
+    let t = quote::ToTokens::to_token_stream(e).to_string();
+    if t.chars().count() > 60 {
+        format!("{}…", t.chars().take(57).collect::<String>())
+    } else {
+        t
+    }
+}
+
+/// Why `e` may have come out non-finite, from its outermost operation.
+fn non_finite_hint(e: &Expr) -> &'static str {
+    let name = match e {
+        Expr::MethodCall(m) => m.method.to_string(),
+        Expr::Call(c) => match &*c.func {
+            Expr::Path(p) => p
+                .path
+                .segments
+                .last()
+                .map(|s| s.ident.to_string())
+                .unwrap_or_default(),
+            _ => String::new(),
+        },
+        Expr::Binary(b) if matches!(b.op, BinOp::Div(_)) => "/".into(),
+        Expr::Binary(_) => "+".into(),
+        _ => String::new(),
+    };
+    match name.as_str() {
+        "ln" | "log" => " (`ln` is finite only for positive arguments)",
+        "sqrt" => " (`sqrt` is real only for arguments ≥ 0)",
+        "/" => " (a division by zero)",
+        "powi" | "powf" => " (a power of zero with a negative exponent, or of a negative base)",
+        "tan" => " (`tan` at an odd multiple of π/2)",
+        "+" => " (beyond the range of f64, or an operand is undefined)",
+        _ => "",
+    }
 }
 
 impl Parser<'_> {
+    /// Parses `e` and refuses it if it is not finite (constant parts, or at the point `at`).
     fn expr(&self, g: &mut Graph, e: &Expr) -> syn::Result<ExprId> {
+        let d = self.depth.get() + 1;
+        if d > MAX_NESTING {
+            return Err(syn::Error::new_spanned(
+                e,
+                format!(
+                    "this expression is nested more than {MAX_NESTING} levels deep (parentheses, calls, \
+                     unary `-`); that is the limit of the model's expressions (chains of `+ - * /` of any \
+                     length are accepted)"
+                ),
+            ));
+        }
+        self.depth.set(d);
+        let r = self.expr_node(g, e);
+        self.depth.set(d - 1);
+        let id = r?;
+        self.check_finite(g, e, id)?;
+        Ok(id)
+    }
+
+    fn check_finite(&self, g: &Graph, e: &Expr, id: ExprId) -> syn::Result<()> {
+        if g.is_poisoned(id) {
+            let value = match g.constant_value(id) {
+                Some(v) => format!("it evaluates to {v}"),
+                None => "a constant part of it is infinite or undefined".to_string(),
+            };
+            return Err(syn::Error::new_spanned(
+                e,
+                format!(
+                    "`{}` is not finite: {value}{}; constant parts of an expression are computed at \
+                     compile time and must be finite numbers",
+                    text_of(e),
+                    non_finite_hint(e)
+                ),
+            ));
+        }
+        if let (Some(at), Some(v)) = (self.at, self.value_at(g, id))
+            && !v.is_finite()
+        {
+            let vars: Vec<String> = g
+                .variables(id)
+                .into_iter()
+                .map(|n| format!("{n} = {}", at(&n).unwrap_or(f64::NAN)))
+                .collect();
+            return Err(syn::Error::new_spanned(
+                e,
+                format!(
+                    "`{}` is not finite at the operating point ({}): it evaluates to {v}{}; the model must be \
+                     defined at its operating point (choose another one, or change the expression)",
+                    text_of(e),
+                    vars.join(", "),
+                    non_finite_hint(e)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The value of `e` at the point `at` (`None` if a variable is unknown there); memoized,
+    /// without recursion.
+    fn value_at(&self, g: &Graph, e: ExprId) -> Option<f64> {
+        let at = self.at?;
+        let mut vals = self.vals.borrow_mut();
+        let mut stack = vec![e];
+        while let Some(&n) = stack.last() {
+            if vals.contains_key(&n) {
+                stack.pop();
+                continue;
+            }
+            let mut missing = false;
+            g.node(n).for_each_child(|c| {
+                if !vals.contains_key(&c) {
+                    stack.push(c);
+                    missing = true;
+                }
+            });
+            if missing {
+                continue;
+            }
+            stack.pop();
+            let v = match g.node(n) {
+                Node::Var(name) => at(name),
+                node => {
+                    let mut known = true;
+                    node.for_each_child(|c| known &= vals[&c].is_some());
+                    known.then(|| eval_node(node, |c| vals[&c].unwrap_or(f64::NAN)))
+                }
+            };
+            vals.insert(n, v);
+        }
+        vals[&e]
+    }
+
+    fn expr_node(&self, g: &mut Graph, e: &Expr) -> syn::Result<ExprId> {
         match e {
             Expr::Lit(l) => self.lit(g, &l.lit),
             Expr::Paren(p) => self.expr(g, &p.expr),
@@ -156,9 +303,7 @@ impl Parser<'_> {
                     self.product_chain(g, e, &mut fs)?;
                     return Ok(g.product(&fs));
                 }
-                let l = self.expr(g, &b.left)?;
-                let r = self.expr(g, &b.right)?;
-                Ok(if op == 0 { g.add(l, r) } else { g.sub(l, r) })
+                self.sum_chain(g, e)
             }
             Expr::MethodCall(m) => {
                 let name = m.method.to_string();
@@ -218,28 +363,52 @@ impl Parser<'_> {
         }
     }
 
-    /// The factors of a left-nested chain of `*` and `/`.
+    /// The factors of a left-nested chain of `*` and `/`, walked without recursion (a product
+    /// of any length).
     fn product_chain(
         &self,
         g: &mut Graph,
         e: &Expr,
         fs: &mut Vec<(ExprId, i32)>,
     ) -> syn::Result<()> {
-        if let Expr::Binary(b) = e {
+        let mut right: Vec<(&Expr, i32)> = Vec::new();
+        let mut cur = e;
+        while let Expr::Binary(b) = cur {
             let exp = match b.op {
-                BinOp::Mul(_) => Some(1),
-                BinOp::Div(_) => Some(-1),
-                _ => None,
+                BinOp::Mul(_) => 1,
+                BinOp::Div(_) => -1,
+                _ => break,
             };
-            if let Some(exp) = exp {
-                self.product_chain(g, &b.left, fs)?;
-                let r = self.expr(g, &b.right)?;
-                fs.push((r, exp));
-                return Ok(());
-            }
+            right.push((&b.right, exp));
+            cur = &b.left;
         }
-        fs.push((self.expr(g, e)?, 1));
+        fs.push((self.expr(g, cur)?, 1));
+        for (r, exp) in right.into_iter().rev() {
+            fs.push((self.expr(g, r)?, exp));
+        }
         Ok(())
+    }
+
+    /// A left-nested chain of `+` and `-` as one sum, walked without recursion (a sum of any
+    /// length, built in one step).
+    fn sum_chain(&self, g: &mut Graph, e: &Expr) -> syn::Result<ExprId> {
+        let mut right: Vec<(&Expr, f64)> = Vec::new();
+        let mut cur = e;
+        while let Expr::Binary(b) = cur {
+            let k = match b.op {
+                BinOp::Add(_) => 1.0,
+                BinOp::Sub(_) => -1.0,
+                _ => break,
+            };
+            right.push((&b.right, k));
+            cur = &b.left;
+        }
+        let mut terms = Vec::with_capacity(right.len() + 1);
+        terms.push((self.expr(g, cur)?, 1.0));
+        for (r, k) in right.into_iter().rev() {
+            terms.push((self.expr(g, r)?, k));
+        }
+        Ok(g.sum(&terms, 0.0))
     }
 
     fn lit(&self, g: &mut Graph, l: &Lit) -> syn::Result<ExprId> {
@@ -384,8 +553,34 @@ impl Graph {
     /// Parses a user expression. `known` lists the identifiers allowed (states, inputs,
     /// parameters); anything else is a [`syn::Error`] spanned on the offending token, saying what
     /// is wrong and listing what is accepted. Never panics.
+    ///
+    /// Constant parts must be finite: `1.0 / 0.0`, `1e308 * 10.0`, `(-1.0).sqrt()` are errors
+    /// spanned on the offending subexpression, saying which value was not finite. Nesting is
+    /// limited to [`MAX_NESTING`] levels; chains of `+ - * /` of any length are accepted.
     pub fn parse(&mut self, e: &Expr, known: &[String]) -> syn::Result<ExprId> {
-        Parser { known }.expr(self, e)
+        self.parse_in(e, known, None)
+    }
+
+    /// As [`Graph::parse`], and also refuses every subexpression that is not finite at the point
+    /// `at` (the operating point: `x1.ln()` at x1 = 0, `(x1 - 1.0).sqrt()` at x1 = 0), with an
+    /// error spanned on it. Variables for which `at` gives `None` are not checked.
+    pub fn parse_at(
+        &mut self,
+        e: &Expr,
+        known: &[String],
+        at: &dyn Fn(&str) -> Option<f64>,
+    ) -> syn::Result<ExprId> {
+        self.parse_in(e, known, Some(at))
+    }
+
+    fn parse_in(&mut self, e: &Expr, known: &[String], at: Option<Env>) -> syn::Result<ExprId> {
+        Parser {
+            known,
+            at,
+            vals: RefCell::default(),
+            depth: Cell::new(0),
+        }
+        .expr(self, e)
     }
 
     /// Parses a Rust expression given as text (convenience for tests and the CLI).

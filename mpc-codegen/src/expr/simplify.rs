@@ -55,7 +55,11 @@ impl Graph {
             return a;
         }
         if k == 0.0 {
-            return self.constant(0.0);
+            return if self.is_poisoned(a) {
+                self.nan()
+            } else {
+                self.constant(0.0)
+            };
         }
         match self.node(a) {
             Node::Const(v) => {
@@ -77,6 +81,9 @@ impl Graph {
         let mut acc = Vec::with_capacity(terms.len() + 2);
         for &(e, k) in terms {
             if k == 0.0 {
+                if self.is_poisoned(e) {
+                    return self.nan();
+                }
                 continue;
             }
             match self.node(e) {
@@ -101,6 +108,10 @@ impl Graph {
                 _ => out.push((t, k)),
             }
         }
+        // A poisoned term never cancels: (1/0) − (1/0) is NaN, not 0.
+        if out.iter().any(|t| t.1 == 0.0 && self.is_poisoned(t.0)) {
+            return self.nan();
+        }
         out.retain(|t| t.1 != 0.0);
         let c = if c == 0.0 { 0.0 } else { c };
         match out.len() {
@@ -112,6 +123,13 @@ impl Graph {
 
     /// The product `Π eᵢ^nᵢ` of arbitrary expressions with integer exponents.
     pub fn product(&mut self, factors: &[(ExprId, i32)]) -> ExprId {
+        // x⁰ = 1, but not for a poisoned x: (1/0)⁰ is NaN.
+        if factors
+            .iter()
+            .any(|&(e, n)| n == 0 && self.is_poisoned(e))
+        {
+            return self.nan();
+        }
         let mut coeff = 1.0;
         let mut acc: Vec<(ExprId, i64)> = Vec::with_capacity(factors.len() + 4);
         for &(e, n) in factors {
@@ -155,7 +173,12 @@ impl Graph {
 
     fn make_mul(&mut self, coeff: f64, mut acc: Vec<(ExprId, i64)>) -> ExprId {
         if coeff == 0.0 {
-            return self.constant(0.0);
+            // 0 absorbs, but not a poisoned factor: 0 · (1/0) is NaN, not 0.
+            return if acc.iter().any(|f| self.is_poisoned(f.0)) {
+                self.nan()
+            } else {
+                self.constant(0.0)
+            };
         }
         acc.sort_unstable_by_key(|f| f.0);
         let mut out: Vec<(ExprId, i64)> = Vec::with_capacity(acc.len());
@@ -164,6 +187,9 @@ impl Graph {
                 Some(last) if last.0 == b => last.1 += n,
                 _ => out.push((b, n)),
             }
+        }
+        if out.iter().any(|f| f.1 == 0 && self.is_poisoned(f.0)) {
+            return self.nan();
         }
         out.retain(|f| f.1 != 0);
         // √a^n = a^(n div 2) · √a^(n mod 2): re-enter with the radicand as a factor.
@@ -230,7 +256,7 @@ impl Graph {
                 }
             }
         }
-        if self.is_constant(a) == Some(1.0) {
+        if self.is_constant(a) == Some(1.0) && !self.is_poisoned(b) {
             return a;
         }
         self.intern(Node::Pow(a, b))

@@ -10,7 +10,7 @@ use proc_macro2::{Span, TokenStream};
 use syn::parse::{Parse, ParseStream, Parser};
 use syn::punctuated::Punctuated;
 use syn::spanned::Spanned;
-use syn::{Expr, Ident, Lit, Token, UnOp};
+use syn::{Expr, Ident, Lit, Token};
 
 /// One `key = value` argument.
 #[derive(Clone)]
@@ -238,52 +238,33 @@ pub fn expr_matrix<'a>(
     Ok(out)
 }
 
-/// A numeric constant: a float or integer literal, or `+ - * /` and parentheses over them, or
-/// `PI`/`E`. Returns the value and keeps the error on the offending token.
+/// What [`number`] accepts, for error messages.
+pub const NUMBER_ACCEPTED: &str = "a constant expression: number literals, `+ - * /`, parentheses, \
+the functions of the model's expressions (`.sqrt()`, `.sin()`, `.powf(e)`, `.powi(n)`, `atan2(y, x)`, \
+…) and the constants `PI`, `E`, `FRAC_PI_2`, … of `std::f64::consts`";
+
+/// A numeric constant: any constant expression the model's expressions accept (literals,
+/// `+ - * /`, the functions `sqrt`, `sin`, `powf`, …, and `PI`, `FRAC_PI_2`, … of
+/// `std::f64::consts`), folded at compile time. A non-finite value (`1.0 / 0.0`,
+/// `(-1.0).sqrt()`) is an error spanned on the offending subexpression.
 pub fn number(e: &Expr) -> syn::Result<f64> {
-    let v = match unparen(e) {
-        Expr::Lit(l) => match &l.lit {
-            Lit::Float(f) => f.base10_parse::<f64>()?,
-            Lit::Int(i) => i.base10_parse::<f64>()?,
-            other => {
-                return Err(syn::Error::new_spanned(
-                    other,
-                    "expected a number, e.g. `1.0`, `-2`, `1e-3`",
-                ));
-            }
-        },
-        Expr::Unary(u) if matches!(u.op, UnOp::Neg(_)) => -number(&u.expr)?,
-        Expr::Binary(b) => {
-            let (l, r) = (number(&b.left)?, number(&b.right)?);
-            match b.op {
-                syn::BinOp::Add(_) => l + r,
-                syn::BinOp::Sub(_) => l - r,
-                syn::BinOp::Mul(_) => l * r,
-                syn::BinOp::Div(_) => l / r,
-                _ => {
-                    return Err(syn::Error::new_spanned(
-                        b.op,
-                        "only `+ - * /` may combine numbers here",
-                    ));
-                }
-            }
-        }
-        Expr::Path(p) if p.path.is_ident("PI") => core::f64::consts::PI,
-        Expr::Path(p) if p.path.is_ident("E") => core::f64::consts::E,
-        other => {
-            return Err(syn::Error::new_spanned(
-                other,
-                "expected a number (a literal such as `1.0`, `-2`, `1e-3`, or `+ - * /` over literals)",
-            ));
-        }
-    };
-    if !v.is_finite() {
+    if let Expr::Lit(l) = unparen(e)
+        && !matches!(l.lit, Lit::Float(_) | Lit::Int(_))
+    {
         return Err(syn::Error::new_spanned(
-            e,
-            "this number is not finite (division by zero or overflow)",
+            &l.lit,
+            format!("expected a number, e.g. `1.0`, `-2`, `1e-3`, or {NUMBER_ACCEPTED}"),
         ));
     }
-    Ok(v)
+    let mut g = crate::expr::Graph::new();
+    let id = g.parse(e, &[])?;
+    match g.constant_value(id) {
+        Some(v) if v.is_finite() => Ok(v),
+        _ => Err(syn::Error::new_spanned(
+            e,
+            format!("expected a number; accepted: {NUMBER_ACCEPTED}"),
+        )),
+    }
 }
 
 /// A list of numbers `[1.0, -2.0]`.
@@ -448,6 +429,17 @@ mod tests {
         assert_eq!(number(&expr(quote!(1.0 / 4))).unwrap(), 0.25);
         assert!(number(&expr(quote!(x))).is_err());
         assert!(number(&expr(quote!(1.0 / 0.0))).is_err());
+        // Constant expressions with the functions of the model (issue 11, item 23).
+        let v = number(&expr(quote!(2.0_f64.sqrt() * FRAC_PI_2 + 2.0.powf(0.5) + PI.sin()))).unwrap();
+        let want = 2.0_f64.sqrt() * std::f64::consts::FRAC_PI_2 + 2.0_f64.powf(0.5) + std::f64::consts::PI.sin();
+        assert_eq!(v, want);
+        assert_eq!(number(&expr(quote!(std::f64::consts::E.ln()))).unwrap(), 1.0);
+        assert_eq!(number(&expr(quote!(atan2(1.0, 1.0)))).unwrap(), std::f64::consts::FRAC_PI_4);
+        let err = number(&expr(quote!((-1.0).sqrt()))).unwrap_err().to_string();
+        assert!(err.contains("not finite") && err.contains("sqrt"), "{err}");
+        let err = number(&expr(quote!(x))).unwrap_err().to_string();
+        assert!(err.contains("unknown identifier `x`"), "{err}");
+        assert!(number(&expr(quote!("1.0"))).unwrap_err().to_string().contains("expected a number"));
         let m = number_matrix(&expr(quote!([[1.0, 0.1], [0.0, 1.0]])), "A", false).unwrap();
         assert_eq!((m.rows, m.cols, m.at(0, 1)), (2, 2, 0.1));
         let d = number_matrix(&expr(quote!(diag(1.0, 0.5))), "Q", false).unwrap();
