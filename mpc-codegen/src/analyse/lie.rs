@@ -61,7 +61,8 @@ pub struct OutputChain {
 pub struct Linearizability {
     /// `rank [g, ad_f g, …, ad_f^(n−1) g](x*)`.
     pub rank: usize,
-    /// Whether span{g, …, ad_f^(n−2) g} is involutive at x*.
+    /// Whether span{g, …, ad_f^(n−2) g} is involutive, with constant rank, on a neighbourhood
+    /// of x* (checked at x* and at random points around it, not at x* alone).
     pub involutive: bool,
 }
 
@@ -142,7 +143,11 @@ fn parse_expr(
         match (state, op) {
             (Some(i), Some(x)) => x.get(i).copied(),
             (Some(_), None) => None,
-            _ => decl.nominal.iter().find(|(k, _)| k == name).map(|(_, v)| *v),
+            _ => decl
+                .nominal
+                .iter()
+                .find(|(k, _)| k == name)
+                .map(|(_, v)| *v),
         }
     };
     let id = cx.ok(graph.parse_at(e, known, &at))?;
@@ -359,9 +364,11 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
         .nominal
         .iter()
         .map(|(k, v)| (k.to_string(), *v))
-        .chain(decl.operating_point.iter().flat_map(|p| {
-            model.states.iter().cloned().zip(p.value.iter().copied())
-        }))
+        .chain(
+            decl.operating_point
+                .iter()
+                .flat_map(|p| model.states.iter().cloned().zip(p.value.iter().copied())),
+        )
         .collect();
     gr.set_zero_test_centre(&centre);
 
@@ -696,34 +703,94 @@ fn zero_dynamics_eigs(
     Ok(ev.iter().map(|c| (c.re, c.im)).collect())
 }
 
-/// Rank of [g, ad_f g, …, ad_f^(n−1) g] and involutivity of span{g, …, ad_f^(n−2) g} at x*.
+/// Sample points around x* at which involutivity is checked besides x* itself.
+const NEIGHBOURS: usize = 6;
+
+/// Numerical rank of the columns `cols` (each scaled to unit length first, so that the
+/// magnitudes of ad_f^k g do not matter): singular values above 1e-8 of the largest.
+fn column_rank(cols: &[Vec<f64>], n: usize) -> usize {
+    let big = cols
+        .iter()
+        .map(|c| c.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    if cols.is_empty() || big == 0.0 {
+        return 0;
+    }
+    let mut data = Vec::with_capacity(n * cols.len());
+    for c in cols {
+        let norm = c.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let s = if norm > 1e-12 * big { 1.0 / norm } else { 0.0 };
+        data.extend(c.iter().map(|v| v * s));
+    }
+    let m = DMatrix::from_column_slice(n, cols.len(), &data);
+    let sv = m.singular_values();
+    let top = sv.iter().copied().fold(0.0, f64::max);
+    sv.iter().filter(|&&s| s > 1e-8 * top).count()
+}
+
+/// Rank of [g, ad_f g, …, ad_f^(n−1) g] at x*, and involutivity of span{g, …, ad_f^(n−2) g}
+/// on a neighbourhood of x*: the rank of the span and of the span with all its brackets
+/// [ad_f^i g, ad_f^j g] are compared at x* and at [`NEIGHBOURS`] pseudo-random points around
+/// it (radius 0.05·max(1, |x*ᵢ|)); the distribution must also keep its rank there (a rank that
+/// drops at x* is not a regular distribution). The brackets come from the Taylor expansion of
+/// the flow ([`Graph::ad_powers`]), in time polynomial in n.
 fn state_linearizability(model: &mut Model, env: &[(String, f64)]) -> Option<Linearizability> {
     let n = model.states.len();
     let gr = &mut model.graph;
-    let mut ads = vec![model.g[0].clone()];
-    for k in 1..n {
-        let next = gr.lie_bracket(&model.f, &ads[k - 1], &model.states);
-        ads.push(next);
+    let jac = gr.jacobian(&model.f, &model.states);
+    let g = model.g[0].clone();
+    let lookup = |name: &str| env.iter().find(|(k, _)| k == name).map(|(_, v)| *v);
+    let x_star: Vec<f64> = model
+        .states
+        .iter()
+        .map(|s| lookup(s))
+        .collect::<Option<_>>()?;
+    let gr: &Graph = gr;
+    let ad = |x: &[f64], dir: &[f64]| {
+        gr.ad_powers(&model.f, &jac, &g, &model.states, &lookup, x, dir, n - 1)
+            .ok()
+    };
+    let zero = vec![0.0; n];
+    let at_star = ad(&x_star, &zero)?;
+    let rank = column_rank(&at_star.value, n);
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut points = vec![x_star.clone()];
+    for _ in 0..NEIGHBOURS {
+        points.push(
+            x_star
+                .iter()
+                .map(|&c| {
+                    rng ^= rng << 13;
+                    rng ^= rng >> 7;
+                    rng ^= rng << 17;
+                    let u = (rng >> 11) as f64 / (1u64 << 53) as f64;
+                    c + 0.05 * c.abs().max(1.0) * (2.0 * u - 1.0)
+                })
+                .collect(),
+        );
     }
-    let eval_cols = |gr: &Graph, cols: &[Vec<ExprId>]| -> Option<DMatrix<f64>> {
-        let flat: Vec<ExprId> = cols.iter().flatten().copied().collect();
-        let v = eval_all(gr, &flat, env).ok()?;
-        Some(DMatrix::from_column_slice(n, cols.len(), &v))
-    };
-    let rank = eval_cols(gr, &ads)?.rank(1e-9);
-    let span = &ads[..n - 1];
-    let base_rank = if span.is_empty() {
-        0
-    } else {
-        eval_cols(gr, span)?.rank(1e-9)
-    };
-    let mut cols: Vec<Vec<ExprId>> = span.to_vec();
-    for a in 0..span.len() {
-        for b in a + 1..span.len() {
-            let br = gr.lie_bracket(&span[a], &span[b], &model.states);
-            cols.push(br);
+    let span = n - 1;
+    let mut involutive = true;
+    let mut base_rank_star = None;
+    for p in &points {
+        let base = ad(p, &zero)?;
+        let cols: Vec<Vec<f64>> = base.value[..span].to_vec();
+        let base_rank = column_rank(&cols, n);
+        let star_rank = *base_rank_star.get_or_insert(base_rank);
+        // D(ad_f^j g)·ad_f^i g for every i < n − 1, all j at once per i.
+        let along: Vec<Vec<Vec<f64>>> = (0..span)
+            .map(|i| ad(p, &base.value[i]).map(|a| a.along))
+            .collect::<Option<_>>()?;
+        let mut all = cols.clone();
+        for i in 0..span {
+            for j in i + 1..span {
+                all.push((0..n).map(|c| along[i][j][c] - along[j][i][c]).collect());
+            }
+        }
+        if column_rank(&all, n) != base_rank || base_rank != star_rank {
+            involutive = false;
+            break;
         }
     }
-    let involutive = cols.len() == span.len() || eval_cols(gr, &cols)?.rank(1e-9) == base_rank;
     Some(Linearizability { rank, involutive })
 }

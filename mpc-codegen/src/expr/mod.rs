@@ -49,6 +49,7 @@ mod eval;
 mod parse;
 mod print;
 mod simplify;
+mod taylor;
 mod text;
 mod zero;
 
@@ -59,6 +60,7 @@ pub use emit::{EmitOptions, Emitted};
 pub use eval::EvalError;
 pub use parse::{ACCEPTED, CONSTS, MAX_NESTING, did_you_mean};
 pub use simplify::RULES;
+pub use taylor::{AdPowers, Dual};
 pub use text::MathError;
 pub use zero::ZERO_RTOL;
 
@@ -357,7 +359,8 @@ impl Graph {
             }
             _ => {}
         }
-        let value = free.then(|| eval::eval_node(n, |c| self.meta[c.index()].0.unwrap_or(f64::NAN)));
+        let value =
+            free.then(|| eval::eval_node(n, |c| self.meta[c.index()].0.unwrap_or(f64::NAN)));
         poisoned |= value.is_some_and(|v| !v.is_finite());
         (value, poisoned)
     }

@@ -124,10 +124,7 @@ impl Graph {
     /// The product `Π eᵢ^nᵢ` of arbitrary expressions with integer exponents.
     pub fn product(&mut self, factors: &[(ExprId, i32)]) -> ExprId {
         // x⁰ = 1, but not for a poisoned x: (1/0)⁰ is NaN.
-        if factors
-            .iter()
-            .any(|&(e, n)| n == 0 && self.is_poisoned(e))
-        {
+        if factors.iter().any(|&(e, n)| n == 0 && self.is_poisoned(e)) {
             return self.nan();
         }
         let mut coeff = 1.0;

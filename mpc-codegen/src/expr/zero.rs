@@ -168,7 +168,8 @@ impl Graph {
                 Node::Pow(a, b) => {
                     let (a, b) = (vals[a], vals[b]);
                     let v = a.v.powf(b.v);
-                    let rel = b.v.abs() * a.err / a.v.abs() + a.v.abs().ln().abs() * b.err + 2.0 * U;
+                    let rel =
+                        b.v.abs() * a.err / a.v.abs() + a.v.abs().ln().abs() * b.err + 2.0 * U;
                     Val {
                         v,
                         err: v.abs() * rel,

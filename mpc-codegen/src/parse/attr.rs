@@ -430,16 +430,34 @@ mod tests {
         assert!(number(&expr(quote!(x))).is_err());
         assert!(number(&expr(quote!(1.0 / 0.0))).is_err());
         // Constant expressions with the functions of the model (issue 11, item 23).
-        let v = number(&expr(quote!(2.0_f64.sqrt() * FRAC_PI_2 + 2.0.powf(0.5) + PI.sin()))).unwrap();
-        let want = 2.0_f64.sqrt() * std::f64::consts::FRAC_PI_2 + 2.0_f64.powf(0.5) + std::f64::consts::PI.sin();
+        let v = number(&expr(quote!(
+            2.0_f64.sqrt() * FRAC_PI_2 + 2.0.powf(0.5) + PI.sin()
+        )))
+        .unwrap();
+        let want = 2.0_f64.sqrt() * std::f64::consts::FRAC_PI_2
+            + 2.0_f64.powf(0.5)
+            + std::f64::consts::PI.sin();
         assert_eq!(v, want);
-        assert_eq!(number(&expr(quote!(std::f64::consts::E.ln()))).unwrap(), 1.0);
-        assert_eq!(number(&expr(quote!(atan2(1.0, 1.0)))).unwrap(), std::f64::consts::FRAC_PI_4);
-        let err = number(&expr(quote!((-1.0).sqrt()))).unwrap_err().to_string();
+        assert_eq!(
+            number(&expr(quote!(std::f64::consts::E.ln()))).unwrap(),
+            1.0
+        );
+        assert_eq!(
+            number(&expr(quote!(atan2(1.0, 1.0)))).unwrap(),
+            std::f64::consts::FRAC_PI_4
+        );
+        let err = number(&expr(quote!((-1.0).sqrt())))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("not finite") && err.contains("sqrt"), "{err}");
         let err = number(&expr(quote!(x))).unwrap_err().to_string();
         assert!(err.contains("unknown identifier `x`"), "{err}");
-        assert!(number(&expr(quote!("1.0"))).unwrap_err().to_string().contains("expected a number"));
+        assert!(
+            number(&expr(quote!("1.0")))
+                .unwrap_err()
+                .to_string()
+                .contains("expected a number")
+        );
         let m = number_matrix(&expr(quote!([[1.0, 0.1], [0.0, 1.0]])), "A", false).unwrap();
         assert_eq!((m.rows, m.cols, m.at(0, 1)), (2, 2, 0.1));
         let d = number_matrix(&expr(quote!(diag(1.0, 0.5))), "Q", false).unwrap();
