@@ -219,6 +219,12 @@ pub fn inverse(graph: &mut Graph, m: &[Vec<ExprId>]) -> (Vec<Vec<ExprId>>, ExprI
     (inv, d)
 }
 
+/// Budget of the emitted code of one output's derivative chain (L_f^k h for k ≤ r and
+/// L_g L_f^(r−1) h), in operations with every shared subterm counted once. Beyond it the model is
+/// refused with an error on the output, before rustc is handed code it cannot compile in
+/// reasonable time.
+pub const MAX_EMITTED_OPS: usize = 50_000;
+
 /// Maximum number of joints of the mechanical form (M(q)⁻¹ is formed by cofactors for the
 /// analysis; the emitted law (2.158) never inverts M).
 pub const MAX_JOINTS: usize = 4;
@@ -398,6 +404,23 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
                 .collect();
             let next = gr.lie_derivative(phi, &model.f, &model.states);
             lie.push(next);
+            let roots: Vec<ExprId> = lie.iter().chain(&row).copied().collect();
+            let ops = gr.count_dag_ops(&roots);
+            if ops > MAX_EMITTED_OPS {
+                cx.error_spanned_by(
+                    output_token(decl, i),
+                    format!(
+                        "the derivatives of output {} (y = {}) are too large to emit: up to L_f^{} h they take {ops} \
+                         operations, beyond the budget of {MAX_EMITTED_OPS} operations per output \
+                         (`mpc_codegen::analyse::lie::MAX_EMITTED_OPS`); each derivative of nested functions \
+                         multiplies the size, so choose an output of lower relative degree or simpler dynamics",
+                        i + 1,
+                        gr.to_math_within(hi, 60),
+                        k + 1
+                    ),
+                );
+                return None;
+            }
             if nonzero {
                 found = Some((k + 1, row));
                 break;

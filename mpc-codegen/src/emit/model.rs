@@ -82,7 +82,7 @@ impl ModelEmit<'_> {
     }
 
     fn math(&self, e: ExprId) -> String {
-        self.gr().to_math(e)
+        self.gr().to_math_within(e, 400)
     }
 
     /// The user's identifier for a state or parameter name (keeps the user's span).

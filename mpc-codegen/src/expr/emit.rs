@@ -401,11 +401,21 @@ pub(crate) fn lit_tokens(v: f64) -> TokenStream {
     }
 }
 
+/// Beyond this many temporaries they are the elements of one local array (`__mpc_t[k] = …;`)
+/// instead of `let`s: each `let` opens a nested scope in rustc's debug info, and thousands of
+/// nested scopes overflow LLVM's stack.
+pub const MAX_LETS: usize = 256;
+
+/// Deepest chain of operations written inline in one expression; a deeper operation is bound to
+/// a temporary, so neither this emitter nor rustc recurses on a user-sized depth (a sum of
+/// 20,000 terms is 20,000 / 48 statements).
+pub const MAX_INLINE_DEPTH: usize = 48;
+
 struct Writer<'a, 'g> {
     g: &'g Graph,
     low: &'a Lowered,
     opts: &'a EmitOptions<'a>,
-    temps: FxMap<u32, Ident>,
+    temps: FxMap<u32, TokenStream>,
 }
 
 impl Writer<'_, '_> {
@@ -416,7 +426,7 @@ impl Writer<'_, '_> {
 
     fn tokens(&self, i: u32) -> (TokenStream, u8) {
         if let Some(id) = self.temps.get(&i) {
-            return (quote!(#id), P_POSTFIX);
+            return (id.clone(), P_POSTFIX);
         }
         self.inline(i)
     }
@@ -516,14 +526,38 @@ impl Graph {
             opts,
             temps: FxMap::default(),
         };
-        let mut lets = Vec::new();
+        // Which operations get a temporary: those used twice, and those whose inline depth
+        // would pass MAX_INLINE_DEPTH.
+        let mut depth: FxMap<u32, usize> = FxMap::default();
+        let mut bound = Vec::new();
         for &i in &order {
             let op = low.ops[i as usize];
-            if op.is_op() && uses[&i] > 1 {
+            let (c, k) = op.operands();
+            let d = 1 + c[..k].iter().map(|c| depth[c]).max().unwrap_or(0);
+            if op.is_op() && (uses[&i] > 1 || d > MAX_INLINE_DEPTH) {
+                bound.push(i);
+                depth.insert(i, 0);
+            } else {
+                depth.insert(i, d);
+            }
+        }
+        let mut lets = Vec::new();
+        if bound.len() > MAX_LETS {
+            let arr = Ident::new(opts.temp_prefix, Span::mixed_site());
+            let len = proc_macro2::Literal::usize_unsuffixed(bound.len());
+            lets.push(quote!(let mut #arr: [T; #len] = [T::lit(0.0_f64); #len];));
+            for (k, &i) in bound.iter().enumerate() {
+                let k = proc_macro2::Literal::usize_unsuffixed(k);
+                let (body, _) = w.inline(i);
+                lets.push(quote!(#arr[#k] = #body;));
+                w.temps.insert(i, quote!(#arr[#k]));
+            }
+        } else {
+            for &i in &bound {
                 let name = format_ident!("{}{}", opts.temp_prefix, lets.len());
                 let (body, _) = w.inline(i);
                 lets.push(quote!(let #name = #body;));
-                w.temps.insert(i, name);
+                w.temps.insert(i, quote!(#name));
             }
         }
         let roots = lroots.iter().map(|&r| w.tokens(r).0).collect();
@@ -532,6 +566,14 @@ impl Graph {
             roots,
             ops: low.dag_ops(&lroots),
         }
+    }
+
+    /// Operations the emitted code of `roots` performs (each shared subterm once), as
+    /// [`Emitted::ops`], without emitting it.
+    pub fn count_dag_ops(&self, roots: &[ExprId]) -> usize {
+        let mut low = Lowered::default();
+        let lroots = low.lower(self, roots);
+        low.dag_ops(&lroots)
     }
 
     /// Operations of `e` as a tree (every use of a shared subterm counted), as

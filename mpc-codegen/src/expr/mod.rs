@@ -56,7 +56,7 @@ mod zero;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hash, Hasher};
 
-pub use emit::{EmitOptions, Emitted};
+pub use emit::{EmitOptions, Emitted, MAX_INLINE_DEPTH, MAX_LETS};
 pub use eval::EvalError;
 pub use parse::{ACCEPTED, CONSTS, MAX_NESTING, did_you_mean};
 pub use simplify::RULES;

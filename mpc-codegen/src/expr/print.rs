@@ -295,6 +295,18 @@ impl Graph {
         .0
     }
 
+    /// [`Graph::to_math`] if the tree form of `e` has at most `max_ops` operations (the printed
+    /// text grows with the tree, not with the shared DAG), else a one-line summary giving the
+    /// count. Doc comments of generated code use this, so that their size stays bounded.
+    pub fn to_math_within(&self, e: ExprId, max_ops: usize) -> String {
+        let ops = self.count_ops(e);
+        if ops > max_ops {
+            format!("… ({ops} operations as a tree; `mpc-codegen report` prints it in full)")
+        } else {
+            self.to_math(e)
+        }
+    }
+
     /// LaTeX (`\frac{x_{1}}{2} + \sin{\left(x_{2}\right)}`).
     pub fn to_latex(&self, e: ExprId) -> String {
         Printer {

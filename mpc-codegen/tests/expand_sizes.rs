@@ -1,0 +1,239 @@
+//! Sizes of the expansion (issue 11, items 13 and 15, and the front-end fuzz of sizes).
+
+use proc_macro2::TokenStream;
+use std::str::FromStr;
+use std::time::Instant;
+
+/// A strict-feedback chain of relative degree r with nested sin/exp/tanh:
+/// ẋᵢ = xᵢ₊₁ + 0.1·tanh(sin(xᵢ)·exp(xᵢ₋₁)), ẋᵣ = … + u, y = x1.
+pub fn chain(r: usize) -> String {
+    let xs: Vec<String> = (1..=r).map(|i| format!("x{i}")).collect();
+    let f: Vec<String> = (0..r)
+        .map(|i| {
+            let prev = if i == 0 {
+                "0.0".to_string()
+            } else {
+                xs[i - 1].clone()
+            };
+            let next = if i + 1 < r {
+                format!("{} + ", xs[i + 1])
+            } else {
+                String::new()
+            };
+            format!("{next}0.1 * ({}.sin() * {prev}.exp()).tanh()", xs[i])
+        })
+        .collect();
+    let mut g = vec!["0.0".to_string(); r];
+    g[r - 1] = "1.0".into();
+    let poles: Vec<String> = (1..=r).map(|i| format!("-{i}.0")).collect();
+    format!(
+        "state = [{}], input = [u], f = [{}], g = [{}], output = [x1], poles = [{}]",
+        xs.join(", "),
+        f.join(", "),
+        g.join(", "),
+        poles.join(", ")
+    )
+}
+
+fn expand(attr: &str) -> TokenStream {
+    mpc_codegen::expand::control_affine(
+        TokenStream::from_str(attr).unwrap(),
+        TokenStream::from_str("pub struct S;").unwrap(),
+    )
+}
+
+#[test]
+#[ignore = "prints sizes"]
+fn chain_sizes() {
+    for r in 2..=8 {
+        let t = Instant::now();
+        let out = expand(&chain(r)).to_string();
+        let docs: usize = out
+            .split("doc = \"")
+            .skip(1)
+            .map(|d| d.find('"').unwrap_or(0))
+            .sum();
+        eprintln!(
+            "r = {r}: {:.2} s, {} bytes ({docs} in docs), {} lets, error: {}",
+            t.elapsed().as_secs_f64(),
+            out.len(),
+            out.matches("let __mpc_t").count(),
+            out.contains("compile_error")
+        );
+    }
+}
+
+/// A ring of n states, ẋᵢ = sin(xᵢ₊₁) − xᵢ·xᵢ₋₁, u on the last, y = x1.
+fn ring(n: usize) -> String {
+    let xs: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
+    let f: Vec<String> = (0..n)
+        .map(|i| {
+            format!(
+                "{}.sin() - {} * {}",
+                xs[(i + 1) % n],
+                xs[i],
+                xs[(i + n - 1) % n]
+            )
+        })
+        .collect();
+    let mut g = vec!["0.0".to_string(); n];
+    g[n - 1] = "1.0".into();
+    format!(
+        "state = [{}], input = [u], f = [{}], g = [{}], output = [x1], allow_non_minimum_phase = true",
+        xs.join(", "),
+        f.join(", "),
+        g.join(", ")
+    )
+}
+
+/// One of the size dimensions, as an attribute.
+#[derive(Clone, Debug)]
+enum Size {
+    /// An expression nested `depth` levels (parentheses, functions, unary minus).
+    Nesting(usize, u8),
+    /// A sum of `len` distinct terms.
+    Sum(usize),
+    /// A product of `len` factors.
+    Product(usize),
+    /// A chain of relative degree r.
+    Degree(usize),
+    /// A ring of n states.
+    States(usize),
+}
+
+fn attr(s: &Size) -> String {
+    let model = |f1: &str| {
+        format!(
+            "state = [x1, x2], input = [u], f = [{f1}, -x1], g = [0.0, 1.0], output = [x1], allow_non_minimum_phase = true"
+        )
+    };
+    match *s {
+        Size::Nesting(d, kind) => {
+            let mut e = "x2".to_string();
+            for i in 0..d {
+                e = match (kind + i as u8) % 4 {
+                    0 => format!("({e})"),
+                    1 => format!("({e}).sin()"),
+                    2 => format!("-({e})"),
+                    _ => format!("f64::tanh({e})"),
+                };
+            }
+            model(&e)
+        }
+        Size::Sum(len) => {
+            let t: Vec<String> = (0..len)
+                .map(|i| format!("{}.0 * x2.powi({})", i % 7 + 1, i % 50 + 1))
+                .collect();
+            model(&t.join(" + "))
+        }
+        Size::Product(len) => {
+            let t: Vec<String> = (0..len)
+                .map(|i| {
+                    if i % 3 == 0 {
+                        "x2".into()
+                    } else {
+                        format!("(1.0 + x1.powi({}))", i % 9 + 1)
+                    }
+                })
+                .collect();
+            model(&format!("x2 + {}", t.join(" * ")))
+        }
+        Size::Degree(r) => chain(r),
+        Size::States(n) => ring(n),
+    }
+}
+
+fn size() -> impl proptest::strategy::Strategy<Value = Size> {
+    use proptest::prelude::*;
+    prop_oneof![
+        (0usize..400, 0u8..4).prop_map(|(d, k)| Size::Nesting(d, k)),
+        (1usize..4000).prop_map(Size::Sum),
+        (1usize..1500).prop_map(Size::Product),
+        (1usize..=10).prop_map(Size::Degree),
+        (1usize..=20).prop_map(Size::States),
+    ]
+}
+
+/// The expansion of `s` on a thread with a 2 MiB stack (a quarter of rustc's): no panic, within
+/// the time budget, and valid items, either code or a compile error (with the stub API).
+fn check(s: &Size, budget_s: f64) -> Result<(), String> {
+    let a = attr(s);
+    let t = Instant::now();
+    let out = std::thread::Builder::new()
+        .stack_size(2 << 20)
+        .spawn(move || expand(&a).to_string())
+        .unwrap()
+        .join()
+        .map_err(|_| format!("{s:?}: the expansion panicked"))?;
+    let dt = t.elapsed().as_secs_f64();
+    if dt > budget_s {
+        return Err(format!("{s:?}: {dt:.1} s"));
+    }
+    if out.len() > 20 << 20 {
+        return Err(format!("{s:?}: {} bytes", out.len()));
+    }
+    let ts = TokenStream::from_str(&out).map_err(|e| format!("{s:?}: {e}"))?;
+    syn::parse2::<syn::File>(ts).map_err(|e| format!("{s:?}: not items: {e}"))?;
+    let is_err = out.contains("compile_error");
+    // What is refused, and why: only by the documented limits.
+    if is_err
+        && !(out.contains("nested more than")
+            || out.contains("beyond the budget")
+            || matches!(s, Size::Degree(r) if *r >= 9))
+    {
+        return Err(format!("{s:?}: refused: {}", &out[..out.len().min(600)]));
+    }
+    Ok(())
+}
+
+fn fuzz(cases: u32, budget_s: f64) {
+    use proptest::strategy::{Strategy, ValueTree};
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    for _ in 0..cases {
+        let s = size().new_tree(&mut runner).unwrap().current();
+        if let Err(e) = check(&s, budget_s) {
+            panic!("{e}");
+        }
+    }
+}
+
+#[test]
+fn sizes_fuzz() {
+    fuzz(24, 20.0);
+}
+
+#[test]
+#[ignore = "long run"]
+fn sizes_fuzz_long() {
+    fuzz(300, 20.0);
+}
+
+#[test]
+fn documented_limits() {
+    // A sum and a product of 20,000 terms compile (no recursion on their length).
+    check(&Size::Sum(20_000), 60.0).unwrap();
+    check(&Size::Product(20_000), 60.0).unwrap();
+    // Nesting: accepted up to the limit, refused beyond it with the limit in the message.
+    check(&Size::Nesting(mpc_codegen::expr::MAX_NESTING - 2, 1), 20.0).unwrap();
+    let out = expand(&attr(&Size::Nesting(mpc_codegen::expr::MAX_NESTING + 5, 0))).to_string();
+    assert!(
+        out.contains("nested more than 200 levels"),
+        "{}",
+        &out[..out.len().min(500)]
+    );
+}
+
+#[test]
+fn relative_degree_budget() {
+    // r = 8 is emitted; r = 10 is refused with the budget named, on the output, quickly.
+    let out = expand(&chain(8)).to_string();
+    assert!(!out.contains("compile_error"));
+    let t = Instant::now();
+    let out = expand(&chain(10)).to_string();
+    assert!(
+        out.contains("beyond the budget of 50000 operations"),
+        "{}",
+        &out[..out.len().min(500)]
+    );
+    assert!(t.elapsed().as_secs_f64() < 30.0);
+}
