@@ -33,9 +33,88 @@ impl Parse for Arg {
             ));
         }
         input.parse::<Token![=]>()?;
+        let start = input.span();
         let value: Expr = input.parse()?;
+        if let Some(depth) = too_deep(&value) {
+            // syn's clone, drop and printing of the tree recurse on its depth: keep it away from
+            // them (a compile error follows, the leak is bounded by the input).
+            std::mem::forget(value);
+            return Err(syn::Error::new(
+                start,
+                format!(
+                    "the value of `{key}` is nested more than {MAX_EXPR_DEPTH} levels deep (at least {depth}; \
+                     each term of a chain of `+ - * /` counts one level): that is the limit of an \
+                     attribute value (up to {MAX_EXPR_DEPTH} terms per sum or product)"
+                ),
+            ));
+        }
         Ok(Arg { key, value })
     }
+}
+
+/// Deepest syntax tree accepted as an attribute value. Rust's grammar nests chains, so
+/// `a + b + … + z` of k terms is k levels deep: sums and products of up to this many terms.
+/// syn clones, drops and prints its trees recursively; at this depth that stays within a
+/// 2 MiB stack (rustc gives macros 8 MiB), where 4,000 levels do not.
+pub const MAX_EXPR_DEPTH: usize = 1024;
+
+/// Deepest nesting of brackets `( [ {` in an attribute, checked on the tokens before they are
+/// parsed (the parser recurses into each group).
+pub const MAX_GROUP_DEPTH: usize = 256;
+
+/// `Some(depth)` when `e` is deeper than [`MAX_EXPR_DEPTH`]; walked without recursion.
+fn too_deep(e: &Expr) -> Option<usize> {
+    let mut stack: Vec<(&Expr, usize)> = vec![(e, 1)];
+    while let Some((e, d)) = stack.pop() {
+        if d > MAX_EXPR_DEPTH {
+            return Some(d);
+        }
+        match e {
+            Expr::Binary(b) => {
+                stack.push((&b.left, d + 1));
+                stack.push((&b.right, d + 1));
+            }
+            Expr::Unary(u) => stack.push((&u.expr, d + 1)),
+            Expr::Paren(p) => stack.push((&p.expr, d + 1)),
+            Expr::Group(g) => stack.push((&g.expr, d + 1)),
+            Expr::MethodCall(m) => {
+                stack.push((&m.receiver, d + 1));
+                stack.extend(m.args.iter().map(|a| (a, d + 1)));
+            }
+            Expr::Call(c) => stack.extend(c.args.iter().map(|a| (a, d + 1))),
+            Expr::Array(a) => stack.extend(a.elems.iter().map(|a| (a, d + 1))),
+            Expr::Tuple(t) => stack.extend(t.elems.iter().map(|a| (a, d + 1))),
+            _ => {}
+        }
+    }
+    None
+}
+
+/// An error at the first bracket nested deeper than [`MAX_GROUP_DEPTH`]; walked without
+/// recursion.
+fn check_group_depth(tokens: &TokenStream) -> syn::Result<()> {
+    let mut stack = vec![tokens.clone().into_iter()];
+    while let Some(top) = stack.last_mut() {
+        match top.next() {
+            Some(proc_macro2::TokenTree::Group(g)) => {
+                if stack.len() >= MAX_GROUP_DEPTH {
+                    return Err(syn::Error::new(
+                        g.span_open(),
+                        format!(
+                            "brackets are nested more than {MAX_GROUP_DEPTH} levels deep here: that is the limit \
+                             of an attribute"
+                        ),
+                    ));
+                }
+                stack.push(g.stream().into_iter());
+            }
+            Some(_) => {}
+            None => {
+                stack.pop();
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The arguments of one attribute, in the order written.
@@ -48,6 +127,7 @@ pub struct Args {
 impl Args {
     /// Parses `key = value, …` (a trailing comma is allowed; an empty list is allowed).
     pub fn parse(tokens: TokenStream) -> syn::Result<Args> {
+        check_group_depth(&tokens)?;
         let parser = Punctuated::<Arg, Token![,]>::parse_terminated;
         let list = parser.parse2(tokens)?;
         Ok(Args {
