@@ -360,12 +360,12 @@ pub fn analyse(decl: &ModelDecl) -> syn::Result<Analysis> {
     result.ok_or_else(|| syn::Error::new(decl.span, "the model could not be analysed"))
 }
 
-fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
-    let mut model = build_model(cx, decl)?;
+/// Relative degree: differentiates each output along f until an input appears
+/// (2.166)–(2.170), within the budget [`MAX_EMITTED_OPS`]; the zero tests sample around the
+/// operating point and the nominal parameters too.
+fn output_chains(cx: &Ctxt, decl: &ModelDecl, model: &mut Model) -> Option<Vec<OutputChain>> {
     let n = model.states.len();
-    let m = model.inputs.len();
     let gr = &mut model.graph;
-    // The zero tests sample around the operating point and the nominal parameters too.
     let centre: Vec<(String, f64)> = decl
         .nominal
         .iter()
@@ -378,7 +378,6 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
         .collect();
     gr.set_zero_test_centre(&centre);
 
-    // Relative degree: differentiate each output along f until an input appears (2.166)–(2.170).
     let mut chains = Vec::new();
     for (i, &hi) in model.h.iter().enumerate() {
         let mut lie = vec![hi];
@@ -449,6 +448,15 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
             }
         }
     }
+    Some(chains)
+}
+
+fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
+    let mut model = build_model(cx, decl)?;
+    let n = model.states.len();
+    let m = model.inputs.len();
+    let chains = output_chains(cx, decl, &mut model)?;
+    let gr = &mut model.graph;
     let r: Vec<usize> = chains.iter().map(|c| c.r).collect();
     if let Some(exp) = &decl.expect_relative_degree
         && exp.value != r
@@ -757,6 +765,7 @@ fn column_rank(cols: &[Vec<f64>], n: usize) -> usize {
 /// it (radius 0.05·max(1, |x*ᵢ|)); the distribution must also keep its rank there (a rank that
 /// drops at x* is not a regular distribution). The brackets come from the Taylor expansion of
 /// the flow ([`Graph::ad_powers`]), in time polynomial in n.
+#[allow(clippy::needless_range_loop)] // index pairs (i, j) of brackets
 fn state_linearizability(model: &mut Model, env: &[(String, f64)]) -> Option<Linearizability> {
     let n = model.states.len();
     let gr = &mut model.graph;

@@ -280,7 +280,7 @@ impl Graph {
     /// `V(t) = (∂Φₜ/∂x)⁻¹ g(Φₜ(x))` (Φ the flow of `f`): `V⁽ᵏ⁾(0) = ad_f^k g(x)` with
     /// `ad_f g = [f, g] = (∂g/∂x) f − (∂f/∂x) g`. `jac_f` is `∂f/∂x`. Cost polynomial:
     /// O(|f|·K³ + |∂f/∂x|·K² + n³K²) with K = kmax + 1.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
     pub fn ad_powers(
         &self,
         f: &[ExprId],
