@@ -126,7 +126,11 @@ fn run_random_models(cases: u32) {
                 );
                 let attr = TokenStream::from_str(&attr).unwrap();
                 let out = mpc_codegen::expand::control_affine(attr, item());
-                if !out.to_string().contains("compile_error") {
+                // Compiled, or refused by the engine's check that every constant part and every
+                // subexpression at the operating point is finite (issue 11, item 2: these models
+                // used to compile into code producing NaN).
+                let text = out.to_string();
+                if !text.contains("compile_error") || text.contains("is not finite") {
                     COMPILED.fetch_add(1, Ordering::Relaxed);
                 }
                 // Either way the output is valid items (code or error + stub).
