@@ -167,6 +167,54 @@ fn flag(cx: &Ctxt, args: &Args, key: Symbol, what: &str) -> Option<Expr> {
     }
 }
 
+/// `soft_penalty = ρ` (with `soft_weight`, default 1): soft state/output bounds with an exact
+/// penalty. Errors go to `cx`.
+fn parse_soft(cx: &Ctxt, args: &Args) -> Option<Spanned<(f64, f64)>> {
+    match args.get(symbol::SOFT_PENALTY) {
+        Some(arg) => {
+            let rho = cx.ok(attr::number(&arg.value).and_then(|v| {
+                if v > 0.0 {
+                    Ok(v)
+                } else {
+                    Err(syn::Error::new_spanned(
+                        &arg.value,
+                        "the soft-constraint penalty must be positive (it should exceed the constraint multipliers, e.g. 1e4)",
+                    ))
+                }
+            }));
+            let w = match args.get(symbol::SOFT_WEIGHT) {
+                Some(wa) => cx.ok(attr::number(&wa.value).and_then(|v| {
+                    if v > 0.0 {
+                        Ok(v)
+                    } else {
+                        Err(syn::Error::new_spanned(
+                            &wa.value,
+                            "the slack weight must be positive (it keeps H positive definite)",
+                        ))
+                    }
+                })),
+                None => Some(1.0),
+            };
+            match (rho, w) {
+                (Some(rho), Some(w)) => Some(Spanned {
+                    value: (rho, w),
+                    expr: arg.value.clone(),
+                }),
+                _ => None,
+            }
+        }
+        None => {
+            if let Some(wa) = args.get(symbol::SOFT_WEIGHT) {
+                cx.error_spanned_by(
+                    &wa.key,
+                    "`soft_weight` needs `soft_penalty = …` (which enables soft state/output bounds)",
+                );
+            }
+            None
+        }
+    }
+}
+
 /// Parses the arguments of `#[linear_mpc(...)]`. With `external_model`, the model comes from
 /// another macro and `a`, `b`, `a_c`, `b_c` are refused. Errors go to `cx`; `None` when the
 /// declaration is unusable.
@@ -329,49 +377,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         (None, None) => (Terminal::Riccati, None),
     };
 
-    let soft = match args.get(symbol::SOFT_PENALTY) {
-        Some(arg) => {
-            let rho = cx.ok(attr::number(&arg.value).and_then(|v| {
-                if v > 0.0 {
-                    Ok(v)
-                } else {
-                    Err(syn::Error::new_spanned(
-                        &arg.value,
-                        "the soft-constraint penalty must be positive (it should exceed the constraint multipliers, e.g. 1e4)",
-                    ))
-                }
-            }));
-            let w = match args.get(symbol::SOFT_WEIGHT) {
-                Some(wa) => cx.ok(attr::number(&wa.value).and_then(|v| {
-                    if v > 0.0 {
-                        Ok(v)
-                    } else {
-                        Err(syn::Error::new_spanned(
-                            &wa.value,
-                            "the slack weight must be positive (it keeps H positive definite)",
-                        ))
-                    }
-                })),
-                None => Some(1.0),
-            };
-            match (rho, w) {
-                (Some(rho), Some(w)) => Some(Spanned {
-                    value: (rho, w),
-                    expr: arg.value.clone(),
-                }),
-                _ => None,
-            }
-        }
-        None => {
-            if let Some(wa) = args.get(symbol::SOFT_WEIGHT) {
-                cx.error_spanned_by(
-                    &wa.key,
-                    "`soft_weight` needs `soft_penalty = …` (which enables soft state/output bounds)",
-                );
-            }
-            None
-        }
-    };
+    let soft = parse_soft(cx, args);
 
     let max_iterations = spanned(cx, args, symbol::MAX_ITERATIONS, |e| {
         let n = attr::usize_lit(e, "the iteration limit")?;

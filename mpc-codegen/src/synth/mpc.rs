@@ -617,32 +617,18 @@ fn check_terminal_reference(
     None
 }
 
-/// Synthesises the QP data. `a`, `b` are the discrete model (2.112). Errors go to `cx`
-/// spanned on the declaration's tokens; `None` when nothing can be emitted.
-pub fn synthesize(
+/// The terminal ingredient (P, and the indexing it implies) and the LQR gain K when the Riccati
+/// terminal weight or prestabilisation needs it. Errors go to `cx`.
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
+fn terminal_and_gain(
     cx: &Ctxt,
     decl: &MpcDecl,
-    a_m: &Matrix,
-    b_m: &Matrix,
     spans: &ModelSpans<'_>,
-) -> Option<MpcSynth> {
-    let (n, m) = check_model(cx, decl.span, spans, a_m, b_m, ("A", "B"))?;
-    if a_m.data.iter().chain(&b_m.data).any(|v| !v.is_finite()) {
-        err_at(
-            cx,
-            spans.a,
-            decl.span,
-            "the model has a non-finite entry".into(),
-        );
-        return None;
-    }
-    let nh = decl.horizon.value;
-    let a = dm(a_m);
-    let b = dm(b_m);
-    let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
-    check_terminal_reference(cx, decl, &a, &b)?;
-    let soft = decl.soft.as_ref().map(|s| s.value);
-
+    (a_m, b_m): (&Matrix, &Matrix),
+    (a, b): (&DMatrix<f64>, &DMatrix<f64>),
+    (q, r): (&DMatrix<f64>, &DMatrix<f64>),
+) -> Option<(Option<DMatrix<f64>>, Option<DMatrix<f64>>, Indexing)> {
+    let (n, m) = (a.nrows(), b.ncols());
     // Terminal weight and LQR gain.
     let need_lqr = decl.terminal == Terminal::Riccati || decl.prestabilize.is_some();
     let (mut p_riccati, mut k_lqr) = (None, None);
@@ -650,8 +636,8 @@ pub fn synthesize(
         let mut pv = vec![0.0; n * n];
         let mut kv = vec![0.0; m * n];
         let mut work = vec![0.0; riccati::dare_work_len(n, m)];
-        let qv = rows_of(&q);
-        let rv = rows_of(&r);
+        let qv = rows_of(q);
+        let rv = rows_of(r);
         match riccati::dare(
             &a_m.data, &b_m.data, &qv, &rv, n, m, &mut pv, &mut kv, &mut work,
         ) {
@@ -660,7 +646,7 @@ pub fn synthesize(
                 k_lqr = Some(DMatrix::from_row_slice(m, n, &kv));
             }
             Err(e) => {
-                if let Some(msg) = scale_diagnosis(decl, &a, &b) {
+                if let Some(msg) = scale_diagnosis(decl, a, b) {
                     err_at(cx, scale_span(decl, spans), decl.span, msg);
                     return None;
                 }
@@ -702,6 +688,37 @@ pub fn synthesize(
             (Some(p), Indexing::Terminal)
         }
     };
+    Some((p_term, k_lqr, indexing))
+}
+
+/// Synthesises the QP data. `a`, `b` are the discrete model (2.112). Errors go to `cx`
+/// spanned on the declaration's tokens; `None` when nothing can be emitted.
+pub fn synthesize(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    a_m: &Matrix,
+    b_m: &Matrix,
+    spans: &ModelSpans<'_>,
+) -> Option<MpcSynth> {
+    let (n, m) = check_model(cx, decl.span, spans, a_m, b_m, ("A", "B"))?;
+    if a_m.data.iter().chain(&b_m.data).any(|v| !v.is_finite()) {
+        err_at(
+            cx,
+            spans.a,
+            decl.span,
+            "the model has a non-finite entry".into(),
+        );
+        return None;
+    }
+    let nh = decl.horizon.value;
+    let a = dm(a_m);
+    let b = dm(b_m);
+    let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
+    check_terminal_reference(cx, decl, &a, &b)?;
+    let soft = decl.soft.as_ref().map(|s| s.value);
+
+    let (p_term, k_lqr, indexing) =
+        terminal_and_gain(cx, decl, spans, (a_m, b_m), (&a, &b), (&q, &r))?;
 
     // 1. Augmented model x̃ = [x; x_r; u_r; e].
     let tracking = decl.tracking
