@@ -82,7 +82,7 @@ fn expand_prints_what_the_compiler_builds() {
     for want in [
         "pub const RELATIVE_DEGREE: [usize; 1] = [2];",
         "pub fn linearizing_control<",
-        "Normal form (2.171): z = (x1, x2)",
+        "Normal form (2.171): `z = (x1, x2)`",
     ] {
         assert!(out.contains(want), "missing `{want}`");
     }

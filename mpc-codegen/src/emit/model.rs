@@ -329,7 +329,10 @@ impl ModelEmit<'_> {
             .iter()
             .flat_map(|c| c.lie[..c.r].iter().map(|e| self.math(*e)))
             .collect();
-        head.push(format!("Normal form (2.171): z = ({})", z_text.join(", ")));
+        head.push(format!(
+            "Normal form (2.171): `z = ({})`",
+            z_text.join(", ")
+        ));
         head.push(String::new());
         if decl.is_mechanical() {
             head.push(
@@ -340,7 +343,7 @@ impl ModelEmit<'_> {
         } else if nu == 1 {
             let c = &an.chains[0];
             head.push(format!(
-                "Law (2.152), (2.173): u = (v − b(x)) / a(x) with a(x) = {} and b(x) = {}.",
+                "Law (2.152), (2.173): u = (v − b(x)) / a(x) with `a(x) = {}` and `b(x) = {}`.",
                 self.math(c.decoupling_row[0]),
                 self.math(c.lie[c.r])
             ));
@@ -348,7 +351,7 @@ impl ModelEmit<'_> {
             head.push(format!(
                 "Law: u = A(x)⁻¹(v − b(x)), the {nu}×{nu} system solved at run time (LU with partial pivoting){}.",
                 an.det
-                    .map(|d| format!("; det A(x) = {}", self.math(d)))
+                    .map(|d| format!("; `det A(x) = {}`", self.math(d)))
                     .unwrap_or_default()
             ));
         }

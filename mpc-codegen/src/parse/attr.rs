@@ -352,6 +352,42 @@ pub fn number_list(e: &Expr, what: &str) -> syn::Result<Vec<f64>> {
     array_elems(e, what)?.into_iter().map(number).collect()
 }
 
+/// A list of bounds: numbers, where `f64::INFINITY` / `INFINITY` (and their negations, or
+/// `f64::NEG_INFINITY`) mean "no bound on this side" and are stored as ±[`NO_BOUND`] (1e30),
+/// the runtime's convention.
+///
+/// [`NO_BOUND`]: mpc_runtime::qp::NO_BOUND
+pub fn bound_list(e: &Expr, what: &str) -> syn::Result<Vec<f64>> {
+    array_elems(e, what)?.into_iter().map(bound).collect()
+}
+
+/// One bound entry (see [`bound_list`]).
+fn bound(e: &Expr) -> syn::Result<f64> {
+    fn infinite(e: &Expr) -> Option<f64> {
+        match unparen(e) {
+            Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) => infinite(&u.expr).map(|v| -v),
+            Expr::Path(p) => {
+                let segs: Vec<String> = p
+                    .path
+                    .segments
+                    .iter()
+                    .map(|s| s.ident.to_string())
+                    .collect();
+                match segs.iter().map(String::as_str).collect::<Vec<_>>()[..] {
+                    ["f64", "INFINITY"] | ["INFINITY"] => Some(mpc_runtime::qp::NO_BOUND),
+                    ["f64", "NEG_INFINITY"] | ["NEG_INFINITY"] => Some(-mpc_runtime::qp::NO_BOUND),
+                    _ => None,
+                }
+            }
+            _ => None,
+        }
+    }
+    match infinite(e) {
+        Some(v) => Ok(v),
+        None => number(e),
+    }
+}
+
 /// A dense numeric matrix, row-major, with its dimensions.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Matrix {
@@ -475,6 +511,32 @@ mod tests {
     use super::*;
     use crate::parse::symbol;
     use quote::quote;
+
+    #[test]
+    fn bounds_accept_infinity_as_no_bound() {
+        let e: Expr = syn::parse2(quote!([
+            f64::INFINITY,
+            -f64::INFINITY,
+            f64::NEG_INFINITY,
+            -INFINITY,
+            2.5
+        ]))
+        .unwrap();
+        assert_eq!(
+            bound_list(&e, "bounds").unwrap(),
+            vec![1e30, -1e30, -1e30, -1e30, 2.5]
+        );
+        let e: Expr = syn::parse2(quote!([f64::MAX * 10.0])).unwrap();
+        assert!(
+            bound_list(&e, "bounds").is_err(),
+            "an overflow is not a way to say no bound"
+        );
+        let e: Expr = syn::parse2(quote!([f64::INFINITY])).unwrap();
+        assert!(
+            number_list(&e, "refs").is_err(),
+            "a reference cannot be infinite"
+        );
+    }
 
     fn expr(ts: TokenStream) -> Expr {
         syn::parse2(ts).unwrap()

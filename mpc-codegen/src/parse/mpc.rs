@@ -228,6 +228,8 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
             attr::number_matrix(e, what, flat_is_column)
         })
     };
+    let bounds =
+        |key: Symbol, what: &'static str| spanned(cx, args, key, |e| attr::bound_list(e, what));
     let list =
         |key: Symbol, what: &'static str| spanned(cx, args, key, |e| attr::number_list(e, what));
 
@@ -406,14 +408,14 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     .map_or(1e10, |s| s.value);
 
     // Every remaining argument is read before any early return, so all errors are reported.
-    let u_min = list(symbol::U_MIN, "input lower bounds");
-    let u_max = list(symbol::U_MAX, "input upper bounds");
-    let x_min = list(symbol::X_MIN, "state lower bounds");
-    let x_max = list(symbol::X_MAX, "state upper bounds");
-    let y_min = list(symbol::Y_MIN, "output lower bounds");
-    let y_max = list(symbol::Y_MAX, "output upper bounds");
-    let du_min = list(symbol::DU_MIN, "input-rate lower bounds");
-    let du_max = list(symbol::DU_MAX, "input-rate upper bounds");
+    let u_min = bounds(symbol::U_MIN, "input lower bounds");
+    let u_max = bounds(symbol::U_MAX, "input upper bounds");
+    let x_min = bounds(symbol::X_MIN, "state lower bounds");
+    let x_max = bounds(symbol::X_MAX, "state upper bounds");
+    let y_min = bounds(symbol::Y_MIN, "output lower bounds");
+    let y_max = bounds(symbol::Y_MAX, "output upper bounds");
+    let du_min = bounds(symbol::DU_MIN, "input-rate lower bounds");
+    let du_max = bounds(symbol::DU_MAX, "input-rate upper bounds");
     let x_ref = list(symbol::X_REF, "the state reference");
     let u_ref = list(symbol::U_REF, "the input reference");
     let y_ref = list(symbol::Y_REF, "the output reference");
