@@ -60,6 +60,9 @@ pub mod analyse;
 pub mod emit;
 pub mod expand;
 pub mod expr;
+/// `mpc-codegen header`: the C header of the `c_api` entry points (feature `cli`).
+#[cfg(feature = "cli")]
+pub mod header;
 #[cfg(feature = "cli")]
 pub mod inspect;
 pub mod parse;

@@ -43,6 +43,7 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
+pub mod capi;
 pub mod condense;
 pub mod controller;
 pub mod feedback;

@@ -3,6 +3,7 @@
 //! ```text
 //! mpc-codegen expand FILE.rs [--item NAME]                             the emitted code, pretty-printed
 //! mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]     the derivation
+//! mpc-codegen header FILE.rs [-o OUT.h] [--item NAME]                   the C header of `c_api`
 //! ```
 //! `--item NAME` restricts the output to the annotated struct `NAME`.
 //! Errors in FILE are reported as the compiler reports them, with line and column; exit status 1.
@@ -11,7 +12,7 @@ use mpc_codegen::emit::report::Format;
 use mpc_codegen::inspect;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: mpc-codegen expand FILE.rs [--item NAME]\n       mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]";
+const USAGE: &str = "usage: mpc-codegen expand FILE.rs [--item NAME]\n       mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]\n       mpc-codegen header FILE.rs [-o OUT.h] [--item NAME]";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -32,6 +33,7 @@ fn run(args: &[String]) -> Result<String, String> {
     let mut file = None;
     let mut format = Format::Markdown;
     let mut only = None;
+    let mut output = None;
     let mut it = rest.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -40,6 +42,7 @@ fn run(args: &[String]) -> Result<String, String> {
                 format = Format::from_name(f)
                     .ok_or_else(|| format!("unknown format `{f}`: accepted are md, latex, json"))?;
             }
+            "-o" => output = Some(it.next().ok_or("-o needs a file name")?.clone()),
             "--item" => only = Some(it.next().ok_or("--item needs a struct name")?.clone()),
             "-h" | "--help" => return Ok(format!("{USAGE}\n")),
             _ if file.is_none() => file = Some(a.clone()),
@@ -52,12 +55,27 @@ fn run(args: &[String]) -> Result<String, String> {
     let result = match cmd.as_str() {
         "expand" => inspect::expand_source(&src, macros, only.as_deref()),
         "report" => inspect::report_source(&src, macros, format, only.as_deref()),
+        "header" => {
+            let stem = output
+                .as_deref()
+                .and_then(|o| std::path::Path::new(o).file_stem()?.to_str())
+                .unwrap_or("mpc_controller");
+            let guard = mpc_codegen::header::include_guard(stem);
+            mpc_codegen::header::header_source(&src, macros, only.as_deref(), &guard)
+        }
         _ => return Err(format!("unknown command `{cmd}`\n{USAGE}")),
     };
-    result.map_err(|errs| {
+    let text = result.map_err(|errs| {
         errs.iter()
             .map(|d| format!("{path}:{d}"))
             .collect::<Vec<_>>()
             .join("\n")
-    })
+    })?;
+    match output {
+        Some(o) => {
+            std::fs::write(&o, text).map_err(|e| format!("{o}: {e}"))?;
+            Ok(String::new())
+        }
+        None => Ok(text),
+    }
 }

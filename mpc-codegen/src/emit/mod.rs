@@ -1,6 +1,7 @@
 //! Stage 4, emit: quote tokens for the generated API, the stub emitted after an error, and the
 //! reports of what was derived.
 
+pub mod capi;
 pub mod fallback;
 pub mod model;
 pub mod mpc;

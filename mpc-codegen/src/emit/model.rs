@@ -623,6 +623,7 @@ impl ModelEmit<'_> {
 
         let item = &decl.item;
         let (ig, tg, wc) = item.generics.split_for_impl();
+        let capi = super::capi::law(decl, rmax, self.outer.is_some());
         let self_check = if decl.self_check {
             self.self_check()
         } else {
@@ -662,6 +663,7 @@ impl ModelEmit<'_> {
             }
 
             #self_check
+            #capi
         }
     }
 

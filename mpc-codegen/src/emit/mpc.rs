@@ -182,12 +182,17 @@ pub fn expand_with_model(
             .and_then(|args| pmpc::parse(&args, &cx, span, true))
             .and_then(|decl| {
                 let decl = shift_decl(&decl, x_op, u_op);
+                if let Some(c) = &decl.c_api {
+                    cx.error_at(c.span, "`c_api` needs a model known at compile time: this controller's model depends on the struct's fields (its constructor takes them at run time); remove `c_api` or the fields");
+                }
                 emit_parametric(&cx, &decl, item, a_c, b_c, *ts, params, x_op, u_op)
             })
     } else {
         synthesize_with_model(&cx, args, item, &source).map(|s| {
             let op_ref = s.op.as_ref().map(|(x, u)| (&x[..], &u[..]));
-            emit_with(&s.decl, &s.synth, item, op_ref, false)
+            let mut out = emit_with(&s.decl, &s.synth, item, op_ref, false);
+            out.extend(capi(&s.decl, &s.synth, item));
+            out
         })
     };
     finish_with(cx, out, item, false)
@@ -347,7 +352,15 @@ pub fn stub(item: &syn::ItemStruct) -> TokenStream {
 
 /// The emitted items for a synthesised controller.
 pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream {
-    emit_with(decl, s, item, None, true)
+    let mut out = emit_with(decl, s, item, None, true);
+    out.extend(capi(decl, s, item));
+    out
+}
+
+/// The `extern "C"` entry points of the controller, when `c_api = …` asks for them.
+fn capi(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream {
+    let ctrl = controller_ident(item);
+    super::capi::controller(decl.c_api.as_ref(), &ctrl, s.n, s.m, s.horizon)
 }
 
 /// [`emit`] with an operating point (x*, u*) for a linearised model (the controller works in

@@ -2,6 +2,7 @@
 //! every later error can point at them.
 
 pub mod attr;
+pub mod capi;
 pub mod ctxt;
 pub mod model;
 pub mod mpc;

@@ -36,6 +36,7 @@ pub const KEYS: &[Symbol] = &[
     symbol::ALLOW_NON_MINIMUM_PHASE,
     symbol::SINGULAR_TOLERANCE,
     symbol::SELF_CHECK,
+    symbol::C_API,
 ];
 
 /// Default tolerance on |det A(x)| for the run-time law.
@@ -159,6 +160,8 @@ pub struct ModelDecl {
     /// A stacked `#[linear_mpc(...)]` found among the item's attributes (passed on to the MPC
     /// emitter with the model linearised at its operating point).
     pub stacked_mpc: Option<Attribute>,
+    /// `extern "C"` entry points of the law requested (`c_api = …`).
+    pub c_api: Option<super::capi::CApi>,
 }
 
 impl ModelDecl {
@@ -554,6 +557,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         None => DEFAULT_SINGULAR_TOLERANCE,
     };
 
+    let c_api = super::capi::parse(cx, &args, "struct's name in snake case");
     Some(ModelDecl {
         item,
         span,
@@ -572,6 +576,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         singular_tolerance,
         self_check,
         stacked_mpc,
+        c_api,
     })
 }
 

@@ -112,6 +112,8 @@ pub struct MpcDecl {
     pub self_check: bool,
     /// No warning for a controller too large for a thread's stack (`allow_large = true`).
     pub allow_large: bool,
+    /// `extern "C"` entry points requested (`c_api = …`).
+    pub c_api: Option<super::capi::CApi>,
 }
 
 /// Every argument `#[linear_mpc]` accepts.
@@ -147,6 +149,7 @@ pub const KEYS: &[Symbol] = &[
     symbol::MAX_CONDITION,
     symbol::SELF_CHECK,
     symbol::ALLOW_LARGE,
+    symbol::C_API,
 ];
 
 fn spanned<T>(
@@ -407,6 +410,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     let prestabilize = flag(cx, args, symbol::PRESTABILIZE, "`prestabilize`");
     let self_check = flag(cx, args, symbol::SELF_CHECK, "`self_check`").is_some();
     let allow_large = flag(cx, args, symbol::ALLOW_LARGE, "`allow_large`").is_some();
+    let c_api = super::capi::parse(cx, args, "controller's name in snake case");
     let decl = MpcDecl {
         span,
         model: model?,
@@ -435,6 +439,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         max_condition,
         self_check,
         allow_large,
+        c_api,
     };
     Some(decl)
 }

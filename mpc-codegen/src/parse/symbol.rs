@@ -136,3 +136,5 @@ pub const SELF_CHECK: Symbol = Symbol("self_check");
 /// `allow_large = true`: no compile-time warning for a controller above
 /// `mpc_runtime::controller::place::LARGE_BYTES`.
 pub const ALLOW_LARGE: Symbol = Symbol("allow_large");
+/// `c_api = true | "prefix"`: `extern "C"` entry points (emit/capi.rs), on both macros.
+pub const C_API: Symbol = Symbol("c_api");

@@ -14,6 +14,7 @@
     operating_point = [0.0, 0.0],
     poles = [-2.0, -3.0],
     parameters = [m = 2.0, l = 0.5, g = 9.81],
+    c_api = "nostd_pendulum",
 )]
 pub struct Pendulum {
     /// Mass.
@@ -33,6 +34,8 @@ pub struct Pendulum {
     horizon = 20,
     u_min = [-1.0],
     u_max = [1.0],
+    // The C entry points (README, "C firmware") need only `core` too.
+    c_api = "nostd_di",
 )]
 pub struct DoubleIntegrator;
 
