@@ -38,7 +38,13 @@ fn host_triple() -> String {
 fn build_staticlib(target: &Path) -> (PathBuf, Vec<String>) {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
-        .args(["rustc", "--quiet", "-p", "mpc-capi-check", "--message-format=json"])
+        .args([
+            "rustc",
+            "--quiet",
+            "-p",
+            "mpc-capi-check",
+            "--message-format=json",
+        ])
         .arg("--manifest-path")
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"))
         .arg("--target-dir")
@@ -117,7 +123,12 @@ fn expected() -> String {
     let mut s = String::new();
     let size = std::mem::size_of::<DoubleIntegratorMpc>();
     assert_eq!(decl::di_size(), size);
-    for c in [code::TOO_SMALL, code::NULL_POINTER, code::MISALIGNED, code::OK] {
+    for c in [
+        code::TOO_SMALL,
+        code::NULL_POINTER,
+        code::MISALIGNED,
+        code::OK,
+    ] {
         let what = match c {
             code::TOO_SMALL => "init_small",
             code::NULL_POINTER => "init_null",
@@ -133,7 +144,12 @@ fn expected() -> String {
         let st = ctrl.step(&x).expect("finite state");
         let status = code::status_code(st.status);
         let u = st.u[0];
-        s += &format!("di {k} {status} {} {} {}\n", bits(u), bits(x[0]), bits(x[1]));
+        s += &format!(
+            "di {k} {status} {} {} {}\n",
+            bits(u),
+            bits(x[0]),
+            bits(x[1])
+        );
         let x0 = a[0] * x[0] + a[1] * x[1] + b[0] * u;
         let x1 = a[2] * x[0] + a[3] * x[1] + b[1] * u;
         x = [x0, x1];
@@ -181,5 +197,8 @@ fn c_program_matches_rust_bit_for_bit() {
     }
     assert_eq!(c.lines().count(), want.lines().count(), "C output:\n{c}");
     // The loop did something: the MPC saturates, then settles; the law tracks y_ref = 0.1.
-    assert!(c.contains("di 0 0 bff0000000000000"), "u(0) = −1 (saturated)");
+    assert!(
+        c.contains("di 0 0 bff0000000000000"),
+        "u(0) = −1 (saturated)"
+    );
 }

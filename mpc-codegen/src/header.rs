@@ -108,6 +108,8 @@ mod tests {
             pub struct One;
         "#;
         let h = header_source(src, crate::expand::MACROS, None, "ONE_H").unwrap();
+        // cbindgen breaks argument lists over lines.
+        let flat = h.split_whitespace().collect::<Vec<_>>().join(" ");
         for want in [
             "#ifndef ONE_H",
             "#define ONE_OK 0",
@@ -118,7 +120,11 @@ mod tests {
             "int one_init(void *mem, size_t len);",
             "int one_step(void *ctrl, const double *x, double *u);",
         ] {
-            assert!(h.contains(want), "missing `{want}` in\n{h}");
+            assert!(flat.contains(want), "missing `{want}` in\n{h}");
         }
+        assert!(
+            !h.contains("One_H"),
+            "associated tables are not exported:\n{h}"
+        );
     }
 }

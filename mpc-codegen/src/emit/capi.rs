@@ -343,7 +343,7 @@ pub fn law(decl: &ModelDecl, rmax: usize, has_outer: bool) -> TokenStream {
 
 #[cfg(test)]
 mod tests {
-    use crate::expand::control_affine::control_affine;
+    use crate::expand::control_affine;
     use crate::expand::linear_mpc::linear_mpc;
     use quote::quote;
 
