@@ -49,12 +49,13 @@ pub fn snake_case(name: &str) -> String {
 /// starting with a digit, and not `_` + uppercase or `__` (reserved in C).
 fn is_c_prefix(s: &str) -> bool {
     let b = s.as_bytes();
+    let reserved = b.first() == Some(&b'_')
+        && b.get(1)
+            .is_some_and(|c| *c == b'_' || c.is_ascii_uppercase());
     !b.is_empty()
         && b.iter().all(|c| c.is_ascii_alphanumeric() || *c == b'_')
         && !b[0].is_ascii_digit()
-        && !(b[0] == b'_'
-            && b.get(1)
-                .is_some_and(|c| *c == b'_' || c.is_ascii_uppercase()))
+        && !reserved
 }
 
 /// `Some(None)`: `true` (default prefix); `Some(Some(p))`: a string; `None`: `false`.
