@@ -273,6 +273,8 @@ impl ModelEmit<'_> {
             quote!()
         };
         let items = hygienic(quote!(#model_fns #mech_fns #lie_fns #law_fn #outer_items));
+        let rmax = r.iter().copied().max().unwrap_or(0);
+        let capi = super::capi::law(decl, rmax, self.outer.is_some());
         quote! {
             #item
 
@@ -300,6 +302,7 @@ impl ModelEmit<'_> {
             }
 
             #self_check
+            #capi
         }
     }
 
