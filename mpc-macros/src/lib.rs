@@ -40,3 +40,9 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
 pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
     mpc_codegen::expand::linear_mpc(attr.into(), item.into()).into()
 }
+
+#[doc = include_str!("../doc/normal_form_mpc.md")]
+#[proc_macro_attribute]
+pub fn normal_form_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
+    mpc_codegen::expand::normal_form_mpc(attr.into(), item.into()).into()
+}

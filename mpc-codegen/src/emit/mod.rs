@@ -4,5 +4,6 @@
 pub mod fallback;
 pub mod model;
 pub mod mpc;
+pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;

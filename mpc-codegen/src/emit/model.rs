@@ -152,7 +152,12 @@ impl ModelEmit<'_> {
         }
     }
 
-    fn matrix_fn(&self, name: &str, docs: &[String], rows: &[Vec<ExprId>]) -> TokenStream {
+    pub(crate) fn matrix_fn(
+        &self,
+        name: &str,
+        docs: &[String],
+        rows: &[Vec<ExprId>],
+    ) -> TokenStream {
         let name = format_ident!("{}", name);
         let r = rows.len();
         let c = rows.first().map_or(0, |row| row.len());

@@ -72,6 +72,9 @@ pub fn expand_model(attr: TokenStream, item: &ItemStruct) -> syn::Result<TokenSt
     if let Some(attr) = &decl.stacked_mpc {
         out.extend(stacked_linear_mpc(&decl, &mut analysis, attr)?);
     }
+    if let Some(attr) = &decl.stacked_nf_mpc {
+        out.extend(super::normal_form_mpc::stacked(&decl, &mut analysis, attr)?);
+    }
     Ok(out)
 }
 

@@ -3,11 +3,13 @@
 
 mod control_affine;
 pub mod linear_mpc;
+pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;
 
 pub use control_affine::{control_affine, expand_model};
 pub use linear_mpc::linear_mpc;
+pub use normal_form_mpc::normal_form_mpc;
 
 #[cfg(feature = "cli")]
 /// The attribute macros the `mpc-codegen` CLI knows: each expands exactly as its proc-macro does

@@ -5,4 +5,5 @@ pub mod attr;
 pub mod ctxt;
 pub mod model;
 pub mod mpc;
+pub mod normal_form_mpc;
 pub mod symbol;

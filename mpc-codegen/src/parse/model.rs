@@ -159,6 +159,9 @@ pub struct ModelDecl {
     /// A stacked `#[linear_mpc(...)]` found among the item's attributes (passed on to the MPC
     /// emitter with the model linearised at its operating point).
     pub stacked_mpc: Option<Attribute>,
+    /// A stacked `#[normal_form_mpc(...)]` (the MPC on the exact normal form, emitted by
+    /// `emit/normal_form_mpc.rs`).
+    pub stacked_nf_mpc: Option<Attribute>,
 }
 
 impl ModelDecl {
@@ -249,7 +252,17 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         Fields::Unit => {}
     }
     let mut stacked_mpc = None;
+    let mut stacked_nf_mpc = None;
     item.attrs.retain(|a| {
+        if stacked_nf_mpc.is_none()
+            && a.path()
+                .segments
+                .last()
+                .is_some_and(|s| s.ident == "normal_form_mpc")
+        {
+            stacked_nf_mpc = Some(a.clone());
+            return false;
+        }
         let is_mpc = a
             .path()
             .segments
@@ -572,6 +585,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         singular_tolerance,
         self_check,
         stacked_mpc,
+        stacked_nf_mpc,
     })
 }
 

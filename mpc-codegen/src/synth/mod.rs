@@ -3,3 +3,4 @@
 
 pub mod feedback;
 pub mod mpc;
+pub mod normal_form_mpc;

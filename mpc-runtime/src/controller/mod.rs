@@ -20,6 +20,7 @@
 //! recovered as U = T_z z + T_p p.
 
 pub mod fixed;
+pub mod normal_form;
 
 use crate::Real;
 use crate::linalg::dot;

@@ -1,0 +1,522 @@
+//! Emission of `#[normal_form_mpc]`: the fixed tables as `pub const`s on the struct, ∂Φ/∂x
+//! (when Σr = n), and `<Struct>NfMpc<T = f64>`, whose `step` evaluates z = Φ(x), b(x), A(x) with
+//! the law's emitted methods, builds the rows of the input limits and solves the QP
+//! (`mpc_runtime::controller::normal_form`).
+
+use crate::analyse::lie::Analysis;
+use crate::emit::model::ModelEmit;
+use crate::parse::model::ModelDecl;
+use crate::parse::normal_form_mpc::LaterStages;
+use crate::synth::normal_form_mpc::NfMpcData;
+use proc_macro2::{Literal, Span, TokenStream};
+use quote::{format_ident, quote};
+
+/// `quote!` with every token at `Span::mixed_site()`: the emitted locals are hygienic.
+macro_rules! q {
+    ($($t:tt)*) => { quote::quote_spanned!(Span::mixed_site()=> $($t)*) };
+}
+
+fn n(v: usize) -> Literal {
+    Literal::usize_unsuffixed(v)
+}
+
+fn fl(v: f64) -> TokenStream {
+    let l = Literal::f64_suffixed(v);
+    quote!(#l)
+}
+
+fn flat(v: &[f64]) -> TokenStream {
+    let items = v.iter().map(|x| fl(*x));
+    quote!([#(#items),*])
+}
+
+fn doc(lines: &[String]) -> TokenStream {
+    let l = lines.iter().map(|s| {
+        let s = format!(" {s}");
+        quote!(#[doc = #s])
+    });
+    quote!(#(#l)*)
+}
+
+/// Sizes used in array types.
+struct Sizes {
+    nx: usize,
+    nz: usize,
+    m: usize,
+    nv: usize,
+    n_out: usize,
+    m_in: usize,
+    horizon: usize,
+    rmax: usize,
+}
+
+/// Text of a small matrix, `[[1, 0.1], [0, 1]]`.
+fn mat_text(v: &[f64], rows: usize, cols: usize) -> String {
+    let r: Vec<String> = (0..rows)
+        .map(|i| {
+            let c: Vec<String> = (0..cols).map(|j| format!("{}", v[i * cols + j])).collect();
+            format!("[{}]", c.join(", "))
+        })
+        .collect();
+    format!("[{}]", r.join(", "))
+}
+
+/// The doc text shared by the controller's rustdoc and the report: prediction model, limits,
+/// later stages.
+pub fn description(d: &NfMpcData, later_available: bool) -> Vec<String> {
+    let rs: Vec<String> = d.r.iter().map(|r| r.to_string()).collect();
+    let mut lines = vec![
+        format!(
+            "MPC on the exactly linearised normal form (2.171) — not the Jacobian linearisation of `linear_mpc`: \
+             z = Φ(x) (Σr = {}), prediction model y_i^(r_i) = v_i, chains of r = ({}) integrators, discretised \
+             exactly under a held v at T_s = {} s: z(k+1) = A z(k) + B v(k) with A = {}, B = {}. \
+             There is no linearisation error anywhere in the state space.",
+            d.nz,
+            rs.join(", "),
+            d.ts,
+            mat_text(&d.a, d.nz, d.nz),
+            mat_text(&d.b, d.nz, d.m)
+        ),
+        String::new(),
+        format!(
+            "Cost Σ_(k<N) (z_k − z_r,k)ᵀQ(z_k − z_r,k) + (v_k − v_r)ᵀR(v_k − v_r) + (z_N − z_r,N)ᵀP(z_N − z_r,N), \
+             N = {}, Q = diag{:?}, R = diag{:?}, P = diag{:?}; condensed (2.128)–(2.136) at compile time into \
+             H ({}×{}, cond ≈ {:.3e}) and its inverse factor, which every step reuses.",
+            d.horizon,
+            d.q,
+            d.r_w,
+            d.p,
+            d.horizon * d.m,
+            d.horizon * d.m,
+            d.cond_h
+        ),
+        String::new(),
+        format!(
+            "Input limits u_min = {:?} ≤ u ≤ u_max = {:?} on the physical input u = A(x)⁻¹(v − b(x)): at stage k the \
+             rows u_min ≤ A(x_k)⁻¹(v_k − b(x_k)) ≤ u_max, linear in v_k. Stage 0 uses the measured x(0): exact, \
+             so the applied u always respects the limits (the result is clamped into them to remove the solver's \
+             rounding; when the QP is not solved, the unconstrained optimum's u clamped is the fallback).",
+            d.u_min, d.u_max
+        ),
+        String::new(),
+        format!(
+            "Later stages (an inner approximation of the reachable limits is not guaranteed): `Frozen` evaluates \
+             A, b at x(0); `Predicted` at the states of the previous step's predicted trajectory, x recovered \
+             from z by Newton's method on Φ with ∂Φ/∂x{}. Default: {:?}. Output bounds are linear in z: \
+             exact at every stage ({} rows).",
+            if later_available {
+                ""
+            } else {
+                " (not available: Σr < n)"
+            },
+            d.later,
+            d.out_rows.len()
+        ),
+    ];
+    lines.push(String::new());
+    lines.push(
+        "References: row i of `set_reference`'s matrix holds y_ref,i and its derivatives up to order r_i; \
+         z_r is extrapolated over the horizon by the same chains under the held v_r = y_ref^(r_i)."
+            .into(),
+    );
+    lines
+}
+
+/// The emitted items: tables, the Jacobian of Φ, the controller.
+pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
+    let nx = decl.nx();
+    let s = Sizes {
+        nx,
+        nz: d.nz,
+        m: d.m,
+        nv: d.horizon * d.m,
+        n_out: d.out_rows.len(),
+        m_in: 2 * d.horizon * d.m + d.out_rows.len(),
+        horizon: d.horizon,
+        rmax: d.r.iter().copied().max().unwrap_or(0),
+    };
+    let full = d.nz == nx;
+    let name = &decl.item.ident;
+    let jac = if full {
+        let z_roots: Vec<_> = an
+            .chains
+            .iter()
+            .flat_map(|c| c.lie[..c.r].iter().copied())
+            .collect();
+        let states = an.model.states.clone();
+        let j = an.model.graph.jacobian(&z_roots, &states);
+        let me = ModelEmit {
+            decl,
+            an,
+            outer: None,
+        };
+        me.matrix_fn(
+            "normal_form_jacobian",
+            &["∂Φ/∂x, the Jacobian of the normal-form coordinates z = Φ(x) (used by `normal_form_mpc` to recover x from z).".into()],
+            &j,
+        )
+    } else {
+        quote!()
+    };
+    let tables = tables(d, &s);
+    let ctrl = controller(decl, d, &s, full);
+    quote! {
+        impl #name {
+            #tables
+            #jac
+        }
+        #ctrl
+    }
+}
+
+fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
+    let (nz, m, nv, n_out) = (n(s.nz), n(s.m), n(s.nv), n(s.n_out));
+    let nvv = n(s.nv * s.nv);
+    let nvz = n(s.nv * s.nz);
+    let nvm = n(s.nv * s.m);
+    let nzz = n(s.horizon * s.nz * s.nz);
+    let nzv = n(s.horizon * s.nz * s.nv);
+    let (a, b, h, linv) = (flat(&d.a), flat(&d.b), flat(&d.h), flat(&d.linv));
+    let (f_e, h_v, k_e, sx, su) = (
+        flat(&d.f_e),
+        flat(&d.h_v),
+        flat(&d.k_e),
+        flat(&d.sx),
+        flat(&d.su),
+    );
+    let (u_min, u_max, y_ref) = (flat(&d.u_min), flat(&d.u_max), flat(&d.y_ref));
+    let oi = d.out_rows.iter().map(|r| n(r.0));
+    let os = flat(&d.out_rows.iter().map(|r| r.1).collect::<Vec<_>>());
+    let ob = flat(&d.out_rows.iter().map(|r| r.2).collect::<Vec<_>>());
+    let ts = fl(d.ts);
+    let horizon = n(d.horizon);
+    let nza = n(s.nz * s.nz);
+    let nzb = n(s.nz * s.m);
+    let cond = fl(d.cond_h);
+    quote! {
+        /// Normal-form MPC: sample time T_s (s).
+        pub const NF_SAMPLE_TIME: f64 = #ts;
+        /// Normal-form MPC: horizon N.
+        pub const NF_HORIZON: usize = #horizon;
+        /// Normal-form MPC: the exact discretisation A (Σr × Σr, row-major) of the integrator chains.
+        pub const NF_A: [f64; #nza] = #a;
+        /// Normal-form MPC: B (Σr × m, row-major): z(k+1) = A z(k) + B v(k).
+        pub const NF_B: [f64; #nzb] = #b;
+        /// Normal-form MPC: the condensed Hessian H (N·m × N·m, row-major).
+        pub const NF_H: [f64; #nvv] = #h;
+        /// Normal-form MPC: L⁻¹ with H = LLᵀ.
+        pub const NF_LINV: [f64; #nvv] = #linv;
+        /// Normal-form MPC: an estimate of cond(H).
+        pub const NF_COND_H: f64 = #cond;
+        /// Normal-form MPC: F_e, F = F_e (z(0) − z_r(0)) − H_v v_r.
+        pub const NF_F_E: [f64; #nvz] = #f_e;
+        /// Normal-form MPC: H_v = H (1 ⊗ I).
+        pub const NF_H_V: [f64; #nvm] = #h_v;
+        /// Normal-form MPC: K_e = −H⁻¹F_e.
+        pub const NF_K_E: [f64; #nvz] = #k_e;
+        /// Normal-form MPC: S_x, z(1..N) = S_x z(0) + S_u V.
+        pub const NF_SX: [f64; #nzz] = #sx;
+        /// Normal-form MPC: S_u.
+        pub const NF_SU: [f64; #nzv] = #su;
+        /// Normal-form MPC: input limits (±1e30: none).
+        pub const NF_U_MIN: [f64; #m] = #u_min;
+        /// Normal-form MPC: input limits (±1e30: none).
+        pub const NF_U_MAX: [f64; #m] = #u_max;
+        /// Normal-form MPC: the initial output reference.
+        pub const NF_Y_REF: [f64; #m] = #y_ref;
+        /// Normal-form MPC: output-bound rows, index of the bounded entry of z(1..N).
+        pub const NF_OUT_INDEX: [usize; #n_out] = [#(#oi),*];
+        /// Normal-form MPC: output-bound rows, +1 upper, −1 lower.
+        pub const NF_OUT_SIGN: [f64; #n_out] = #os;
+        /// Normal-form MPC: output-bound rows, signed bound.
+        pub const NF_OUT_BOUND: [f64; #n_out] = #ob;
+        #[doc(hidden)]
+        pub const NF_SIZES: [usize; 3] = [#nz, #m, #nv];
+    }
+}
+
+fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenStream {
+    let name = &decl.item.ident;
+    let ctrl = format_ident!("{}NfMpc", name);
+    let rt = q!(::mpc::__private::controller::normal_form);
+    let (nvv, nvz, nvm) = (n(s.nv * s.nv), n(s.nv * s.nz), n(s.nv * s.m));
+    let (nzz, nzv) = (n(s.horizon * s.nz * s.nz), n(s.horizon * s.nz * s.nv));
+    let (m, nz, n_out, nv, min) = (n(s.m), n(s.nz), n(s.n_out), n(s.nv), n(s.m_in));
+    let nmm = n(s.horizon * s.m * s.m);
+    let nbm = n(s.horizon * s.m);
+    let npz = n(s.horizon * s.nz);
+    let dims = q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min));
+    let work = q!(::mpc::__private::qp::dense::work_len(#dims));
+    let iwork = q!(::mpc::__private::qp::dense::iwork_len(#dims));
+    let later = match d.later {
+        LaterStages::Frozen => q!(#rt::LaterStages::Frozen),
+        LaterStages::Predicted => q!(#rt::LaterStages::Predicted),
+    };
+    let max_iter = d.max_iterations.map(|k| q!(settings.max_iter = #k;));
+    let docs = doc(&description(d, full));
+    let step = step_fn(decl, s, full);
+    let nr = n(s.rmax + 1);
+    let rs = d.r.iter().map(|r| n(*r));
+    let setter = if full {
+        q! {
+            /// Chooses how the input limits of stages 1..N−1 are evaluated (stage 0 is always exact).
+            pub fn set_later_stages(&mut self, later: #rt::LaterStages) {
+                self.later = later;
+                self.have_pred = false;
+            }
+        }
+    } else {
+        q!()
+    };
+    q! {
+        #docs
+        pub struct #ctrl<T: ::mpc::__private::Real = f64> {
+            linv: [T; #nvv], f_e: [T; #nvz], h_v: [T; #nvm], k_e: [T; #nvz],
+            sx: [T; #nzz], su: [T; #nzv],
+            out_sign: [T; #n_out], out_bound: [T; #n_out], u_min: [T; #m], u_max: [T; #m],
+            w: [T; #min * #nv], v: [T; #min], wz: [T; #min], f: [T; #nv], z_unc: [T; #nv], z: [T; #nv],
+            work: [T; #work], iwork: [usize; #iwork],
+            minv: [T; #nmm], b: [T; #nbm], z_pred: [T; #npz], have_pred: bool,
+            z_ref: [T; #nz], v_ref: [T; #m], later: #rt::LaterStages,
+            settings: ::mpc::__private::qp::QpSettings<T>,
+        }
+
+        impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T> {
+            fn default() -> Self {
+                Self::new()
+            }
+        }
+
+        impl<T: ::mpc::__private::Real> #ctrl<T> {
+            const R: [usize; #m] = [#(#rs),*];
+
+            /// A controller with the compile-time tables, the declared reference and approximation.
+            pub fn new() -> Self {
+                let c = |v: &[f64], out: &mut [T]| {
+                    for (o, x) in out.iter_mut().zip(v) {
+                        *o = T::lit(*x);
+                    }
+                };
+                let z = T::zero();
+                let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
+                #max_iter
+                let mut s = Self {
+                    linv: [z; #nvv], f_e: [z; #nvz], h_v: [z; #nvm], k_e: [z; #nvz],
+                    sx: [z; #nzz], su: [z; #nzv],
+                    out_sign: [z; #n_out], out_bound: [z; #n_out], u_min: [z; #m], u_max: [z; #m],
+                    w: [z; #min * #nv], v: [z; #min], wz: [z; #min], f: [z; #nv], z_unc: [z; #nv], z: [z; #nv],
+                    work: [z; #work], iwork: [0; #iwork],
+                    minv: [z; #nmm], b: [z; #nbm], z_pred: [z; #npz], have_pred: false,
+                    z_ref: [z; #nz], v_ref: [z; #m], later: #later, settings,
+                };
+                c(&#name::NF_LINV, &mut s.linv);
+                c(&#name::NF_F_E, &mut s.f_e);
+                c(&#name::NF_H_V, &mut s.h_v);
+                c(&#name::NF_K_E, &mut s.k_e);
+                c(&#name::NF_SX, &mut s.sx);
+                c(&#name::NF_SU, &mut s.su);
+                c(&#name::NF_OUT_SIGN, &mut s.out_sign);
+                c(&#name::NF_OUT_BOUND, &mut s.out_bound);
+                c(&#name::NF_U_MIN, &mut s.u_min);
+                c(&#name::NF_U_MAX, &mut s.u_max);
+                let mut off = 0;
+                for (i, r) in Self::R.iter().enumerate() {
+                    s.z_ref[off] = T::lit(#name::NF_Y_REF[i]);
+                    off += r;
+                }
+                let t = s.tables();
+                let mut w = [z; #min * #nv];
+                #rt::init_rows(&t, &mut w);
+                s.w = w;
+                s
+            }
+
+            fn tables(&self) -> #rt::NfTables<'_, T> {
+                #rt::NfTables {
+                    nz: #nz, m: #m, horizon: #name::NF_HORIZON,
+                    linv: &self.linv, f_e: &self.f_e, h_v: &self.h_v, k_e: &self.k_e,
+                    sx: &self.sx, su: &self.su,
+                    out_index: &#name::NF_OUT_INDEX, out_sign: &self.out_sign, out_bound: &self.out_bound,
+                    u_min: &self.u_min, u_max: &self.u_max,
+                    singular_tolerance: #name::SINGULAR_TOLERANCE,
+                    settings: self.settings,
+                }
+            }
+
+            /// Sets the reference: row i holds y_ref,i and its derivatives (entry r_i is v_r,i, the
+            /// held r_i-th derivative; entries past it are ignored). Non-finite entries are refused.
+            pub fn set_reference(
+                &mut self,
+                y_ref: &::mpc::__private::nalgebra::SMatrix<T, #m, #nr>,
+            ) -> ::core::result::Result<(), #rt::NfMpcError> {
+                if let ::core::option::Option::Some(i) = ::mpc::__private::feedback::first_non_finite(y_ref.as_slice()) {
+                    return ::core::result::Result::Err(#rt::NfMpcError::NonFiniteReference(i));
+                }
+                let mut off = 0;
+                for (i, r) in Self::R.iter().enumerate() {
+                    for k in 0..*r {
+                        self.z_ref[off + k] = y_ref[(i, k)];
+                    }
+                    self.v_ref[i] = y_ref[(i, *r)];
+                    off += r;
+                }
+                ::core::result::Result::Ok(())
+            }
+
+            #setter
+
+            /// The optimal virtual-input sequence V of the last step (N·m).
+            pub fn v_seq(&self) -> &[T] {
+                &self.z
+            }
+
+            /// The predicted z(1..N) of the last step (N·Σr).
+            pub fn z_pred(&self) -> &[T] {
+                &self.z_pred
+            }
+
+            #step
+        }
+    }
+}
+
+fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
+    let name = &decl.item.ident;
+    let rt = q!(::mpc::__private::controller::normal_form);
+    let (m, nz, nx) = (n(s.m), n(s.nz), n(s.nx));
+    let mm = n(s.m * s.m);
+    let inv_s = n(s.m * s.m + s.m);
+    let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
+    let predicted = if full {
+        q! {
+            if self.later == #rt::LaterStages::Predicted && self.have_pred {
+                // Stage k's state is the previous prediction's z(k) (row k of z(1..N) shifted by one).
+                let target = &self.z_pred[k * #nz..(k + 1) * #nz];
+                let mut xk = x_prev;
+                let mut converged = false;
+                for _ in 0..4 {
+                    let phi = model.normal_form(&xk);
+                    let mut res = [T::zero(); #nz];
+                    let mut norm = T::zero();
+                    let mut scale = T::one();
+                    for i in 0..#nz {
+                        res[i] = phi[i] - target[i];
+                        norm = norm.max(res[i].abs());
+                        scale = scale.max(target[i].abs());
+                    }
+                    if !(norm <= T::epsilon().sqrt() * scale) {
+                        let jm = model.normal_form_jacobian(&xk);
+                        let mut jac = [T::zero(); #nz * #nx];
+                        for i in 0..#nz {
+                            for j in 0..#nx {
+                                jac[i * #nx + j] = jm[(i, j)];
+                            }
+                        }
+                        if !#rt::newton_update(xk.as_mut_slice(), &mut jac, &mut res) {
+                            break;
+                        }
+                    } else {
+                        converged = true;
+                        break;
+                    }
+                }
+                if converged {
+                    let ak = model.decoupling_matrix(&xk);
+                    let bk = model.lie_f_r(&xk);
+                    let mut af = [T::zero(); #mm];
+                    for i in 0..#m {
+                        for j in 0..#m {
+                            af[i * #m + j] = ak[(i, j)];
+                        }
+                    }
+                    let dst = &mut self.minv[k * #mm..(k + 1) * #mm];
+                    if #rt::invert_decoupling(&af, #m, dst, &mut scratch, #name::SINGULAR_TOLERANCE).is_ok()
+                        && bk.iter().all(|v| v.is_finite())
+                    {
+                        for i in 0..#m {
+                            self.b[k * #m + i] = bk[i];
+                        }
+                        x_prev = xk;
+                        done = true;
+                    }
+                }
+            }
+        }
+    } else {
+        q!()
+    };
+    q! {
+        /// One receding-horizon step at the measured state x: z = Φ(x), the limits' rows, the QP,
+        /// and u = A(x)⁻¹(v0 − b(x)) within the limits. Errors as the law (non-finite state or
+        /// parameter, singular A(x)); QP outcomes in the status. No heap.
+        pub fn step(
+            &mut self,
+            model: &#name,
+            x: &#xs,
+        ) -> ::core::result::Result<#rt::NfStep<T, #m>, #rt::NfMpcError> {
+            use ::mpc::__private::feedback::{first_non_finite, FeedbackError};
+            if let ::core::option::Option::Some(index) = first_non_finite(x.as_slice()) {
+                return ::core::result::Result::Err(FeedbackError::NonFiniteState { index }.into());
+            }
+            let z0 = model.normal_form(x);
+            let a0 = model.decoupling_matrix(x);
+            let b0 = model.lie_f_r(x);
+            if first_non_finite(z0.as_slice()).is_some() || first_non_finite(b0.as_slice()).is_some() {
+                return ::core::result::Result::Err(FeedbackError::NonFiniteResult.into());
+            }
+            let mut af = [T::zero(); #mm];
+            for i in 0..#m {
+                for j in 0..#m {
+                    af[i * #m + j] = a0[(i, j)];
+                }
+            }
+            let mut scratch = [T::zero(); #inv_s];
+            #rt::invert_decoupling(&af, #m, &mut self.minv[..#mm], &mut scratch, #name::SINGULAR_TOLERANCE)?;
+            for i in 0..#m {
+                self.b[i] = b0[i];
+            }
+            #[allow(unused_mut, unused_variables)]
+            let mut x_prev = *x;
+            for k in 1..#name::NF_HORIZON {
+                #[allow(unused_mut)]
+                let mut done = false;
+                #predicted
+                if !done {
+                    let (head, tail) = self.minv.split_at_mut(#mm);
+                    tail[(k - 1) * #mm..k * #mm].copy_from_slice(head);
+                    let (head, tail) = self.b.split_at_mut(#m);
+                    tail[(k - 1) * #m..k * #m].copy_from_slice(head);
+                }
+            }
+            let t = #rt::NfTables {
+                nz: #nz, m: #m, horizon: #name::NF_HORIZON,
+                linv: &self.linv, f_e: &self.f_e, h_v: &self.h_v, k_e: &self.k_e,
+                sx: &self.sx, su: &self.su,
+                out_index: &#name::NF_OUT_INDEX, out_sign: &self.out_sign, out_bound: &self.out_bound,
+                u_min: &self.u_min, u_max: &self.u_max,
+                singular_tolerance: #name::SINGULAR_TOLERANCE,
+                settings: self.settings,
+            };
+            let mut st = #rt::NfState {
+                w: &mut self.w, v: &mut self.v, wz: &mut self.wz, f: &mut self.f,
+                z_unc: &mut self.z_unc, z: &mut self.z, work: &mut self.work, iwork: &mut self.iwork,
+            };
+            let info = #rt::step(&t, &mut st, z0.as_slice(), &self.z_ref, &self.v_ref, &self.minv, &self.b)?;
+            let status = #rt::status_of(info.status);
+            if !status.is_solved() {
+                self.z = self.z_unc;
+            }
+            #rt::predict(&t, z0.as_slice(), &self.z, &mut self.z_pred);
+            self.have_pred = status.is_solved();
+            let mut u = [T::zero(); #m];
+            let mut v = [T::zero(); #m];
+            v.copy_from_slice(&self.z[..#m]);
+            #rt::apply(&t, &self.minv[..#mm], &v, &self.b[..#m], &mut u);
+            if first_non_finite(&u).is_some() {
+                self.have_pred = false;
+                return ::core::result::Result::Err(FeedbackError::NonFiniteResult.into());
+            }
+            ::core::result::Result::Ok(#rt::NfStep { u, v, status, iterations: info.iterations })
+        }
+    }
+}

@@ -1,0 +1,365 @@
+//! The step of an MPC on the exactly linear normal form (2.171) (`#[normal_form_mpc]`).
+//!
+//! The prediction model is, per output, the chain of r_i integrators y_i^(r_i) = v_i, discretised
+//! exactly under a held v: z(k+1) = A z(k) + B v(k) with no linearisation error anywhere. Its
+//! condensed matrices S_x, S_u, the Hessian H, its inverse factor L⁻¹, F_e and K_e = −H⁻¹F_e are
+//! fixed data (compile-time tables). With the reference z_r(k) extrapolated by the same chain
+//! under a held v_r, the cost Σ(z − z_r)ᵀQ(z − z_r) + (v − v_r)ᵀR(v − v_r) (+ terminal P) is
+//! ½VᵀHV + FᵀV with F = F_e e0 − H(1 ⊗ v_r), e0 = z(0) − z_r(0), and its unconstrained optimum
+//! is V = 1 ⊗ v_r + K_e e0.
+//!
+//! The physical limits u_min ≤ u ≤ u_max with u = A(x)⁻¹(v − b(x)) become, at stage k with the
+//! state estimate x_k, the rows  M_k v_k ≤ u_max + M_k b_k  and  −M_k v_k ≤ −u_min − M_k b_k,
+//! M_k = A(x_k)⁻¹: exact at stage 0 (x_0 is the measurement), an approximation later (the caller
+//! chooses x_k: frozen at x_0, or along the previous predicted trajectory). Only these rows of
+//! W change from step to step; H and its factor stay the compile-time constants. Output bounds
+//! are exact (linear in z) and constant rows. Everything runs on caller-provided slices: no heap.
+
+use crate::Real;
+use crate::feedback::{FeedbackError, solve_decoupling};
+use crate::linalg::dot;
+use crate::qp::dense::{DenseQp, DenseSolver};
+use crate::qp::{QpDims, QpError, QpInfo, QpSettings, QpStep};
+
+/// How the input limits of stages 1..N−1 are evaluated (stage 0 is always exact at x(0)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LaterStages {
+    /// A(x), b(x) frozen at the measured x(0).
+    Frozen,
+    /// A(x), b(x) at the states of the previous step's predicted trajectory (x recovered from
+    /// z by Newton on Φ; a stage where that fails falls back to x(0)).
+    Predicted,
+}
+
+/// What a step of a normal-form controller returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NfStep<T, const NU: usize> {
+    /// The input to apply now, u = A(x)⁻¹(v0 − b(x)), always within [u_min, u_max].
+    pub u: [T; NU],
+    /// The virtual input v0 it realises.
+    pub v: [T; NU],
+    /// Solved, or why not (then `u` is the unconstrained optimum's input clamped to the limits).
+    pub status: super::MpcStatus,
+    /// QP iterations.
+    pub iterations: u32,
+}
+
+/// Faults of a normal-form step, reported before anything is applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NfMpcError {
+    /// The law's faults at x(0): non-finite state, parameter or result, singular A(x(0)).
+    Feedback(FeedbackError),
+    /// A reference entry is not finite (its index, row-major).
+    NonFiniteReference(usize),
+    /// Misuse of the QP interface (a bug in the generated code).
+    Qp(QpError),
+}
+
+impl core::fmt::Display for NfMpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            NfMpcError::Feedback(e) => write!(f, "{e}"),
+            NfMpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
+            NfMpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for NfMpcError {}
+
+impl From<FeedbackError> for NfMpcError {
+    fn from(e: FeedbackError) -> Self {
+        NfMpcError::Feedback(e)
+    }
+}
+
+impl From<QpError> for NfMpcError {
+    fn from(e: QpError) -> Self {
+        NfMpcError::Qp(e)
+    }
+}
+
+/// The controller status of a QP outcome.
+pub fn status_of(s: crate::qp::QpStatus) -> super::MpcStatus {
+    use crate::qp::QpStatus;
+    match s {
+        QpStatus::Solved => super::MpcStatus::Solved,
+        QpStatus::PrimalInfeasible => super::MpcStatus::Infeasible,
+        QpStatus::MaxIterations => super::MpcStatus::MaxIterations,
+        QpStatus::NonFiniteData | QpStatus::NumericalError => super::MpcStatus::NumericalError,
+    }
+}
+
+/// The fixed data of a normal-form MPC (row-major, sizes in the field docs; nv = N·m).
+#[derive(Debug, Clone, Copy)]
+pub struct NfTables<'a, T> {
+    /// Σ r_i, the size of z.
+    pub nz: usize,
+    /// Number of inputs m (= outputs = virtual inputs).
+    pub m: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// L⁻¹ with H = LLᵀ, nv × nv.
+    pub linv: &'a [T],
+    /// F_e (nv × nz): F = F_e e0 − H_v v_r.
+    pub f_e: &'a [T],
+    /// H_v = H (1 ⊗ I_m) (nv × m).
+    pub h_v: &'a [T],
+    /// K_e = −H⁻¹F_e (nv × nz).
+    pub k_e: &'a [T],
+    /// S_x = [A; …; A^N] (N·nz × nz).
+    pub sx: &'a [T],
+    /// S_u (N·nz × nv), block lower triangular.
+    pub su: &'a [T],
+    /// Output-bound rows: the index (stage·nz + position of y_i in z) of each row's z entry.
+    pub out_index: &'a [usize],
+    /// Output-bound rows: +1 for an upper bound, −1 for a lower bound.
+    pub out_sign: &'a [T],
+    /// Output-bound rows: s·bound (row s·z ≤ s·bound).
+    pub out_bound: &'a [T],
+    /// Input lower bounds (m; ≤ −1e30: none).
+    pub u_min: &'a [T],
+    /// Input upper bounds (m; ≥ 1e30: none).
+    pub u_max: &'a [T],
+    /// Tolerance on the decoupling matrix (as the law's `SINGULAR_TOLERANCE`).
+    pub singular_tolerance: f64,
+    /// QP settings.
+    pub settings: QpSettings<T>,
+}
+
+impl<T: Real> NfTables<'_, T> {
+    /// nv = N·m, the number of decision variables.
+    pub const fn nv(&self) -> usize {
+        self.horizon * self.m
+    }
+    /// Number of inequality rows: 2m per stage for the input limits, then the output rows.
+    pub fn m_in(&self) -> usize {
+        2 * self.nv() + self.out_index.len()
+    }
+    /// The QP's dimensions.
+    pub fn dims(&self) -> QpDims {
+        QpDims::new(self.nv()).with_ineq(self.m_in())
+    }
+}
+
+/// The mutable arrays of a normal-form controller.
+#[derive(Debug)]
+pub struct NfState<'a, T> {
+    /// W (m_in × nv); the output rows are written by [`init_rows`], the input rows per step.
+    pub w: &'a mut [T],
+    /// Right-hand side (m_in).
+    pub v: &'a mut [T],
+    /// W z_unc (m_in).
+    pub wz: &'a mut [T],
+    /// Linear term F (nv).
+    pub f: &'a mut [T],
+    /// Unconstrained optimum (nv).
+    pub z_unc: &'a mut [T],
+    /// Solution V (nv).
+    pub z: &'a mut [T],
+    /// Dense solver workspace.
+    pub work: &'a mut [T],
+    /// Dense solver integer workspace.
+    pub iwork: &'a mut [usize],
+}
+
+/// Writes the constant output-bound rows of W: row 2nv + i is s_i · (row out_index_i of S_u).
+pub fn init_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T]) {
+    let nv = t.nv();
+    for v in w.iter_mut() {
+        *v = T::zero();
+    }
+    for (i, (&idx, &s)) in t.out_index.iter().zip(t.out_sign).enumerate() {
+        let row = &mut w[(2 * nv + i) * nv..(2 * nv + i + 1) * nv];
+        for (dst, src) in row.iter_mut().zip(&t.su[idx * nv..(idx + 1) * nv]) {
+            *dst = s * *src;
+        }
+    }
+}
+
+/// M = A⁻¹ of an m×m decoupling matrix `a` (row-major), with the law's singularity test; `col` is scratch of m² entries.
+pub fn invert_decoupling<T: Real>(
+    a: &[T],
+    m: usize,
+    inv: &mut [T],
+    col: &mut [T],
+    tolerance: f64,
+) -> Result<(), FeedbackError> {
+    for j in 0..m {
+        let (scratch, w) = col.split_at_mut(m * m);
+        scratch[..m * m].copy_from_slice(&a[..m * m]);
+        for (i, wi) in w[..m].iter_mut().enumerate() {
+            *wi = if i == j { T::one() } else { T::zero() };
+        }
+        solve_decoupling(scratch, m, w, tolerance)?;
+        for i in 0..m {
+            inv[i * m + j] = w[i];
+        }
+    }
+    Ok(())
+}
+
+/// Length of the scratch [`invert_decoupling`] needs.
+pub const fn invert_scratch_len(m: usize) -> usize {
+    m * m + m
+}
+
+/// One step: from z(0), the reference z_r(0) and v_r, and per stage k the inverse decoupling
+/// matrix M_k (N blocks of m×m) and b(x_k) (N blocks of m), writes the rows of the input
+/// limits, solves the QP (cold: its rows changed) and leaves V in `st.z`.
+#[allow(clippy::too_many_arguments)]
+pub fn step<T: Real>(
+    t: &NfTables<'_, T>,
+    st: &mut NfState<'_, T>,
+    z0: &[T],
+    zr0: &[T],
+    vr: &[T],
+    minv: &[T],
+    b: &[T],
+) -> Result<QpInfo, QpError> {
+    let (nz, m, nv) = (t.nz, t.m, t.nv());
+    // F = F_e e0 − H_v v_r, V_unc = 1 ⊗ v_r + K_e e0.
+    for i in 0..nv {
+        let mut f = T::zero();
+        let mut k = vr[i % m];
+        for j in 0..nz {
+            let e = z0[j] - zr0[j];
+            f += t.f_e[i * nz + j] * e;
+            k += t.k_e[i * nz + j] * e;
+        }
+        st.f[i] = f - dot(&t.h_v[i * m..(i + 1) * m], &vr[..m]);
+        st.z_unc[i] = k;
+    }
+    // Input rows, stage k, input j: 2(k m + j) upper, 2(k m + j) + 1 lower.
+    for k in 0..t.horizon {
+        let mk = &minv[k * m * m..(k + 1) * m * m];
+        let bk = &b[k * m..(k + 1) * m];
+        for j in 0..m {
+            let mrow = &mk[j * m..(j + 1) * m];
+            let mb = dot(mrow, bk);
+            let (ru, rl) = (2 * (k * m + j), 2 * (k * m + j) + 1);
+            for c in 0..nv {
+                st.w[ru * nv + c] = T::zero();
+                st.w[rl * nv + c] = T::zero();
+            }
+            for (c, &mc) in mrow.iter().enumerate() {
+                st.w[ru * nv + k * m + c] = mc;
+                st.w[rl * nv + k * m + c] = -mc;
+            }
+            st.v[ru] = bound_or_none(t.u_max[j], mb, true);
+            st.v[rl] = bound_or_none(t.u_min[j], mb, false);
+        }
+    }
+    // Output rows: s·z_idx = s·(S_x z0 + S_u V) ≤ s·bound.
+    for (i, &idx) in t.out_index.iter().enumerate() {
+        let r = 2 * nv + i;
+        st.v[r] = t.out_bound[i] - t.out_sign[i] * dot(&t.sx[idx * nz..(idx + 1) * nz], &z0[..nz]);
+    }
+    let m_in = t.m_in();
+    for r in 0..m_in {
+        st.wz[r] = dot(&st.w[r * nv..(r + 1) * nv], st.z_unc);
+    }
+    let qp = DenseQp::from_validated(t.dims(), t.linv, &[], st.w);
+    let mut solver = DenseSolver::new(qp, st.work, st.iwork, t.settings)?;
+    solver.reset();
+    let step = QpStep::new(st.f).ineq(st.v);
+    solver.solve_from_unconstrained_rows(&step, st.z_unc, st.wz, st.z)
+}
+
+/// The right-hand side of an input row: u_max + (M b)_j for the upper row, −u_min − (M b)_j for
+/// the lower; an absent bound stays "none".
+fn bound_or_none<T: Real>(bound: T, mb: T, upper: bool) -> T {
+    let none = T::lit(crate::qp::NO_BOUND);
+    if upper {
+        if crate::qp::no_upper(bound) {
+            none
+        } else {
+            bound + mb
+        }
+    } else if crate::qp::no_lower(bound) {
+        none
+    } else {
+        -bound - mb
+    }
+}
+
+/// The predicted z(1..N) = S_x z0 + S_u V (N·nz) of a solution V.
+pub fn predict<T: Real>(t: &NfTables<'_, T>, z0: &[T], v: &[T], out: &mut [T]) {
+    let (nz, nv) = (t.nz, t.nv());
+    for (i, o) in out[..t.horizon * nz].iter_mut().enumerate() {
+        *o = dot(&t.sx[i * nz..(i + 1) * nz], &z0[..nz])
+            + dot(&t.su[i * nv..(i + 1) * nv], &v[..nv]);
+    }
+}
+
+/// u = A⁻¹(v0 − b) from M = A⁻¹, clamped into [u_min, u_max] (the QP's rows already keep it
+/// there up to the solver's tolerance; the clamp removes that rounding, and is the whole
+/// fallback when the QP was not solved). Writes u (m).
+pub fn apply<T: Real>(t: &NfTables<'_, T>, minv0: &[T], v0: &[T], b0: &[T], u: &mut [T]) {
+    let m = t.m;
+    for j in 0..m {
+        let mut s = T::zero();
+        for c in 0..m {
+            s += minv0[j * m + c] * (v0[c] - b0[c]);
+        }
+        let lo = t.u_min[j];
+        let hi = t.u_max[j];
+        if !crate::qp::no_upper(hi) && s > hi {
+            s = hi;
+        }
+        if !crate::qp::no_lower(lo) && s < lo {
+            s = lo;
+        }
+        u[j] = s;
+    }
+}
+
+/// One Newton step x ← x − J(x)⁻¹(Φ(x) − z) for recovering x from z when Σr = n; `jac` (n×n)
+/// and `res` = Φ(x) − z (n) are overwritten. Returns false (x unchanged) when J is singular or
+/// the step is not finite.
+pub fn newton_update<T: Real>(x: &mut [T], jac: &mut [T], res: &mut [T]) -> bool {
+    let n = x.len();
+    if crate::linalg::solve_in_place(jac, n, res).is_err() || res.iter().any(|r| !r.is_finite()) {
+        return false;
+    }
+    for (xi, ri) in x.iter_mut().zip(res.iter()) {
+        *xi -= *ri;
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_of_decoupling_and_clamped_input() {
+        let a = [2.0_f64, 1.0, 1.0, 3.0];
+        let mut inv = [0.0; 4];
+        let mut col = [0.0; 6];
+        invert_decoupling(&a, 2, &mut inv, &mut col, 1e-9).unwrap();
+        // A · A⁻¹ = I
+        for i in 0..2 {
+            for j in 0..2 {
+                let s: f64 = (0..2).map(|k| a[i * 2 + k] * inv[k * 2 + j]).sum();
+                assert!((s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
+        let singular = [1.0_f64, 2.0, 2.0, 4.0];
+        assert!(invert_decoupling(&singular, 2, &mut inv, &mut col, 1e-9).is_err());
+    }
+
+    #[test]
+    fn newton_refuses_singular_jacobian() {
+        let mut x = [1.0_f64, 2.0];
+        let mut j = [0.0, 0.0, 0.0, 0.0];
+        let mut r = [1.0, 1.0];
+        assert!(!newton_update(&mut x, &mut j, &mut r));
+        assert_eq!(x, [1.0, 2.0]);
+        let mut j = [2.0, 0.0, 0.0, 4.0];
+        let mut r = [1.0, 1.0];
+        assert!(newton_update(&mut x, &mut j, &mut r));
+        assert_eq!(x, [0.5, 1.75]);
+    }
+}

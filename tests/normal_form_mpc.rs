@@ -1,0 +1,106 @@
+//! `#[normal_form_mpc]`: the MPC on the exactly linear normal form (2.171) of a
+//! `#[control_affine]` model, with the physical input limits mapped onto the virtual input.
+
+use mpc::__private::nalgebra::{SMatrix, SVector};
+use mpc::controller::MpcStatus;
+use mpc::controller::normal_form::LaterStages;
+
+/// The pendulum (2.150) with |u| ≤ 2.5 N·m (the FL law's swing-up peaks far above that).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -(g / l) * x1.sin()],
+    g = [0.0, 1.0 / (m * l.powi(2))],
+    output = [x1],
+    poles = [-2.0, -3.0],
+)]
+#[mpc::normal_form_mpc(
+    sample_time = 0.05, horizon = 30,
+    q = [10.0, 1.0], r = [0.01],
+    u_min = [-2.5], u_max = [2.5],
+    y_ref = [3.141592653589793],
+)]
+pub struct Pendulum {
+    pub m: f64,
+    pub l: f64,
+    pub g: f64,
+}
+
+const P: Pendulum = Pendulum {
+    m: 1.0,
+    l: 1.0,
+    g: 9.81,
+};
+
+fn rk4(p: &Pendulum, x: &SVector<f64, 2>, u: &SVector<f64, 1>, dt: f64) -> SVector<f64, 2> {
+    let k1 = p.dynamics(x, u);
+    let k2 = p.dynamics(&(x + k1 * (dt / 2.0)), u);
+    let k3 = p.dynamics(&(x + k2 * (dt / 2.0)), u);
+    let k4 = p.dynamics(&(x + k3 * dt), u);
+    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
+}
+
+#[test]
+fn prediction_equals_the_nonlinear_plant_under_held_v() {
+    // Hold v over each sample by the law (at 1 ms, re-evaluating u = A⁻¹(v − b) — the exact
+    // held v), and compare z(k) = Φ(x(k)) with z(k+1) = A z(k) + B v(k).
+    let a = Pendulum::NF_A;
+    let b = Pendulum::NF_B;
+    let mut x = SVector::<f64, 2>::new(0.3, -0.2);
+    let mut z = P.normal_form(&x);
+    let mut worst: f64 = 0.0;
+    for k in 0..40 {
+        let v = SVector::<f64, 1>::new((k as f64 * 0.3).sin() * 3.0);
+        for _ in 0..50 {
+            let u = P.linearizing_control(&x, &v).unwrap();
+            x = rk4(&P, &x, &u, 1e-3);
+        }
+        z = SVector::<f64, 2>::new(
+            a[0] * z[0] + a[1] * z[1] + b[0] * v[0],
+            a[2] * z[0] + a[3] * z[1] + b[1] * v[0],
+        );
+        let zx = P.normal_form(&x);
+        worst = worst.max((zx - z).abs().max());
+    }
+    assert!(worst < 1e-9, "prediction error {worst}");
+}
+
+fn swing(later: LaterStages) -> (f64, f64) {
+    let mut c = PendulumNfMpc::<f64>::new();
+    c.set_later_stages(later);
+    let mut x = SVector::<f64, 2>::new(0.0, 0.0);
+    let mut peak: f64 = 0.0;
+    for _ in 0..200 {
+        let s = c.step(&P, &x).unwrap();
+        assert_eq!(s.status, MpcStatus::Solved);
+        peak = peak.max(s.u[0].abs());
+        let u = SVector::<f64, 1>::new(s.u[0]);
+        for _ in 0..10 {
+            x = rk4(&P, &x, &u, 0.005);
+        }
+    }
+    ((x[0] - core::f64::consts::PI).abs() + x[1].abs(), peak)
+}
+
+#[test]
+fn swing_up_reaches_upright_within_the_limits() {
+    for later in [LaterStages::Frozen, LaterStages::Predicted] {
+        let (err, peak) = swing(later);
+        assert!(peak <= 2.5, "{later:?}: |u| = {peak}");
+        assert!(err < 1e-3, "{later:?}: final error {err}");
+    }
+}
+
+#[test]
+fn reference_with_derivatives_and_faults() {
+    let mut c = PendulumNfMpc::<f64>::new();
+    let bad = SMatrix::<f64, 1, 3>::new(f64::NAN, 0.0, 0.0);
+    assert!(c.set_reference(&bad).is_err());
+    let x = SVector::<f64, 2>::new(f64::NAN, 0.0);
+    assert!(c.step(&P, &x).is_err());
+    let nanp = Pendulum {
+        m: f64::NAN,
+        l: 1.0,
+        g: 9.81,
+    };
+    assert!(c.step(&nanp, &SVector::<f64, 2>::new(0.1, 0.0)).is_err());
+}
