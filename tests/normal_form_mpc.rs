@@ -50,9 +50,14 @@ fn prediction_equals_the_nonlinear_plant_under_held_v() {
     let mut worst: f64 = 0.0;
     for k in 0..40 {
         let v = SVector::<f64, 1>::new((k as f64 * 0.3).sin() * 3.0);
+        // RK4 on ẋ = f(x) + g(x)·A(x)⁻¹(v − b(x)): the law evaluated at every stage, v held.
+        let rhs = |x: &SVector<f64, 2>| P.dynamics(x, &P.linearizing_control(x, &v).unwrap());
         for _ in 0..50 {
-            let u = P.linearizing_control(&x, &v).unwrap();
-            x = rk4(&P, &x, &u, 1e-3);
+            let k1 = rhs(&x);
+            let k2 = rhs(&(x + k1 * 5e-4));
+            let k3 = rhs(&(x + k2 * 5e-4));
+            let k4 = rhs(&(x + k3 * 1e-3));
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (1e-3 / 6.0);
         }
         z = SVector::<f64, 2>::new(
             a[0] * z[0] + a[1] * z[1] + b[0] * v[0],
