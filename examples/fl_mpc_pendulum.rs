@@ -14,7 +14,7 @@ use std::time::Instant;
 #[path = "common/mod.rs"]
 mod common;
 
-const U_MAX: f64 = 12.0;
+const U_MAX: f64 = 8.0;
 const TS: f64 = 0.05;
 const STEPS: usize = 160;
 const PI: f64 = core::f64::consts::PI;
@@ -22,7 +22,7 @@ const PI: f64 = core::f64::consts::PI;
 const Q: [f64; 2] = [10.0, 1.0];
 const R: f64 = 0.01;
 
-/// m = l = 1, g = 9.81 (2.150): mgl = 9.81 N·m of gravity torque against |u| ≤ 12 (the law peaks at 18.9).
+/// m = l = 1, g = 9.81 (2.150): mgl = 9.81 N·m of gravity torque against |u| ≤ 8 (the law peaks at 18.9).
 #[mpc::control_affine(
     state = [x1, x2], input = [u],
     f = [x2, -9.81 * x1.sin()],
@@ -34,13 +34,13 @@ const R: f64 = 0.01;
 #[mpc::normal_form_mpc(
     sample_time = 0.05, horizon = 20,
     q = [10.0, 1.0], r = [0.01],
-    u_min = [-12.0], u_max = [12.0],
+    u_min = [-8.0], u_max = [8.0],
     y_ref = [PI],
 )]
 #[mpc::linear_mpc(
     sample_time = 0.05, horizon = 20,
     q = diag(10.0, 1.0), r = [[0.01]], terminal = riccati,
-    u_min = [-12.0], u_max = [12.0],
+    u_min = [-8.0], u_max = [8.0],
 )]
 pub struct Pendulum;
 
@@ -155,13 +155,21 @@ fn main() {
     }
     log.write(
         "fl_mpc_pendulum",
-        "Pendulum swing-up, |u| ≤ 12 N·m: normal-form MPC vs clipped FL vs linear MPC",
+        "Pendulum swing-up, |u| ≤ 8 N·m: normal-form MPC vs clipped FL vs linear MPC",
         (
-            &["θ normal-form MPC [rad]", "θ clipped FL [rad]", "θ linear MPC [rad]"],
+            &[
+                "θ normal-form MPC [rad]",
+                "θ clipped FL [rad]",
+                "θ linear MPC [rad]",
+            ],
             &[("θ_ref = π", PI)],
         ),
         (
-            &["u normal-form MPC [N·m]", "u clipped FL [N·m]", "u linear MPC [N·m]"],
+            &[
+                "u normal-form MPC [N·m]",
+                "u clipped FL [N·m]",
+                "u linear MPC [N·m]",
+            ],
             &[("u_min", -U_MAX), ("u_max", U_MAX)],
         ),
     );

@@ -5,7 +5,7 @@ use mpc::__private::nalgebra::{SMatrix, SVector};
 use mpc::controller::MpcStatus;
 use mpc::controller::normal_form::LaterStages;
 
-/// The pendulum (2.150) with |u| ≤ 2.5 N·m (the FL law's swing-up peaks far above that).
+/// The pendulum (2.150) with |u| ≤ 8 N·m, below mgl = 9.81 (the FL law's swing-up peaks at 18.9).
 #[mpc::control_affine(
     state = [x1, x2], input = [u],
     f = [x2, -(g / l) * x1.sin()],
@@ -14,9 +14,9 @@ use mpc::controller::normal_form::LaterStages;
     poles = [-2.0, -3.0],
 )]
 #[mpc::normal_form_mpc(
-    sample_time = 0.05, horizon = 30,
+    sample_time = 0.05, horizon = 20,
     q = [10.0, 1.0], r = [0.01],
-    u_min = [-2.5], u_max = [2.5],
+    u_min = [-8.0], u_max = [8.0],
     y_ref = [3.141592653589793],
 )]
 pub struct Pendulum {
@@ -90,7 +90,8 @@ fn swing(later: LaterStages) -> (f64, f64) {
 fn swing_up_reaches_upright_within_the_limits() {
     for later in [LaterStages::Frozen, LaterStages::Predicted] {
         let (err, peak) = swing(later);
-        assert!(peak <= 2.5, "{later:?}: |u| = {peak}");
+        assert!(peak <= 8.0, "{later:?}: |u| = {peak}");
+        assert!(peak >= 8.0 - 1e-9, "{later:?}: the limit must be reached");
         assert!(err < 1e-3, "{later:?}: final error {err}");
     }
 }
@@ -108,4 +109,44 @@ fn reference_with_derivatives_and_faults() {
         g: 9.81,
     };
     assert!(c.step(&nanp, &SVector::<f64, 2>::new(0.1, 0.0)).is_err());
+}
+
+/// A tiny deterministic generator (no extra dependency).
+fn next(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+}
+
+#[test]
+fn applied_input_never_leaves_its_bounds_monte_carlo() {
+    let mut seed = 7u64;
+    let mut saturated = 0;
+    for start in 0..1000 {
+        let later = if start % 2 == 0 {
+            LaterStages::Frozen
+        } else {
+            LaterStages::Predicted
+        };
+        let mut c = PendulumNfMpc::<f64>::new();
+        c.set_later_stages(later);
+        let mut x = SVector::<f64, 2>::new(
+            (next(&mut seed) - 0.5) * 4.0 * core::f64::consts::PI,
+            (next(&mut seed) - 0.5) * 20.0,
+        );
+        for _ in 0..5 {
+            let s = c.step(&P, &x).unwrap();
+            assert!(s.u[0].abs() <= 8.0, "start {start}: u = {}", s.u[0]);
+            if s.u[0].abs() >= 8.0 - 1e-9 {
+                saturated += 1;
+            }
+            let u = SVector::<f64, 1>::new(s.u[0]);
+            x = rk4(&P, &x, &u, 0.05);
+        }
+    }
+    assert!(
+        saturated > 500,
+        "the Monte Carlo must exercise the limits ({saturated})"
+    );
 }
