@@ -22,14 +22,20 @@ const PI: f64 = core::f64::consts::PI;
 const Q: [f64; 2] = [10.0, 1.0];
 const R: f64 = 0.01;
 
-/// m = l = 1, g = 9.81 (2.150): mgl = 9.81 N·m of gravity torque against |u| ≤ 8 (the law peaks at 18.9).
+/// m = l = 1, g = 9.81 (2.150): mgl = 9.81 N·m of gravity torque against |u| ≤ 8. The law's outer
+/// loop has the gentle poles (−1, −1.5): unconstrained it swings up smoothly (peak ≈ 9.3 N·m, the
+/// gravity compensation near horizontal), clipped to 8 N·m it cannot build the momentum to pass
+/// horizontal and falls back. (With faster poles, e.g. (−2, −3), the clipped law saturates from
+/// the start, which is nearly bang-bang, and does reach upright at this limit; below ≈ 7.2 N·m a
+/// swing-up needs pumping, which none of the three controllers does; above mgl the clipped law
+/// can always compensate gravity.)
 #[mpc::control_affine(
     state = [x1, x2], input = [u],
     f = [x2, -9.81 * x1.sin()],
     g = [0.0, 1.0],
     output = [x1],
     operating_point = [PI, 0.0],
-    poles = [-2.0, -3.0],
+    poles = [-1.0, -1.5],
 )]
 #[mpc::normal_form_mpc(
     sample_time = 0.05, horizon = 20,
@@ -64,6 +70,7 @@ fn rk4(x: SVector<f64, 2>, u: f64) -> SVector<f64, 2> {
 struct Run {
     th: Vec<f64>,
     u: Vec<f64>,
+    top: f64,
     cost: f64,
     violation: f64,
     final_error: f64,
@@ -89,6 +96,7 @@ fn run(mut ctrl: impl FnMut(&SVector<f64, 2>) -> f64) -> Run {
         x = rk4(x, u);
     }
     Run {
+        top: th.iter().fold(f64::NEG_INFINITY, |a, &t| a.max(t)),
         th,
         u: us,
         cost,
@@ -123,13 +131,13 @@ fn main() {
         ("linear MPC (Jacobian at upright)", &linear),
     ] {
         println!(
-            "  {name:<34} final error {:9.2e}  cost {:10.2}  max violation {:.1e}  step {:6.1} µs",
-            r.final_error, r.cost, r.violation, r.step_us
+            "  {name:<34} final error {:9.2e}  largest θ {:5.2}  cost {:10.2}  max violation {:.1e}  step {:6.1} µs",
+            r.final_error, r.top, r.cost, r.violation, r.step_us
         );
     }
     let best = if runs[1].cost <= runs[0].cost { 1 } else { 0 };
     println!(
-        "later stages: {} does better (cost {:.2} vs {:.2})",
+        "later stages: {} does better (cost {:.4} vs {:.4})",
         ["frozen", "predicted"][best],
         runs[best].cost,
         runs[1 - best].cost

@@ -5,13 +5,15 @@ use mpc::__private::nalgebra::{SMatrix, SVector};
 use mpc::controller::MpcStatus;
 use mpc::controller::normal_form::LaterStages;
 
-/// The pendulum (2.150) with |u| ≤ 8 N·m, below mgl = 9.81 (the FL law's swing-up peaks at 18.9).
+/// The pendulum (2.150) with |u| ≤ 8 N·m, below mgl = 9.81. The law's outer loop has the gentle
+/// poles (−1, −1.5): unconstrained it swings up smoothly, but clipped to |u| ≤ 8 it cannot hold
+/// the gravity compensation near horizontal and falls back (see `clipped_law_fails_where_ours_reaches`).
 #[mpc::control_affine(
     state = [x1, x2], input = [u],
     f = [x2, -(g / l) * x1.sin()],
     g = [0.0, 1.0 / (m * l.powi(2))],
     output = [x1],
-    poles = [-2.0, -3.0],
+    poles = [-1.0, -1.5],
 )]
 #[mpc::normal_form_mpc(
     sample_time = 0.05, horizon = 20,
@@ -109,6 +111,38 @@ fn reference_with_derivatives_and_faults() {
         g: 9.81,
     };
     assert!(c.step(&nanp, &SVector::<f64, 2>::new(0.1, 0.0)).is_err());
+}
+
+/// The FL law (2.152) clipped to |u| ≤ 8, the same swing-up: (final error, largest θ, unconstrained peak).
+fn clipped_swing() -> (f64, f64, f64) {
+    let pi = core::f64::consts::PI;
+    let y_ref = Pendulum::constant_reference(&SVector::<f64, 1>::new(pi));
+    let mut x = SVector::<f64, 2>::new(0.0, 0.0);
+    let (mut top, mut peak) = (0.0_f64, 0.0_f64);
+    for _ in 0..200 {
+        let u = P.control(&x, &y_ref).unwrap()[0];
+        peak = peak.max(u.abs());
+        let u = SVector::<f64, 1>::new(u.clamp(-8.0, 8.0));
+        for _ in 0..10 {
+            x = rk4(&P, &x, &u, 0.005);
+        }
+        top = top.max(x[0]);
+    }
+    ((x[0] - pi).abs() + x[1].abs(), top, peak)
+}
+
+#[test]
+fn clipped_law_fails_where_ours_reaches() {
+    // Same plant, start, limit and 10 s: the clipped law loses the swing (it never gets past
+    // ~1.7 rad and ends hanging near its start), the normal-form MPC reaches upright.
+    let (err, top, peak) = clipped_swing();
+    assert!(peak > 8.0, "the clipped law must actually be clipped (peak {peak})");
+    assert!(top < 2.0, "the clipped law was expected to lose the swing (top {top})");
+    assert!(err > 1.0, "the clipped law was expected to miss upright (error {err})");
+    for later in [LaterStages::Frozen, LaterStages::Predicted] {
+        let (ours, _) = swing(later);
+        assert!(ours < 1e-3, "{later:?}: final error {ours}");
+    }
 }
 
 /// A tiny deterministic generator (no extra dependency).
