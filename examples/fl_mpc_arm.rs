@@ -209,7 +209,7 @@ fn main() {
     }
     log.write(
         "fl_mpc_arm",
-        "Two-link arm tracking, |τ| ≤ (6, 1.5) N·m: normal-form MPC vs clipped FL vs linear MPC",
+        "Two-link arm tracking, |τ| ≤ (12, 2.5) N·m: normal-form MPC vs clipped FL vs linear MPC",
         (
             &[
                 "q1 normal-form MPC [rad]",
