@@ -136,9 +136,18 @@ fn clipped_law_fails_where_ours_reaches() {
     // Same plant, start, limit and 10 s: the clipped law loses the swing (it never gets past
     // ~1.7 rad and ends hanging near its start), the normal-form MPC reaches upright.
     let (err, top, peak) = clipped_swing();
-    assert!(peak > 8.0, "the clipped law must actually be clipped (peak {peak})");
-    assert!(top < 2.0, "the clipped law was expected to lose the swing (top {top})");
-    assert!(err > 1.0, "the clipped law was expected to miss upright (error {err})");
+    assert!(
+        peak > 8.0,
+        "the clipped law must actually be clipped (peak {peak})"
+    );
+    assert!(
+        top < 2.0,
+        "the clipped law was expected to lose the swing (top {top})"
+    );
+    assert!(
+        err > 1.0,
+        "the clipped law was expected to miss upright (error {err})"
+    );
     for later in [LaterStages::Frozen, LaterStages::Predicted] {
         let (ours, _) = swing(later);
         assert!(ours < 1e-3, "{later:?}: final error {ours}");
@@ -183,4 +192,100 @@ fn applied_input_never_leaves_its_bounds_monte_carlo() {
         saturated > 500,
         "the Monte Carlo must exercise the limits ({saturated})"
     );
+}
+
+/// The pendulum with the output bound θ ≤ 2.8 (where |u| ≤ 8 can hold it), hard.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()], g = [0.0, 1.0], output = [x1],
+)]
+#[mpc::normal_form_mpc(
+    sample_time = 0.05, horizon = 20, q = [10.0, 1.0], r = [0.01],
+    u_min = [-8.0], u_max = [8.0], y_max = [2.8], y_ref = [3.141592653589793],
+)]
+pub struct BoundedHard;
+
+/// The same bound, soft (exact penalty ρ = 1e4, slack weight 1).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()], g = [0.0, 1.0], output = [x1],
+)]
+#[mpc::normal_form_mpc(
+    sample_time = 0.05, horizon = 20, q = [10.0, 1.0], r = [0.01],
+    u_min = [-8.0], u_max = [8.0], y_max = [2.8], y_ref = [3.141592653589793],
+    soft_penalty = 1e4,
+)]
+pub struct BoundedSoft;
+
+#[test]
+fn soft_output_bounds_equal_hard_when_feasible_and_solve_when_not() {
+    assert_eq!(BoundedSoft::NF_SLACKS, 1);
+    assert_eq!(BoundedHard::NF_SLACKS, 0);
+    // Feasible from hanging: the exact penalty gives the hard problem's solution, step by step.
+    let (mut hard, mut soft) = (
+        BoundedHardNfMpc::<f64>::new(),
+        BoundedSoftNfMpc::<f64>::new(),
+    );
+    let mut x = SVector::<f64, 2>::new(0.0, 0.0);
+    let mut top: f64 = 0.0;
+    for _ in 0..100 {
+        let (h, s) = (
+            hard.step(&BoundedHard, &x).unwrap(),
+            soft.step(&BoundedSoft, &x).unwrap(),
+        );
+        assert_eq!(h.status, MpcStatus::Solved);
+        assert_eq!(s.status, MpcStatus::Solved);
+        assert!(
+            (h.u[0] - s.u[0]).abs() < 1e-6,
+            "hard {} vs soft {}",
+            h.u[0],
+            s.u[0]
+        );
+        x = rk4_unit(&x, h.u[0], |x, u| BoundedHard.dynamics(x, u));
+        top = top.max(x[0]);
+    }
+    assert!(
+        top > 2.7 && top < 2.8 + 1e-3,
+        "the bound must be reached and held (top {top})"
+    );
+    // Started above the bound moving up, the hard problem is infeasible, the soft one is solved
+    // and brings θ back below the bound within the limits.
+    let x0 = SVector::<f64, 2>::new(3.0, 1.0);
+    let h = BoundedHardNfMpc::<f64>::new()
+        .step(&BoundedHard, &x0)
+        .unwrap();
+    assert_eq!(h.status, MpcStatus::Infeasible);
+    assert!(h.u[0].abs() <= 8.0);
+    let mut soft = BoundedSoftNfMpc::<f64>::new();
+    let mut x = x0;
+    for _ in 0..60 {
+        let s = soft.step(&BoundedSoft, &x).unwrap();
+        assert_eq!(s.status, MpcStatus::Solved);
+        assert!(s.u[0].abs() <= 8.0);
+        x = rk4_unit(&x, s.u[0], |x, u| BoundedSoft.dynamics(x, u));
+    }
+    assert!(
+        x[0] < 2.8 + 1e-3,
+        "θ = {} must be back below the bound",
+        x[0]
+    );
+}
+
+/// One sample of 0.05 s (10 RK4 substeps) of a unit-parameter pendulum.
+fn rk4_unit(
+    x: &SVector<f64, 2>,
+    u: f64,
+    f: impl Fn(&SVector<f64, 2>, &SVector<f64, 1>) -> SVector<f64, 2>,
+) -> SVector<f64, 2> {
+    let u = SVector::<f64, 1>::new(u);
+    let h = 0.005;
+    let mut x = *x;
+    for _ in 0..10 {
+        let k1 = f(&x, &u);
+        let k2 = f(&(x + k1 * (h / 2.0)), &u);
+        let k3 = f(&(x + k2 * (h / 2.0)), &u);
+        let k4 = f(&(x + k3 * h), &u);
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+    x
 }

@@ -44,6 +44,8 @@ struct Sizes {
     nz: usize,
     m: usize,
     nv: usize,
+    /// nv + the slacks of soft output bounds.
+    nd: usize,
     n_out: usize,
     m_in: usize,
     horizon: usize,
@@ -103,14 +105,21 @@ pub fn description(d: &NfMpcData, later_available: bool) -> Vec<String> {
             "Later stages (an inner approximation of the reachable limits is not guaranteed): `Frozen` evaluates \
              A, b at x(0); `Predicted` at the states of the previous step's predicted trajectory, x recovered \
              from z by Newton's method on Φ with ∂Φ/∂x{}. Default: {:?}. Output bounds are linear in z: \
-             exact at every stage ({} rows).",
+             exact at every stage ({} rows), {}.",
             if later_available {
                 ""
             } else {
                 " (not available: Σr < n)"
             },
             d.later,
-            d.out_rows.len()
+            d.out_rows.len(),
+            match d.soft {
+                Some((rho, w)) => format!(
+                    "soft: one slack ε ≥ 0 per bounded output ({} slacks) relaxes its rows, cost ρ·ε + ½w·ε² with ρ = {rho}, w = {w}",
+                    d.ns
+                ),
+                None => "hard".to_string(),
+            }
         ),
     ];
     lines.push(String::new());
@@ -130,8 +139,9 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
         nz: d.nz,
         m: d.m,
         nv: d.horizon * d.m,
+        nd: d.nd(),
         n_out: d.out_rows.len(),
-        m_in: 2 * d.horizon * d.m + d.out_rows.len(),
+        m_in: 2 * d.horizon * d.m + d.out_rows.len() + d.ns,
         horizon: d.horizon,
         rmax: d.r.iter().copied().max().unwrap_or(0),
     };
@@ -171,9 +181,16 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
 
 fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
     let (nz, m, nv, n_out) = (n(s.nz), n(s.m), n(s.nv), n(s.n_out));
-    let nvv = n(s.nv * s.nv);
-    let nvz = n(s.nv * s.nz);
-    let nvm = n(s.nv * s.m);
+    let nvv = n(s.nd * s.nd);
+    let nvz = n(s.nd * s.nz);
+    let nvm = n(s.nd * s.m);
+    let n_slack = n(d.out_slack.len());
+    let slack = d.out_slack.iter().map(|c| n(*c));
+    let ns = n(d.ns);
+    let soft = flat(&{
+        let (rho, w) = d.soft.unwrap_or((0.0, 1.0));
+        [rho, w]
+    });
     let nzz = n(s.horizon * s.nz * s.nz);
     let nzv = n(s.horizon * s.nz * s.nv);
     let (a, b, h, linv) = (flat(&d.a), flat(&d.b), flat(&d.h), flat(&d.linv));
@@ -202,7 +219,7 @@ fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
         pub const NF_A: [f64; #nza] = #a;
         /// Normal-form MPC: B (Σr × m, row-major): z(k+1) = A z(k) + B v(k).
         pub const NF_B: [f64; #nzb] = #b;
-        /// Normal-form MPC: the condensed Hessian H (N·m × N·m, row-major).
+        /// Normal-form MPC: the condensed Hessian H (nd × nd, nd = N·m + slacks, row-major).
         pub const NF_H: [f64; #nvv] = #h;
         /// Normal-form MPC: L⁻¹ with H = LLᵀ.
         pub const NF_LINV: [f64; #nvv] = #linv;
@@ -230,6 +247,12 @@ fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
         pub const NF_OUT_SIGN: [f64; #n_out] = #os;
         /// Normal-form MPC: output-bound rows, signed bound.
         pub const NF_OUT_BOUND: [f64; #n_out] = #ob;
+        /// Normal-form MPC: the slack relaxing each output-bound row (soft output bounds only).
+        pub const NF_OUT_SLACK: [usize; #n_slack] = [#(#slack),*];
+        /// Normal-form MPC: the number of slacks of soft output bounds (0: hard).
+        pub const NF_SLACKS: usize = #ns;
+        /// Normal-form MPC: soft output bounds' penalty ρ and slack weight w.
+        pub const NF_SOFT: [f64; 2] = #soft;
         #[doc(hidden)]
         pub const NF_SIZES: [usize; 3] = [#nz, #m, #nv];
     }
@@ -239,9 +262,12 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
     let name = &decl.item.ident;
     let ctrl = format_ident!("{}NfMpc", name);
     let rt = q!(::mpc::__private::controller::normal_form);
-    let (nvv, nvz, nvm) = (n(s.nv * s.nv), n(s.nv * s.nz), n(s.nv * s.m));
+    let (nvv, nvz, nvm) = (n(s.nd * s.nd), n(s.nd * s.nz), n(s.nd * s.m));
     let (nzz, nzv) = (n(s.horizon * s.nz * s.nz), n(s.horizon * s.nz * s.nv));
-    let (m, nz, n_out, nv, min) = (n(s.m), n(s.nz), n(s.n_out), n(s.nv), n(s.m_in));
+    let (m, nz, n_out, min) = (n(s.m), n(s.nz), n(s.n_out), n(s.m_in));
+    // Every array the QP touches has nd = nv + slacks entries per row.
+    let nv = n(s.nd);
+    let nv_only = n(s.nv);
     let nmm = n(s.horizon * s.m * s.m);
     let nbm = n(s.horizon * s.m);
     let npz = n(s.horizon * s.nz);
@@ -273,7 +299,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
         pub struct #ctrl<T: ::mpc::__private::Real = f64> {
             linv: [T; #nvv], f_e: [T; #nvz], h_v: [T; #nvm], k_e: [T; #nvz],
             sx: [T; #nzz], su: [T; #nzv],
-            out_sign: [T; #n_out], out_bound: [T; #n_out], u_min: [T; #m], u_max: [T; #m],
+            out_sign: [T; #n_out], out_bound: [T; #n_out], u_min: [T; #m], u_max: [T; #m], soft: [T; 2],
             w: [T; #min * #nv], v: [T; #min], wz: [T; #min], f: [T; #nv], z_unc: [T; #nv], z: [T; #nv],
             work: [T; #work], iwork: [usize; #iwork],
             minv: [T; #nmm], b: [T; #nbm], z_pred: [T; #npz], have_pred: bool,
@@ -303,7 +329,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
                 let mut s = Self {
                     linv: [z; #nvv], f_e: [z; #nvz], h_v: [z; #nvm], k_e: [z; #nvz],
                     sx: [z; #nzz], su: [z; #nzv],
-                    out_sign: [z; #n_out], out_bound: [z; #n_out], u_min: [z; #m], u_max: [z; #m],
+                    out_sign: [z; #n_out], out_bound: [z; #n_out], u_min: [z; #m], u_max: [z; #m], soft: [z; 2],
                     w: [z; #min * #nv], v: [z; #min], wz: [z; #min], f: [z; #nv], z_unc: [z; #nv], z: [z; #nv],
                     work: [z; #work], iwork: [0; #iwork],
                     minv: [z; #nmm], b: [z; #nbm], z_pred: [z; #npz], have_pred: false,
@@ -319,6 +345,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
                 c(&#name::NF_OUT_BOUND, &mut s.out_bound);
                 c(&#name::NF_U_MIN, &mut s.u_min);
                 c(&#name::NF_U_MAX, &mut s.u_max);
+                c(&#name::NF_SOFT, &mut s.soft);
                 let mut off = 0;
                 for (i, r) in Self::R.iter().enumerate() {
                     s.z_ref[off] = T::lit(#name::NF_Y_REF[i]);
@@ -337,6 +364,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
                     linv: &self.linv, f_e: &self.f_e, h_v: &self.h_v, k_e: &self.k_e,
                     sx: &self.sx, su: &self.su,
                     out_index: &#name::NF_OUT_INDEX, out_sign: &self.out_sign, out_bound: &self.out_bound,
+                    ns: #name::NF_SLACKS, out_slack: &#name::NF_OUT_SLACK, soft: self.soft,
                     u_min: &self.u_min, u_max: &self.u_max,
                     singular_tolerance: #name::SINGULAR_TOLERANCE,
                     settings: self.settings,
@@ -367,7 +395,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
 
             /// The optimal virtual-input sequence V of the last step (N·m).
             pub fn v_seq(&self) -> &[T] {
-                &self.z
+                &self.z[..#nv_only]
             }
 
             /// The predicted z(1..N) of the last step (N·Σr).
@@ -493,6 +521,7 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
                 linv: &self.linv, f_e: &self.f_e, h_v: &self.h_v, k_e: &self.k_e,
                 sx: &self.sx, su: &self.su,
                 out_index: &#name::NF_OUT_INDEX, out_sign: &self.out_sign, out_bound: &self.out_bound,
+                ns: #name::NF_SLACKS, out_slack: &#name::NF_OUT_SLACK, soft: self.soft,
                 u_min: &self.u_min, u_max: &self.u_max,
                 singular_tolerance: #name::SINGULAR_TOLERANCE,
                 settings: self.settings,

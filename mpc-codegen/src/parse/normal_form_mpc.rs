@@ -27,6 +27,8 @@ pub const KEYS: &[Symbol] = &[
     symbol::Y_REF,
     LATER_STAGES,
     symbol::MAX_ITERATIONS,
+    symbol::SOFT_PENALTY,
+    symbol::SOFT_WEIGHT,
 ];
 
 /// A value with the expression it was read from (for errors found later).
@@ -76,6 +78,8 @@ pub struct NfMpcDecl {
     pub later: (LaterStages, Option<Expr>),
     /// Iteration limit of the QP solver.
     pub max_iterations: Option<u32>,
+    /// Soft output bounds: (ρ, slack weight) with the tokens of `soft_penalty`.
+    pub soft: Option<Valued<(f64, f64)>>,
 }
 
 fn list(cx: &Ctxt, args: &Args, key: Symbol, what: &str) -> Option<Valued<Vec<f64>>> {
@@ -85,6 +89,47 @@ fn list(cx: &Ctxt, args: &Args, key: Symbol, what: &str) -> Option<Valued<Vec<f6
             value,
             expr: arg.value.clone(),
         })
+}
+
+fn positive_number(cx: &Ctxt, e: &Expr, msg: &str) -> Option<f64> {
+    let v = cx.ok(attr::number(e))?;
+    if v > 0.0 && v.is_finite() {
+        Some(v)
+    } else {
+        cx.error_spanned_by(e, format!("{msg}, got {v}"));
+        None
+    }
+}
+
+/// `soft_penalty = ρ` (and optional `soft_weight = w`, default 1): soft output bounds.
+fn soft(cx: &Ctxt, args: &Args) -> Option<Valued<(f64, f64)>> {
+    let weight = args.get(symbol::SOFT_WEIGHT);
+    let Some(arg) = args.get(symbol::SOFT_PENALTY) else {
+        if let Some(wa) = weight {
+            cx.error_spanned_by(
+                &wa.key,
+                "`soft_weight` needs `soft_penalty = …` (which makes the output bounds soft)",
+            );
+        }
+        return None;
+    };
+    let rho = positive_number(
+        cx,
+        &arg.value,
+        "the soft-bound penalty must be a positive number (larger than the bounds' multipliers, e.g. 1e4)",
+    );
+    let w = match weight {
+        Some(wa) => positive_number(
+            cx,
+            &wa.value,
+            "the slack weight must be a positive number (it keeps H positive definite)",
+        ),
+        None => Some(1.0),
+    };
+    Some(Valued {
+        value: (rho?, w?),
+        expr: arg.value.clone(),
+    })
 }
 
 /// Reads the keys; every error goes into `cx`.
@@ -169,5 +214,6 @@ pub fn parse(cx: &Ctxt, args: &Args, span: Span) -> Option<NfMpcDecl> {
         y_ref: list(cx, args, symbol::Y_REF, "the output reference"),
         later,
         max_iterations,
+        soft: soft(cx, args),
     })
 }

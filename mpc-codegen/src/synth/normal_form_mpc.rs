@@ -61,6 +61,20 @@ pub struct NfMpcData {
     pub max_iterations: Option<u32>,
     /// cond(H) (2-norm, from the eigenvalue bounds of the Cholesky factor: an estimate).
     pub cond_h: f64,
+    /// Soft output bounds (ρ, slack weight w): one slack ε_c ≥ 0 per bounded output channel,
+    /// appended to V; the cost gains ρ·ε + ½w·ε² and every bound row of channel c is relaxed by ε_c.
+    pub soft: Option<(f64, f64)>,
+    /// Number of slacks (0 without `soft_penalty`).
+    pub ns: usize,
+    /// The slack of each output row (empty without `soft_penalty`).
+    pub out_slack: Vec<usize>,
+}
+
+impl NfMpcData {
+    /// nd = N·m + ns, the number of decision variables (V, then the slacks).
+    pub fn nd(&self) -> usize {
+        self.horizon * self.m + self.ns
+    }
 }
 
 /// The exact discretisation of one chain of r integrators under a held input: A = e^{JT} with
@@ -196,23 +210,48 @@ pub fn synthesize(d: &NfMpcDecl, an: &Analysis, nu: usize) -> syn::Result<NfMpcD
             None => syn::Error::new(d.span, msg),
         });
     }
+    // Soft output bounds: one slack per bounded output channel.
+    let bounded: Vec<usize> = (0..m)
+        .filter(|&i| y_max[i] < 1e30 || y_min[i] > -1e30)
+        .collect();
+    let soft = d.soft.as_ref().map(|s| s.value);
+    if let (Some(s), true) = (&d.soft, bounded.is_empty()) {
+        return Err(syn::Error::new_spanned(
+            &s.expr,
+            "`soft_penalty` makes the output bounds soft, but this declaration has none: give `y_min`/`y_max`, or drop `soft_penalty`",
+        ));
+    }
+    let ns = if soft.is_some() { bounded.len() } else { 0 };
     let (a, b) = block_chains(&r, d.ts);
-    let tables = condensed(&a, &b, nz, m, d.horizon, &d.q.value, &d.r.value, &p)
+    let weights = Weights {
+        q: &d.q.value,
+        r: &d.r.value,
+        p: &p,
+        slack: soft.map(|s| (ns, s.1)),
+    };
+    let tables = condensed(&a, &b, nz, m, d.horizon, &weights)
         .ok_or_else(|| syn::Error::new(d.span, "the condensed QP could not be formed (overflow: shorten the horizon or the sample time)"))?;
     let (h, linv, f_e, h_v, k_e, sx, su, cond_h) = tables;
     // Output rows: y_i is z entry offset_i; for stage k (z(k+1)), index k·nz + offset_i.
     let mut out_rows = Vec::new();
+    let mut out_slack = Vec::new();
     for k in 0..d.horizon {
         let mut off = 0;
         for (i, ri) in r.iter().enumerate() {
+            let slack = bounded.iter().position(|&c| c == i).unwrap_or(0);
             if y_max[i] < 1e30 {
                 out_rows.push((k * nz + off, 1.0, y_max[i]));
+                out_slack.push(slack);
             }
             if y_min[i] > -1e30 {
                 out_rows.push((k * nz + off, -1.0, -y_min[i]));
+                out_slack.push(slack);
             }
             off += ri;
         }
+    }
+    if ns == 0 {
+        out_slack.clear();
     }
     Ok(NfMpcData {
         r,
@@ -239,6 +278,9 @@ pub fn synthesize(d: &NfMpcDecl, an: &Analysis, nu: usize) -> syn::Result<NfMpcD
         later: d.later.0,
         max_iterations: d.max_iterations,
         cond_h,
+        soft,
+        ns,
+        out_slack,
     })
 }
 
@@ -273,18 +315,48 @@ type Tables = (
     f64,
 );
 
-/// H, L⁻¹, F_e, H_v, K_e, S_x, S_u and a cond(H) estimate, by the runtime's condensing.
-#[allow(clippy::too_many_arguments)]
+/// The diagonal weights of the cost, and the slacks (count, weight) of soft output bounds.
+struct Weights<'a> {
+    q: &'a [f64],
+    r: &'a [f64],
+    p: &'a [f64],
+    slack: Option<(usize, f64)>,
+}
+
+/// Appends `ns` slack variables with weight `w` to the nv × nv H and the nv-row F_e: H becomes
+/// blockdiag(H, w·I), F_e gains zero rows (the slacks' linear term ρ is added at run time).
+fn with_slacks(
+    h: &[f64],
+    f_e: &[f64],
+    nv: usize,
+    nz: usize,
+    ns: usize,
+    w: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let nd = nv + ns;
+    let mut hd = vec![0.0; nd * nd];
+    for i in 0..nv {
+        hd[i * nd..i * nd + nv].copy_from_slice(&h[i * nv..(i + 1) * nv]);
+    }
+    for s in nv..nd {
+        hd[s * nd + s] = w;
+    }
+    let mut fd = f_e.to_vec();
+    fd.resize(nd * nz, 0.0);
+    (hd, fd)
+}
+
+/// H, L⁻¹, F_e, H_v, K_e, S_x, S_u and a cond(H) estimate, by the runtime's condensing (with
+/// slacks: the first four over nd = nv + ns decision variables).
 fn condensed(
     a: &[f64],
     b: &[f64],
     nz: usize,
     m: usize,
     n_h: usize,
-    q: &[f64],
-    r: &[f64],
-    p: &[f64],
+    wt: &Weights<'_>,
 ) -> Option<Tables> {
+    let (q, r, p) = (wt.q, wt.r, wt.p);
     let nv = n_h * m;
     let diag = |d: &[f64]| {
         let k = d.len();
@@ -316,12 +388,17 @@ fn condensed(
         &mut work,
     )
     .ok()?;
+    let (h, f_e) = match wt.slack {
+        Some((ns, w)) => with_slacks(&h, &f_e, nv, nz, ns, w),
+        None => (h, f_e),
+    };
+    let (nvv, nv) = (nv, nv + wt.slack.map_or(0, |s| s.0));
     let mut linv = vec![0.0; nv * nv];
     inverse_factor(&h, nv, &mut linv).ok()?;
-    // H_v = H (1 ⊗ I_m).
+    // H_v = H (1 ⊗ I_m; 0) (the slacks' columns are not part of 1 ⊗ v_r).
     let mut h_v = vec![0.0; nv * m];
     for i in 0..nv {
-        for c in 0..nv {
+        for c in 0..nvv {
             h_v[i * m + c % m] += h[i * nv + c];
         }
     }

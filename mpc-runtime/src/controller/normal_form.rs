@@ -100,13 +100,13 @@ pub struct NfTables<'a, T> {
     pub m: usize,
     /// Horizon N.
     pub horizon: usize,
-    /// L⁻¹ with H = LLᵀ, nv × nv.
+    /// L⁻¹ with H = LLᵀ, nd × nd (nd = nv + ns: V, then the slacks).
     pub linv: &'a [T],
-    /// F_e (nv × nz): F = F_e e0 − H_v v_r.
+    /// F_e (nd × nz): F = F_e e0 − H_v v_r (+ ρ on the slacks).
     pub f_e: &'a [T],
-    /// H_v = H (1 ⊗ I_m) (nv × m).
+    /// H_v = H (1 ⊗ I_m; 0) (nd × m).
     pub h_v: &'a [T],
-    /// K_e = −H⁻¹F_e (nv × nz).
+    /// K_e = −H⁻¹F_e (nd × nz).
     pub k_e: &'a [T],
     /// S_x = [A; …; A^N] (N·nz × nz).
     pub sx: &'a [T],
@@ -118,6 +118,12 @@ pub struct NfTables<'a, T> {
     pub out_sign: &'a [T],
     /// Output-bound rows: s·bound (row s·z ≤ s·bound).
     pub out_bound: &'a [T],
+    /// Number of slacks ns of soft output bounds (0: hard bounds).
+    pub ns: usize,
+    /// Output-bound rows: the slack relaxing each row (empty when ns = 0).
+    pub out_slack: &'a [usize],
+    /// Soft output bounds: the linear penalty ρ and the slack weight w (unused when ns = 0).
+    pub soft: [T; 2],
     /// Input lower bounds (m; ≤ −1e30: none).
     pub u_min: &'a [T],
     /// Input upper bounds (m; ≥ 1e30: none).
@@ -133,13 +139,18 @@ impl<T: Real> NfTables<'_, T> {
     pub const fn nv(&self) -> usize {
         self.horizon * self.m
     }
-    /// Number of inequality rows: 2m per stage for the input limits, then the output rows.
+    /// nd = nv + ns, the QP's variables (V, then the slacks of soft output bounds).
+    pub const fn nd(&self) -> usize {
+        self.nv() + self.ns
+    }
+    /// Number of inequality rows: 2m per stage for the input limits, the output rows, then
+    /// ε ≥ 0 for each slack.
     pub fn m_in(&self) -> usize {
-        2 * self.nv() + self.out_index.len()
+        2 * self.nv() + self.out_index.len() + self.ns
     }
     /// The QP's dimensions.
     pub fn dims(&self) -> QpDims {
-        QpDims::new(self.nv()).with_ineq(self.m_in())
+        QpDims::new(self.nd()).with_ineq(self.m_in())
     }
 }
 
@@ -164,17 +175,26 @@ pub struct NfState<'a, T> {
     pub iwork: &'a mut [usize],
 }
 
-/// Writes the constant output-bound rows of W: row 2nv + i is s_i · (row out_index_i of S_u).
+/// Writes the constant rows of W (m_in × nd): output row 2nv + i is s_i · (row out_index_i of
+/// S_u), minus its slack when soft; then −ε_s ≤ 0 per slack.
 pub fn init_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T]) {
-    let nv = t.nv();
+    let (nv, nd) = (t.nv(), t.nd());
     for v in w.iter_mut() {
         *v = T::zero();
     }
     for (i, (&idx, &s)) in t.out_index.iter().zip(t.out_sign).enumerate() {
-        let row = &mut w[(2 * nv + i) * nv..(2 * nv + i + 1) * nv];
+        let r = 2 * nv + i;
+        let row = &mut w[r * nd..(r + 1) * nd];
         for (dst, src) in row.iter_mut().zip(&t.su[idx * nv..(idx + 1) * nv]) {
             *dst = s * *src;
         }
+        if let Some(&c) = t.out_slack.get(i).filter(|_| t.ns > 0) {
+            row[nv + c] = -T::one();
+        }
+    }
+    for c in 0..t.ns {
+        let r = 2 * nv + t.out_index.len() + c;
+        w[r * nd + nv + c] = -T::one();
     }
 }
 
@@ -218,11 +238,17 @@ pub fn step<T: Real>(
     minv: &[T],
     b: &[T],
 ) -> Result<QpInfo, QpError> {
-    let (nz, m, nv) = (t.nz, t.m, t.nv());
-    // F = F_e e0 − H_v v_r, V_unc = 1 ⊗ v_r + K_e e0.
-    for i in 0..nv {
-        let mut f = T::zero();
-        let mut k = vr[i % m];
+    let (nz, m, nv, nd) = (t.nz, t.m, t.nv(), t.nd());
+    // F = F_e e0 − H_v v_r (+ ρ on a slack), V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is
+    // block diagonal in V and the slacks).
+    for i in 0..nd {
+        let slack = i >= nv;
+        let mut f = if slack { t.soft[0] } else { T::zero() };
+        let mut k = if slack {
+            -t.soft[0] / t.soft[1]
+        } else {
+            vr[i % m]
+        };
         for j in 0..nz {
             let e = z0[j] - zr0[j];
             f += t.f_e[i * nz + j] * e;
@@ -239,13 +265,10 @@ pub fn step<T: Real>(
             let mrow = &mk[j * m..(j + 1) * m];
             let mb = dot(mrow, bk);
             let (ru, rl) = (2 * (k * m + j), 2 * (k * m + j) + 1);
-            for c in 0..nv {
-                st.w[ru * nv + c] = T::zero();
-                st.w[rl * nv + c] = T::zero();
-            }
+            // Only the stage-k block of the row is non-zero (the rest stays zero from init_rows).
             for (c, &mc) in mrow.iter().enumerate() {
-                st.w[ru * nv + k * m + c] = mc;
-                st.w[rl * nv + k * m + c] = -mc;
+                st.w[ru * nd + k * m + c] = mc;
+                st.w[rl * nd + k * m + c] = -mc;
             }
             st.v[ru] = bound_or_none(t.u_max[j], mb, true);
             st.v[rl] = bound_or_none(t.u_min[j], mb, false);
@@ -256,9 +279,12 @@ pub fn step<T: Real>(
         let r = 2 * nv + i;
         st.v[r] = t.out_bound[i] - t.out_sign[i] * dot(&t.sx[idx * nz..(idx + 1) * nz], &z0[..nz]);
     }
+    for c in 0..t.ns {
+        st.v[2 * nv + t.out_index.len() + c] = T::zero();
+    }
     let m_in = t.m_in();
     for r in 0..m_in {
-        st.wz[r] = dot(&st.w[r * nv..(r + 1) * nv], st.z_unc);
+        st.wz[r] = dot(&st.w[r * nd..(r + 1) * nd], &st.z_unc[..nd]);
     }
     let qp = DenseQp::from_validated(t.dims(), t.linv, &[], st.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, t.settings)?;
