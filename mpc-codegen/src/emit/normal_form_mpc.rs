@@ -549,3 +549,31 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
         }
     }
 }
+
+/// The stub of `<Struct>NfMpc` after an error of the declaration (the build fails on that error;
+/// the stub only keeps user code from adding a cascade of "no type `…NfMpc`").
+pub fn fallback(name: &syn::Ident, shape: &crate::parse::model::Shape) -> TokenStream {
+    let ctrl = format_ident!("{}NfMpc", name);
+    let nx = n(shape.nx.unwrap_or(1));
+    let nu = n(shape.nu.unwrap_or(1));
+    let nr = n(shape.nx.unwrap_or(1) + 1);
+    let rt = quote!(::mpc::__private::controller::normal_form);
+    let stub = quote!(::core::unreachable!(
+        "stub emitted after a compile error in #[control_affine]"
+    ));
+    quote! {
+        #[allow(unused_variables, dead_code, missing_docs, clippy::all)]
+        pub struct #ctrl<T: ::mpc::__private::Real = f64>(::core::marker::PhantomData<T>);
+        #[allow(unused_variables, dead_code, missing_docs, clippy::all)]
+        impl<T: ::mpc::__private::Real> #ctrl<T> {
+            pub fn new() -> Self { #stub }
+            pub fn set_reference(&mut self, y_ref: &::mpc::__private::nalgebra::SMatrix<T, #nu, #nr>)
+                -> ::core::result::Result<(), #rt::NfMpcError> { #stub }
+            pub fn set_later_stages(&mut self, later: #rt::LaterStages) { #stub }
+            pub fn v_seq(&self) -> &[T] { #stub }
+            pub fn z_pred(&self) -> &[T] { #stub }
+            pub fn step(&mut self, model: &#name, x: &::mpc::__private::nalgebra::SVector<T, #nx>)
+                -> ::core::result::Result<#rt::NfStep<T, #nu>, #rt::NfMpcError> { #stub }
+        }
+    }
+}

@@ -118,6 +118,34 @@ pub struct ItemReport {
     pub model: Option<ModelReport>,
     /// Present for controllers.
     pub mpc: Option<MpcReport>,
+    /// Present for a stacked `#[normal_form_mpc]`.
+    pub nf_mpc: Option<NfMpcReport>,
+}
+
+/// The MPC on the exact normal form (2.171) of a `#[normal_form_mpc]` stacked under
+/// `#[control_affine]`: its prediction model, the mapping of the limits, the later stages.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NfMpcReport {
+    /// Horizon N.
+    pub horizon: usize,
+    /// Sample time T_s.
+    pub sample_time: f64,
+    /// Relative degrees r_i (the integrator chains).
+    pub relative_degree: Vec<usize>,
+    /// The exact discretisation of the chains: z(k+1) = A z(k) + B v(k).
+    pub a: Vec<Vec<f64>>,
+    /// See `a`.
+    pub b: Vec<Vec<f64>>,
+    /// Physical input limits (±1e30: none).
+    pub u_min: Vec<f64>,
+    /// See `u_min`.
+    pub u_max: Vec<f64>,
+    /// The default approximation of the later stages' limits (`frozen`, `predicted`).
+    pub later_stages: String,
+    /// cond(H) (estimate).
+    pub cond_h: f64,
+    /// The description shared with the controller's rustdoc (model, limits, later stages).
+    pub description: Vec<String>,
 }
 
 /// The output format of a report.
@@ -262,7 +290,26 @@ fn item_json(it: &ItemReport) -> Value {
         }
         o.insert("mpc".into(), q);
     }
+    if let Some(p) = &it.nf_mpc {
+        o.insert("normal_form_mpc".into(), nf_json(p));
+    }
     Value::Object(o)
+}
+
+fn nf_json(p: &NfMpcReport) -> Value {
+    let lim = |v: &[f64]| Value::Array(v.iter().map(|&x| finite_json(x)).collect());
+    json!({
+        "horizon": p.horizon,
+        "sample_time": finite_json(p.sample_time),
+        "relative_degree": p.relative_degree,
+        "A": matrix_json(&p.a),
+        "B": matrix_json(&p.b),
+        "u_min": lim(&p.u_min),
+        "u_max": lim(&p.u_max),
+        "later_stages": p.later_stages,
+        "cond_H": finite_json(p.cond_h),
+        "description": strings(&p.description),
+    })
 }
 
 /// `y`, `ẏ`, `ÿ`, `y^(3)`, … for the k-th derivative (`y2`, `ẏ2`, `ÿ2` for several outputs).
@@ -458,6 +505,43 @@ fn item_markdown(it: &ItemReport) -> String {
             );
         }
     }
+    if let Some(p) = &it.nf_mpc {
+        s += &nf_markdown(p);
+    }
+    s
+}
+
+/// The `## MPC on the exact normal form` section.
+fn nf_markdown(p: &NfMpcReport) -> String {
+    let lim = |v: &[f64]| {
+        let t: Vec<String> = v
+            .iter()
+            .map(|x| {
+                if x.abs() >= 1e30 {
+                    "none".into()
+                } else {
+                    format!("{x}")
+                }
+            })
+            .collect();
+        format!("[{}]", t.join(", "))
+    };
+    let r: Vec<String> = p.relative_degree.iter().map(|r| r.to_string()).collect();
+    let mut s = format!(
+        "\n## MPC on the exact normal form (2.171)\n\n- prediction model: chains of r = ({}) integrators, T_s = {} s, horizon N = {}\n- z(k+1) = A z(k) + B v(k), A = {}, B = {}\n- input limits on u = A(x)⁻¹(v − b(x)): u_min = {}, u_max = {} (stage 0 exact)\n- later stages: {}\n- cond(H) ≈ {:.6e}\n\n",
+        r.join(", "),
+        p.sample_time,
+        p.horizon,
+        matrix_text(&p.a),
+        matrix_text(&p.b),
+        lim(&p.u_min),
+        lim(&p.u_max),
+        p.later_stages,
+        p.cond_h
+    );
+    for l in p.description.iter().filter(|l| !l.is_empty()) {
+        s += &format!("{l}\n\n");
+    }
     s
 }
 
@@ -537,6 +621,20 @@ fn item_latex(it: &ItemReport) -> String {
             latex_matrix(&p.b)
         );
     }
+    if let Some(p) = &it.nf_mpc {
+        s += &format!(
+            "MPC on the exact normal form (2.171) with $N = {}$, $T_s = {}$, $\\operatorname{{cond}}(H) \\approx {:.4e}$, later stages: {}:\n\\[ z_{{k+1}} = A z_k + B v_k, \\quad A = {}, \\quad B = {} \\]\n",
+            p.horizon,
+            p.sample_time,
+            p.cond_h,
+            latex_escape(&p.later_stages),
+            latex_matrix(&p.a),
+            latex_matrix(&p.b)
+        );
+        for l in p.description.iter().filter(|l| !l.is_empty()) {
+            s += &format!("{}\n\n", latex_escape(l));
+        }
+    }
     s
 }
 
@@ -584,6 +682,7 @@ mod tests {
                 notes: vec![],
             }),
             mpc: None,
+            nf_mpc: None,
         }
     }
 

@@ -30,7 +30,13 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
     };
     match expand_model(attr.clone(), &parsed) {
         Ok(ts) => ts,
-        Err(err) => fallback::control_affine(&parsed, &model::shape(&attr), err),
+        Err(err) => {
+            let shape = model::shape(&attr);
+            let (item, nf_stub) = super::normal_form_mpc::strip_for_fallback(&parsed, &shape);
+            let mut out = fallback::control_affine(&item, &shape, err);
+            out.extend(nf_stub);
+            out
+        }
     }
 }
 

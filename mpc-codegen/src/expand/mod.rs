@@ -25,7 +25,29 @@ pub const MACROS: &[crate::inspect::Macro] = &[
         expand: cli_linear_mpc,
         report: report::linear_mpc,
     },
+    // Stacked under `control_affine` it is found there; listed so that a lone one reports its error.
+    crate::inspect::Macro {
+        name: "normal_form_mpc",
+        expand: cli_normal_form_mpc,
+        report: cli_normal_form_mpc_report,
+    },
 ];
+
+#[cfg(feature = "cli")]
+fn cli_normal_form_mpc(
+    attr: proc_macro2::TokenStream,
+    _item: proc_macro2::TokenStream,
+) -> syn::Result<proc_macro2::TokenStream> {
+    Err(normal_form_mpc::unstacked(&attr))
+}
+
+#[cfg(feature = "cli")]
+fn cli_normal_form_mpc_report(
+    attr: proc_macro2::TokenStream,
+    _item: proc_macro2::TokenStream,
+) -> syn::Result<crate::emit::report::ItemReport> {
+    Err(normal_form_mpc::unstacked(&attr))
+}
 
 #[cfg(feature = "cli")]
 fn cli_control_affine(

@@ -44,6 +44,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> syn::Result<ItemR
     let mut an = lie::analyse(&decl)?;
     let outer = feedback::outer_gains(&decl, &an)?;
     let model = model_report(&decl, &mut an, outer.as_ref());
+    let nf_mpc = super::normal_form_mpc::report(&decl, &an)?;
     let mpc = match &decl.stacked_mpc {
         Some(attr) => {
             let (args, source) = super::control_affine::stacked_source(&decl, &mut an, attr)?;
@@ -63,6 +64,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> syn::Result<ItemR
                         ..model
                     }),
                     mpc: None,
+                    nf_mpc,
                 });
             }
             let cx = Ctxt::new();
@@ -80,6 +82,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> syn::Result<ItemR
         params: an.model.params.clone(),
         model: Some(model),
         mpc,
+        nf_mpc,
     })
 }
 
@@ -106,6 +109,7 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> syn::Result<ItemRepor
         params: vec![],
         model: None,
         mpc: Some(mpc_report(&decl, &synth, &source)),
+        nf_mpc: None,
     })
 }
 
