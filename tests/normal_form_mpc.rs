@@ -289,3 +289,45 @@ fn rk4_unit(
     }
     x
 }
+
+#[test]
+fn f32_controller_swings_up_within_the_limits() {
+    // The same tables in f32: the plant runs in f64, the controller sees the state rounded to f32.
+    let mut c = PendulumNfMpc::<f32>::new();
+    c.set_later_stages(LaterStages::Predicted);
+    let mut x = SVector::<f64, 2>::new(0.0, 0.0);
+    let mut peak: f32 = 0.0;
+    for _ in 0..200 {
+        let xf = SVector::<f32, 2>::new(x[0] as f32, x[1] as f32);
+        let s = c.step(&P, &xf).unwrap();
+        assert!(s.u[0].abs() <= 8.0, "u = {}", s.u[0]);
+        peak = peak.max(s.u[0].abs());
+        let u = SVector::<f64, 1>::new(s.u[0] as f64);
+        for _ in 0..10 {
+            x = rk4(&P, &x, &u, 0.005);
+        }
+    }
+    assert!(peak >= 8.0 - 1e-4, "the limit must be reached ({peak})");
+    let err = (x[0] - core::f64::consts::PI).abs() + x[1].abs();
+    assert!(err < 1e-3, "final error {err}");
+}
+
+#[test]
+fn unconstrained_optimum_is_accepted_when_every_row_holds() {
+    // Near upright the limits are slack: the step is the unconstrained optimum
+    // v0 = v_r + K_e[0,:]·(z(0) − z_r), no QP iteration, and u = A⁻¹(v0 − b).
+    let mut c = PendulumNfMpc::<f64>::new();
+    let x = SVector::<f64, 2>::new(core::f64::consts::PI - 0.05, 0.1);
+    let s = c.step(&P, &x).unwrap();
+    assert_eq!(s.status, MpcStatus::Solved);
+    assert_eq!(s.iterations, 0);
+    let z = P.normal_form(&x);
+    let k = Pendulum::NF_K_E;
+    let v0 = k[0] * (z[0] - core::f64::consts::PI) + k[1] * z[1];
+    assert!((s.v[0] - v0).abs() < 1e-12, "{} vs {v0}", s.v[0]);
+    let u = (v0 - P.lie_f_r(&x)[0]) / P.decoupling_matrix(&x)[(0, 0)];
+    assert!((s.u[0] - u).abs() < 1e-12);
+    // Far from it the limits bind: the QP iterates and the input sits on its limit.
+    let s = c.step(&P, &SVector::<f64, 2>::new(0.0, 0.0)).unwrap();
+    assert!(s.iterations > 0 && (s.u[0] - 8.0).abs() < 1e-9, "{s:?}");
+}

@@ -24,6 +24,29 @@ pub struct Pendulum {
     pub g: f64,
 }
 
+/// The unit pendulum (2.150) under the MPC on its exact normal form, |u| ≤ 2.5.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()],
+    g = [0.0, 1.0],
+    output = [x1],
+)]
+#[mpc::normal_form_mpc(
+    sample_time = 0.05, horizon = 20,
+    q = [10.0, 1.0], r = [0.01],
+    u_min = [-2.5], u_max = [2.5],
+    y_ref = [3.141592653589793],
+    later_stages = predicted,
+)]
+pub struct SwingPendulum;
+
+/// One step of the normal-form MPC in `f32` from (θ, ω): the torque, or `None` on a fault.
+pub fn nf_mpc_torque(theta: f32, omega: f32) -> Option<f32> {
+    let mut ctrl = SwingPendulumNfMpc::<f32>::new();
+    let x = mpc::__private::nalgebra::SVector::<f32, 2>::new(theta, omega);
+    ctrl.step(&SwingPendulum, &x).ok().map(|s| s.u[0])
+}
+
 /// The double integrator with input bounds (2.112), (2.115).
 #[mpc::linear_mpc(
     a = [[1.0, 0.1], [0.0, 1.0]],

@@ -11,6 +11,10 @@ fn generated_controllers_compute_in_no_std_crate() {
     assert!((u - expected).abs() < 1e-4, "{u} vs {expected}");
     let u = mpc_nostd_check::mpc_input([5.0, 0.0]).expect("solved");
     assert!((u + 1.0).abs() < 1e-9, "saturates at the lower bound: {u}");
+    // From hanging towards upright the normal-form MPC saturates at its upper limit exactly.
+    let u = mpc_nostd_check::nf_mpc_torque(0.0, 0.0).expect("finite state");
+    assert_eq!(u, 2.5, "saturates at the upper limit: {u}");
+    assert_eq!(mpc_nostd_check::nf_mpc_torque(f32::NAN, 0.0), None);
 }
 
 #[test]
