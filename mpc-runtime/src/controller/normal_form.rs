@@ -226,8 +226,10 @@ pub const fn invert_scratch_len(m: usize) -> usize {
 }
 
 /// One step: from z(0), the reference z_r(0) and v_r, and per stage k the inverse decoupling
-/// matrix M_k (N blocks of m×m) and b(x_k) (N blocks of m), writes the rows of the input
-/// limits, solves the QP (cold: its rows changed) and leaves V in `st.z`.
+/// matrix M_k (N blocks of m×m) and b(x_k) (N blocks of m), forms the unconstrained optimum and
+/// the rows' right-hand sides; if the optimum satisfies every row it is the QP's solution (the
+/// screen: 0 iterations, no solver), else writes the rows of the input limits, solves the QP
+/// (cold: its rows changed) and leaves V in `st.z`.
 #[allow(clippy::too_many_arguments)]
 pub fn step<T: Real>(
     t: &NfTables<'_, T>,
@@ -238,10 +240,62 @@ pub fn step<T: Real>(
     minv: &[T],
     b: &[T],
 ) -> Result<QpInfo, QpError> {
-    let (nz, m, nv, nd) = (t.nz, t.m, t.nv(), t.nd());
-    // F = F_e e0 − H_v v_r (+ ρ on a slack), V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is
-    // block diagonal in V and the slacks).
-    for i in 0..nd {
+    let (nz, nv, nd) = (t.nz, t.nv(), t.nd());
+    unconstrained(t, st, z0, zr0, vr);
+    // Right-hand sides. Input rows, stage k, input j: 2(k m + j) upper, 2(k m + j) + 1 lower.
+    let m = t.m;
+    for k in 0..t.horizon {
+        let mk = &minv[k * m * m..(k + 1) * m * m];
+        let bk = &b[k * m..(k + 1) * m];
+        for j in 0..m {
+            let mb = dot(&mk[j * m..(j + 1) * m], bk);
+            st.v[2 * (k * m + j)] = bound_or_none(t.u_max[j], mb, true);
+            st.v[2 * (k * m + j) + 1] = bound_or_none(t.u_min[j], mb, false);
+        }
+    }
+    // Output rows: s·z_idx = s·(S_x z0 + S_u V) ≤ s·bound; slack rows −ε ≤ 0.
+    for (i, &idx) in t.out_index.iter().enumerate() {
+        let r = 2 * nv + i;
+        st.v[r] = t.out_bound[i] - t.out_sign[i] * dot(&t.sx[idx * nz..(idx + 1) * nz], &z0[..nz]);
+    }
+    for c in 0..t.ns {
+        st.v[2 * nv + t.out_index.len() + c] = T::zero();
+    }
+    if screen(t, st.z_unc, st.v, minv) {
+        // The unconstrained V (with every slack 0, which then is optimal: H is block diagonal
+        // and ε ≥ 0 is the only row a slack's gradient ρ > 0 presses on) satisfies every row.
+        st.z[..nv].copy_from_slice(&st.z_unc[..nv]);
+        for e in st.z[nv..nd].iter_mut() {
+            *e = T::zero();
+        }
+        return Ok(QpInfo::new(crate::qp::QpStatus::Solved, 0, 0));
+    }
+    // Only the stage-k block of an input row is non-zero (the rest stays zero from init_rows).
+    for k in 0..t.horizon {
+        let mk = &minv[k * m * m..(k + 1) * m * m];
+        for j in 0..m {
+            let (ru, rl) = (2 * (k * m + j), 2 * (k * m + j) + 1);
+            for (c, &mc) in mk[j * m..(j + 1) * m].iter().enumerate() {
+                st.w[ru * nd + k * m + c] = mc;
+                st.w[rl * nd + k * m + c] = -mc;
+            }
+        }
+    }
+    for r in 0..t.m_in() {
+        st.wz[r] = dot(&st.w[r * nd..(r + 1) * nd], &st.z_unc[..nd]);
+    }
+    let qp = DenseQp::from_validated(t.dims(), t.linv, &[], st.w);
+    let mut solver = DenseSolver::new(qp, st.work, st.iwork, t.settings)?;
+    solver.reset();
+    let step = QpStep::new(st.f).ineq(st.v);
+    solver.solve_from_unconstrained_rows(&step, st.z_unc, st.wz, st.z)
+}
+
+/// F = F_e e0 − H_v v_r (+ ρ on a slack) and V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is
+/// block diagonal in V and the slacks), e0 = z(0) − z_r(0).
+fn unconstrained<T: Real>(t: &NfTables<'_, T>, st: &mut NfState<'_, T>, z0: &[T], zr0: &[T], vr: &[T]) {
+    let (nz, m, nv) = (t.nz, t.m, t.nv());
+    for i in 0..t.nd() {
         let slack = i >= nv;
         let mut f = if slack { t.soft[0] } else { T::zero() };
         let mut k = if slack {
@@ -257,40 +311,29 @@ pub fn step<T: Real>(
         st.f[i] = f - dot(&t.h_v[i * m..(i + 1) * m], &vr[..m]);
         st.z_unc[i] = k;
     }
-    // Input rows, stage k, input j: 2(k m + j) upper, 2(k m + j) + 1 lower.
+}
+
+/// Whether the unconstrained V (slacks 0) satisfies every input and output row (`v` holds the
+/// right-hand sides). A non-finite entry fails the test (the solver then reports it).
+fn screen<T: Real>(t: &NfTables<'_, T>, z_unc: &[T], v: &[T], minv: &[T]) -> bool {
+    let (m, nv) = (t.m, t.nv());
     for k in 0..t.horizon {
         let mk = &minv[k * m * m..(k + 1) * m * m];
-        let bk = &b[k * m..(k + 1) * m];
+        let vk = &z_unc[k * m..(k + 1) * m];
         for j in 0..m {
-            let mrow = &mk[j * m..(j + 1) * m];
-            let mb = dot(mrow, bk);
-            let (ru, rl) = (2 * (k * m + j), 2 * (k * m + j) + 1);
-            // Only the stage-k block of the row is non-zero (the rest stays zero from init_rows).
-            for (c, &mc) in mrow.iter().enumerate() {
-                st.w[ru * nd + k * m + c] = mc;
-                st.w[rl * nd + k * m + c] = -mc;
+            let s = dot(&mk[j * m..(j + 1) * m], vk);
+            if !(s <= v[2 * (k * m + j)] && -s <= v[2 * (k * m + j) + 1]) {
+                return false;
             }
-            st.v[ru] = bound_or_none(t.u_max[j], mb, true);
-            st.v[rl] = bound_or_none(t.u_min[j], mb, false);
         }
     }
-    // Output rows: s·z_idx = s·(S_x z0 + S_u V) ≤ s·bound.
-    for (i, &idx) in t.out_index.iter().enumerate() {
-        let r = 2 * nv + i;
-        st.v[r] = t.out_bound[i] - t.out_sign[i] * dot(&t.sx[idx * nz..(idx + 1) * nz], &z0[..nz]);
+    for (i, (&idx, &sign)) in t.out_index.iter().zip(t.out_sign).enumerate() {
+        let y = sign * dot(&t.su[idx * nv..(idx + 1) * nv], &z_unc[..nv]);
+        if !(y <= v[2 * nv + i]) {
+            return false;
+        }
     }
-    for c in 0..t.ns {
-        st.v[2 * nv + t.out_index.len() + c] = T::zero();
-    }
-    let m_in = t.m_in();
-    for r in 0..m_in {
-        st.wz[r] = dot(&st.w[r * nd..(r + 1) * nd], &st.z_unc[..nd]);
-    }
-    let qp = DenseQp::from_validated(t.dims(), t.linv, &[], st.w);
-    let mut solver = DenseSolver::new(qp, st.work, st.iwork, t.settings)?;
-    solver.reset();
-    let step = QpStep::new(st.f).ineq(st.v);
-    solver.solve_from_unconstrained_rows(&step, st.z_unc, st.wz, st.z)
+    true
 }
 
 /// The right-hand side of an input row: u_max + (M b)_j for the upper row, −u_min − (M b)_j for
