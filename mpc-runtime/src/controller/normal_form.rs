@@ -293,7 +293,13 @@ pub fn step<T: Real>(
 
 /// F = F_e e0 − H_v v_r (+ ρ on a slack) and V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is
 /// block diagonal in V and the slacks), e0 = z(0) − z_r(0).
-fn unconstrained<T: Real>(t: &NfTables<'_, T>, st: &mut NfState<'_, T>, z0: &[T], zr0: &[T], vr: &[T]) {
+fn unconstrained<T: Real>(
+    t: &NfTables<'_, T>,
+    st: &mut NfState<'_, T>,
+    z0: &[T],
+    zr0: &[T],
+    vr: &[T],
+) {
     let (nz, m, nv) = (t.nz, t.m, t.nv());
     for i in 0..t.nd() {
         let slack = i >= nv;
@@ -329,7 +335,9 @@ fn screen<T: Real>(t: &NfTables<'_, T>, z_unc: &[T], v: &[T], minv: &[T]) -> boo
     }
     for (i, (&idx, &sign)) in t.out_index.iter().zip(t.out_sign).enumerate() {
         let y = sign * dot(&t.su[idx * nv..(idx + 1) * nv], &z_unc[..nv]);
-        if !(y <= v[2 * nv + i]) {
+        // NaN fails: `holds` is false then.
+        let holds = y <= v[2 * nv + i];
+        if !holds {
             return false;
         }
     }
