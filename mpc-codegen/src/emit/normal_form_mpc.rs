@@ -171,6 +171,8 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
     let tables = tables(d, &s);
     let ctrl = controller(decl, d, &s, full);
     quote! {
+        // The tables are numbers computed at compile time; one may happen to be close to π or e.
+        #[allow(clippy::approx_constant)]
         impl #name {
             #tables
             #jac
