@@ -5,5 +5,6 @@ pub mod capi;
 pub mod fallback;
 pub mod model;
 pub mod mpc;
+pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;

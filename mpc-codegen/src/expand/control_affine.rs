@@ -38,12 +38,15 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
         Err(err) => {
             // A stacked `#[linear_mpc]` left on the item would expand on its own and report a
             // missing model after the error that matters: it is taken off, and its controller
-            // type stubbed.
-            let item = without_attr(&parsed, LINEAR_MPC);
-            let mut out = fallback::control_affine(&item, &model::shape(&attr), err);
-            if item.attrs.len() != parsed.attrs.len() {
+            // type stubbed; so is a stacked `#[normal_form_mpc]`.
+            let shape = model::shape(&attr);
+            let (parsed_nf, nf_stub) = super::normal_form_mpc::strip_for_fallback(&parsed, &shape);
+            let item = without_attr(&parsed_nf, LINEAR_MPC);
+            let mut out = fallback::control_affine(&item, &shape, err);
+            if item.attrs.len() != parsed_nf.attrs.len() {
                 out.extend(crate::emit::mpc::stub(&item));
             }
+            out.extend(nf_stub);
             out
         }
     }
@@ -97,6 +100,9 @@ pub fn expand_model(attr: TokenStream, item: &ItemStruct) -> syn::Result<TokenSt
     .emit();
     if let Some(attr) = &decl.stacked_mpc {
         out.extend(stacked_linear_mpc(&decl, &mut analysis, attr)?);
+    }
+    if let Some(attr) = &decl.stacked_nf_mpc {
+        out.extend(super::normal_form_mpc::stacked(&decl, &mut analysis, attr)?);
     }
     Ok(out)
 }

@@ -3,11 +3,13 @@
 
 pub(crate) mod control_affine;
 pub mod linear_mpc;
+pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;
 
 pub use control_affine::{control_affine, expand_model};
 pub use linear_mpc::linear_mpc;
+pub use normal_form_mpc::normal_form_mpc;
 
 #[cfg(feature = "cli")]
 /// The attribute macros the `mpc-codegen` CLI knows: each expands exactly as its proc-macro does
@@ -23,7 +25,29 @@ pub const MACROS: &[crate::inspect::Macro] = &[
         expand: cli_linear_mpc,
         report: report::linear_mpc,
     },
+    // Stacked under `control_affine` it is found there; listed so that a lone one reports its error.
+    crate::inspect::Macro {
+        name: "normal_form_mpc",
+        expand: cli_normal_form_mpc,
+        report: cli_normal_form_mpc_report,
+    },
 ];
+
+#[cfg(feature = "cli")]
+fn cli_normal_form_mpc(
+    attr: proc_macro2::TokenStream,
+    _item: proc_macro2::TokenStream,
+) -> syn::Result<proc_macro2::TokenStream> {
+    Err(normal_form_mpc::unstacked(&attr))
+}
+
+#[cfg(feature = "cli")]
+fn cli_normal_form_mpc_report(
+    attr: proc_macro2::TokenStream,
+    _item: proc_macro2::TokenStream,
+) -> syn::Result<crate::emit::report::ItemReport> {
+    Err(normal_form_mpc::unstacked(&attr))
+}
 
 #[cfg(feature = "cli")]
 fn cli_control_affine(

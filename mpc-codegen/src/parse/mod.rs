@@ -6,4 +6,5 @@ pub mod capi;
 pub mod ctxt;
 pub mod model;
 pub mod mpc;
+pub mod normal_form_mpc;
 pub mod symbol;

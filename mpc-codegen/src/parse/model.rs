@@ -165,6 +165,9 @@ pub struct ModelDecl {
     pub stacked_mpc: Option<Attribute>,
     /// `extern "C"` entry points of the law requested (`c_api = …`).
     pub c_api: Option<super::capi::CApi>,
+    /// A stacked `#[normal_form_mpc(...)]` (the MPC on the exact normal form, emitted by
+    /// `emit/normal_form_mpc.rs`).
+    pub stacked_nf_mpc: Option<Attribute>,
 }
 
 impl ModelDecl {
@@ -225,7 +228,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     args.check_keys(cx, "`control_affine`", KEYS);
 
     let mut item = item.clone();
-    let (params, stacked_mpc) = struct_params(cx, &mut item);
+    let (params, stacked_mpc, stacked_nf_mpc) = struct_params(cx, &mut item);
     if let (Some(_), Some(why)) = (&stacked_mpc, reserved_controller_name(&item.ident)) {
         cx.error_spanned_by(&item.ident, why);
     }
@@ -359,12 +362,19 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         self_check,
         stacked_mpc,
         c_api,
+        stacked_nf_mpc,
     })
 }
 
 /// The struct: no generics, named `f64` fields (the parameters, returned), and a stacked
 /// `#[linear_mpc(...)]` taken off its attributes (returned).
-fn struct_params(cx: &Ctxt, item: &mut ItemStruct) -> (Vec<Ident>, Option<Attribute>) {
+/// The parameters (the struct's fields), and the stacked `linear_mpc` and `normal_form_mpc`
+/// attributes taken off the item.
+#[allow(clippy::type_complexity)]
+fn struct_params(
+    cx: &Ctxt,
+    item: &mut ItemStruct,
+) -> (Vec<Ident>, Option<Attribute>, Option<Attribute>) {
     // The struct: no generics, named f64 fields (the parameters), possibly a stacked linear_mpc.
     if !item.generics.params.is_empty() {
         cx.error_spanned_by(
@@ -395,7 +405,17 @@ fn struct_params(cx: &Ctxt, item: &mut ItemStruct) -> (Vec<Ident>, Option<Attrib
         Fields::Unit => {}
     }
     let mut stacked_mpc = None;
+    let mut stacked_nf_mpc = None;
     item.attrs.retain(|a| {
+        if stacked_nf_mpc.is_none()
+            && a.path()
+                .segments
+                .last()
+                .is_some_and(|s| s.ident == "normal_form_mpc")
+        {
+            stacked_nf_mpc = Some(a.clone());
+            return false;
+        }
         let is_mpc = a
             .path()
             .segments
@@ -408,7 +428,7 @@ fn struct_params(cx: &Ctxt, item: &mut ItemStruct) -> (Vec<Ident>, Option<Attrib
             true
         }
     });
-    (params, stacked_mpc)
+    (params, stacked_mpc, stacked_nf_mpc)
 }
 
 /// `output = [...]` (in mechanical form, by default the positions): one output per input.
