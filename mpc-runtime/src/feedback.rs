@@ -172,7 +172,7 @@ pub fn solve_decoupling<T: Real>(
             sum += s * s;
         }
         let norm = big * sum.sqrt();
-        log_scale += norm.to_f64_lossless().ln();
+        log_scale += num_traits::Float::ln(norm.to_f64_lossless());
         for j in 0..m {
             a[i * m + j] /= norm;
         }
@@ -187,7 +187,7 @@ pub fn solve_decoupling<T: Real>(
     let accepted = ratio.abs() >= tolerance;
     if !accepted {
         return Err(FeedbackError::SingularDecoupling {
-            det: ratio * log_scale.exp(),
+            det: ratio * num_traits::Float::exp(log_scale),
             ratio,
             tolerance,
         });

@@ -176,10 +176,12 @@ mod tests {
             pub const H: [f64; 1] = [2f64];
         )
         .to_string();
+        // Identical tables are emitted once: F_X = [0] refers to the equal B_BAR.
         let want_fx = quote!(
-            pub const F_X: [f64; 1] = [0f64];
+            pub const F_X: [f64; 1] = S::B_BAR;
         )
         .to_string();
+        assert!(s.contains(&quote!(pub const B_BAR: [f64; 1] = [0f64];).to_string()), "{s}");
         let want_nx = quote!(
             pub const NX: usize = 1;
         )
