@@ -101,6 +101,10 @@ enum Size {
     States(usize),
 }
 
+/// The big expression P sits in ẋ1 = x2 + P(x1) (y = x1, ÿ = −x1 + P′(x1)·ẋ1 + u): b(x) holds P
+/// and its derivative, while A ≡ 1, so the one singularity rule (det A relative to the
+/// magnitudes of its terms, on a unit scale of the states) is not what is tested here; a
+/// polynomial of degree 300 in A itself is refused by it as singular relative to its own size.
 fn attr(s: &Size) -> String {
     let model = |f1: &str| {
         format!(
@@ -122,15 +126,15 @@ fn attr(s: &Size) -> String {
         }
         Size::Sum(len) => {
             let t: Vec<String> = (0..len)
-                .map(|i| format!("{}.0 * x2.powi({})", i % 7 + 1, i % 50 + 1))
+                .map(|i| format!("{}.0 * x1.powi({})", i % 7 + 1, i % 50 + 1))
                 .collect();
-            model(&t.join(" + "))
+            model(&format!("x2 + {}", t.join(" + ")))
         }
         Size::Product(len) => {
             let t: Vec<String> = (0..len)
                 .map(|i| {
                     if i % 3 == 0 {
-                        "x2".into()
+                        "x1".into()
                     } else {
                         format!("(1.0 + x1.powi({}))", i % 9 + 1)
                     }

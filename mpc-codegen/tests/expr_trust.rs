@@ -181,12 +181,19 @@ fn zero_test_tolerance_follows_the_magnitudes_of_the_terms() {
         )
         .unwrap();
     assert!(g.is_zero(zero));
-    // A determinant ≡ 1 written with 1e6 offsets: the model is accepted.
-    let an = analyse(
-        "state = [x1, x2], input = [u1, u2], f = [0.0, 0.0], \
-         g = [[x1 + 1e6, x1 + 1e6 + 1.0], [x1 + 1e6 - 1.0, x1 + 1e6]], output = [x1, x2]",
-    )
-    .unwrap();
+    // A determinant ≡ 1 written with 1e6 offsets: symbolically not zero, so the decoupling
+    // matrix is not singular everywhere; but its entries are 1e6, so A has cond ≈ 4e12 and the
+    // one singularity rule (det relative to the row magnitudes, Hadamard's ratio ≈ 5e-13) refuses
+    // it at the default `singular_tolerance`, saying so. Below that ratio it is accepted, det ≡ 1.
+    let model = "state = [x1, x2], input = [u1, u2], f = [0.0, 0.0], \
+         g = [[x1 + 1e6, x1 + 1e6 + 1.0], [x1 + 1e6 - 1.0, x1 + 1e6]], output = [x1, x2]";
+    let refused = err_text(model);
+    assert!(
+        refused.contains("singular at the operating point") && refused.contains("singular_tolerance"),
+        "{refused}"
+    );
+    assert!(!refused.contains("singular everywhere"), "{refused}");
+    let an = analyse(&format!("{model}, singular_tolerance = 1e-14")).unwrap();
     let d = an.det.unwrap();
     let v = an.model.graph.eval(d, &|_| Some(0.3)).unwrap();
     assert!((v - 1.0).abs() < 1e-2, "det = {v}");
