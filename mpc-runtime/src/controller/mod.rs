@@ -20,6 +20,7 @@
 //! recovered as U = T_z z + T_p p.
 
 pub mod fixed;
+pub mod nonlinear;
 pub mod normal_form;
 pub mod place;
 pub mod tables;
