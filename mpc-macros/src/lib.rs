@@ -46,3 +46,9 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
 pub fn normal_form_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
     mpc_codegen::expand::normal_form_mpc(attr.into(), item.into()).into()
 }
+
+#[doc = include_str!("../doc/nonlinear_mpc.md")]
+#[proc_macro_attribute]
+pub fn nonlinear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
+    mpc_codegen::expand::nonlinear_mpc(attr.into(), item.into()).into()
+}

@@ -5,6 +5,7 @@ pub mod capi;
 pub mod fallback;
 pub mod model;
 pub mod mpc;
+pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;

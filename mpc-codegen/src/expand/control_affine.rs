@@ -40,13 +40,15 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
             // missing model after the error that matters: it is taken off, and its controller
             // type stubbed; so is a stacked `#[normal_form_mpc]`.
             let shape = model::shape(&attr);
-            let (parsed_nf, nf_stub) = super::normal_form_mpc::strip_for_fallback(&parsed, &shape);
+            let (parsed_nl, nl_stub) = super::nonlinear_mpc::strip_for_fallback(&parsed);
+            let (parsed_nf, nf_stub) = super::normal_form_mpc::strip_for_fallback(&parsed_nl, &shape);
             let item = without_attr(&parsed_nf, LINEAR_MPC);
             let mut out = fallback::control_affine(&item, &shape, err);
             if item.attrs.len() != parsed_nf.attrs.len() {
                 out.extend(crate::emit::mpc::stub(&item));
             }
             out.extend(nf_stub);
+            out.extend(nl_stub);
             out
         }
     }
@@ -103,6 +105,9 @@ pub fn expand_model(attr: TokenStream, item: &ItemStruct) -> syn::Result<TokenSt
     }
     if let Some(attr) = &decl.stacked_nf_mpc {
         out.extend(super::normal_form_mpc::stacked(&decl, &mut analysis, attr)?);
+    }
+    if let Some(attr) = &decl.stacked_nmpc {
+        out.extend(super::nonlinear_mpc::stacked(&decl, &mut analysis, attr)?);
     }
     Ok(out)
 }

@@ -3,12 +3,14 @@
 
 pub(crate) mod control_affine;
 pub mod linear_mpc;
+pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;
 
 pub use control_affine::{control_affine, expand_model};
 pub use linear_mpc::linear_mpc;
+pub use nonlinear_mpc::nonlinear_mpc;
 pub use normal_form_mpc::normal_form_mpc;
 
 #[cfg(feature = "cli")]
@@ -31,7 +33,28 @@ pub const MACROS: &[crate::inspect::Macro] = &[
         expand: cli_normal_form_mpc,
         report: cli_normal_form_mpc_report,
     },
+    crate::inspect::Macro {
+        name: "nonlinear_mpc",
+        expand: cli_nonlinear_mpc,
+        report: cli_nonlinear_mpc_report,
+    },
 ];
+
+#[cfg(feature = "cli")]
+fn cli_nonlinear_mpc(
+    attr: proc_macro2::TokenStream,
+    _item: proc_macro2::TokenStream,
+) -> syn::Result<proc_macro2::TokenStream> {
+    Err(nonlinear_mpc::unstacked(&attr))
+}
+
+#[cfg(feature = "cli")]
+fn cli_nonlinear_mpc_report(
+    attr: proc_macro2::TokenStream,
+    _item: proc_macro2::TokenStream,
+) -> syn::Result<crate::emit::report::ItemReport> {
+    Err(nonlinear_mpc::unstacked(&attr))
+}
 
 #[cfg(feature = "cli")]
 fn cli_normal_form_mpc(

@@ -6,5 +6,6 @@ pub mod capi;
 pub mod ctxt;
 pub mod model;
 pub mod mpc;
+pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
 pub mod symbol;

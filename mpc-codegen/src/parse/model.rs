@@ -168,6 +168,8 @@ pub struct ModelDecl {
     /// A stacked `#[normal_form_mpc(...)]` (the MPC on the exact normal form, emitted by
     /// `emit/normal_form_mpc.rs`).
     pub stacked_nf_mpc: Option<Attribute>,
+    /// A stacked `#[nonlinear_mpc(...)]` (emitted by `emit/nonlinear_mpc.rs`).
+    pub stacked_nmpc: Option<Attribute>,
 }
 
 impl ModelDecl {
@@ -228,6 +230,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     args.check_keys(cx, "`control_affine`", KEYS);
 
     let mut item = item.clone();
+    let stacked_nmpc = take_attr(&mut item, "nonlinear_mpc");
     let (params, stacked_mpc, stacked_nf_mpc) = struct_params(cx, &mut item);
     if let (Some(_), Some(why)) = (&stacked_mpc, reserved_controller_name(&item.ident)) {
         cx.error_spanned_by(&item.ident, why);
@@ -363,7 +366,17 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         stacked_mpc,
         c_api,
         stacked_nf_mpc,
+        stacked_nmpc,
     })
+}
+
+/// Takes the first attribute named `name` (last path segment) off the item.
+pub fn take_attr(item: &mut ItemStruct, name: &str) -> Option<Attribute> {
+    let at = item
+        .attrs
+        .iter()
+        .position(|a| a.path().segments.last().is_some_and(|s| s.ident == name))?;
+    Some(item.attrs.remove(at))
 }
 
 /// The struct: no generics, named `f64` fields (the parameters, returned), and a stacked

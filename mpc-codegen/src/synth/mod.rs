@@ -3,4 +3,5 @@
 
 pub mod feedback;
 pub mod mpc;
+pub mod nonlinear_mpc;
 pub mod normal_form_mpc;

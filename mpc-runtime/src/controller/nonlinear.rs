@@ -254,6 +254,15 @@ pub struct NmpcInfo<T> {
     pub cost: Option<T>,
 }
 
+/// What the emitted controller's step returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NmpcStep<T, const NU: usize> {
+    /// The input to apply now (always within [u_min, u_max]).
+    pub u: [T; NU],
+    /// Status and counts.
+    pub info: NmpcInfo<T>,
+}
+
 /// The small state kept between calls.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct NmpcMem<T> {
