@@ -744,6 +744,10 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         let (c0, v0) = merit(self.model, &dat, x0, ut, xt, p.rk, rho);
         let m0 = T::lit(0.5) * c0 + rho * v0;
         let converged = norm_dz <= dat.settings.tolerance * (T::one() + norm_u);
+        // A predicted decrease below the merit's rounding cannot be measured: the full step is
+        // taken (the local, Newton-type regime).
+        let floor = T::lit(100.0) * T::epsilon() * (T::one() + m0.abs());
+        let unmeasurable = T::lit(0.5) * dhd <= floor;
         let mut alpha = T::one();
         for _ in 0..=dat.settings.line_search_steps {
             for i in 0..nv {
@@ -752,7 +756,9 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
             let (c, v) = merit(self.model, &dat, x0, ut, xt, p.rk, rho);
             let m = T::lit(0.5) * c + rho * v;
             let rel = T::lit(1e-12) * (T::one() + m0.abs());
-            if m.is_finite() && (m <= m0 - T::lit(1e-4) * alpha * dhd || converged && m <= m0 + rel) {
+            let accept = m <= m0 - T::lit(1e-4) * alpha * dhd
+                || (converged || unmeasurable) && m <= m0 + rel.max(floor);
+            if m.is_finite() && accept {
                 p.u.copy_from_slice(ut);
                 return Some(converged);
             }
@@ -1027,5 +1033,51 @@ mod tests {
                 assert!((fd - ex).abs() < 1e-8, "({i},{j}): {fd} vs {ex}");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod solve_tests {
+    use super::*;
+
+    /// The pendulum (2.150) with m = l = 1, g = 9.81.
+    struct P9;
+    impl NmpcModel<f64> for P9 {
+        fn rhs(&self, x: &[f64], u: &[f64], f: &mut [f64]) {
+            f[0] = x[1];
+            f[1] = -9.81 * x[0].sin() + u[0];
+        }
+        fn rhs_jac(&self, x: &[f64], u: &[f64], f: &mut [f64], jx: &mut [f64], ju: &mut [f64]) {
+            self.rhs(x, u, f);
+            jx.copy_from_slice(&[0.0, 1.0, -9.81 * x[0].cos(), 0.0]);
+            ju.copy_from_slice(&[0.0, 1.0]);
+        }
+    }
+
+    /// The converge mode reaches its tolerance below the merit's rounding floor (the full step
+    /// is taken there), in a few Gauss–Newton iterations, and a second solve from the answer
+    /// stops at once.
+    #[test]
+    fn solve_converges_past_the_rounding_floor_of_the_merit() {
+        const D: NmpcDims = NmpcDims { nx: 2, nu: 1, horizon: 20, nb: 0 };
+        let mut work = [0.0; work_len(D)];
+        let mut iwork = [0; iwork_len(D)];
+        let mut mem = NmpcMem::default();
+        let data = NmpcData {
+            dims: D, ts: 0.05, substeps: 2, q: &[10.0, 1.0], r: &[0.1], p: &[10.0, 0.0, 0.0, 1.0],
+            x_ref: &[core::f64::consts::PI, 0.0], u_ref: &[0.0], u_min: &[-5.0], u_max: &[5.0],
+            xb_index: &[], xb_sign: &[], xb_bound: &[],
+            settings: NmpcSettings { tolerance: 1e-11, ..NmpcSettings::default() },
+        };
+        let mut c = Nmpc { model: &P9, data, work: &mut work, iwork: &mut iwork, mem: &mut mem };
+        c.cold_start();
+        let x0 = [core::f64::consts::PI + 0.5, -1.0];
+        let mut u = [0.0];
+        let info = c.solve(&x0, &mut u, false).unwrap();
+        assert_eq!(info.status, NmpcStatus::Converged);
+        assert!(info.sqp_iterations < 15, "{info:?}");
+        let again = c.solve(&x0, &mut u, false).unwrap();
+        assert_eq!(again.status, NmpcStatus::Converged);
+        assert!(again.sqp_iterations <= 2, "{again:?}");
     }
 }

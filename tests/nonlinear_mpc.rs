@@ -1,0 +1,283 @@
+//! `#[nonlinear_mpc]`: SQP with a Gauss–Newton Hessian on the declared model, real-time
+//! iterations and the converge mode. References: tests/fixtures/nmpc/nmpc_fixtures.json, the
+//! optima of the same NLP (same RK4, same M) from CasADi + IPOPT (tests/fixtures/nmpc/gen_nmpc.py).
+
+use mpc::__private::nalgebra::SVector;
+use mpc::controller::nonlinear::{self, NmpcModel, NmpcStatus};
+
+const PI: f64 = core::f64::consts::PI;
+
+/// The pendulum (2.150) with m = l = 1, g = 9.81 and |u| ≤ 5 (below mgl).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -(g / l) * x1.sin()],
+    g = [0.0, 1.0 / (m * l.powi(2))],
+    output = [x1],
+    parameters = [m = 1.0, l = 1.0, g = 9.81],
+)]
+#[mpc::nonlinear_mpc(
+    sample_time = 0.05, horizon = 20, substeps = 2,
+    q = [10.0, 1.0], r = [0.1], x_ref = [3.141592653589793, 0.0],
+    u_min = [-5.0], u_max = [5.0], tolerance = 1e-11, sqp_iterations = 300,
+)]
+pub struct Pendulum {
+    pub m: f64,
+    pub l: f64,
+    pub g: f64,
+}
+
+const PEND: Pendulum = Pendulum {
+    m: 1.0,
+    l: 1.0,
+    g: 9.81,
+};
+
+/// A cart-pole (θ = 0 hanging, π upright), cart position bounded to |p| ≤ 0.4.
+#[mpc::control_affine(
+    state = [p, th, v, om], input = [f_u],
+    f = [v, om,
+         (mp * th.sin() * (l * om.powi(2) + g * th.cos())) / (mc + mp * th.sin().powi(2)),
+         (-mp * l * om.powi(2) * th.cos() * th.sin() - (mc + mp) * g * th.sin()) / (l * (mc + mp * th.sin().powi(2)))],
+    g = [0.0, 0.0, 1.0 / (mc + mp * th.sin().powi(2)), -th.cos() / (l * (mc + mp * th.sin().powi(2)))],
+    output = [p],
+    operating_point = [0.0, 3.141592653589793, 0.0, 0.0],
+    allow_non_minimum_phase = true,
+    parameters = [mc = 1.0, mp = 0.2, l = 0.5, g = 9.81],
+)]
+#[mpc::nonlinear_mpc(
+    sample_time = 0.05, horizon = 25, substeps = 2,
+    q = [2.0, 10.0, 0.1, 0.1], r = [0.01],
+    u_min = [-8.0], u_max = [8.0], x_min = [-0.4, -f64::INFINITY, -f64::INFINITY, -f64::INFINITY],
+    x_max = [0.4, f64::INFINITY, f64::INFINITY, f64::INFINITY], tolerance = 1e-11, sqp_iterations = 300,
+)]
+pub struct CartPole {
+    pub mc: f64,
+    pub mp: f64,
+    pub l: f64,
+    pub g: f64,
+}
+
+const CART: CartPole = CartPole {
+    mc: 1.0,
+    mp: 0.2,
+    l: 0.5,
+    g: 9.81,
+};
+
+fn fixtures() -> serde_json::Value {
+    let text = include_str!("fixtures/nmpc/nmpc_fixtures.json");
+    serde_json::from_str(text).unwrap()
+}
+
+fn problem(name: &str) -> serde_json::Value {
+    fixtures()["problems"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == name)
+        .unwrap()
+        .clone()
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+/// ∂F/∂x, ∂F/∂u of the emitted `rhs_jac` against central differences of the emitted `rhs`.
+fn check_jacobians<M: NmpcModel<f64>>(m: &M, x: &[f64], u: &[f64]) {
+    let (nx, nu) = (x.len(), u.len());
+    let (mut f, mut jx, mut ju) = (vec![0.0; nx], vec![0.0; nx * nx], vec![0.0; nx * nu]);
+    m.rhs_jac(x, u, &mut f, &mut jx, &mut ju);
+    let mut f2 = vec![0.0; nx];
+    m.rhs(x, u, &mut f2);
+    assert_eq!(f, f2);
+    let h = 1e-6;
+    for j in 0..nx + nu {
+        let (mut xp, mut xm, mut up, mut um) = (x.to_vec(), x.to_vec(), u.to_vec(), u.to_vec());
+        if j < nx {
+            xp[j] += h;
+            xm[j] -= h;
+        } else {
+            up[j - nx] += h;
+            um[j - nx] -= h;
+        }
+        let (mut fp, mut fm) = (vec![0.0; nx], vec![0.0; nx]);
+        m.rhs(&xp, &up, &mut fp);
+        m.rhs(&xm, &um, &mut fm);
+        for i in 0..nx {
+            let fd = (fp[i] - fm[i]) / (2.0 * h);
+            let ex = if j < nx { jx[i * nx + j] } else { ju[i * nu + j - nx] };
+            assert!((fd - ex).abs() < 1e-6 * (1.0 + ex.abs()), "F ({i},{j}): fd {fd} vs {ex}");
+        }
+    }
+    // Φ's sensitivities (RK4 differentiated through its stages) against differences of Φ.
+    let mut rk = vec![0.0; nonlinear::phi_work_len(nx, nu)];
+    let (mut xn, mut a, mut b) = (vec![0.0; nx], vec![0.0; nx * nx], vec![0.0; nx * nu]);
+    assert!(nonlinear::phi(m, x, u, 0.05, 2, &mut xn, Some((&mut a, &mut b)), &mut rk));
+    for j in 0..nx + nu {
+        let (mut xp, mut xm, mut up, mut um) = (x.to_vec(), x.to_vec(), u.to_vec(), u.to_vec());
+        if j < nx {
+            xp[j] += h;
+            xm[j] -= h;
+        } else {
+            up[j - nx] += h;
+            um[j - nx] -= h;
+        }
+        let (mut pp, mut pm) = (vec![0.0; nx], vec![0.0; nx]);
+        nonlinear::phi(m, &xp, &up, 0.05, 2, &mut pp, None, &mut rk);
+        nonlinear::phi(m, &xm, &um, 0.05, 2, &mut pm, None, &mut rk);
+        for i in 0..nx {
+            let fd = (pp[i] - pm[i]) / (2.0 * h);
+            let ex = if j < nx { a[i * nx + j] } else { b[i * nu + j - nx] };
+            assert!((fd - ex).abs() < 1e-7 * (1.0 + ex.abs()), "Φ ({i},{j}): fd {fd} vs {ex}");
+        }
+    }
+}
+
+#[test]
+fn nonlinear_jacobians_are_exact() {
+    for x in [[0.3, -0.2], [2.5, 1.0], [-1.0, 4.0]] {
+        check_jacobians(&PEND, &x, &[1.5]);
+    }
+    for x in [[0.1, 2.0, 0.5, -1.0], [-0.3, 3.5, -0.2, 2.0], [0.0, 0.2, 1.0, 0.0]] {
+        check_jacobians(&CART, &x, &[-3.0]);
+    }
+}
+
+/// J(U) from x0 with the controller's own data, and its gradient by central differences.
+fn cost_and_gradient<M: NmpcModel<f64>>(
+    m: &M,
+    d: &nonlinear::NmpcData<'_, f64>,
+    x0: &[f64],
+    u: &[f64],
+) -> (f64, Vec<f64>, Vec<Vec<f64>>) {
+    let n = d.dims.horizon;
+    let nx = d.dims.nx;
+    let mut xs = vec![0.0; (n + 1) * nx];
+    let mut rk = vec![0.0; nonlinear::phi_work_len(nx, d.dims.nu)];
+    let (c, _) = nonlinear::nlp_cost(m, d, x0, u, &mut xs, &mut rk);
+    let traj = |u: &[f64], xs: &mut Vec<f64>, rk: &mut Vec<f64>| {
+        let (c, _) = nonlinear::nlp_cost(m, d, x0, u, xs, rk);
+        (c, xs.clone())
+    };
+    let h = 1e-6;
+    let mut grad = Vec::new();
+    let mut dx = Vec::new();
+    for j in 0..u.len() {
+        let (mut up, mut um) = (u.to_vec(), u.to_vec());
+        up[j] += h;
+        um[j] -= h;
+        let (cp, xp) = traj(&up, &mut xs, &mut rk);
+        let (cm, xm) = traj(&um, &mut xs, &mut rk);
+        grad.push((cp - cm) / (2.0 * h));
+        dx.push(xp.iter().zip(&xm).map(|(a, b)| (a - b) / (2.0 * h)).collect());
+    }
+    (c, grad, dx)
+}
+
+/// The KKT conditions of U for the NLP, with the gradients by differences of the simulation:
+/// ∇J + Σ μ_i ∇c_i = 0 over the active input limits and state bounds, μ ≥ 0 (multipliers by
+/// least squares on the active set), every constraint met.
+fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f64], u: &[f64]) {
+    let (nx, nu, n) = (d.dims.nx, d.dims.nu, d.dims.horizon);
+    let (_, grad, dx) = cost_and_gradient(m, d, x0, u);
+    let mut xs = vec![0.0; (n + 1) * nx];
+    let mut rk = vec![0.0; nonlinear::phi_work_len(nx, nu)];
+    let (_, viol) = nonlinear::nlp_cost(m, d, x0, u, &mut xs, &mut rk);
+    assert!(viol <= 1e-8, "state bound violated by {viol}");
+    // Active constraints as gradients of c(U) ≤ 0.
+    let mut active: Vec<Vec<f64>> = Vec::new();
+    for (i, &ui) in u.iter().enumerate() {
+        let j = i % nu;
+        assert!(ui >= d.u_min[j] - 1e-12 && ui <= d.u_max[j] + 1e-12);
+        let mut e = vec![0.0; u.len()];
+        if (ui - d.u_max[j]).abs() < 1e-9 {
+            e[i] = 1.0;
+            active.push(e);
+        } else if (ui - d.u_min[j]).abs() < 1e-9 {
+            e[i] = -1.0;
+            active.push(e);
+        }
+    }
+    for k in 1..=n {
+        for (b, &i) in d.xb_index.iter().enumerate() {
+            let s = d.xb_sign[b];
+            if (s * xs[k * nx + i] - d.xb_bound[b]).abs() < 1e-7 {
+                active.push((0..u.len()).map(|j| s * dx[j][k * nx + i]).collect());
+            }
+        }
+    }
+    // Least squares for μ: min ‖∇J + Aᵀμ‖.
+    let na = active.len();
+    let scale = 1.0 + grad.iter().fold(0.0f64, |a, g| a.max(g.abs()));
+    let mu = if na == 0 {
+        Vec::new()
+    } else {
+        use mpc::__private::nalgebra::{DMatrix, DVector};
+        let a = DMatrix::from_fn(u.len(), na, |r, c| active[c][r]);
+        let g = DVector::from_vec(grad.clone());
+        let sol = (a.transpose() * &a).lu().solve(&(-(a.transpose() * g))).expect("active gradients independent");
+        sol.iter().copied().collect()
+    };
+    for (c, m) in mu.iter().enumerate() {
+        assert!(*m >= -1e-5 * scale, "multiplier {c} = {m} < 0");
+    }
+    for r in 0..u.len() {
+        let res = grad[r] + (0..na).map(|c| mu[c] * active[c][r]).sum::<f64>();
+        assert!(res.abs() < 1e-5 * scale, "stationarity residual {res} at {r} (scale {scale})");
+    }
+}
+
+fn compare_with_ipopt<M, F>(name: &str, model: &M, mut solve: F)
+where
+    M: NmpcModel<f64>,
+    F: FnMut(&[f64]) -> (Vec<f64>, NmpcStatus, f64, Box<dyn Fn(&[f64])>),
+{
+    let p = problem(name);
+    for case in p["cases"].as_array().unwrap() {
+        let x0 = floats(&case["x0"]);
+        let want = floats(&case["u"]);
+        let (got, status, cost, kkt) = solve(&x0);
+        assert_eq!(status, NmpcStatus::Converged, "{name} at {x0:?}");
+        let err = got.iter().zip(&want).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err < 1e-6, "{name} at {x0:?}: max |U − U_ipopt| = {err:e}");
+        let c_ref = case["cost"].as_f64().unwrap();
+        assert!((cost - c_ref).abs() < 1e-6 * (1.0 + c_ref), "{name}: cost {cost} vs {c_ref}");
+        kkt(&got);
+        let _ = model;
+    }
+}
+
+#[test]
+fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_pendulum() {
+    compare_with_ipopt("pendulum", &PEND, |x0| {
+        let mut c = PendulumNmpc::<f64>::new(PEND);
+        let s = c.solve(&SVector::<f64, 2>::from_column_slice(x0)).unwrap();
+        let u = c.u_seq().to_vec();
+        let cost = s.info.cost.unwrap();
+        let x0 = x0.to_vec();
+        let kkt: Box<dyn Fn(&[f64])> = Box::new(move |u| {
+            let mut c = PendulumNmpc::<f64>::new(PEND);
+            let v = c.view();
+            check_kkt(v.model, &v.data, &x0, u);
+        });
+        (u, s.info.status, cost, kkt)
+    });
+}
+
+#[test]
+fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_cart_pole() {
+    compare_with_ipopt("cart_pole", &CART, |x0| {
+        let mut c = CartPoleNmpc::<f64>::new(CART);
+        let s = c.solve(&SVector::<f64, 4>::from_column_slice(x0)).unwrap();
+        let u = c.u_seq().to_vec();
+        let cost = s.info.cost.unwrap();
+        let x0 = x0.to_vec();
+        let kkt: Box<dyn Fn(&[f64])> = Box::new(move |u| {
+            let mut c = CartPoleNmpc::<f64>::new(CART);
+            let v = c.view();
+            check_kkt(v.model, &v.data, &x0, u);
+        });
+        (u, s.info.status, cost, kkt)
+    });
+}
