@@ -5,8 +5,6 @@
 use mpc::__private::nalgebra::SVector;
 use mpc::controller::nonlinear::{self, NmpcModel, NmpcStatus};
 
-const PI: f64 = core::f64::consts::PI;
-
 /// The pendulum (2.150) with m = l = 1, g = 9.81 and |u| ≤ 5 (below mgl).
 #[mpc::control_affine(
     state = [x1, x2], input = [u],
@@ -281,3 +279,4 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_cart_pole() {
         (u, s.info.status, cost, kkt)
     });
 }
+

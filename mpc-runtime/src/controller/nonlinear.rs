@@ -272,6 +272,11 @@ pub struct NmpcMem<T> {
     pub have_guess: bool,
     /// The ℓ1 penalty of the merit function.
     pub rho: T,
+    /// [`Nmpc::solve`] below the merit's rounding floor: the damping of the Gauss–Newton step
+    /// (halved whenever the step stops contracting) and the last step's norm.
+    pub damping: T,
+    /// See `damping`.
+    pub last_step: T,
 }
 
 /// Explicit RK4 over `ts` with `substeps` equal substeps, u held: x⁺ = Φ(x, u), and when
@@ -679,6 +684,8 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         }
         let mut status = NmpcStatus::IterationLimit;
         let (mut it, mut qp_it) = (0, 0);
+        self.mem.damping = T::one();
+        self.mem.last_step = T::zero();
         while it < self.data.settings.sqp_iterations {
             it += 1;
             split(d, self.work).x[..d.nx].copy_from_slice(x0);
@@ -748,6 +755,19 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         // taken (the local, Newton-type regime).
         let floor = T::lit(100.0) * T::epsilon() * (T::one() + m0.abs());
         let unmeasurable = T::lit(0.5) * dhd <= floor;
+        if unmeasurable && !converged {
+            // There the merit cannot judge a step; Gauss–Newton is a fixed-point iteration whose
+            // full step may overshoot (large residuals): damp it while it does not contract.
+            if self.mem.last_step > T::zero() && norm_dz > T::lit(0.9) * self.mem.last_step {
+                self.mem.damping = (self.mem.damping * T::lit(0.5)).max(T::lit(1.0 / 64.0));
+            }
+            self.mem.last_step = norm_dz;
+            let a = self.mem.damping;
+            for i in 0..nv {
+                p.u[i] = clamp(p.u[i] + a * dz[i], dat.u_min[i % d.nu], dat.u_max[i % d.nu]);
+            }
+            return Some(false);
+        }
         let mut alpha = T::one();
         for _ in 0..=dat.settings.line_search_steps {
             for i in 0..nv {
@@ -756,8 +776,7 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
             let (c, v) = merit(self.model, &dat, x0, ut, xt, p.rk, rho);
             let m = T::lit(0.5) * c + rho * v;
             let rel = T::lit(1e-12) * (T::one() + m0.abs());
-            let accept = m <= m0 - T::lit(1e-4) * alpha * dhd
-                || (converged || unmeasurable) && m <= m0 + rel.max(floor);
+            let accept = m <= m0 - T::lit(1e-4) * alpha * dhd || converged && m <= m0 + rel.max(floor);
             if m.is_finite() && accept {
                 p.u.copy_from_slice(ut);
                 return Some(converged);
