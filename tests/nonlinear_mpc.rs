@@ -5,6 +5,8 @@
 use mpc::__private::nalgebra::SVector;
 use mpc::controller::nonlinear::{self, NmpcModel, NmpcStatus};
 
+const PI: f64 = core::f64::consts::PI;
+
 /// The pendulum (2.150) with m = l = 1, g = 9.81 and |u| ≤ 5 (below mgl).
 #[mpc::control_affine(
     state = [x1, x2], input = [u],
@@ -280,3 +282,81 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_cart_pole() {
     });
 }
 
+
+/// The plant: the same RK4 (M = 2) as the prediction, through the emitted model.
+fn plant<M: NmpcModel<f64>>(m: &M, x: &[f64], u: &[f64]) -> Vec<f64> {
+    let mut rk = vec![0.0; nonlinear::phi_work_len(x.len(), u.len())];
+    let mut xn = vec![0.0; x.len()];
+    assert!(nonlinear::phi(m, x, u, 0.05, 2, &mut xn, None, &mut rk));
+    xn
+}
+
+#[test]
+fn nonlinear_rti_closed_loop_reaches_upright_within_the_limits() {
+    let mut c = PendulumNmpc::<f64>::new(PEND);
+    // |u| ≤ 5 holds the pendulum up to |θ − π| ≈ 0.53 (mgl sin(0.53) = 5).
+    let mut x = vec![PI - 0.45, 0.0];
+    for _ in 0..100 {
+        let s = c.step(&SVector::<f64, 2>::from_column_slice(&x)).unwrap();
+        assert_eq!(s.info.status, NmpcStatus::Iterated);
+        assert!(s.u[0] >= -5.0 && s.u[0] <= 5.0, "{}", s.u[0]);
+        x = plant(&PEND, &x, &s.u);
+    }
+    assert!((x[0] - PI).abs() < 1e-3 && x[1].abs() < 1e-3, "{x:?}");
+    // Split phases give the same input as `step`.
+    let mut a = PendulumNmpc::<f64>::new(PEND);
+    let mut b = PendulumNmpc::<f64>::new(PEND);
+    let mut x = vec![PI + 0.5, -1.0];
+    for _ in 0..10 {
+        let xs = SVector::<f64, 2>::from_column_slice(&x);
+        let sa = a.step(&xs).unwrap();
+        b.prepare().unwrap();
+        let sb = b.feedback(&xs).unwrap();
+        assert_eq!(sa.u, sb.u);
+        x = plant(&PEND, &x, &sa.u);
+    }
+}
+
+#[test]
+fn nonlinear_rti_respects_the_track_bound_of_the_cart_pole() {
+    let mut c = CartPoleNmpc::<f64>::new(CART);
+    let mut x = vec![0.3, PI + 0.3, 0.8, 0.0];
+    let mut worst = 0.0f64;
+    for _ in 0..120 {
+        let s = c.step(&SVector::<f64, 4>::from_column_slice(&x)).unwrap();
+        assert!(s.info.status.is_ok(), "{:?}", s.info.status);
+        assert!(s.u[0].abs() <= 8.0);
+        x = plant(&CART, &x, &s.u);
+        worst = worst.max(x[0].abs() - 0.4);
+    }
+    // RTI meets the linearised bound; the nonlinear one to within the linearisation error.
+    assert!(worst < 1e-3, "track bound exceeded by {worst}");
+    assert!((x[1] - PI).abs() < 1e-2 && x[0].abs() < 1e-2, "{x:?}");
+}
+
+#[test]
+fn nonlinear_non_finite_data_is_an_error_not_a_number() {
+    let mut c = PendulumNmpc::<f64>::new(PEND);
+    let e = c.step(&SVector::<f64, 2>::new(f64::NAN, 0.0)).unwrap_err();
+    assert_eq!(e, nonlinear::NmpcError::NonFiniteState(0));
+    let e = c.solve(&SVector::<f64, 2>::new(0.0, f64::INFINITY)).unwrap_err();
+    assert_eq!(e, nonlinear::NmpcError::NonFiniteState(1));
+    let e = c
+        .set_reference(&SVector::<f64, 2>::new(f64::NAN, 0.0), &SVector::<f64, 1>::new(0.0))
+        .unwrap_err();
+    assert_eq!(e, nonlinear::NmpcError::NonFiniteReference(0));
+    // A parameter that makes the model blow up: an error at the stage, never a NaN input.
+    let mut bad = PendulumNmpc::<f64>::new(Pendulum { m: 0.0, l: 1.0, g: 9.81 });
+    let r = bad.solve(&SVector::<f64, 2>::new(0.1, 0.0));
+    assert!(matches!(r, Err(nonlinear::NmpcError::NonFiniteModel(_))), "{r:?}");
+}
+
+#[test]
+fn nonlinear_f32_controller_tracks_the_f64_one() {
+    let mut c32 = PendulumNmpc::<f32>::new(PEND);
+    let mut c64 = PendulumNmpc::<f64>::new(PEND);
+    let s32 = c32.solve(&SVector::<f32, 2>::new(PI as f32 + 0.5, -1.0)).unwrap();
+    let s64 = c64.solve(&SVector::<f64, 2>::new(PI + 0.5, -1.0)).unwrap();
+    assert_eq!(s32.info.status, NmpcStatus::Converged);
+    assert!((s32.u[0] as f64 - s64.u[0]).abs() < 1e-3, "{} vs {}", s32.u[0], s64.u[0]);
+}

@@ -208,7 +208,7 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
     let sqp = d.sqp_iterations.map(|k| q!(settings.sqp_iterations = #k;));
     let tol = d.tolerance.map(|t| {
         let t = Literal::f64_suffixed(t);
-        q!(settings.tolerance = T::lit(#t);)
+        q!(settings.tolerance = T::lit(#t).max(T::lit(100.0) * T::epsilon());)
     });
     let qp_it = d.max_iterations.map(|k| q!(settings.qp.max_iter = #k;));
     let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);

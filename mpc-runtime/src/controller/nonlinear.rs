@@ -555,6 +555,7 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         }
         condense(&dat, &p.a[..], &p.b[..], p.g, p.e);
         hessian(&dat, p.g, p.e, &p.x[..], &p.u[..], p.h, p.f0, p.fx);
+        symmetrize(p.h, d.nv());
         state_rows(&dat, p.g, p.e, &p.x[..], p.w, p.v0, p.vx);
         p.linv.fill(T::zero());
         dense::inverse_factor(p.h, d.nv(), p.linv).map_err(NmpcError::Hessian)?;
@@ -976,6 +977,18 @@ fn hessian<T: Real>(
                     }
                 }
             }
+        }
+    }
+}
+
+/// Makes H exactly symmetric (its two triangles are summed in different orders).
+fn symmetrize<T: Real>(h: &mut [T], nv: usize) {
+    let half = T::lit(0.5);
+    for i in 0..nv {
+        for j in 0..i {
+            let v = (h[i * nv + j] + h[j * nv + i]) * half;
+            h[i * nv + j] = v;
+            h[j * nv + i] = v;
         }
     }
 }
