@@ -113,7 +113,11 @@ fn main() {
     });
     let (prep_us, feedback_us) = (prep / STEPS as f64 * 1e6, fb / STEPS as f64 * 1e6);
     let mut lin = CartPoleMpc::new();
-    let linear = run(|x| lin.step(&[x[0], x[1], x[2], x[3]]).map(|s| s.u[0]).unwrap_or(0.0));
+    let linear = run(|x| {
+        lin.step(&[x[0], x[1], x[2], x[3]])
+            .map(|s| s.u[0])
+            .unwrap_or(0.0)
+    });
     for (name, r) in [("nonlinear MPC (RTI)", &ours), ("linear MPC", &linear)] {
         println!(
             "  {name:<22} final error {:9.2e}  cost {:10.2}  max violation (force, track) {:.1e}",
@@ -144,9 +148,21 @@ fn main() {
         "nmpc_cart_pole",
         "Cart-pole swing-up, |F| ≤ 8 N, |p| ≤ 0.5 m: nonlinear MPC (RTI) vs linear MPC",
         (
-            &["p nonlinear MPC [m]", "p linear MPC [m]", "θ nonlinear MPC [rad]", "θ linear MPC [rad]"],
-            &[("track −0.5 [m]", -TRACK), ("track 0.5 [m]", TRACK), ("θ_ref = π [rad]", PI)],
+            &[
+                "p nonlinear MPC [m]",
+                "p linear MPC [m]",
+                "θ nonlinear MPC [rad]",
+                "θ linear MPC [rad]",
+            ],
+            &[
+                ("track −0.5 [m]", -TRACK),
+                ("track 0.5 [m]", TRACK),
+                ("θ_ref = π [rad]", PI),
+            ],
         ),
-        (&["F nonlinear MPC [N]", "F linear MPC [N]"], &[("F_min", -U_MAX), ("F_max", U_MAX)]),
+        (
+            &["F nonlinear MPC [N]", "F linear MPC [N]"],
+            &[("F_min", -U_MAX), ("F_max", U_MAX)],
+        ),
     );
 }

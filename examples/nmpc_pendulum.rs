@@ -112,7 +112,11 @@ fn main() {
     let linear = run(|x| lin.step(&[x[0], x[1]]).expect("finite state").u[0]);
     let mut nf = PendulumNfMpc::<f64>::new();
     let fl = run(|x| nf.step(&p, x).expect("finite state").u[0]);
-    for (name, r) in [("nonlinear MPC (RTI)", &ours), ("linear MPC", &linear), ("normal-form MPC", &fl)] {
+    for (name, r) in [
+        ("nonlinear MPC (RTI)", &ours),
+        ("linear MPC", &linear),
+        ("normal-form MPC", &fl),
+    ] {
         println!(
             "  {name:<22} final error {:9.2e}  cost {:10.2}  max violation {:.1e}",
             r.final_error, r.cost, r.violation
@@ -143,11 +147,19 @@ fn main() {
         "nmpc_pendulum",
         "Pendulum swing-up, |u| ≤ 5 N·m: nonlinear MPC (RTI) vs linear MPC vs normal-form MPC",
         (
-            &["θ nonlinear MPC [rad]", "θ linear MPC [rad]", "θ normal-form MPC [rad]"],
+            &[
+                "θ nonlinear MPC [rad]",
+                "θ linear MPC [rad]",
+                "θ normal-form MPC [rad]",
+            ],
             &[("θ_ref = π", PI)],
         ),
         (
-            &["u nonlinear MPC [N·m]", "u linear MPC [N·m]", "u normal-form MPC [N·m]"],
+            &[
+                "u nonlinear MPC [N·m]",
+                "u linear MPC [N·m]",
+                "u normal-form MPC [N·m]",
+            ],
             &[("u_min", -U_MAX), ("u_max", U_MAX)],
         ),
     );

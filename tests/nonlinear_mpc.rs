@@ -80,7 +80,11 @@ fn problem(name: &str) -> serde_json::Value {
 }
 
 fn floats(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 /// ∂F/∂x, ∂F/∂u of the emitted `rhs_jac` against central differences of the emitted `rhs`.
@@ -106,14 +110,30 @@ fn check_jacobians<M: NmpcModel<f64>>(m: &M, x: &[f64], u: &[f64]) {
         m.rhs(&xm, &um, &mut fm);
         for i in 0..nx {
             let fd = (fp[i] - fm[i]) / (2.0 * h);
-            let ex = if j < nx { jx[i * nx + j] } else { ju[i * nu + j - nx] };
-            assert!((fd - ex).abs() < 1e-6 * (1.0 + ex.abs()), "F ({i},{j}): fd {fd} vs {ex}");
+            let ex = if j < nx {
+                jx[i * nx + j]
+            } else {
+                ju[i * nu + j - nx]
+            };
+            assert!(
+                (fd - ex).abs() < 1e-6 * (1.0 + ex.abs()),
+                "F ({i},{j}): fd {fd} vs {ex}"
+            );
         }
     }
     // Φ's sensitivities (RK4 differentiated through its stages) against differences of Φ.
     let mut rk = vec![0.0; nonlinear::phi_work_len(nx, nu)];
     let (mut xn, mut a, mut b) = (vec![0.0; nx], vec![0.0; nx * nx], vec![0.0; nx * nu]);
-    assert!(nonlinear::phi(m, x, u, 0.05, 2, &mut xn, Some((&mut a, &mut b)), &mut rk));
+    assert!(nonlinear::phi(
+        m,
+        x,
+        u,
+        0.05,
+        2,
+        &mut xn,
+        Some((&mut a, &mut b)),
+        &mut rk
+    ));
     for j in 0..nx + nu {
         let (mut xp, mut xm, mut up, mut um) = (x.to_vec(), x.to_vec(), u.to_vec(), u.to_vec());
         if j < nx {
@@ -128,8 +148,15 @@ fn check_jacobians<M: NmpcModel<f64>>(m: &M, x: &[f64], u: &[f64]) {
         nonlinear::phi(m, &xm, &um, 0.05, 2, &mut pm, None, &mut rk);
         for i in 0..nx {
             let fd = (pp[i] - pm[i]) / (2.0 * h);
-            let ex = if j < nx { a[i * nx + j] } else { b[i * nu + j - nx] };
-            assert!((fd - ex).abs() < 1e-7 * (1.0 + ex.abs()), "Φ ({i},{j}): fd {fd} vs {ex}");
+            let ex = if j < nx {
+                a[i * nx + j]
+            } else {
+                b[i * nu + j - nx]
+            };
+            assert!(
+                (fd - ex).abs() < 1e-7 * (1.0 + ex.abs()),
+                "Φ ({i},{j}): fd {fd} vs {ex}"
+            );
         }
     }
 }
@@ -139,7 +166,11 @@ fn nonlinear_jacobians_are_exact() {
     for x in [[0.3, -0.2], [2.5, 1.0], [-1.0, 4.0]] {
         check_jacobians(&PEND, &x, &[1.5]);
     }
-    for x in [[0.1, 2.0, 0.5, -1.0], [-0.3, 3.5, -0.2, 2.0], [0.0, 0.2, 1.0, 0.0]] {
+    for x in [
+        [0.1, 2.0, 0.5, -1.0],
+        [-0.3, 3.5, -0.2, 2.0],
+        [0.0, 0.2, 1.0, 0.0],
+    ] {
         check_jacobians(&CART, &x, &[-3.0]);
     }
 }
@@ -170,7 +201,12 @@ fn cost_and_gradient<M: NmpcModel<f64>>(
         let (cp, xp) = traj(&up, &mut xs, &mut rk);
         let (cm, xm) = traj(&um, &mut xs, &mut rk);
         grad.push((cp - cm) / (2.0 * h));
-        dx.push(xp.iter().zip(&xm).map(|(a, b)| (a - b) / (2.0 * h)).collect());
+        dx.push(
+            xp.iter()
+                .zip(&xm)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect(),
+        );
     }
     (c, grad, dx)
 }
@@ -216,7 +252,10 @@ fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f
         use mpc::__private::nalgebra::{DMatrix, DVector};
         let a = DMatrix::from_fn(u.len(), na, |r, c| active[c][r]);
         let g = DVector::from_vec(grad.clone());
-        let sol = (a.transpose() * &a).lu().solve(&(-(a.transpose() * g))).expect("active gradients independent");
+        let sol = (a.transpose() * &a)
+            .lu()
+            .solve(&(-(a.transpose() * g)))
+            .expect("active gradients independent");
         sol.iter().copied().collect()
     };
     for (c, m) in mu.iter().enumerate() {
@@ -224,7 +263,10 @@ fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f
     }
     for r in 0..u.len() {
         let res = grad[r] + (0..na).map(|c| mu[c] * active[c][r]).sum::<f64>();
-        assert!(res.abs() < 1e-5 * scale, "stationarity residual {res} at {r} (scale {scale})");
+        assert!(
+            res.abs() < 1e-5 * scale,
+            "stationarity residual {res} at {r} (scale {scale})"
+        );
     }
 }
 
@@ -239,10 +281,16 @@ where
         let want = floats(&case["u"]);
         let (got, status, cost, kkt) = solve(&x0);
         assert_eq!(status, NmpcStatus::Converged, "{name} at {x0:?}");
-        let err = got.iter().zip(&want).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        let err = got
+            .iter()
+            .zip(&want)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(err < 1e-6, "{name} at {x0:?}: max |U − U_ipopt| = {err:e}");
         let c_ref = case["cost"].as_f64().unwrap();
-        assert!((cost - c_ref).abs() < 1e-6 * (1.0 + c_ref), "{name}: cost {cost} vs {c_ref}");
+        assert!(
+            (cost - c_ref).abs() < 1e-6 * (1.0 + c_ref),
+            "{name}: cost {cost} vs {c_ref}"
+        );
         kkt(&got);
         let _ = model;
     }
@@ -281,7 +329,6 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_cart_pole() {
         (u, s.info.status, cost, kkt)
     });
 }
-
 
 /// The plant: the same RK4 (M = 2) as the prediction, through the emitted model.
 fn plant<M: NmpcModel<f64>>(m: &M, x: &[f64], u: &[f64]) -> Vec<f64> {
@@ -339,24 +386,43 @@ fn nonlinear_non_finite_data_is_an_error_not_a_number() {
     let mut c = PendulumNmpc::<f64>::new(PEND);
     let e = c.step(&SVector::<f64, 2>::new(f64::NAN, 0.0)).unwrap_err();
     assert_eq!(e, nonlinear::NmpcError::NonFiniteState(0));
-    let e = c.solve(&SVector::<f64, 2>::new(0.0, f64::INFINITY)).unwrap_err();
+    let e = c
+        .solve(&SVector::<f64, 2>::new(0.0, f64::INFINITY))
+        .unwrap_err();
     assert_eq!(e, nonlinear::NmpcError::NonFiniteState(1));
     let e = c
-        .set_reference(&SVector::<f64, 2>::new(f64::NAN, 0.0), &SVector::<f64, 1>::new(0.0))
+        .set_reference(
+            &SVector::<f64, 2>::new(f64::NAN, 0.0),
+            &SVector::<f64, 1>::new(0.0),
+        )
         .unwrap_err();
     assert_eq!(e, nonlinear::NmpcError::NonFiniteReference(0));
     // A parameter that makes the model blow up: an error at the stage, never a NaN input.
-    let mut bad = PendulumNmpc::<f64>::new(Pendulum { m: 0.0, l: 1.0, g: 9.81 });
+    let mut bad = PendulumNmpc::<f64>::new(Pendulum {
+        m: 0.0,
+        l: 1.0,
+        g: 9.81,
+    });
     let r = bad.solve(&SVector::<f64, 2>::new(0.1, 0.0));
-    assert!(matches!(r, Err(nonlinear::NmpcError::NonFiniteModel(_))), "{r:?}");
+    assert!(
+        matches!(r, Err(nonlinear::NmpcError::NonFiniteModel(_))),
+        "{r:?}"
+    );
 }
 
 #[test]
 fn nonlinear_f32_controller_tracks_the_f64_one() {
     let mut c32 = PendulumNmpc::<f32>::new(PEND);
     let mut c64 = PendulumNmpc::<f64>::new(PEND);
-    let s32 = c32.solve(&SVector::<f32, 2>::new(PI as f32 + 0.5, -1.0)).unwrap();
+    let s32 = c32
+        .solve(&SVector::<f32, 2>::new(PI as f32 + 0.5, -1.0))
+        .unwrap();
     let s64 = c64.solve(&SVector::<f64, 2>::new(PI + 0.5, -1.0)).unwrap();
     assert_eq!(s32.info.status, NmpcStatus::Converged);
-    assert!((s32.u[0] as f64 - s64.u[0]).abs() < 1e-3, "{} vs {}", s32.u[0], s64.u[0]);
+    assert!(
+        (s32.u[0] as f64 - s64.u[0]).abs() < 1e-3,
+        "{} vs {}",
+        s32.u[0],
+        s64.u[0]
+    );
 }

@@ -140,7 +140,12 @@ fn consts(d: &NmpcData) -> TokenStream {
     let (nx, nu, nb) = (n(d.nx), n(d.nu), n(d.xb.len()));
     let nxx = n(d.nx * d.nx);
     let (q, r, p) = (flat(&d.q), flat(&d.r), flat(&d.p));
-    let (x_ref, u_ref, u_min, u_max) = (flat(&d.x_ref), flat(&d.u_ref), flat(&d.u_min), flat(&d.u_max));
+    let (x_ref, u_ref, u_min, u_max) = (
+        flat(&d.x_ref),
+        flat(&d.u_ref),
+        flat(&d.u_min),
+        flat(&d.u_max),
+    );
     let xi = d.xb.iter().map(|b| n(b.0));
     let xs = flat(&d.xb.iter().map(|b| b.1).collect::<Vec<_>>());
     let xv = flat(&d.xb.iter().map(|b| b.2).collect::<Vec<_>>());

@@ -41,7 +41,8 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
             // type stubbed; so is a stacked `#[normal_form_mpc]`.
             let shape = model::shape(&attr);
             let (parsed_nl, nl_stub) = super::nonlinear_mpc::strip_for_fallback(&parsed);
-            let (parsed_nf, nf_stub) = super::normal_form_mpc::strip_for_fallback(&parsed_nl, &shape);
+            let (parsed_nf, nf_stub) =
+                super::normal_form_mpc::strip_for_fallback(&parsed_nl, &shape);
             let item = without_attr(&parsed_nf, LINEAR_MPC);
             let mut out = fallback::control_affine(&item, &shape, err);
             if item.attrs.len() != parsed_nf.attrs.len() {

@@ -86,7 +86,13 @@ mod tests {
 
     fn expand(nm: proc_macro2::TokenStream) -> String {
         crate::expand::control_affine(
-            quote!(state = [x1, x2], input = [u], f = [x2, -9.81 * x1.sin()], g = [0.0, 1.0], output = [x1]),
+            quote!(
+                state = [x1, x2],
+                input = [u],
+                f = [x2, -9.81 * x1.sin()],
+                g = [0.0, 1.0],
+                output = [x1]
+            ),
             quote!(
                 #[mpc::nonlinear_mpc(#nm)]
                 pub struct Pendulum;
@@ -97,7 +103,15 @@ mod tests {
 
     #[test]
     fn nonlinear_emits_the_model_jacobians_and_the_controller() {
-        let text = expand(quote!(sample_time = 0.05, horizon = 10, q = [10.0, 1.0], r = [0.1], u_max = [2.0], u_min = [-2.0], substeps = 2));
+        let text = expand(quote!(
+            sample_time = 0.05,
+            horizon = 10,
+            q = [10.0, 1.0],
+            r = [0.1],
+            u_max = [2.0],
+            u_min = [-2.0],
+            substeps = 2
+        ));
         assert!(!text.contains("compile_error"), "{text}");
         assert!(text.contains("struct PendulumNmpc"), "{text}");
         assert!(text.contains("NmpcModel < T > for Pendulum"), "{text}");
@@ -107,21 +121,76 @@ mod tests {
 
     #[test]
     fn nonlinear_riccati_terminal_weight_is_positive_definite() {
-        let text = expand(quote!(sample_time = 0.05, horizon = 10, q = [10.0, 1.0], r = [0.1], terminal = riccati));
+        let text = expand(quote!(
+            sample_time = 0.05,
+            horizon = 10,
+            q = [10.0, 1.0],
+            r = [0.1],
+            terminal = riccati
+        ));
         assert!(!text.contains("compile_error"), "{text}");
-        assert!(!text.contains("NMPC_P : [f64 ; 4] = [10f64 , 0f64 , 0f64 , 1f64]"), "{text}");
+        assert!(
+            !text.contains("NMPC_P : [f64 ; 4] = [10f64 , 0f64 , 0f64 , 1f64]"),
+            "{text}"
+        );
     }
 
     #[test]
     fn nonlinear_errors_are_spanned_on_the_value() {
         for (nm, msg) in [
-            (quote!(sample_time = 0.05, horizon = 10, q = [10.0], r = [0.1]), "expected 2 entries, got 1"),
-            (quote!(sample_time = 0.05, horizon = 10, q = [10.0, 1.0], r = [0.0]), "must be finite and positive"),
-            (quote!(sample_time = -1.0, horizon = 10, q = [1.0, 1.0], r = [0.1]), "positive number of seconds"),
-            (quote!(sample_time = 0.1, horizon = 10, q = [1.0, 1.0], r = [0.1], substeps = 0), "between 1 and 1000"),
-            (quote!(sample_time = 0.1, horizon = 10, q = [1.0, 1.0], r = [0.1], u_min = [1.0], u_max = [-1.0]), "are empty"),
-            (quote!(sample_time = 0.1, horizon = 10, q = [1.0, 1.0], r = [0.1], terminal = lqr), "riccati"),
-            (quote!(sample_time = 0.1, horizon = 10, q = [1.0, 1.0], r = [0.1], substep = 2), "substeps"),
+            (
+                quote!(sample_time = 0.05, horizon = 10, q = [10.0], r = [0.1]),
+                "expected 2 entries, got 1",
+            ),
+            (
+                quote!(sample_time = 0.05, horizon = 10, q = [10.0, 1.0], r = [0.0]),
+                "must be finite and positive",
+            ),
+            (
+                quote!(sample_time = -1.0, horizon = 10, q = [1.0, 1.0], r = [0.1]),
+                "positive number of seconds",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    substeps = 0
+                ),
+                "between 1 and 1000",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    u_min = [1.0],
+                    u_max = [-1.0]
+                ),
+                "are empty",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    terminal = lqr
+                ),
+                "riccati",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    substep = 2
+                ),
+                "substeps",
+            ),
         ] {
             let text = expand(nm);
             assert!(text.contains("compile_error"), "{text}");

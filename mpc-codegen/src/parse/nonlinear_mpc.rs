@@ -102,7 +102,10 @@ fn count(cx: &Ctxt, args: &Args, key: Symbol, what: &str, max: usize) -> Option<
     let a = args.get(key)?;
     let v = cx.ok(attr::usize_lit(&a.value, what))?;
     if v == 0 || v > max {
-        cx.error_spanned_by(&a.value, format!("{what} must be between 1 and {max}, got {v}"));
+        cx.error_spanned_by(
+            &a.value,
+            format!("{what} must be between 1 and {max}, got {v}"),
+        );
         return None;
     }
     Some(v)
@@ -128,18 +131,23 @@ fn terminal(cx: &Ctxt, args: &Args) -> Terminal {
 
 /// The sample time, positive and finite.
 fn sample_time(cx: &Ctxt, args: &Args, span: Span) -> Option<f64> {
-    args.require(cx, span, symbol::SAMPLE_TIME, "the sample time T_s in seconds")
-        .and_then(|a| {
-            let v = cx.ok(attr::number(&a.value))?;
-            if !(v > 0.0 && v.is_finite()) {
-                cx.error_spanned_by(
-                    &a.value,
-                    format!("the sample time must be a positive number of seconds, got {v}"),
-                );
-                return None;
-            }
-            Some(v)
-        })
+    args.require(
+        cx,
+        span,
+        symbol::SAMPLE_TIME,
+        "the sample time T_s in seconds",
+    )
+    .and_then(|a| {
+        let v = cx.ok(attr::number(&a.value))?;
+        if !(v > 0.0 && v.is_finite()) {
+            cx.error_spanned_by(
+                &a.value,
+                format!("the sample time must be a positive number of seconds, got {v}"),
+            );
+            return None;
+        }
+        Some(v)
+    })
 }
 
 /// Reads the keys; every error goes into `cx`.
@@ -150,10 +158,20 @@ pub fn parse(cx: &Ctxt, args: &Args, span: Span) -> Option<NmpcDecl> {
         .require(cx, span, symbol::HORIZON, "the prediction horizon N")
         .and_then(|_| count(cx, args, symbol::HORIZON, "the horizon", 200));
     let q = args
-        .require(cx, span, symbol::Q, "the diagonal state weight, one per state, e.g. `q = [10.0, 1.0]`")
+        .require(
+            cx,
+            span,
+            symbol::Q,
+            "the diagonal state weight, one per state, e.g. `q = [10.0, 1.0]`",
+        )
         .and(list(cx, args, symbol::Q, "the state weights", false));
     let r = args
-        .require(cx, span, symbol::R, "the diagonal input weight, one per input, e.g. `r = [0.1]`")
+        .require(
+            cx,
+            span,
+            symbol::R,
+            "the diagonal input weight, one per input, e.g. `r = [0.1]`",
+        )
         .and(list(cx, args, symbol::R, "the input weights", false));
     let substeps = match args.get(SUBSTEPS) {
         None => Some(1),

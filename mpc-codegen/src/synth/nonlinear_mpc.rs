@@ -77,7 +77,9 @@ fn weights(v: &Valued<Vec<f64>>, len: usize, what: &str, positive: bool) -> syn:
         let need = if positive { "positive" } else { "non-negative" };
         return Err(syn::Error::new_spanned(
             &v.expr,
-            format!("{what} must be finite and {need} (the Gauss–Newton Hessian is then positive definite), got {x}"),
+            format!(
+                "{what} must be finite and {need} (the Gauss–Newton Hessian is then positive definite), got {x}"
+            ),
         ));
     }
     Ok(w)
@@ -128,8 +130,15 @@ fn symbolic(an: &mut Analysis) -> (Vec<ExprId>, Vec<ExprId>, Vec<ExprId>) {
         }
         rhs.push(gr.simplify(acc));
     }
-    let jx: Vec<ExprId> = gr.jacobian(&rhs, &model.states).into_iter().flatten().collect();
-    let ju = (0..nx).flat_map(|i| (0..nu).map(move |j| (i, j))).map(|(i, j)| model.g[j][i]).collect();
+    let jx: Vec<ExprId> = gr
+        .jacobian(&rhs, &model.states)
+        .into_iter()
+        .flatten()
+        .collect();
+    let ju = (0..nx)
+        .flat_map(|i| (0..nu).map(move |j| (i, j)))
+        .map(|(i, j)| model.g[j][i])
+        .collect();
     (rhs, jx, ju)
 }
 
@@ -221,7 +230,16 @@ fn riccati(
     };
     let (mut a, mut b, mut xn) = (vec![0.0; nx * nx], vec![0.0; nx * nu], vec![0.0; nx]);
     let mut rk = vec![0.0; phi_work_len(nx, nu)];
-    let ok = phi(&model, x_op, u_op, d.ts, d.substeps, &mut xn, Some((&mut a, &mut b)), &mut rk);
+    let ok = phi(
+        &model,
+        x_op,
+        u_op,
+        d.ts,
+        d.substeps,
+        &mut xn,
+        Some((&mut a, &mut b)),
+        &mut rk,
+    );
     if !ok || model.failed.get() {
         return Err(syn::Error::new_spanned(
             at,
@@ -273,7 +291,10 @@ pub fn synthesize(nm: &NmpcDecl, decl: &ModelDecl, an: &mut Analysis) -> syn::Re
         if let Some(v) = v
             && v.value.iter().any(|x| !x.is_finite())
         {
-            return Err(syn::Error::new_spanned(&v.expr, format!("`{what}` must be finite")));
+            return Err(syn::Error::new_spanned(
+                &v.expr,
+                format!("`{what}` must be finite"),
+            ));
         }
     }
     let mut xb = Vec::new();

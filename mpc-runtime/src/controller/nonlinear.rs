@@ -29,6 +29,9 @@
 //! to convergence (‖ΔU‖∞ ≤ tolerance) with a backtracking line search on the ℓ1 merit
 //! ½J + ρ·Σ violations. Everything runs on caller-provided slices: no heap.
 
+// Index loops over several row-major arrays at once read as the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 use crate::Real;
 use crate::qp::dense::{self, DenseQp, DenseSolver};
 use crate::qp::{QpDims, QpError, QpSettings, QpSolver, QpStatus, QpStep};
@@ -80,25 +83,25 @@ pub const fn phi_work_len(nx: usize, nu: usize) -> usize {
 const fn part_lens(d: NmpcDims) -> [usize; 19] {
     let (nx, nu, n, nv, mi) = (d.nx, d.nu, d.horizon, d.nv(), d.m_in());
     [
-        nv,                              // 0 Ū
-        (n + 1) * nx,                    // 1 x̄_0..x̄_N
-        n * nx * nx,                     // 2 A_k
-        n * nx * nu,                     // 3 B_k
-        n * nx * nv,                     // 4 G_k (row (k−1)nx + i)
-        n * nx * nx,                     // 5 E_k
-        nv * nv,                         // 6 H
-        nv * nv,                         // 7 L⁻¹
-        nv,                              // 8 F_0
-        nv * nx,                         // 9 F_x
-        mi * nv,                         // 10 W
-        mi,                              // 11 v_0
-        mi * nx,                         // 12 v_x
-        4 * nv + mi,                     // 13 F, lb, ub, ΔU, v
-        nv + (n + 1) * nx,               // 14 line search: U trial, x trial
-        phi_work_len(nx, nu),            // 15 RK4 scratch
-        dense::work_len(d.qp()),         // 16 QP workspace
-        nu,                              // 17 the input applied last
-        nx,                              // 18 spare (x(t))
+        nv,                      // 0 Ū
+        (n + 1) * nx,            // 1 x̄_0..x̄_N
+        n * nx * nx,             // 2 A_k
+        n * nx * nu,             // 3 B_k
+        n * nx * nv,             // 4 G_k (row (k−1)nx + i)
+        n * nx * nx,             // 5 E_k
+        nv * nv,                 // 6 H
+        nv * nv,                 // 7 L⁻¹
+        nv,                      // 8 F_0
+        nv * nx,                 // 9 F_x
+        mi * nv,                 // 10 W
+        mi,                      // 11 v_0
+        mi * nx,                 // 12 v_x
+        4 * nv + mi,             // 13 F, lb, ub, ΔU, v
+        nv + (n + 1) * nx,       // 14 line search: U trial, x trial
+        phi_work_len(nx, nu),    // 15 RK4 scratch
+        dense::work_len(d.qp()), // 16 QP workspace
+        nu,                      // 17 the input applied last
+        nx,                      // 18 spare (x(t))
     ]
 }
 
@@ -228,7 +231,10 @@ impl core::fmt::Display for NmpcError {
         match self {
             NmpcError::NonFiniteState(i) => write!(f, "state entry {i} is not finite"),
             NmpcError::NonFiniteModel(k) => {
-                write!(f, "the model is not finite along the prediction at stage {k}")
+                write!(
+                    f,
+                    "the model is not finite along the prediction at stage {k}"
+                )
             }
             NmpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
             NmpcError::Hessian(e) => write!(f, "the Gauss–Newton Hessian: {e}"),
@@ -338,7 +344,11 @@ pub fn phi<T: Real, M: NmpcModel<T> + ?Sized>(
                 // D = J_x S_p + [0 J_u].
                 for i in 0..nx {
                     for j in 0..nc {
-                        let mut v = if j >= nx { ju[i * nu + j - nx] } else { T::zero() };
+                        let mut v = if j >= nx {
+                            ju[i * nu + j - nx]
+                        } else {
+                            T::zero()
+                        };
                         for l in 0..nx {
                             v += jx[i * nx + l] * sp[l * nc + j];
                         }
@@ -450,8 +460,16 @@ pub struct Nmpc<'a, T, M: ?Sized> {
 
 /// Clamps `v` into [lo, hi] (a "none" bound does nothing).
 fn clamp<T: Real>(v: T, lo: T, hi: T) -> T {
-    let v = if crate::qp::no_lower(lo) { v } else { v.max(lo) };
-    if crate::qp::no_upper(hi) { v } else { v.min(hi) }
+    let v = if crate::qp::no_lower(lo) {
+        v
+    } else {
+        v.max(lo)
+    };
+    if crate::qp::no_upper(hi) {
+        v
+    } else {
+        v.min(hi)
+    }
 }
 
 impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
@@ -549,7 +567,16 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
                 &mut p.b[k * nx * nu..(k + 1) * nx * nu],
             );
             let uk = &p.u[k * nu..(k + 1) * nu];
-            if !phi(self.model, xk, uk, dat.ts, dat.substeps, xn, Some(sens), p.rk) {
+            if !phi(
+                self.model,
+                xk,
+                uk,
+                dat.ts,
+                dat.substeps,
+                xn,
+                Some(sens),
+                p.rk,
+            ) {
                 return Err(NmpcError::NonFiniteModel(k));
             }
         }
@@ -588,7 +615,11 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         if let NmpcStatus::Iterated = status {
             let (dz, _) = p.step[3 * d.nv()..].split_at_mut(d.nv());
             for i in 0..d.nv() {
-                p.u[i] = clamp(p.u[i] + dz[i], self.data.u_min[i % d.nu], self.data.u_max[i % d.nu]);
+                p.u[i] = clamp(
+                    p.u[i] + dz[i],
+                    self.data.u_min[i % d.nu],
+                    self.data.u_max[i % d.nu],
+                );
             }
         }
         u.copy_from_slice(&p.u[..d.nu]);
@@ -617,7 +648,11 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         let (ub, rest) = rest.split_at_mut(nv);
         let (dz, v) = rest.split_at_mut(nv);
         // Δx_0 = x(t) − x̄_0 (kept in the trial part when n > 16).
-        let dxs: &mut [T] = if big { &mut p.trial[..nx] } else { &mut dx[..nx] };
+        let dxs: &mut [T] = if big {
+            &mut p.trial[..nx]
+        } else {
+            &mut dx[..nx]
+        };
         for i in 0..nx {
             dxs[i] = x0[i] - p.x[i];
         }
@@ -644,7 +679,10 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
             .solve(&QpStep::new(f).ineq(v).bounds(lb, ub), dz)
             .map_err(NmpcError::Qp)?;
         // The ℓ1 merit's penalty exceeds every multiplier.
-        let lam = solver.multipliers().iter().fold(T::zero(), |m, l| m.max(l.abs()));
+        let lam = solver
+            .multipliers()
+            .iter()
+            .fold(T::zero(), |m, l| m.max(l.abs()));
         self.mem.rho = self.mem.rho.max(T::lit(2.0) * lam + T::one());
         if info.status.is_solved() {
             Ok((NmpcStatus::Iterated, info.iterations))
@@ -772,12 +810,17 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         let mut alpha = T::one();
         for _ in 0..=dat.settings.line_search_steps {
             for i in 0..nv {
-                ut[i] = clamp(p.u[i] + alpha * dz[i], dat.u_min[i % d.nu], dat.u_max[i % d.nu]);
+                ut[i] = clamp(
+                    p.u[i] + alpha * dz[i],
+                    dat.u_min[i % d.nu],
+                    dat.u_max[i % d.nu],
+                );
             }
             let (c, v) = merit(self.model, &dat, x0, ut, xt, p.rk, rho);
             let m = T::lit(0.5) * c + rho * v;
             let rel = T::lit(1e-12) * (T::one() + m0.abs());
-            let accept = m <= m0 - T::lit(1e-4) * alpha * dhd || converged && m <= m0 + rel.max(floor);
+            let accept =
+                m <= m0 - T::lit(1e-4) * alpha * dhd || converged && m <= m0 + rel.max(floor);
             if m.is_finite() && accept {
                 p.u.copy_from_slice(ut);
                 return Some(converged);
@@ -807,11 +850,19 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
 }
 
 fn lower<T: Real>(bound: T, u: T) -> T {
-    if crate::qp::no_lower(bound) { bound } else { bound - u }
+    if crate::qp::no_lower(bound) {
+        bound
+    } else {
+        bound - u
+    }
 }
 
 fn upper<T: Real>(bound: T, u: T) -> T {
-    if crate::qp::no_upper(bound) { bound } else { bound - u }
+    if crate::qp::no_upper(bound) {
+        bound
+    } else {
+        bound - u
+    }
 }
 
 /// Simulates `u` from `x0` into `x` ((N+1)·n) and returns (J, Σ state-bound violations);
@@ -1045,7 +1096,16 @@ mod tests {
         let mut rk = [0.0; phi_work_len(2, 1)];
         let (x, u) = ([0.7, -0.3], [0.4]);
         let (mut xn, mut a, mut b) = ([0.0; 2], [0.0; 4], [0.0; 2]);
-        assert!(phi(&Pend, &x, &u, 0.1, 3, &mut xn, Some((&mut a, &mut b)), &mut rk));
+        assert!(phi(
+            &Pend,
+            &x,
+            &u,
+            0.1,
+            3,
+            &mut xn,
+            Some((&mut a, &mut b)),
+            &mut rk
+        ));
         let h = 1e-6;
         for j in 0..3 {
             let (mut xp, mut xm, mut up, mut um) = (x, x, u, u);
@@ -1091,17 +1151,41 @@ mod solve_tests {
     /// stops at once.
     #[test]
     fn solve_converges_past_the_rounding_floor_of_the_merit() {
-        const D: NmpcDims = NmpcDims { nx: 2, nu: 1, horizon: 20, nb: 0 };
+        const D: NmpcDims = NmpcDims {
+            nx: 2,
+            nu: 1,
+            horizon: 20,
+            nb: 0,
+        };
         let mut work = [0.0; work_len(D)];
         let mut iwork = [0; iwork_len(D)];
         let mut mem = NmpcMem::default();
         let data = NmpcData {
-            dims: D, ts: 0.05, substeps: 2, q: &[10.0, 1.0], r: &[0.1], p: &[10.0, 0.0, 0.0, 1.0],
-            x_ref: &[core::f64::consts::PI, 0.0], u_ref: &[0.0], u_min: &[-5.0], u_max: &[5.0],
-            xb_index: &[], xb_sign: &[], xb_bound: &[],
-            settings: NmpcSettings { tolerance: 1e-11, ..NmpcSettings::default() },
+            dims: D,
+            ts: 0.05,
+            substeps: 2,
+            q: &[10.0, 1.0],
+            r: &[0.1],
+            p: &[10.0, 0.0, 0.0, 1.0],
+            x_ref: &[core::f64::consts::PI, 0.0],
+            u_ref: &[0.0],
+            u_min: &[-5.0],
+            u_max: &[5.0],
+            xb_index: &[],
+            xb_sign: &[],
+            xb_bound: &[],
+            settings: NmpcSettings {
+                tolerance: 1e-11,
+                ..NmpcSettings::default()
+            },
         };
-        let mut c = Nmpc { model: &P9, data, work: &mut work, iwork: &mut iwork, mem: &mut mem };
+        let mut c = Nmpc {
+            model: &P9,
+            data,
+            work: &mut work,
+            iwork: &mut iwork,
+            mem: &mut mem,
+        };
         c.cold_start();
         let x0 = [core::f64::consts::PI + 0.5, -1.0];
         let mut u = [0.0];
