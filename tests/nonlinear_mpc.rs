@@ -270,10 +270,13 @@ fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f
     }
 }
 
+/// A KKT check of a solution, bound to its problem and x(t).
+type Kkt = Box<dyn Fn(&[f64])>;
+
 fn compare_with_ipopt<M, F>(name: &str, model: &M, mut solve: F)
 where
     M: NmpcModel<f64>,
-    F: FnMut(&[f64]) -> (Vec<f64>, NmpcStatus, f64, Box<dyn Fn(&[f64])>),
+    F: FnMut(&[f64]) -> (Vec<f64>, NmpcStatus, f64, Kkt),
 {
     let p = problem(name);
     for case in p["cases"].as_array().unwrap() {
@@ -304,7 +307,7 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_pendulum() {
         let u = c.u_seq().to_vec();
         let cost = s.info.cost.unwrap();
         let x0 = x0.to_vec();
-        let kkt: Box<dyn Fn(&[f64])> = Box::new(move |u| {
+        let kkt: Kkt = Box::new(move |u| {
             let mut c = PendulumNmpc::<f64>::new(PEND);
             let v = c.view();
             check_kkt(v.model, &v.data, &x0, u);
@@ -321,7 +324,7 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_cart_pole() {
         let u = c.u_seq().to_vec();
         let cost = s.info.cost.unwrap();
         let x0 = x0.to_vec();
-        let kkt: Box<dyn Fn(&[f64])> = Box::new(move |u| {
+        let kkt: Kkt = Box::new(move |u| {
             let mut c = CartPoleNmpc::<f64>::new(CART);
             let v = c.view();
             check_kkt(v.model, &v.data, &x0, u);
