@@ -16,7 +16,7 @@ macro_rules! pendulum {
     ($name:ident, $ctrl:ident, $lin:ident, $n:literal) => {
         #[mpc::control_affine(
                     state = [x1, x2], input = [u], f = [x2, -9.81 * x1.sin()], g = [0.0, 1.0],
-                    output = [x1], operating_point = [3.141592653589793, 0.0],
+                    output = [x1], operating_point = [PI, 0.0],
                 )]
         #[mpc::nonlinear_mpc(
                     sample_time = 0.05, horizon = $n, substeps = 2, q = [10.0, 1.0], r = [0.05],
@@ -55,6 +55,7 @@ fn integrate<M: NmpcModel<f64>>(m: &M, x0: &[f64; 2], u: &[f64]) -> f64 {
 }
 
 const REPS: usize = 400;
+const PI: f64 = core::f64::consts::PI;
 
 macro_rules! bench {
     ($name:ident, $ctrl:ident, $lin:ident, $n:literal) => {{
@@ -63,7 +64,7 @@ macro_rules! bench {
         let mut t: [Vec<f64>; 4] = Default::default();
         for k in 0..REPS {
             let d = if k % 2 == 0 { 0.3 } else { -0.25 };
-            let x = SVector::<f64, 2>::new(3.141592653589793 + d, 0.0);
+            let x = SVector::<f64, 2>::new(PI + d, 0.0);
             let t0 = Instant::now();
             black_box(integrate(&$name, &[x[0], x[1]], c.u_seq()));
             let t1 = Instant::now();
