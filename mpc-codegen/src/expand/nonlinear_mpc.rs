@@ -120,7 +120,7 @@ mod tests {
     }
 
     #[test]
-    fn nonlinear_riccati_terminal_weight_is_positive_definite() {
+    fn nonlinear_riccati_terminal_weight_is_computed_not_the_stage_weight() {
         let text = expand(quote!(
             sample_time = 0.05,
             horizon = 10,
@@ -196,5 +196,27 @@ mod tests {
             assert!(text.contains("compile_error"), "{text}");
             assert!(text.contains(msg), "{msg}: {text}");
         }
+    }
+
+    #[test]
+    fn nonlinear_fallback_after_a_model_error_is_one_error_and_a_stub() {
+        let out = crate::expand::control_affine(
+            quote!(
+                state = [x1, x2],
+                input = [u],
+                f = [0.0, x1],
+                g = [0.0, 1.0],
+                output = [x1]
+            ),
+            quote!(
+                #[mpc::nonlinear_mpc(sample_time = 0.1, horizon = 10, q = [1.0, 1.0], r = [1.0])]
+                pub struct Unreachable;
+            ),
+        );
+        let text = out.to_string();
+        assert_eq!(text.matches("compile_error").count(), 1, "{text}");
+        assert!(!text.contains("nonlinear_mpc ("), "{text}");
+        assert!(text.contains("struct UnreachableNmpc"), "{text}");
+        let _: syn::File = syn::parse2(out).expect("the stub parses as items");
     }
 }
