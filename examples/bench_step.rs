@@ -39,6 +39,9 @@ mod qp_support;
 #[path = "bench_models/mod.rs"]
 mod bench_models;
 
+#[path = "bench_models/baseline_qp.rs"]
+mod baseline_qp;
+
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -317,6 +320,7 @@ fn run<C: Clone>(
     // steps, the controller is cloned for the replays below.
     let mut ctrl = Box::new(new());
     let mut t_ours = Vec::with_capacity(STEPS);
+    let mut u_ours: Vec<Vec<f64>> = Vec::with_capacity(STEPS);
     let mut runs: Vec<(usize, usize, Box<C>)> = Vec::new();
     let mut max_diff: f64 = 0.0;
     let mut not_solved = 0;
@@ -331,6 +335,7 @@ fn run<C: Clone>(
         let t0 = Instant::now();
         let (status, u) = step(&mut ctrl, black_box(&r.x));
         t_ours.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        u_ours.push(u[..horizon * m].to_vec());
         if r.solved {
             if status == MpcStatus::Solved {
                 let dd = u
@@ -396,6 +401,8 @@ fn run<C: Clone>(
     }
     let per = |s: f64| s / count.max(1) as f64 * 1e6;
 
+    constrained_line(e, name, &traj, &t_ours, &u_ours, timer);
+
     // Clarabel at defaults on the same condensed QP, set up once, updated per step.
     let dims = d.dims;
     let step0 = QpStep::new(&traj[0].f).ineq(&traj[0].v).bounds(d.lb, d.ub);
@@ -451,6 +458,93 @@ fn run<C: Clone>(
         runs.len(),
         timer * 1e6,
     );
+}
+
+/// Quantile q of the sorted copy of `v` (NaN when empty).
+fn quantile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = v.to_vec();
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The `bench_constrained` line: on the constrained steps of the closed loop (the unconstrained
+/// optimum violates some row or bound), our controller's step (`t_ours`, U in `u_ours`) against
+/// the controller's full path replayed with the frozen baseline solver (`baseline_qp`): the same
+/// products F = F_p p + f0, v, z_unc, W z_unc, then its warm-started solve from z_unc, timed
+/// together. Unconstrained steps clear the baseline's active set, as the controller's shortcut
+/// does, so both warm starts see the same history.
+fn constrained_line(
+    e: &Emitted<'_>,
+    name: &str,
+    traj: &[Rec],
+    t_ours: &[f64],
+    u_ours: &[Vec<f64>],
+    timer: f64,
+) {
+    let d = &e.data;
+    let (dims, nz, np, num) = (d.dims, d.dims.n, d.np, d.horizon * d.nu);
+    let mut work = vec![0.0; baseline_qp::work_len(dims)];
+    let mut iwork = vec![0usize; baseline_qp::iwork_len(dims)];
+    let (mut f, mut v, mut zu, mut wz, mut z) = (
+        vec![0.0; nz],
+        vec![0.0; dims.m_in],
+        vec![0.0; nz],
+        vec![0.0; dims.m_in],
+        vec![0.0; nz],
+    );
+    let settings = QpSettings::<f64>::dense();
+    let (mut t_ours_c, mut t_base) = (Vec::new(), Vec::new());
+    let mut max_diff: f64 = 0.0;
+    let mut base_not_solved = 0;
+    for (k, r) in traj.iter().enumerate() {
+        if r.unconstrained {
+            baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwork);
+            continue;
+        }
+        let p = param(d, &r.x, e.x_ref);
+        let t0 = Instant::now();
+        screen::affine(d.f_p, black_box(&p), d.f0, nz, np, &mut f);
+        screen::affine(d.v_p, &p, d.v0, dims.m_in, np, &mut v);
+        screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
+        screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
+        let qp = baseline_qp::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+        let mut s = baseline_qp::DenseSolver::new(qp, &mut work, &mut iwork, settings).unwrap();
+        let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
+        let info = s
+            .solve_from_unconstrained_rows(&st, &zu, &wz, &mut z)
+            .unwrap();
+        black_box(&z);
+        t_base.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        t_ours_c.push(t_ours[k]);
+        if info.status != QpStatus::Solved {
+            base_not_solved += 1;
+            continue;
+        }
+        for (i, (a, b)) in u_ours[k].iter().zip(&z[..num]).enumerate() {
+            let j = i % d.nu;
+            let b = b.max(d.u_min[j]).min(d.u_max[j]);
+            max_diff = max_diff.max((a - b).abs());
+        }
+    }
+    let (om, op, ox) = (
+        quantile(&t_ours_c, 0.5),
+        quantile(&t_ours_c, 0.9),
+        quantile(&t_ours_c, 1.0),
+    );
+    let (bm, bp) = (quantile(&t_base, 0.5), quantile(&t_base, 0.9));
+    println!(
+        "bench_constrained problem={name} N={} steps={} ours_median_us={om:.2} ours_p90_us={op:.2} ours_max_us={ox:.2} baseline_median_us={bm:.2} speedup_median={:.2} speedup_p90={:.2} max_abs_diff={max_diff:.2e}",
+        d.horizon,
+        t_base.len(),
+        bm / om,
+        bp / op,
+    );
+    if base_not_solved > 0 {
+        println!("      baseline_not_solved={base_not_solved}");
+    }
 }
 
 fn main() {

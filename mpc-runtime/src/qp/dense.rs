@@ -28,14 +28,18 @@ use crate::linalg::dot;
 /// per row of W its norm, last slack and the path length at which that slack was computed (to
 /// skip rows that cannot have become violated).
 pub const fn work_len(dims: QpDims) -> usize {
-    2 * dims.n * dims.n + 8 * dims.n + 8 + 3 * dims.m_in
+    let gi = 2 * dims.n * dims.n + 8 * dims.n + 8 + 3 * dims.m_in;
+    let ldp = super::ldp::work_len(dims);
+    if gi > ldp { gi } else { ldp }
 }
 
 /// Length of the `usize` workspace: a header, the active set (kept between solves for the warm
 /// start), a scratch copy of it, and one flag per constraint (equalities, rows of W, and both
 /// sides of each bound).
 pub const fn iwork_len(dims: QpDims) -> usize {
-    HDR + 2 * dims.n + dims.m_eq + dims.n_ineq_total()
+    let gi = HDR + 2 * dims.n + dims.m_eq + dims.n_ineq_total();
+    let ldp = super::ldp::iwork_len(dims);
+    if gi > ldp { gi } else { ldp }
 }
 
 /// iwork header: [active count, factor-valid tag, solves since the factor was rebuilt,
@@ -250,7 +254,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
     pub fn multipliers(&self) -> &[T] {
         let n = self.qp.dims.n;
         let q = self.iwork[0].min(n);
-        let u0 = 2 * n * n + 4 * n;
+        let u0 = super::ldp::lam_offset(n);
         &self.work[u0..u0 + q]
     }
 
@@ -296,6 +300,25 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             }
             self.reset();
             return Ok(QpInfo::new(QpStatus::NonFiniteData, 0, 0));
+        }
+        if dims.m_eq == 0 {
+            let fx = super::ldp::Fixed {
+                dims,
+                linv: self.qp.linv,
+                w: self.qp.w,
+            };
+            let work = &mut self.work[..super::ldp::work_len(dims)];
+            let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
+            return Ok(super::ldp::solve(
+                &fx,
+                step,
+                z_unc,
+                wz_unc,
+                work,
+                iwork,
+                &self.settings,
+                z,
+            ));
         }
         let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &self.settings);
         let info = gi.run(z_unc, wz_unc, z);

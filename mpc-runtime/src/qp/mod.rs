@@ -24,6 +24,7 @@
 //! Matrices are dense, row-major slices with explicit dimensions.
 
 pub mod dense;
+mod ldp;
 pub mod screen;
 
 #[cfg(feature = "clarabel")]

@@ -1,0 +1,752 @@
+//! The dual active-set method on the least-distance form of the QP, with a recursive LDLᵀ
+//! factorisation of the active rows' Gram matrix (the ideas of DAQP: Arnström, Bemporad,
+//! Axehill, "A dual active-set solver for embedded quadratic programming using recursive LDLᵀ
+//! updates", IEEE TAC 2022). [`super::dense::DenseSolver`] uses it for every problem without
+//! equality rows (all the MPC problems the compiler emits without terminal equalities).
+//!
+//! With H = LLᵀ (L⁻¹ precomputed) and z_unc = −H⁻¹F, the substitution z = z_unc + L⁻ᵀu turns
+//! (2.116), (2.118), (2.119) into the least-distance problem
+//!
+//! ```text
+//! minimize ½‖u‖²   subject to   mᵢ·u ≤ dᵢ,   mᵢ = L⁻¹aᵢ,   dᵢ = bᵢ − aᵢ·z_unc
+//! ```
+//!
+//! for every one-sided constraint aᵢ·z ≤ bᵢ (a row of W, or ±e_j for a bound). Its dual is
+//! maximised over λ ≥ 0 by active-set changes: on an active set A with Gram matrix
+//! K = M_A M_Aᵀ = L_K D L_Kᵀ, λ* = −K⁻¹d_A; when λ* ≥ 0 the primal point u = −M_Aᵀλ* is the
+//! optimum on A and the most violated constraint joins A (one forward substitution, O(|A|²)
+//! after O(|A|·n) products); otherwise λ moves towards λ* until a multiplier reaches zero and
+//! that constraint leaves A (a rank-one update of the trailing block of L_K, O(|A|²)).
+//!
+//! What keeps a step cheap besides the O(|A|²) factor updates:
+//! - the d of a row is `v − W z_unc` from the tables the controller already evaluates, so the
+//!   first feasibility test of a step costs nothing beyond that;
+//! - two-sided rows: a row of W followed by its exact negation (the condensed state and output
+//!   bounds) is evaluated once per scan, both sides tested on the one product;
+//! - simple bounds are tested on z directly (no product) and enter with mᵢ = ±(column j of L⁻¹);
+//! - a row's product is taken only up to its last nonzero (the prediction rows of stage k are
+//!   zero beyond stage k's inputs), and rows that cannot have become violated since their last
+//!   evaluation (slack minus ‖wᵢ‖ times the distance z travelled since) are skipped;
+//! - the active set, its vectors mᵢ and the factor are kept between solves, so a warm start
+//!   from an unchanged active set costs one O(|A|²) solve and one scan.
+
+use super::{QpDims, QpInfo, QpSettings, QpStatus, QpStep, no_lower, no_upper};
+use crate::Real;
+use crate::linalg::dot;
+
+/// iwork header entries (shared layout with the Goldfarb–Idnani path): active count, factor tag,
+/// solves since the factor was rebuilt, row-tables tag.
+const HDR: usize = 4;
+/// Tag in iwork[1]: the active set's vectors mᵢ and LDLᵀ factor in the workspace are valid.
+const FACTOR_VALID: usize = 0x1d9a_7c03;
+/// Tag in iwork[3]: the row norms, pairs and row lengths in the workspaces are valid.
+const TABLES_VALID: usize = 0x52e4_b8a1;
+/// Rebuild the factor from its ids after this many solves reusing it (bounds rounding drift).
+const REFRESH_EVERY: usize = 256;
+const NONE: usize = 0;
+const ACTIVE: usize = 1;
+/// Row kinds in the low bits of the row table (the row's length is kept above them).
+const SINGLE: usize = 0;
+const FIRST: usize = 1;
+const SECOND: usize = 2;
+
+/// Length of the `T` workspace of this method: mᵢ rows and L_K (n² each), eleven n-vectors and
+/// four per row of W (norm, last product, path length then, W z_unc when not given).
+pub(crate) const fn work_len(dims: QpDims) -> usize {
+    2 * dims.n * dims.n + 10 * dims.n + 1 + 4 * dims.m_in
+}
+
+/// Offset of the multipliers in the `T` workspace (as in the Goldfarb–Idnani layout).
+pub(crate) const fn lam_offset(n: usize) -> usize {
+    2 * n * n + 4 * n
+}
+
+/// Length of the `usize` workspace: header, active set, scratch, one flag per constraint and
+/// one table entry per row of W.
+pub(crate) const fn iwork_len(dims: QpDims) -> usize {
+    rows_offset(dims.n, dims.m_in) + dims.m_in
+}
+
+/// Offset of the row table in the `usize` workspace: after the header, the active set, its
+/// scratch copy and the flags of the m rows and 2n bound sides.
+const fn rows_offset(n: usize, m: usize) -> usize {
+    HDR + 2 * n + m + 2 * n
+}
+
+/// The fixed data the method needs.
+pub(crate) struct Fixed<'a, T> {
+    pub dims: QpDims,
+    pub linv: &'a [T],
+    pub w: &'a [T],
+}
+
+/// One solve's state: slices carved out of the workspaces.
+struct Ldp<'s, T> {
+    n: usize,
+    m: usize,
+    linv: &'s [T],
+    w: &'s [T],
+    st: &'s QpStep<'s, T>,
+    set: &'s QpSettings<T>,
+    zu: &'s [T],
+    wz: &'s [T],
+    /// Active vectors mᵢ, row k for the k-th active constraint.
+    g: &'s mut [T],
+    /// Unit lower triangular L_K, row-major n×n.
+    lf: &'s mut [T],
+    /// D of the LDLᵀ factor.
+    dg: &'s mut [T],
+    cv: &'s mut [T],
+    yv: &'s mut [T],
+    /// Current z − z_unc.
+    dz: &'s mut [T],
+    lam: &'s mut [T],
+    lams: &'s mut [T],
+    uv: &'s mut [T],
+    dzn: &'s mut [T],
+    wn: &'s [T],
+    tl: &'s mut [T],
+    at: &'s mut [T],
+    /// Distance z travelled in this solve (Σ‖Δz‖).
+    acc: T,
+    /// Whether dz is zero (no product needed).
+    dz_zero: bool,
+    /// Whether every scanned row's stored product belongs to this solve.
+    rows_valid: bool,
+    iw: &'s mut [usize],
+    q: usize,
+    iters: u32,
+}
+
+/// Computes the row tables (norms, pairs, lengths) once per workspace.
+fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize]) {
+    let (n, m) = (fx.dims.n, fx.dims.m_in);
+    let w = fx.w;
+    let mut i = 0;
+    while i < m {
+        let row = &w[i * n..(i + 1) * n];
+        wn[i] = dot(row, row).sqrt();
+        let len = row.iter().rposition(|x| *x != T::zero()).map_or(0, |p| p + 1);
+        let paired = i + 1 < m
+            && row
+                .iter()
+                .zip(&w[(i + 1) * n..(i + 2) * n])
+                .all(|(a, b)| *a == -*b);
+        if paired {
+            wn[i + 1] = wn[i];
+            rows[i] = FIRST | (len << 2);
+            rows[i + 1] = SECOND | (len << 2);
+            i += 2;
+        } else {
+            rows[i] = SINGLE | (len << 2);
+            i += 1;
+        }
+    }
+}
+
+/// Solves with the method; `z_unc` and `wz_unc` as given to the dense solver (None: computed).
+/// The step data was checked (lengths, finiteness) by the caller.
+pub(crate) fn solve<T: Real>(
+    fx: &Fixed<'_, T>,
+    step: &QpStep<'_, T>,
+    z_unc: Option<&[T]>,
+    wz_unc: Option<&[T]>,
+    work: &mut [T],
+    iw: &mut [usize],
+    set: &QpSettings<T>,
+    z: &mut [T],
+) -> QpInfo {
+    let (n, m) = (fx.dims.n, fx.dims.m_in);
+    let (g, rest) = work.split_at_mut(n * n);
+    let (lf, rest) = rest.split_at_mut(n * n);
+    let (dg, rest) = rest.split_at_mut(n);
+    let (cv, rest) = rest.split_at_mut(n);
+    let (yv, rest) = rest.split_at_mut(n);
+    let (dz, rest) = rest.split_at_mut(n);
+    let (lam, rest) = rest.split_at_mut(n + 1);
+    let (lams, rest) = rest.split_at_mut(n);
+    let (uv, rest) = rest.split_at_mut(n);
+    let (dzn, rest) = rest.split_at_mut(n);
+    let (zbuf, rest) = rest.split_at_mut(n);
+    let (wn, rest) = rest.split_at_mut(m);
+    let (tl, rest) = rest.split_at_mut(m);
+    let (at, rest) = rest.split_at_mut(m);
+    let (wbuf, _) = rest.split_at_mut(m);
+    let rows0 = rows_offset(n, m);
+    for x in dz.iter_mut() {
+        *x = T::zero();
+    }
+    if iw[3] != TABLES_VALID {
+        init_tables(fx, wn, &mut iw[rows0..rows0 + m]);
+        iw[3] = TABLES_VALID;
+    }
+    let zu: &[T] = match z_unc {
+        Some(zu) => zu,
+        None => {
+            unconstrained(fx.linv, step.f, n, zbuf);
+            zbuf
+        }
+    };
+    let wz: &[T] = match wz_unc {
+        Some(wz) => wz,
+        None => {
+            for (i, o) in wbuf.iter_mut().enumerate() {
+                *o = dot(&fx.w[i * n..(i + 1) * n], zu);
+            }
+            wbuf
+        }
+    };
+    let mut s = Ldp {
+        n,
+        m,
+        linv: fx.linv,
+        w: fx.w,
+        st: step,
+        set,
+        zu,
+        wz,
+        g,
+        lf,
+        dg,
+        cv,
+        yv,
+        dz,
+        lam,
+        lams,
+        uv,
+        dzn,
+        wn,
+        tl,
+        at,
+        acc: T::zero(),
+        dz_zero: true,
+        rows_valid: false,
+        iw,
+        q: 0,
+        iters: 0,
+    };
+    let status = s.run();
+    s.finish(status, z)
+}
+
+/// z = −H⁻¹F = −L⁻ᵀ(L⁻¹F).
+fn unconstrained<T: Real>(linv: &[T], f: &[T], n: usize, z: &mut [T]) {
+    for x in z.iter_mut() {
+        *x = T::zero();
+    }
+    for k in 0..n {
+        let row = &linv[k * n..k * n + k + 1];
+        let wk = dot(row, &f[..k + 1]);
+        super::dense::axpy(-wk, row, &mut z[..k + 1]);
+    }
+}
+
+/// A one-sided constraint a·z ≤ b by id (rows of W, then lower, then upper bounds).
+#[derive(Copy, Clone)]
+enum Con {
+    Row(usize),
+    Lower(usize),
+    Upper(usize),
+}
+
+impl<T: Real> Ldp<'_, T> {
+    fn con(&self, id: usize) -> Con {
+        if id < self.m {
+            Con::Row(id)
+        } else if id < self.m + self.n {
+            Con::Lower(id - self.m)
+        } else {
+            Con::Upper(id - self.m - self.n)
+        }
+    }
+
+    fn flags(&self) -> usize {
+        HDR + 2 * self.n
+    }
+
+    fn row_len(&self, i: usize) -> usize {
+        self.iw[rows_offset(self.n, self.m) + i] >> 2
+    }
+
+    /// b of a·z ≤ b, None when the constraint is absent.
+    fn rhs(&self, id: usize) -> Option<T> {
+        let st = self.st;
+        match self.con(id) {
+            Con::Row(i) => (!no_upper(st.v[i])).then_some(st.v[i]),
+            Con::Lower(j) => (!no_lower(st.lb[j])).then(|| -st.lb[j]),
+            Con::Upper(j) => (!no_upper(st.ub[j])).then_some(st.ub[j]),
+        }
+    }
+
+    /// d = b − a·z_unc (the constraint's right-hand side in the least-distance form).
+    fn dval(&self, id: usize) -> T {
+        match self.con(id) {
+            Con::Row(i) => self.st.v[i] - self.wz[i],
+            Con::Lower(j) => self.zu[j] - self.st.lb[j],
+            Con::Upper(j) => self.st.ub[j] - self.zu[j],
+        }
+    }
+
+    /// Writes m = L⁻¹a of constraint `id` into row `k` of `g`.
+    fn compute_g(&mut self, id: usize, k: usize) {
+        let n = self.n;
+        let con = self.con(id);
+        let len = match con {
+            Con::Row(i) => self.row_len(i),
+            _ => 0,
+        };
+        let (linv, w) = (self.linv, self.w);
+        let out = &mut self.g[k * n..(k + 1) * n];
+        match con {
+            Con::Row(i) => {
+                let w = &w[i * n..i * n + len];
+                for (r, o) in out.iter_mut().enumerate() {
+                    let l = len.min(r + 1);
+                    *o = dot(&linv[r * n..r * n + l], &w[..l]);
+                }
+            }
+            Con::Lower(j) | Con::Upper(j) => {
+                let sign = if matches!(con, Con::Lower(_)) {
+                    -T::one()
+                } else {
+                    T::one()
+                };
+                for (r, o) in out.iter_mut().enumerate() {
+                    *o = if r < j {
+                        T::zero()
+                    } else {
+                        sign * linv[r * n + j]
+                    };
+                }
+            }
+        }
+    }
+
+    /// Appends constraint `id` with multiplier `lam0`: m into g's row q, the new row of L_K by
+    /// one forward substitution. `false` (nothing changed but `cv` = K⁻¹ M_A m) when m is
+    /// linearly dependent on the active vectors.
+    fn add(&mut self, id: usize, lam0: T) -> bool {
+        let (n, q) = (self.n, self.q);
+        self.compute_g(id, q);
+        let (act, new) = self.g.split_at(q * n);
+        let gp = &new[..n];
+        for (i, c) in self.cv[..q].iter_mut().enumerate() {
+            *c = dot(&act[i * n..(i + 1) * n], gp);
+        }
+        let delta = dot(gp, gp);
+        // L y = c, ℓ = D⁻¹y (into yv), d_new = δ − ℓ·y.
+        let mut dnew = delta;
+        for i in 0..q {
+            let y = self.cv[i] - dot(&self.lf[i * n..i * n + i], &self.yv[..i]);
+            // yv holds y for the products of later rows; ℓ is formed below.
+            self.yv[i] = y;
+        }
+        for i in 0..q {
+            let l = self.yv[i] / self.dg[i];
+            dnew -= l * self.yv[i];
+            self.yv[i] = l;
+        }
+        let dep = self.set.tol_dep * self.set.tol_dep * delta;
+        if dnew > dep && dnew > T::zero() && dnew.is_finite() {
+            self.lf[q * n..q * n + q].copy_from_slice(&self.yv[..q]);
+            self.dg[q] = dnew;
+            self.lam[q] = lam0;
+            self.iw[HDR + q] = id;
+            let f = self.flags();
+            self.iw[f + id] = ACTIVE;
+            self.q += 1;
+            return true;
+        }
+        // Dependent: β = K⁻¹c = L_K⁻ᵀ ℓ into cv.
+        for i in (0..q).rev() {
+            let mut b = self.yv[i];
+            for k in i + 1..q {
+                b -= self.lf[k * n + i] * self.cv[k];
+            }
+            self.cv[i] = b;
+        }
+        false
+    }
+
+    /// Removes the active constraint at position k: deletes row and column k of K, the
+    /// trailing block of L_K takes the rank-one term d_k ℓ ℓᵀ (ℓ = column k below the diagonal).
+    fn remove(&mut self, k: usize) {
+        let (n, q) = (self.n, self.q);
+        let id = self.iw[HDR + k];
+        let f = self.flags();
+        self.iw[f + id] = NONE;
+        if let Con::Row(i) = self.con(id) {
+            // Its stored product may predate this solve (an active row is not evaluated):
+            // force an evaluation at the next scan (on the pair's first row, which holds it).
+            let first = if self.iw[rows_offset(self.n, self.m) + i] & 3 == SECOND {
+                i - 1
+            } else {
+                i
+            };
+            self.tl[first] = T::nan();
+        }
+        let mut alpha = self.dg[k];
+        for i in k + 1..q {
+            self.cv[i] = self.lf[i * n + k];
+        }
+        for j in k + 1..q {
+            let p = self.cv[j];
+            let dj = self.dg[j];
+            let dnew = dj + alpha * p * p;
+            let beta = p * alpha / dnew;
+            alpha = dj * alpha / dnew;
+            self.dg[j] = dnew;
+            for i in j + 1..q {
+                self.cv[i] -= p * self.lf[i * n + j];
+                self.lf[i * n + j] += beta * self.cv[i];
+            }
+        }
+        // Shift rows and columns past k.
+        for i in k + 1..q {
+            let row = i * n;
+            self.lf.copy_within(row..row + k, row - n);
+            self.lf.copy_within(row + k + 1..row + i, row - n + k);
+            self.dg[i - 1] = self.dg[i];
+            self.lam[i - 1] = self.lam[i];
+            self.iw[HDR + i - 1] = self.iw[HDR + i];
+        }
+        self.g.copy_within((k + 1) * n..q * n, k * n);
+        self.q -= 1;
+    }
+
+    /// λ* = −K⁻¹ d_A into lams.
+    fn solve_lams(&mut self) {
+        let (n, q) = (self.n, self.q);
+        for i in 0..q {
+            let d = self.dval(self.iw[HDR + i]);
+            let y = -d - dot(&self.lf[i * n..i * n + i], &self.lams[..i]);
+            self.lams[i] = y;
+        }
+        for i in 0..q {
+            self.lams[i] /= self.dg[i];
+        }
+        for i in (0..q).rev() {
+            let mut b = self.lams[i];
+            for k in i + 1..q {
+                b -= self.lf[k * n + i] * self.lams[k];
+            }
+            self.lams[i] = b;
+        }
+    }
+
+    /// dz = L⁻ᵀu with u = −M_Aᵀλ; adds the distance moved to `acc`.
+    fn primal(&mut self) {
+        let (n, q) = (self.n, self.q);
+        for x in self.uv.iter_mut() {
+            *x = T::zero();
+        }
+        for i in 0..q {
+            super::dense::axpy(-self.lam[i], &self.g[i * n..(i + 1) * n], self.uv);
+        }
+        for x in self.dzn.iter_mut() {
+            *x = T::zero();
+        }
+        for k in 0..n {
+            let uk = self.uv[k];
+            if uk != T::zero() {
+                super::dense::axpy(uk, &self.linv[k * n..k * n + k + 1], &mut self.dzn[..k + 1]);
+            }
+        }
+        let mut d2 = T::zero();
+        for (a, b) in self.dzn.iter().zip(self.dz.iter()) {
+            d2 += (*a - *b) * (*a - *b);
+        }
+        self.acc += d2.sqrt();
+        self.dz.copy_from_slice(self.dzn);
+        self.dz_zero = q == 0;
+    }
+
+    /// The most violated inactive constraint at z = z_unc + dz: (id, slack b − a·z < 0).
+    fn most_violated(&mut self) -> Option<(usize, T)> {
+        let (n, m) = (self.n, self.m);
+        let tol = self.set.tol_feas;
+        let f = self.flags();
+        let rows0 = rows_offset(n, m);
+        let mut best: Option<(usize, T)> = None;
+        let b = &mut best;
+        let mut i = 0;
+        while i < m {
+            let info = self.iw[rows0 + i];
+            let paired = info & 3 == FIRST;
+            let j = if paired { i + 1 } else { i };
+            let (vi, vj) = (self.st.v[i], self.st.v[j]);
+            let (ai, aj) = (self.iw[f + i] != NONE, paired && self.iw[f + j] != NONE);
+            let (hi_on, lo_on) = (!ai && !no_upper(vi), paired && !aj && !no_upper(vj));
+            if hi_on || lo_on {
+                let len = info >> 2;
+                let thr_i = -tol * (T::one() + vi.abs());
+                let thr_j = -tol * (T::one() + vj.abs());
+                let reach = self.wn[i] * (self.acc - self.at[i]);
+                let t_old = self.tl[i];
+                // The product moved by at most `reach` since it was stored (NaN: unknown).
+                let skip = self.rows_valid
+                    && !self.dz_zero
+                    && t_old == t_old
+                    && (!hi_on || vi - self.wz[i] - t_old - reach >= thr_i)
+                    && (!lo_on || vj - self.wz[j] + t_old - reach >= thr_j);
+                if !skip {
+                    let t = if self.dz_zero {
+                        T::zero()
+                    } else {
+                        dot(&self.w[i * n..i * n + len], &self.dz[..len])
+                    };
+                    self.tl[i] = t;
+                    self.at[i] = self.acc;
+                    if hi_on && consider(b, tol, i, vi - self.wz[i] - t, vi) {
+                        return best;
+                    }
+                    if lo_on && consider(b, tol, j, vj - self.wz[j] + t, vj) {
+                        return best;
+                    }
+                }
+            }
+            i = j + 1;
+        }
+        self.rows_valid = true;
+        if !self.st.lb.is_empty() {
+            for j in 0..n {
+                let zj = self.zu[j] + self.dz[j];
+                let (l, u) = (self.st.lb[j], self.st.ub[j]);
+                if self.iw[f + m + j] == NONE && !no_lower(l) && consider(b, tol, m + j, zj - l, l) {
+                    return best;
+                }
+                if self.iw[f + m + n + j] == NONE && !no_upper(u) && consider(b, tol, m + n + j, u - zj, u)
+                {
+                    return best;
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Records (id, s) in `best` when s is a violation (below −tol(1 + |b|)) larger than the one
+/// there; `true` (and s recorded) when s is NaN.
+#[inline]
+fn consider<T: Real>(best: &mut Option<(usize, T)>, tol: T, id: usize, s: T, b: T) -> bool {
+    if s.is_nan() {
+        *best = Some((id, s));
+        return true;
+    }
+    if s < -tol * (T::one() + b.abs()) && best.is_none_or(|(_, bs)| s < bs) {
+        *best = Some((id, s));
+    }
+    false
+}
+
+impl<T: Real> Ldp<'_, T> {
+    /// The starting active set: the previous one with its factor when valid (constraints now
+    /// absent dropped), else rebuilt from the kept ids (dependent ones and second sides
+    /// skipped), else empty.
+    fn start(&mut self) {
+        let (n, m) = (self.n, self.m);
+        let f = self.flags();
+        let kept = if self.set.warm_start {
+            self.iw[0].min(n)
+        } else {
+            0
+        };
+        if kept > 0 && self.iw[1] == FACTOR_VALID && self.iw[2] < REFRESH_EVERY {
+            self.q = kept;
+            self.iw[2] += 1;
+            let mut i = 0;
+            while i < self.q {
+                if self.rhs(self.iw[HDR + i]).is_none() {
+                    self.remove(i);
+                } else {
+                    i += 1;
+                }
+            }
+            for l in &mut self.lam[..self.q] {
+                *l = T::zero();
+            }
+            return;
+        }
+        for fl in &mut self.iw[f..f + m + 2 * n] {
+            *fl = NONE;
+        }
+        self.q = 0;
+        self.iw[2] = 0;
+        self.iw.copy_within(HDR..HDR + kept, HDR + n);
+        for k in 0..kept {
+            let id = self.iw[HDR + n + k];
+            let other = match self.con(id) {
+                Con::Row(_) => id,
+                Con::Lower(j) => m + n + j,
+                Con::Upper(j) => m + j,
+            };
+            if id >= m + 2 * n
+                || self.iw[f + id] != NONE
+                || self.iw[f + other] != NONE
+                || self.rhs(id).is_none()
+            {
+                continue;
+            }
+            self.add(id, T::zero());
+        }
+    }
+
+    /// The iterations (DAQP's outer loop); returns the status at the end.
+    fn run(&mut self) -> QpStatus {
+        let st = self.st;
+        if st.lb.iter().zip(st.ub).fold(false, |b, (l, u)| b | (l > u)) {
+            return QpStatus::PrimalInfeasible;
+        }
+        self.start();
+        let max_iter = self.set.max_iter;
+        loop {
+            self.solve_lams();
+            // Step from the dual-feasible λ towards λ*; the first multiplier to reach zero
+            // leaves the set.
+            let mut block: Option<(usize, T)> = None;
+            for i in 0..self.q {
+                let (l, ls) = (self.lam[i], self.lams[i]);
+                if ls < T::zero() {
+                    let a = l / (l - ls);
+                    if block.is_none_or(|(_, b)| a < b) {
+                        block = Some((i, a));
+                    }
+                }
+            }
+            if let Some((k, a)) = block {
+                if !a.is_finite() {
+                    return QpStatus::NumericalError;
+                }
+                if self.iters >= max_iter {
+                    return QpStatus::MaxIterations;
+                }
+                for i in 0..self.q {
+                    self.lam[i] += a * (self.lams[i] - self.lam[i]);
+                }
+                self.remove(k);
+                self.iters += 1;
+                continue;
+            }
+            self.lam[..self.q].copy_from_slice(&self.lams[..self.q]);
+            if self.q > 0 || !self.dz_zero {
+                self.primal();
+            }
+            let Some((p, s)) = self.most_violated() else {
+                return QpStatus::Solved;
+            };
+            if s.is_nan() || self.lam[..self.q].iter().any(|l| !l.is_finite()) {
+                return QpStatus::NumericalError;
+            }
+            if let Err(status) = self.enter(p) {
+                return status;
+            }
+        }
+    }
+
+    /// Adds the violated constraint p; while its vector depends on the active ones, moves
+    /// along the dual ray (λ_p up, λ_A − tβ) until an active multiplier reaches zero and
+    /// removes that constraint; no such constraint: the problem is infeasible.
+    fn enter(&mut self, p: usize) -> Result<(), QpStatus> {
+        let mut lp = T::zero();
+        loop {
+            if self.iters >= self.set.max_iter {
+                return Err(QpStatus::MaxIterations);
+            }
+            if self.q < self.n && self.add(p, lp) {
+                self.iters += 1;
+                return Ok(());
+            }
+            if self.q >= self.n {
+                // A full active set: p depends on it; β = K⁻¹ M_A m_p.
+                self.dependent_direction(p);
+            }
+            let mut block: Option<(usize, T)> = None;
+            for i in 0..self.q {
+                let b = self.cv[i];
+                if b > T::zero() {
+                    let t = self.lam[i] / b;
+                    if block.is_none_or(|(_, bt)| t < bt) {
+                        block = Some((i, t));
+                    }
+                }
+            }
+            let Some((k, t)) = block else {
+                return Err(QpStatus::PrimalInfeasible);
+            };
+            for i in 0..self.q {
+                self.lam[i] -= t * self.cv[i];
+            }
+            self.lam[k] = T::zero();
+            lp += t;
+            self.remove(k);
+            self.iters += 1;
+        }
+    }
+
+    /// β = K⁻¹ M_A m_p into cv for a full active set (no room to try the addition).
+    fn dependent_direction(&mut self, p: usize) {
+        let (n, q) = (self.n, self.q);
+        // Row q does not exist when q = n: use uv as scratch for m_p.
+        self.compute_g_into_uv(p);
+        for i in 0..q {
+            self.cv[i] = dot(&self.g[i * n..(i + 1) * n], self.uv);
+        }
+        for i in 0..q {
+            let y = self.cv[i] - dot(&self.lf[i * n..i * n + i], &self.yv[..i]);
+            self.yv[i] = y;
+        }
+        for i in 0..q {
+            self.yv[i] /= self.dg[i];
+        }
+        for i in (0..q).rev() {
+            let mut b = self.yv[i];
+            for k in i + 1..q {
+                b -= self.lf[k * n + i] * self.cv[k];
+            }
+            self.cv[i] = b;
+        }
+    }
+
+    fn compute_g_into_uv(&mut self, id: usize) {
+        let n = self.n;
+        // Borrow row 0's storage pattern: compute into the last row of g after saving it.
+        let last = (n - 1) * n;
+        self.dzn.copy_from_slice(&self.g[last..last + n]);
+        self.compute_g(id, n - 1);
+        self.uv.copy_from_slice(&self.g[last..last + n]);
+        self.g[last..last + n].copy_from_slice(self.dzn);
+    }
+
+    /// z = z_unc + dz, active bounds exactly on their values; keeps the active set (with its
+    /// vectors and factor) for the next warm start when solved.
+    fn finish(&mut self, status: QpStatus, z: &mut [T]) -> QpInfo {
+        for ((z, a), b) in z.iter_mut().zip(self.zu).zip(self.dz.iter()) {
+            *z = *a + *b;
+        }
+        let status = if status == QpStatus::Solved && z.iter().any(|v| !v.is_finite()) {
+            QpStatus::NumericalError
+        } else {
+            status
+        };
+        let (n, m) = (self.n, self.m);
+        if status == QpStatus::Solved {
+            for k in 0..self.q {
+                match self.con(self.iw[HDR + k]) {
+                    Con::Lower(j) => z[j] = self.st.lb[j],
+                    Con::Upper(j) => z[j] = self.st.ub[j],
+                    Con::Row(_) => {}
+                }
+            }
+            self.iw[0] = self.q;
+            self.iw[1] = FACTOR_VALID;
+        } else {
+            self.iw[0] = 0;
+            self.iw[1] = 0;
+            let f = self.flags();
+            for fl in &mut self.iw[f..f + m + 2 * n] {
+                *fl = NONE;
+            }
+        }
+        QpInfo::new(status, self.iters, self.q)
+    }
+}
