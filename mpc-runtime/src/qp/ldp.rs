@@ -346,7 +346,9 @@ impl<T: Real> Ldp<'_, T> {
             dnew -= l * self.yv[i];
             self.yv[i] = l;
         }
-        let dep = self.set.tol_dep * self.set.tol_dep * delta;
+        // The pivot is the squared distance of m from the active span; its rounding error is
+        // ~ε·δ, so dependence is declared below √ε·δ (tol_dep·δ), not ε·δ.
+        let dep = self.set.tol_dep * delta;
         if dnew > dep && dnew > T::zero() && dnew.is_finite() {
             self.lf[q * n..q * n + q].copy_from_slice(&self.yv[..q]);
             self.dg[q] = dnew;
@@ -632,7 +634,13 @@ impl<T: Real> Ldp<'_, T> {
                 self.primal();
             }
             let Some((p, s)) = self.most_violated() else {
-                return QpStatus::Solved;
+                // The scan skips the active constraints: check them (a factor spoiled by
+                // rounding would show here), so a Solved answer meets every constraint.
+                return if self.active_hold() {
+                    QpStatus::Solved
+                } else {
+                    QpStatus::NumericalError
+                };
             };
             if s.is_nan() || self.lam[..self.q].iter().any(|l| !l.is_finite()) {
                 return QpStatus::NumericalError;
@@ -681,6 +689,25 @@ impl<T: Real> Ldp<'_, T> {
             self.remove(k);
             self.iters += 1;
         }
+    }
+
+    /// Whether every active constraint holds at z = z_unc + dz (to the feasibility tolerance).
+    fn active_hold(&self) -> bool {
+        let n = self.n;
+        let tol = self.set.tol_feas;
+        (0..self.q).all(|k| {
+            let id = self.iw[HDR + k];
+            let b = self.rhs(id).unwrap_or(T::zero());
+            let s = match self.con(id) {
+                Con::Row(i) => {
+                    let len = self.row_len(i);
+                    b - self.wz[i] - dot(&self.w[i * n..i * n + len], &self.dz[..len])
+                }
+                Con::Lower(j) => b + self.zu[j] + self.dz[j],
+                Con::Upper(j) => b - self.zu[j] - self.dz[j],
+            };
+            s >= -tol * (T::one() + b.abs())
+        })
     }
 
     /// β = K⁻¹ M_A m_p into cv for a full active set (no room to try the addition).
