@@ -50,10 +50,11 @@ const SINGLE: usize = 0;
 const FIRST: usize = 1;
 const SECOND: usize = 2;
 
-/// Length of the `T` workspace of this method: mᵢ rows and L_K (n² each), eleven n-vectors and
-/// four per row of W (norm, last product, path length then, W z_unc when not given).
+/// Length of the `T` workspace of this method: the vectors H⁻¹aᵢ of the active set, L_K and
+/// H⁻¹ (n² each), eleven n-vectors and four per row of W (norm, last product, path length
+/// then, W z_unc when not given).
 pub(crate) const fn work_len(dims: QpDims) -> usize {
-    2 * dims.n * dims.n + 10 * dims.n + 1 + 4 * dims.m_in
+    3 * dims.n * dims.n + 10 * dims.n + 1 + 4 * dims.m_in
 }
 
 /// Offset of the multipliers in the `T` workspace (as in the Goldfarb–Idnani layout).
@@ -84,14 +85,16 @@ pub(crate) struct Fixed<'a, T> {
 struct Ldp<'s, T> {
     n: usize,
     m: usize,
-    linv: &'s [T],
     w: &'s [T],
     st: &'s QpStep<'s, T>,
     set: &'s QpSettings<T>,
     zu: &'s [T],
     wz: &'s [T],
-    /// Active vectors mᵢ, row k for the k-th active constraint.
+    /// H⁻¹aᵢ of the active constraints, row k for the k-th (so dz = −Σλᵢ H⁻¹aᵢ and the Gram
+    /// entries are aⱼ·H⁻¹aᵢ: for a bound one entry of it).
     g: &'s mut [T],
+    /// H⁻¹ = L⁻ᵀL⁻¹, n×n, computed once per workspace.
+    hinv: &'s [T],
     /// Unit lower triangular L_K, row-major n×n.
     lf: &'s mut [T],
     /// D of the LDLᵀ factor.
@@ -102,7 +105,6 @@ struct Ldp<'s, T> {
     dz: &'s mut [T],
     lam: &'s mut [T],
     lams: &'s mut [T],
-    uv: &'s mut [T],
     dzn: &'s mut [T],
     wn: &'s [T],
     tl: &'s mut [T],
@@ -165,19 +167,21 @@ pub(crate) fn solve<T: Real>(
     let (dz, rest) = rest.split_at_mut(n);
     let (lam, rest) = rest.split_at_mut(n + 1);
     let (lams, rest) = rest.split_at_mut(n);
-    let (uv, rest) = rest.split_at_mut(n);
+    let (_spare, rest) = rest.split_at_mut(n);
     let (dzn, rest) = rest.split_at_mut(n);
     let (zbuf, rest) = rest.split_at_mut(n);
     let (wn, rest) = rest.split_at_mut(m);
     let (tl, rest) = rest.split_at_mut(m);
     let (at, rest) = rest.split_at_mut(m);
-    let (wbuf, _) = rest.split_at_mut(m);
+    let (wbuf, rest) = rest.split_at_mut(m);
+    let (hinv, _) = rest.split_at_mut(n * n);
     let rows0 = rows_offset(n, m);
     for x in dz.iter_mut() {
         *x = T::zero();
     }
     if iw[3] != TABLES_VALID {
         init_tables(fx, wn, &mut iw[rows0..rows0 + m]);
+        inverse_of_h(fx.linv, n, hinv);
         iw[3] = TABLES_VALID;
     }
     let zu: &[T] = match z_unc {
@@ -199,13 +203,13 @@ pub(crate) fn solve<T: Real>(
     let mut s = Ldp {
         n,
         m,
-        linv: fx.linv,
         w: fx.w,
         st: step,
         set,
         zu,
         wz,
         g,
+        hinv,
         lf,
         dg,
         cv,
@@ -213,7 +217,6 @@ pub(crate) fn solve<T: Real>(
         dz,
         lam,
         lams,
-        uv,
         dzn,
         wn,
         tl,
@@ -227,6 +230,21 @@ pub(crate) fn solve<T: Real>(
     };
     let status = s.run();
     s.finish(status, z)
+}
+
+/// H⁻¹ = L⁻ᵀL⁻¹ (n×n) from the lower triangular L⁻¹: H⁻¹ᵢⱼ = Σ_{k ≥ max(i,j)} L⁻¹ₖᵢ L⁻¹ₖⱼ.
+fn inverse_of_h<T: Real>(linv: &[T], n: usize, hinv: &mut [T]) {
+    for x in hinv.iter_mut() {
+        *x = T::zero();
+    }
+    for k in 0..n {
+        let row = &linv[k * n..k * n + k + 1];
+        for (i, &li) in row.iter().enumerate() {
+            if li != T::zero() {
+                super::dense::axpy(li, row, &mut hinv[i * n..i * n + k + 1]);
+            }
+        }
+    }
 }
 
 /// z = −H⁻¹F = −L⁻ᵀ(L⁻¹F).
@@ -287,7 +305,19 @@ impl<T: Real> Ldp<'_, T> {
         }
     }
 
-    /// Writes m = L⁻¹a of constraint `id` into row `k` of `g`.
+    /// a·v for constraint `id` (a row of W up to its last nonzero, or ±v_j).
+    fn a_dot(&self, id: usize, v: &[T]) -> T {
+        match self.con(id) {
+            Con::Row(i) => {
+                let len = self.row_len(i);
+                dot(&self.w[i * self.n..i * self.n + len], &v[..len])
+            }
+            Con::Lower(j) => -v[j],
+            Con::Upper(j) => v[j],
+        }
+    }
+
+    /// Writes H⁻¹a of constraint `id` into row `k` of `g`.
     fn compute_g(&mut self, id: usize, k: usize) {
         let n = self.n;
         let con = self.con(id);
@@ -295,30 +325,21 @@ impl<T: Real> Ldp<'_, T> {
             Con::Row(i) => self.row_len(i),
             _ => 0,
         };
-        let (linv, w) = (self.linv, self.w);
+        let (hinv, w) = (self.hinv, self.w);
         let out = &mut self.g[k * n..(k + 1) * n];
         match con {
             Con::Row(i) => {
                 let w = &w[i * n..i * n + len];
                 for (r, o) in out.iter_mut().enumerate() {
-                    let l = len.min(r + 1);
-                    *o = dot(&linv[r * n..r * n + l], &w[..l]);
+                    *o = dot(&hinv[r * n..r * n + len], w);
                 }
             }
-            Con::Lower(j) | Con::Upper(j) => {
-                let sign = if matches!(con, Con::Lower(_)) {
-                    -T::one()
-                } else {
-                    T::one()
-                };
-                for (r, o) in out.iter_mut().enumerate() {
-                    *o = if r < j {
-                        T::zero()
-                    } else {
-                        sign * linv[r * n + j]
-                    };
+            Con::Lower(j) => {
+                for (o, h) in out.iter_mut().zip(&hinv[j * n..(j + 1) * n]) {
+                    *o = -*h;
                 }
             }
+            Con::Upper(j) => out.copy_from_slice(&hinv[j * n..(j + 1) * n]),
         }
     }
 
@@ -327,13 +348,11 @@ impl<T: Real> Ldp<'_, T> {
     /// linearly dependent on the active vectors.
     fn add(&mut self, id: usize, lam0: T) -> bool {
         let (n, q) = (self.n, self.q);
-        self.compute_g(id, q);
-        let (act, new) = self.g.split_at(q * n);
-        let gp = &new[..n];
-        for (i, c) in self.cv[..q].iter_mut().enumerate() {
-            *c = dot(&act[i * n..(i + 1) * n], gp);
+        for i in 0..q {
+            self.cv[i] = self.a_dot(id, &self.g[i * n..(i + 1) * n]);
         }
-        let delta = dot(gp, gp);
+        self.compute_g(id, q);
+        let delta = self.a_dot(id, &self.g[q * n..(q + 1) * n]);
         // L y = c, ℓ = D⁻¹y (into yv), d_new = δ − ℓ·y.
         let mut dnew = delta;
         for i in 0..q {
@@ -436,23 +455,14 @@ impl<T: Real> Ldp<'_, T> {
         }
     }
 
-    /// dz = L⁻ᵀu with u = −M_Aᵀλ; adds the distance moved to `acc`.
+    /// dz = L⁻ᵀu = −Σλᵢ H⁻¹aᵢ (u = −M_Aᵀλ); adds the distance moved to `acc`.
     fn primal(&mut self) {
         let (n, q) = (self.n, self.q);
-        for x in self.uv.iter_mut() {
-            *x = T::zero();
-        }
-        for i in 0..q {
-            super::dense::axpy(-self.lam[i], &self.g[i * n..(i + 1) * n], self.uv);
-        }
         for x in self.dzn.iter_mut() {
             *x = T::zero();
         }
-        for k in 0..n {
-            let uk = self.uv[k];
-            if uk != T::zero() {
-                super::dense::axpy(uk, &self.linv[k * n..k * n + k + 1], &mut self.dzn[..k + 1]);
-            }
+        for i in 0..q {
+            super::dense::axpy(-self.lam[i], &self.g[i * n..(i + 1) * n], self.dzn);
         }
         let mut d2 = T::zero();
         for (a, b) in self.dzn.iter().zip(self.dz.iter()) {
@@ -713,10 +723,8 @@ impl<T: Real> Ldp<'_, T> {
     /// β = K⁻¹ M_A m_p into cv for a full active set (no room to try the addition).
     fn dependent_direction(&mut self, p: usize) {
         let (n, q) = (self.n, self.q);
-        // Row q does not exist when q = n: use uv as scratch for m_p.
-        self.compute_g_into_uv(p);
         for i in 0..q {
-            self.cv[i] = dot(&self.g[i * n..(i + 1) * n], self.uv);
+            self.cv[i] = self.a_dot(p, &self.g[i * n..(i + 1) * n]);
         }
         for i in 0..q {
             let y = self.cv[i] - dot(&self.lf[i * n..i * n + i], &self.yv[..i]);
@@ -732,16 +740,6 @@ impl<T: Real> Ldp<'_, T> {
             }
             self.cv[i] = b;
         }
-    }
-
-    fn compute_g_into_uv(&mut self, id: usize) {
-        let n = self.n;
-        // Borrow row 0's storage pattern: compute into the last row of g after saving it.
-        let last = (n - 1) * n;
-        self.dzn.copy_from_slice(&self.g[last..last + n]);
-        self.compute_g(id, n - 1);
-        self.uv.copy_from_slice(&self.g[last..last + n]);
-        self.g[last..last + n].copy_from_slice(self.dzn);
     }
 
     /// z = z_unc + dz, active bounds exactly on their values; keeps the active set (with its
