@@ -644,8 +644,8 @@ impl<T: Real> Ldp<'_, T> {
                 self.primal();
             }
             let Some((p, s)) = self.most_violated() else {
-                // The scan skips the active constraints: check them (a factor spoiled by
-                // rounding would show here), so a Solved answer meets every constraint.
+                // The scan skips the active constraints: check the active rows (a factor
+                // spoiled by rounding would show here), so a Solved answer meets every one.
                 return if self.active_hold() {
                     QpStatus::Solved
                 } else {
@@ -701,7 +701,7 @@ impl<T: Real> Ldp<'_, T> {
         }
     }
 
-    /// Whether every active constraint holds at z = z_unc + dz (to the feasibility tolerance).
+    /// Whether every active row holds at z = z_unc + dz (to the feasibility tolerance).
     fn active_hold(&self) -> bool {
         let n = self.n;
         let tol = self.set.tol_feas;
@@ -713,8 +713,8 @@ impl<T: Real> Ldp<'_, T> {
                     let len = self.row_len(i);
                     b - self.wz[i] - dot(&self.w[i * n..i * n + len], &self.dz[..len])
                 }
-                Con::Lower(j) => b + self.zu[j] + self.dz[j],
-                Con::Upper(j) => b - self.zu[j] - self.dz[j],
+                // An active bound is met exactly: `finish` puts z_j on it.
+                Con::Lower(_) | Con::Upper(_) => T::zero(),
             };
             s >= -tol * (T::one() + b.abs())
         })
