@@ -62,10 +62,10 @@ pub(crate) const fn lam_offset(n: usize) -> usize {
     2 * n * n + 4 * n
 }
 
-/// Length of the `usize` workspace: header, active set, scratch, one flag per constraint and
-/// one table entry per row of W.
+/// Length of the `usize` workspace: header, active set, scratch, one flag per constraint, one
+/// table entry per row of W and one "row of H⁻¹ computed" flag per variable.
 pub(crate) const fn iwork_len(dims: QpDims) -> usize {
-    rows_offset(dims.n, dims.m_in) + dims.m_in
+    rows_offset(dims.n, dims.m_in) + dims.m_in + dims.n
 }
 
 /// Offset of the row table in the `usize` workspace: after the header, the active set, its
@@ -93,8 +93,10 @@ struct Ldp<'s, T> {
     /// H⁻¹aᵢ of the active constraints, row k for the k-th (so dz = −Σλᵢ H⁻¹aᵢ and the Gram
     /// entries are aⱼ·H⁻¹aᵢ: for a bound one entry of it).
     g: &'s mut [T],
-    /// H⁻¹ = L⁻ᵀL⁻¹, n×n, computed once per workspace.
-    hinv: &'s [T],
+    /// Rows of H⁻¹ = L⁻ᵀL⁻¹, each computed when its bound first enters an active set (flags in
+    /// iwork), then kept.
+    hinv: &'s mut [T],
+    linv: &'s [T],
     /// Unit lower triangular L_K, row-major n×n.
     lf: &'s mut [T],
     /// D of the LDLᵀ factor.
@@ -181,7 +183,9 @@ pub(crate) fn solve<T: Real>(
     }
     if iw[3] != TABLES_VALID {
         init_tables(fx, wn, &mut iw[rows0..rows0 + m]);
-        inverse_of_h(fx.linv, n, hinv);
+        for fl in &mut iw[rows0 + m..rows0 + m + n] {
+            *fl = NONE;
+        }
         iw[3] = TABLES_VALID;
     }
     let zu: &[T] = match z_unc {
@@ -210,6 +214,7 @@ pub(crate) fn solve<T: Real>(
         wz,
         g,
         hinv,
+        linv: fx.linv,
         lf,
         dg,
         cv,
@@ -232,17 +237,14 @@ pub(crate) fn solve<T: Real>(
     s.finish(status, z)
 }
 
-/// H⁻¹ = L⁻ᵀL⁻¹ (n×n) from the lower triangular L⁻¹: H⁻¹ᵢⱼ = Σ_{k ≥ max(i,j)} L⁻¹ₖᵢ L⁻¹ₖⱼ.
-fn inverse_of_h<T: Real>(linv: &[T], n: usize, hinv: &mut [T]) {
-    for x in hinv.iter_mut() {
+/// v = L⁻ᵀy in place of `out` (zeroed first), L⁻¹ lower triangular n×n.
+fn times_linv_t<T: Real>(linv: &[T], n: usize, y: &[T], out: &mut [T]) {
+    for x in out.iter_mut() {
         *x = T::zero();
     }
-    for k in 0..n {
-        let row = &linv[k * n..k * n + k + 1];
-        for (i, &li) in row.iter().enumerate() {
-            if li != T::zero() {
-                super::dense::axpy(li, row, &mut hinv[i * n..i * n + k + 1]);
-            }
+    for (k, &yk) in y.iter().enumerate().take(n) {
+        if yk != T::zero() {
+            super::dense::axpy(yk, &linv[k * n..k * n + k + 1], &mut out[..k + 1]);
         }
     }
 }
@@ -317,29 +319,48 @@ impl<T: Real> Ldp<'_, T> {
         }
     }
 
-    /// Writes H⁻¹a of constraint `id` into row `k` of `g`.
+    /// Row j of H⁻¹ (= L⁻ᵀ times column j of L⁻¹), computed once per workspace.
+    fn hinv_row(&mut self, j: usize) {
+        let (n, m) = (self.n, self.m);
+        let flag = rows_offset(n, m) + m + j;
+        if self.iw[flag] == ACTIVE {
+            return;
+        }
+        for r in 0..n {
+            self.yv[r] = if r < j {
+                T::zero()
+            } else {
+                self.linv[r * n + j]
+            };
+        }
+        times_linv_t(self.linv, n, self.yv, &mut self.hinv[j * n..(j + 1) * n]);
+        self.iw[flag] = ACTIVE;
+    }
+
+    /// Writes H⁻¹a of constraint `id` into row `k` of `g` (uses `yv`).
     fn compute_g(&mut self, id: usize, k: usize) {
         let n = self.n;
-        let con = self.con(id);
-        let len = match con {
-            Con::Row(i) => self.row_len(i),
-            _ => 0,
-        };
-        let (hinv, w) = (self.hinv, self.w);
-        let out = &mut self.g[k * n..(k + 1) * n];
-        match con {
+        match self.con(id) {
             Con::Row(i) => {
-                let w = &w[i * n..i * n + len];
-                for (r, o) in out.iter_mut().enumerate() {
-                    *o = dot(&hinv[r * n..r * n + len], w);
+                let len = self.row_len(i);
+                let w = &self.w[i * n..i * n + len];
+                for r in 0..n {
+                    let l = len.min(r + 1);
+                    self.yv[r] = dot(&self.linv[r * n..r * n + l], &w[..l]);
                 }
+                times_linv_t(self.linv, n, self.yv, &mut self.g[k * n..(k + 1) * n]);
             }
             Con::Lower(j) => {
-                for (o, h) in out.iter_mut().zip(&hinv[j * n..(j + 1) * n]) {
+                self.hinv_row(j);
+                let out = &mut self.g[k * n..(k + 1) * n];
+                for (o, h) in out.iter_mut().zip(&self.hinv[j * n..(j + 1) * n]) {
                     *o = -*h;
                 }
             }
-            Con::Upper(j) => out.copy_from_slice(&hinv[j * n..(j + 1) * n]),
+            Con::Upper(j) => {
+                self.hinv_row(j);
+                self.g[k * n..(k + 1) * n].copy_from_slice(&self.hinv[j * n..(j + 1) * n]);
+            }
         }
     }
 
