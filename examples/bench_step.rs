@@ -547,6 +547,113 @@ fn constrained_line(
     }
 }
 
+/// One horizon of the sweep: the masses' tables built at run time (`build_plain`, the functions
+/// the compiler runs), the controller's full path (F, v, z_unc, W z_unc from x, then the
+/// warm-started solve) timed on the constrained steps of a 200-step closed loop for our solver
+/// and the frozen baseline, side by side on the same states.
+fn horizon_point(p: &serde_json::Value, nh: usize) {
+    use mpc::controller::{PlainSpec, PlainTables, PlainTerminal, build_plain, plain_rows};
+    let flat = |v: &serde_json::Value| -> Vec<f64> {
+        let a = v.as_array().unwrap();
+        if a.first().is_some_and(|r| r.is_array()) {
+            a.iter().flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap())).collect()
+        } else {
+            a.iter().map(|x| x.as_f64().unwrap()).collect()
+        }
+    };
+    let (a_c, b_c, q, r, pt) = (flat(&p["Ac"]), flat(&p["Bc"]), flat(&p["Q"]), flat(&p["R"]), flat(&p["P"]));
+    let (x_min, x_max, u_min, u_max) = (flat(&p["x_min"]), flat(&p["x_max"]), flat(&p["u_min"]), flat(&p["u_max"]));
+    let (n, m) = (12, 3);
+    let spec = PlainSpec {
+        nx: n, nu: m, horizon: nh, a_c: &a_c, b_c: &b_c, ts: 0.5, q: &q, r: &r,
+        terminal: PlainTerminal::Given(&pt), c: &[], ny: 0, x_min: &x_min, x_max: &x_max,
+        y_min: &[], y_max: &[], u_min: &u_min, u_max: &u_max,
+    };
+    let (nz, m_in) = (nh * m, plain_rows(&spec));
+    let z = |len: usize| vec![0.0; len];
+    let (mut a, mut b, mut pp, mut h, mut linv) = (z(n * n), z(n * m), z(n * n), z(nz * nz), z(nz * nz));
+    let (mut f_p, mut k_p, mut w, mut wk_p) = (z(nz * n), z(nz * n), z(m_in * nz), z(m_in * n));
+    let (mut v_p, mut v0, mut lb, mut ub) = (z(m_in * n), z(m_in), z(nz), z(nz));
+    let mut work = z(mpc::controller::plain_work_len(n, m, nh));
+    let mut out = PlainTables {
+        a: &mut a, b: &mut b, p: &mut pp, h: &mut h, linv: &mut linv, f_p: &mut f_p,
+        k_p: &mut k_p, w: &mut w, wk_p: &mut wk_p, v_p: &mut v_p, v0: &mut v0, lb: &mut lb,
+        ub: &mut ub,
+    };
+    build_plain(&spec, &mut out, &mut work).unwrap();
+    let dims = QpDims::new(nz).with_ineq(m_in).with_bounds();
+    let settings = QpSettings::<f64>::dense();
+    let (mut wo, mut iwo) = (z(mpc::qp::dense::work_len(dims)), vec![0usize; mpc::qp::dense::iwork_len(dims)]);
+    let (mut wb, mut iwb) = (z(baseline_qp::work_len(dims)), vec![0usize; baseline_qp::iwork_len(dims)]);
+    let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) = (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
+    let mut rng = Rng(0x5EED_0000 + nh as u64);
+    let mut x: Vec<f64> = flat(&p["reference_first_step"][0]["x0"]);
+    let (mut t_o, mut t_b, mut diff) = (Vec::new(), Vec::new(), 0.0f64);
+    let mut not_solved = 0;
+    for _ in 0..STEPS {
+        screen::affine(&k_p, &x, &[], nz, n, &mut zu);
+        screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
+        screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
+        let unc = wz.iter().zip(&v).all(|(a, b)| a <= b) && screen::within(&zu, &lb, &ub);
+        let u0: Vec<f64> = if unc {
+            mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut iwo);
+            baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwb);
+            zu[..m].to_vec()
+        } else {
+            let t0 = Instant::now();
+            screen::affine(&f_p, black_box(&x), &[], nz, n, &mut f);
+            screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
+            screen::affine(&k_p, &x, &[], nz, n, &mut zu);
+            screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
+            let qp = mpc::qp::dense::DenseQp::from_validated(dims, &linv, &[], &w);
+            let mut s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
+            let io = s.solve_from_unconstrained_rows(&QpStep::new(&f).ineq(&v).bounds(&lb, &ub), &zu, &wz, &mut zo).unwrap();
+            black_box(&zo);
+            t_o.push(t0.elapsed().as_secs_f64() * 1e6);
+            let t0 = Instant::now();
+            screen::affine(&f_p, black_box(&x), &[], nz, n, &mut f);
+            screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
+            screen::affine(&k_p, &x, &[], nz, n, &mut zu);
+            screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
+            let qp = baseline_qp::DenseQp::from_validated(dims, &linv, &[], &w);
+            let mut s = baseline_qp::DenseSolver::new(qp, &mut wb, &mut iwb, settings).unwrap();
+            let ib = s.solve_from_unconstrained_rows(&QpStep::new(&f).ineq(&v).bounds(&lb, &ub), &zu, &wz, &mut zb).unwrap();
+            black_box(&zb);
+            t_b.push(t0.elapsed().as_secs_f64() * 1e6);
+            if io.status == QpStatus::Solved && ib.status == QpStatus::Solved {
+                diff = diff.max(zo.iter().zip(&zb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+            } else {
+                not_solved += 1;
+            }
+            if io.status == QpStatus::Solved { zo[..m].to_vec() } else { zu[..m].iter().zip(&u_min).zip(&u_max).map(|((u, l), h)| u.max(*l).min(*h)).collect() }
+        };
+        let mut xn = matvec(&a, &x, n, n);
+        for (xi, bi) in xn.iter_mut().zip(matvec(&b, &u0, n, m)) {
+            *xi += bi;
+        }
+        for xi in xn[n / 2..].iter_mut() {
+            *xi += rng.uni(-0.5, 0.5);
+        }
+        x = xn;
+    }
+    let bytes = |w: usize, iw: usize| (w * 8 + iw * 8) as f64 / 1024.0;
+    let tables = (nz * nz + m_in * nz + 2 * m_in * n + 2 * nz * n + m_in + 2 * nz) * 8;
+    println!(
+        "bench_horizon problem=oscillating_masses N={nh} qp_variables={nz} qp_rows={m_in} steps={} ours_median_us={:.2} ours_p90_us={:.2} ours_max_us={:.2} baseline_median_us={:.2} baseline_p90_us={:.2} speedup_median={:.2} speedup_p90={:.2} ours_workspace_kib={:.1} baseline_workspace_kib={:.1} tables_kib={:.1} max_abs_diff={diff:.2e} not_solved={not_solved}",
+        t_o.len(),
+        quantile(&t_o, 0.5),
+        quantile(&t_o, 0.9),
+        quantile(&t_o, 1.0),
+        quantile(&t_b, 0.5),
+        quantile(&t_b, 0.9),
+        quantile(&t_b, 0.5) / quantile(&t_o, 0.5),
+        quantile(&t_b, 0.9) / quantile(&t_o, 0.9),
+        bytes(mpc::qp::dense::work_len(dims), mpc::qp::dense::iwork_len(dims)),
+        bytes(baseline_qp::work_len(dims), baseline_qp::iwork_len(dims)),
+        tables as f64 / 1024.0,
+    );
+}
+
 fn main() {
     let all = benchmarks(include_str!("../tests/fixtures/mpc_benchmarks.json"));
     let by = |name: &str| {
@@ -579,4 +686,15 @@ fn main() {
         "double_integrator",
         by("double_integrator")
     );
+    let fixture: serde_json::Value =
+        serde_json::from_str(include_str!("../tests/fixtures/mpc_benchmarks.json")).unwrap();
+    let masses = fixture
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "oscillating_masses")
+        .unwrap();
+    for nh in [10, 30, 60, 100] {
+        horizon_point(masses, nh);
+    }
 }

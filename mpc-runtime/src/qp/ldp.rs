@@ -458,10 +458,17 @@ impl<T: Real> Ldp<'_, T> {
 
     /// λ* = −K⁻¹ d_A into lams.
     fn solve_lams(&mut self) {
+        for i in 0..self.q {
+            self.lams[i] = -self.dval(self.iw[HDR + i]);
+        }
+        self.ldl_solve();
+    }
+
+    /// lams ← K⁻¹ lams (forward, diagonal, backward substitution with L_K D L_Kᵀ).
+    fn ldl_solve(&mut self) {
         let (n, q) = (self.n, self.q);
         for i in 0..q {
-            let d = self.dval(self.iw[HDR + i]);
-            let y = -d - dot(&self.lf[i * n..i * n + i], &self.lams[..i]);
+            let y = self.lams[i] - dot(&self.lf[i * n..i * n + i], &self.lams[..i]);
             self.lams[i] = y;
         }
         for i in 0..q {
@@ -664,7 +671,14 @@ impl<T: Real> Ldp<'_, T> {
             if self.q > 0 || !self.dz_zero {
                 self.primal();
             }
-            let Some((p, s)) = self.most_violated() else {
+            let found = match self.most_violated() {
+                None => {
+                    self.refine();
+                    self.direct_violation()
+                }
+                v => v,
+            };
+            let Some((p, s)) = found else {
                 // The scan skips the active constraints: check the active rows (a factor
                 // spoiled by rounding would show here), so a Solved answer meets every one.
                 return if self.active_hold() {
@@ -722,17 +736,85 @@ impl<T: Real> Ldp<'_, T> {
         }
     }
 
-    /// Whether every active row holds at z = z_unc + dz (to the feasibility tolerance).
-    fn active_hold(&self) -> bool {
+    /// In f32 only: the most violated inactive row evaluated directly at z = z_unc + dz
+    /// (v − w·z), after the scan (which adds w·dz to W z_unc, and in f32 that sum of two large
+    /// terms can hide a violation of the order of the tolerance). In f64 that rounding is far
+    /// below the tolerance and this costs nothing.
+    fn direct_violation(&mut self) -> Option<(usize, T)> {
+        if T::epsilon() < T::lit(1e-10) {
+            return None;
+        }
+        let (n, m) = (self.n, self.m);
+        let tol = self.set.tol_feas;
+        let f = self.flags();
+        for ((z, a), b) in self.dzn.iter_mut().zip(self.zu).zip(self.dz.iter()) {
+            *z = *a + *b;
+        }
+        let mut best: Option<(usize, T)> = None;
+        for i in 0..m {
+            let v = self.st.v[i];
+            if self.iw[f + i] != NONE || no_upper(v) {
+                continue;
+            }
+            let len = self.row_len(i);
+            let s = v - dot(&self.w[i * n..i * n + len], &self.dzn[..len]);
+            if consider(&mut best, tol, i, s, v) {
+                return best;
+            }
+        }
+        for j in 0..self.st.lb.len() {
+            let (l, u, zj) = (self.st.lb[j], self.st.ub[j], self.dzn[j]);
+            if self.iw[f + m + j] == NONE && !no_lower(l) && consider(&mut best, tol, m + j, zj - l, l)
+            {
+                return best;
+            }
+            if self.iw[f + m + n + j] == NONE
+                && !no_upper(u)
+                && consider(&mut best, tol, m + n + j, u - zj, u)
+            {
+                return best;
+            }
+        }
+        best
+    }
+
+    /// In f32 only: one step of iterative refinement of the active constraints, evaluated
+    /// directly at z (r = b_A − A_A z, dz += H⁻¹A_Aᵀ K⁻¹ r), which removes the rounding the
+    /// least-distance form leaves in them (in f64 it is far below the tolerance).
+    fn refine(&mut self) {
+        if T::epsilon() < T::lit(1e-10) || self.q == 0 {
+            return;
+        }
+        let (n, q) = (self.n, self.q);
+        for ((z, a), b) in self.dzn.iter_mut().zip(self.zu).zip(self.dz.iter()) {
+            *z = *a + *b;
+        }
+        for k in 0..q {
+            let id = self.iw[HDR + k];
+            let b = self.rhs(id).unwrap_or(T::zero());
+            self.lams[k] = b - self.a_dot(id, self.dzn);
+        }
+        self.ldl_solve();
+        for k in 0..q {
+            super::dense::axpy(self.lams[k], &self.g[k * n..(k + 1) * n], self.dz);
+        }
+    }
+
+    /// Whether every active row holds at z = z_unc + dz (to the feasibility tolerance),
+    /// evaluated directly (b − w·z).
+    fn active_hold(&mut self) -> bool {
         let n = self.n;
         let tol = self.set.tol_feas;
+        for ((z, a), b) in self.dzn.iter_mut().zip(self.zu).zip(self.dz.iter()) {
+            *z = *a + *b;
+        }
         (0..self.q).all(|k| {
             let id = self.iw[HDR + k];
             let b = self.rhs(id).unwrap_or(T::zero());
             let s = match self.con(id) {
                 Con::Row(i) => {
                     let len = self.row_len(i);
-                    b - self.wz[i] - dot(&self.w[i * n..i * n + len], &self.dz[..len])
+                    b - dot(&self.w[i * n..i * n + len], &self.dzn[..len])
                 }
                 // An active bound is met exactly: `finish` puts z_j on it.
                 Con::Lower(_) | Con::Upper(_) => T::zero(),
