@@ -32,6 +32,16 @@
 //!   controller taken before it (outside the timed region), the products on the same states;
 //!   per run the median, then the mean per step (`ratio` = ours / fastest product).
 //! - Single-step times have the median cost of an `Instant` pair (`timer_us`) subtracted.
+//! - `bench_constrained problem=… N=… steps=… ours_median_us=… ours_p90_us=… ours_max_us=…
+//!   baseline_median_us=… speedup_median=… speedup_p90=… max_abs_diff=…` (issue 16): on the
+//!   constrained steps of the same closed loop (the unconstrained optimum violates a row or
+//!   bound), our `controller.step` against the controller's full path (F, v, z_unc, W z_unc,
+//!   warm-started solve) replayed with the solver as it was before issue 16, frozen in
+//!   `bench_models/baseline_qp.rs`; `max_abs_diff` = max |U_ours − U_baseline|.
+//! - `bench_horizon problem=oscillating_masses N=…` for N = 10, 30, 60, 100: the masses' tables
+//!   built at run time (`build_plain`), the full path of both solvers timed side by side on the
+//!   constrained steps of a 200-step loop, with the workspace (`work` + `iwork`) of each and
+//!   the size of the tables.
 
 #[path = "../mpc-runtime/tests/qp_support/mod.rs"]
 mod qp_support;
