@@ -566,36 +566,81 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
     let flat = |v: &serde_json::Value| -> Vec<f64> {
         let a = v.as_array().unwrap();
         if a.first().is_some_and(|r| r.is_array()) {
-            a.iter().flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap())).collect()
+            a.iter()
+                .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+                .collect()
         } else {
             a.iter().map(|x| x.as_f64().unwrap()).collect()
         }
     };
-    let (a_c, b_c, q, r, pt) = (flat(&p["Ac"]), flat(&p["Bc"]), flat(&p["Q"]), flat(&p["R"]), flat(&p["P"]));
-    let (x_min, x_max, u_min, u_max) = (flat(&p["x_min"]), flat(&p["x_max"]), flat(&p["u_min"]), flat(&p["u_max"]));
+    let (a_c, b_c, q, r, pt) = (
+        flat(&p["Ac"]),
+        flat(&p["Bc"]),
+        flat(&p["Q"]),
+        flat(&p["R"]),
+        flat(&p["P"]),
+    );
+    let (x_min, x_max, u_min, u_max) = (
+        flat(&p["x_min"]),
+        flat(&p["x_max"]),
+        flat(&p["u_min"]),
+        flat(&p["u_max"]),
+    );
     let (n, m) = (12, 3);
     let spec = PlainSpec {
-        nx: n, nu: m, horizon: nh, a_c: &a_c, b_c: &b_c, ts: 0.5, q: &q, r: &r,
-        terminal: PlainTerminal::Given(&pt), c: &[], ny: 0, x_min: &x_min, x_max: &x_max,
-        y_min: &[], y_max: &[], u_min: &u_min, u_max: &u_max,
+        nx: n,
+        nu: m,
+        horizon: nh,
+        a_c: &a_c,
+        b_c: &b_c,
+        ts: 0.5,
+        q: &q,
+        r: &r,
+        terminal: PlainTerminal::Given(&pt),
+        c: &[],
+        ny: 0,
+        x_min: &x_min,
+        x_max: &x_max,
+        y_min: &[],
+        y_max: &[],
+        u_min: &u_min,
+        u_max: &u_max,
     };
     let (nz, m_in) = (nh * m, plain_rows(&spec));
     let z = |len: usize| vec![0.0; len];
-    let (mut a, mut b, mut pp, mut h, mut linv) = (z(n * n), z(n * m), z(n * n), z(nz * nz), z(nz * nz));
+    let (mut a, mut b, mut pp, mut h, mut linv) =
+        (z(n * n), z(n * m), z(n * n), z(nz * nz), z(nz * nz));
     let (mut f_p, mut k_p, mut w, mut wk_p) = (z(nz * n), z(nz * n), z(m_in * nz), z(m_in * n));
     let (mut v_p, mut v0, mut lb, mut ub) = (z(m_in * n), z(m_in), z(nz), z(nz));
     let mut work = z(mpc::controller::plain_work_len(n, m, nh));
     let mut out = PlainTables {
-        a: &mut a, b: &mut b, p: &mut pp, h: &mut h, linv: &mut linv, f_p: &mut f_p,
-        k_p: &mut k_p, w: &mut w, wk_p: &mut wk_p, v_p: &mut v_p, v0: &mut v0, lb: &mut lb,
+        a: &mut a,
+        b: &mut b,
+        p: &mut pp,
+        h: &mut h,
+        linv: &mut linv,
+        f_p: &mut f_p,
+        k_p: &mut k_p,
+        w: &mut w,
+        wk_p: &mut wk_p,
+        v_p: &mut v_p,
+        v0: &mut v0,
+        lb: &mut lb,
         ub: &mut ub,
     };
     build_plain(&spec, &mut out, &mut work).unwrap();
     let dims = QpDims::new(nz).with_ineq(m_in).with_bounds();
     let settings = QpSettings::<f64>::dense();
-    let (mut wo, mut iwo) = (z(mpc::qp::dense::work_len(dims)), vec![0usize; mpc::qp::dense::iwork_len(dims)]);
-    let (mut wb, mut iwb) = (z(baseline_qp::work_len(dims)), vec![0usize; baseline_qp::iwork_len(dims)]);
-    let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) = (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
+    let (mut wo, mut iwo) = (
+        z(mpc::qp::dense::work_len(dims)),
+        vec![0usize; mpc::qp::dense::iwork_len(dims)],
+    );
+    let (mut wb, mut iwb) = (
+        z(baseline_qp::work_len(dims)),
+        vec![0usize; baseline_qp::iwork_len(dims)],
+    );
+    let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) =
+        (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
     let mut rng = Rng(0x5EED_0000 + nh as u64);
     let mut x: Vec<f64> = flat(&p["reference_first_step"][0]["x0"]);
     let (mut t_o, mut t_b, mut diff) = (Vec::new(), Vec::new(), 0.0f64);
@@ -617,7 +662,14 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
             let qp = mpc::qp::dense::DenseQp::from_validated(dims, &linv, &[], &w);
             let mut s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
-            let io = s.solve_from_unconstrained_rows(&QpStep::new(&f).ineq(&v).bounds(&lb, &ub), &zu, &wz, &mut zo).unwrap();
+            let io = s
+                .solve_from_unconstrained_rows(
+                    &QpStep::new(&f).ineq(&v).bounds(&lb, &ub),
+                    &zu,
+                    &wz,
+                    &mut zo,
+                )
+                .unwrap();
             black_box(&zo);
             t_o.push(t0.elapsed().as_secs_f64() * 1e6);
             let t0 = Instant::now();
@@ -627,15 +679,72 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
             let qp = baseline_qp::DenseQp::from_validated(dims, &linv, &[], &w);
             let mut s = baseline_qp::DenseSolver::new(qp, &mut wb, &mut iwb, settings).unwrap();
-            let ib = s.solve_from_unconstrained_rows(&QpStep::new(&f).ineq(&v).bounds(&lb, &ub), &zu, &wz, &mut zb).unwrap();
+            let ib = s
+                .solve_from_unconstrained_rows(
+                    &QpStep::new(&f).ineq(&v).bounds(&lb, &ub),
+                    &zu,
+                    &wz,
+                    &mut zb,
+                )
+                .unwrap();
             black_box(&zb);
             t_b.push(t0.elapsed().as_secs_f64() * 1e6);
             if io.status == QpStatus::Solved && ib.status == QpStatus::Solved {
-                diff = diff.max(zo.iter().zip(&zb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+                let dd = zo
+                    .iter()
+                    .zip(&zb)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                if dd > 1e-6 && std::env::var("BENCH_DEBUG").is_ok() {
+                    let obj = |z: &[f64]| {
+                        (0..nz)
+                            .map(|i| {
+                                z[i] * (f[i]
+                                    + 0.5 * (0..nz).map(|j| h[i * nz + j] * z[j]).sum::<f64>())
+                            })
+                            .sum::<f64>()
+                    };
+                    let viol = |z: &[f64]| {
+                        let wz = matvec(&w, z, m_in, nz);
+                        let r = wz
+                            .iter()
+                            .zip(&v)
+                            .map(|(a, b)| a - b)
+                            .fold(f64::MIN, f64::max);
+                        let bb = z
+                            .iter()
+                            .zip(&lb)
+                            .zip(&ub)
+                            .map(|((z, l), u)| (l - z).max(z - u))
+                            .fold(f64::MIN, f64::max);
+                        (r, bb)
+                    };
+                    eprintln!(
+                        "N={nh} diff {dd:e}: ours obj {:.12} viol {:?} it {} act {}; baseline obj {:.12} viol {:?} it {} act {}",
+                        obj(&zo),
+                        viol(&zo),
+                        io.iterations,
+                        io.active,
+                        obj(&zb),
+                        viol(&zb),
+                        ib.iterations,
+                        ib.active
+                    );
+                }
+                diff = diff.max(dd);
             } else {
                 not_solved += 1;
             }
-            if io.status == QpStatus::Solved { zo[..m].to_vec() } else { zu[..m].iter().zip(&u_min).zip(&u_max).map(|((u, l), h)| u.max(*l).min(*h)).collect() }
+            if io.status == QpStatus::Solved {
+                zo[..m].to_vec()
+            } else {
+                zu[..m]
+                    .iter()
+                    .zip(&u_min)
+                    .zip(&u_max)
+                    .map(|((u, l), h)| u.max(*l).min(*h))
+                    .collect()
+            }
         };
         let mut xn = matvec(&a, &x, n, n);
         for (xi, bi) in xn.iter_mut().zip(matvec(&b, &u0, n, m)) {
@@ -658,7 +767,10 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
         quantile(&t_b, 0.9),
         quantile(&t_b, 0.5) / quantile(&t_o, 0.5),
         quantile(&t_b, 0.9) / quantile(&t_o, 0.9),
-        bytes(mpc::qp::dense::work_len(dims), mpc::qp::dense::iwork_len(dims)),
+        bytes(
+            mpc::qp::dense::work_len(dims),
+            mpc::qp::dense::iwork_len(dims)
+        ),
         bytes(baseline_qp::work_len(dims), baseline_qp::iwork_len(dims)),
         tables as f64 / 1024.0,
     );

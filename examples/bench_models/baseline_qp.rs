@@ -11,12 +11,20 @@ fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), QpEr
     if got == expected {
         Ok(())
     } else {
-        Err(QpError::Dimension { what, expected, got })
+        Err(QpError::Dimension {
+            what,
+            expected,
+            got,
+        })
     }
 }
 
 fn qp_info(status: QpStatus, iterations: u32, active: usize) -> QpInfo {
-    QpInfo { status, iterations, active }
+    QpInfo {
+        status,
+        iterations,
+        active,
+    }
 }
 
 /// `mpc::qp::check_step` (crate-private there), copied.
@@ -316,7 +324,6 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         Ok(info)
     }
 }
-
 
 /// y += alpha·x.
 #[inline]

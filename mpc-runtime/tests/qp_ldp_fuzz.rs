@@ -72,7 +72,9 @@ fn problem(rng: &mut Rng) -> Problem {
         // Prediction-like rows: zero beyond a random length.
         if rng.below(3) == 0 {
             let len = rng.below(n + 1);
-            w[i * n + len..(i + 1) * n].iter_mut().for_each(|x| *x = 0.0);
+            w[i * n + len..(i + 1) * n]
+                .iter_mut()
+                .for_each(|x| *x = 0.0);
         }
         if i > 0 {
             match rng.below(5) {
@@ -163,10 +165,7 @@ fn solve(p: &Problem, dt: &Data, ws: &mut (Vec<f64>, Vec<usize>), gi: bool) -> A
     let qp = DenseQp::new(d, &p.linv, &g, &p.w).unwrap();
     let mut s = DenseSolver::new(qp, &mut ws.0, &mut ws.1, QpSettings::dense()).unwrap();
     let q = vec![0.0; m_eq];
-    let st = QpStep::new(&dt.f)
-        .eq(&q)
-        .ineq(&dt.v)
-        .bounds(&dt.lb, &dt.ub);
+    let st = QpStep::new(&dt.f).eq(&q).ineq(&dt.v).bounds(&dt.lb, &dt.ub);
     let mut z = vec![0.0; p.n];
     let info = s.solve(&st, &mut z).unwrap();
     Answer {
@@ -249,13 +248,15 @@ fn least_distance_path_matches_goldfarb_idnani_and_certifies_its_answers() {
             }
             if a.status == QpStatus::Solved && b.status == QpStatus::Solved {
                 compared += 1;
-                let d = a
-                    .z
-                    .iter()
-                    .zip(&b.z)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0.0, f64::max);
-                assert!(d <= 1e-6 * (1.0 + b.z.iter().fold(0.0f64, |s, x| s.max(x.abs()))), "{what}: paths differ by {d:e}");
+                let d =
+                    a.z.iter()
+                        .zip(&b.z)
+                        .map(|(x, y)| (x - y).abs())
+                        .fold(0.0, f64::max);
+                assert!(
+                    d <= 1e-6 * (1.0 + b.z.iter().fold(0.0f64, |s, x| s.max(x.abs()))),
+                    "{what}: paths differ by {d:e}"
+                );
             }
             // The data is feasible by construction: both must solve.
             assert_eq!(a.status, QpStatus::Solved, "{what}");
@@ -330,7 +331,10 @@ fn f32_answers_are_within_1e_4_of_f64() {
                 .zip(&a.z)
                 .map(|(x, y)| (*x as f64 - y).abs())
                 .fold(0.0, f64::max);
-            assert!(e <= 1e-4 * (1.0 + a.z.iter().fold(0.0f64, |s, x| s.max(x.abs()))), "case {case}: f32 off by {e:e}");
+            assert!(
+                e <= 1e-4 * (1.0 + a.z.iter().fold(0.0f64, |s, x| s.max(x.abs()))),
+                "case {case}: f32 off by {e:e}"
+            );
         }
     }
     assert!(compared > 150, "{compared}");

@@ -130,7 +130,10 @@ fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize]) {
     while i < m {
         let row = &w[i * n..(i + 1) * n];
         wn[i] = dot(row, row).sqrt();
-        let len = row.iter().rposition(|x| *x != T::zero()).map_or(0, |p| p + 1);
+        let len = row
+            .iter()
+            .rposition(|x| *x != T::zero())
+            .map_or(0, |p| p + 1);
         let paired = i + 1 < m
             && row
                 .iter()
@@ -150,6 +153,7 @@ fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize]) {
 
 /// Solves with the method; `z_unc` and `wz_unc` as given to the dense solver (None: computed).
 /// The step data was checked (lengths, finiteness) by the caller.
+#[allow(clippy::too_many_arguments)] // the dense solver's pieces, passed once per solve
 pub(crate) fn solve<T: Real>(
     fx: &Fixed<'_, T>,
     step: &QpStep<'_, T>,
@@ -526,7 +530,7 @@ impl<T: Real> Ldp<'_, T> {
                 // The product moved by at most `reach` since it was stored (NaN: unknown).
                 let skip = self.rows_valid
                     && !self.dz_zero
-                    && t_old == t_old
+                    && !t_old.is_nan()
                     && (!hi_on || vi - self.wz[i] - t_old - reach >= thr_i)
                     && (!lo_on || vj - self.wz[j] + t_old - reach >= thr_j);
                 if !skip {
@@ -552,10 +556,13 @@ impl<T: Real> Ldp<'_, T> {
             for j in 0..n {
                 let zj = self.zu[j] + self.dz[j];
                 let (l, u) = (self.st.lb[j], self.st.ub[j]);
-                if self.iw[f + m + j] == NONE && !no_lower(l) && consider(b, tol, m + j, zj - l, l) {
+                if self.iw[f + m + j] == NONE && !no_lower(l) && consider(b, tol, m + j, zj - l, l)
+                {
                     return best;
                 }
-                if self.iw[f + m + n + j] == NONE && !no_upper(u) && consider(b, tol, m + n + j, u - zj, u)
+                if self.iw[f + m + n + j] == NONE
+                    && !no_upper(u)
+                    && consider(b, tol, m + n + j, u - zj, u)
                 {
                     return best;
                 }
@@ -764,7 +771,9 @@ impl<T: Real> Ldp<'_, T> {
         }
         for j in 0..self.st.lb.len() {
             let (l, u, zj) = (self.st.lb[j], self.st.ub[j], self.dzn[j]);
-            if self.iw[f + m + j] == NONE && !no_lower(l) && consider(&mut best, tol, m + j, zj - l, l)
+            if self.iw[f + m + j] == NONE
+                && !no_lower(l)
+                && consider(&mut best, tol, m + j, zj - l, l)
             {
                 return best;
             }
