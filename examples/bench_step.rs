@@ -506,12 +506,18 @@ fn constrained_line(
         vec![0.0; nz],
     );
     let settings = QpSettings::<f64>::dense();
-    let (mut t_ours_c, mut t_base) = (Vec::new(), Vec::new());
+    let (mut t_ours_c, mut t_base, mut t_path) = (Vec::new(), Vec::new(), Vec::new());
+    // Our solver in the same replayed path (without the controller's screens), for a
+    // solver-to-solver comparison on the detail line.
+    let mut wo = vec![0.0; mpc::qp::dense::work_len(dims)];
+    let mut iwo = vec![0usize; mpc::qp::dense::iwork_len(dims)];
+    let mut zo = vec![0.0; nz];
     let mut max_diff: f64 = 0.0;
     let mut base_not_solved = 0;
     for (k, r) in traj.iter().enumerate() {
         if r.unconstrained {
             baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwork);
+            mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut iwo);
             continue;
         }
         let p = param(d, &r.x, e.x_ref);
@@ -529,6 +535,18 @@ fn constrained_line(
         black_box(&z);
         t_base.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
         t_ours_c.push(t_ours[k]);
+        let t0 = Instant::now();
+        screen::affine(d.f_p, black_box(&p), d.f0, nz, np, &mut f);
+        screen::affine(d.v_p, &p, d.v0, dims.m_in, np, &mut v);
+        screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
+        screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
+        let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+        let mut so = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
+        let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
+        so.solve_from_unconstrained_rows(&st, &zu, &wz, &mut zo)
+            .unwrap();
+        black_box(&zo);
+        t_path.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
         if info.status != QpStatus::Solved {
             base_not_solved += 1;
             continue;
@@ -552,9 +570,12 @@ fn constrained_line(
         bm / om,
         bp / op,
     );
-    if base_not_solved > 0 {
-        println!("      baseline_not_solved={base_not_solved}");
-    }
+    let (pm, pp) = (quantile(&t_path, 0.5), quantile(&t_path, 0.9));
+    println!(
+        "      same replayed path, our solver: median_us={pm:.2} p90_us={pp:.2} speedup_median={:.2} speedup_p90={:.2} baseline_not_solved={base_not_solved}",
+        bm / pm,
+        bp / pp,
+    );
 }
 
 /// One horizon of the sweep: the masses' tables built at run time (`build_plain`, the functions
