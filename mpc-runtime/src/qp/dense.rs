@@ -309,16 +309,19 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             };
             let work = &mut self.work[..super::ldp::work_len(dims)];
             let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
-            return Ok(super::ldp::solve(
-                &fx,
-                step,
-                z_unc,
-                wz_unc,
-                work,
-                iwork,
-                &self.settings,
-                z,
-            ));
+            let info = super::ldp::solve(&fx, step, z_unc, wz_unc, work, iwork, &self.settings, z);
+            if info.status == QpStatus::Solved {
+                return Ok(info);
+            }
+            // Only a Solved answer of the least-distance form is taken (it is checked on every
+            // constraint). Any other outcome — infeasible, iteration limit, loss of accuracy
+            // (e.g. a huge z_unc cancelled by the step, or f32 rounding making it cycle) — is
+            // decided again by Goldfarb–Idnani, which evaluates every constraint on its iterate
+            // directly (with its own iteration limit: a real limit is reached again there). It starts from the same active set (the
+            // ids are shared) and leaves the workspace tagged so the next solve rebuilds the
+            // least-distance tables and factor.
+            self.iwork[1] = 0;
+            self.iwork[3] = 0;
         }
         let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &self.settings);
         let info = gi.run(z_unc, wz_unc, z);

@@ -680,15 +680,21 @@ impl<T: Real> Ldp<'_, T> {
             }
             let found = match self.most_violated() {
                 None => {
-                    self.refine();
-                    self.direct_violation()
+                    self.refine(false);
+                    self.direct_violation(false)
                 }
                 v => v,
             };
             let Some((p, s)) = found else {
                 // The scan skips the active constraints: check the active rows (a factor
                 // spoiled by rounding would show here), so a Solved answer meets every one.
-                return if self.active_hold() {
+                if self.active_hold() {
+                    return QpStatus::Solved;
+                }
+                // Rounding of the least-distance form (a large z_unc cancelled by dz): one
+                // refinement step evaluated directly, then every constraint checked directly.
+                self.refine(true);
+                return if self.active_hold() && self.direct_violation(true).is_none() {
                     QpStatus::Solved
                 } else {
                     QpStatus::NumericalError
@@ -747,8 +753,9 @@ impl<T: Real> Ldp<'_, T> {
     /// (v − w·z), after the scan (which adds w·dz to W z_unc, and in f32 that sum of two large
     /// terms can hide a violation of the order of the tolerance). In f64 that rounding is far
     /// below the tolerance and this costs nothing.
-    fn direct_violation(&mut self) -> Option<(usize, T)> {
-        if T::epsilon() < T::lit(1e-10) {
+    /// `force`: also in f64.
+    fn direct_violation(&mut self, force: bool) -> Option<(usize, T)> {
+        if !force && T::epsilon() < T::lit(1e-10) {
             return None;
         }
         let (n, m) = (self.n, self.m);
@@ -790,8 +797,9 @@ impl<T: Real> Ldp<'_, T> {
     /// In f32 only: one step of iterative refinement of the active constraints, evaluated
     /// directly at z (r = b_A − A_A z, dz += H⁻¹A_Aᵀ K⁻¹ r), which removes the rounding the
     /// least-distance form leaves in them (in f64 it is far below the tolerance).
-    fn refine(&mut self) {
-        if T::epsilon() < T::lit(1e-10) || self.q == 0 {
+    /// `force`: also in f64.
+    fn refine(&mut self, force: bool) {
+        if (!force && T::epsilon() < T::lit(1e-10)) || self.q == 0 {
             return;
         }
         let (n, q) = (self.n, self.q);
