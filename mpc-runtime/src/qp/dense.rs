@@ -1,6 +1,12 @@
 //! The embedded dense QP solver: Goldfarb–Idnani's dual active-set method on a precomputed
 //! inverse factor of H, allocation-free, warm-started from the previous active set.
 //!
+//! Problems without equality rows are solved first by the least-distance dual active-set method
+//! with LDLᵀ updates of `qp::ldp` (issue 16, faster); only its *Solved* answers are taken, any
+//! other outcome is decided again by the Goldfarb–Idnani method below, which also solves every
+//! problem with equality rows. Both share the workspaces ([`work_len`], [`iwork_len`] are the
+//! larger of the two layouts) and the constraint ids, so one warm-starts the other.
+//!
 //! The method solves (2.116)–(2.119) by starting from the unconstrained optimum z = −H⁻¹F and
 //! adding violated constraints one at a time (dropping those whose multiplier would turn
 //! negative), so every iterate is the optimum of the problem restricted to its active set, and
