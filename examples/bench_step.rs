@@ -32,12 +32,25 @@
 //!   controller taken before it (outside the timed region), the products on the same states;
 //!   per run the median, then the mean per step (`ratio` = ours / fastest product).
 //! - Single-step times have the median cost of an `Instant` pair (`timer_us`) subtracted.
+//! - `bench_constrained problem=… N=… steps=… ours_median_us=… ours_p90_us=… ours_max_us=…
+//!   baseline_median_us=… speedup_median=… speedup_p90=… max_abs_diff=…` (issue 16): on the
+//!   constrained steps of the same closed loop (the unconstrained optimum violates a row or
+//!   bound), our `controller.step` against the controller's full path (F, v, z_unc, W z_unc,
+//!   warm-started solve) replayed with the solver as it was before issue 16, frozen in
+//!   `bench_models/baseline_qp.rs`; `max_abs_diff` = max |U_ours − U_baseline|.
+//! - `bench_horizon problem=oscillating_masses N=…` for N = 10, 30, 60, 100: the masses' tables
+//!   built at run time (`build_plain`), the full path of both solvers timed side by side on the
+//!   constrained steps of a 200-step loop, with the workspace (`work` + `iwork`) of each and
+//!   the size of the tables.
 
 #[path = "../mpc-runtime/tests/qp_support/mod.rs"]
 mod qp_support;
 
 #[path = "bench_models/mod.rs"]
 mod bench_models;
+
+#[path = "bench_models/baseline_qp.rs"]
+mod baseline_qp;
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -317,6 +330,7 @@ fn run<C: Clone>(
     // steps, the controller is cloned for the replays below.
     let mut ctrl = Box::new(new());
     let mut t_ours = Vec::with_capacity(STEPS);
+    let mut u_ours: Vec<Vec<f64>> = Vec::with_capacity(STEPS);
     let mut runs: Vec<(usize, usize, Box<C>)> = Vec::new();
     let mut max_diff: f64 = 0.0;
     let mut not_solved = 0;
@@ -331,6 +345,7 @@ fn run<C: Clone>(
         let t0 = Instant::now();
         let (status, u) = step(&mut ctrl, black_box(&r.x));
         t_ours.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        u_ours.push(u[..horizon * m].to_vec());
         if r.solved {
             if status == MpcStatus::Solved {
                 let dd = u
@@ -396,6 +411,8 @@ fn run<C: Clone>(
     }
     let per = |s: f64| s / count.max(1) as f64 * 1e6;
 
+    constrained_line(e, name, &traj, &t_ours, &u_ours, timer);
+
     // Clarabel at defaults on the same condensed QP, set up once, updated per step.
     let dims = d.dims;
     let step0 = QpStep::new(&traj[0].f).ineq(&traj[0].v).bounds(d.lb, d.ub);
@@ -453,6 +470,333 @@ fn run<C: Clone>(
     );
 }
 
+/// Quantile q of the sorted copy of `v` (NaN when empty).
+fn quantile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = v.to_vec();
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The `bench_constrained` line: on the constrained steps of the closed loop (the unconstrained
+/// optimum violates some row or bound), our controller's step (`t_ours`, U in `u_ours`) against
+/// the controller's full path replayed with the frozen baseline solver (`baseline_qp`): the same
+/// products F = F_p p + f0, v, z_unc, W z_unc, then its warm-started solve from z_unc, timed
+/// together. Unconstrained steps clear the baseline's active set, as the controller's shortcut
+/// does, so both warm starts see the same history.
+fn constrained_line(
+    e: &Emitted<'_>,
+    name: &str,
+    traj: &[Rec],
+    t_ours: &[f64],
+    u_ours: &[Vec<f64>],
+    timer: f64,
+) {
+    let d = &e.data;
+    let (dims, nz, np, num) = (d.dims, d.dims.n, d.np, d.horizon * d.nu);
+    let mut work = vec![0.0; baseline_qp::work_len(dims)];
+    let mut iwork = vec![0usize; baseline_qp::iwork_len(dims)];
+    let (mut f, mut v, mut zu, mut wz, mut z) = (
+        vec![0.0; nz],
+        vec![0.0; dims.m_in],
+        vec![0.0; nz],
+        vec![0.0; dims.m_in],
+        vec![0.0; nz],
+    );
+    let settings = QpSettings::<f64>::dense();
+    let (mut t_ours_c, mut t_base, mut t_path) = (Vec::new(), Vec::new(), Vec::new());
+    // Our solver in the same replayed path (without the controller's screens), for a
+    // solver-to-solver comparison on the detail line.
+    let mut wo = vec![0.0; mpc::qp::dense::work_len(dims)];
+    let mut iwo = vec![0usize; mpc::qp::dense::iwork_len(dims)];
+    let mut zo = vec![0.0; nz];
+    let mut max_diff: f64 = 0.0;
+    let mut base_not_solved = 0;
+    for (k, r) in traj.iter().enumerate() {
+        if r.unconstrained {
+            baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwork);
+            mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut iwo);
+            continue;
+        }
+        let p = param(d, &r.x, e.x_ref);
+        let t0 = Instant::now();
+        screen::affine(d.f_p, black_box(&p), d.f0, nz, np, &mut f);
+        screen::affine(d.v_p, &p, d.v0, dims.m_in, np, &mut v);
+        screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
+        screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
+        let qp = baseline_qp::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+        let mut s = baseline_qp::DenseSolver::new(qp, &mut work, &mut iwork, settings).unwrap();
+        let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
+        let info = s
+            .solve_from_unconstrained_rows(&st, &zu, &wz, &mut z)
+            .unwrap();
+        black_box(&z);
+        t_base.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        t_ours_c.push(t_ours[k]);
+        let t0 = Instant::now();
+        screen::affine(d.f_p, black_box(&p), d.f0, nz, np, &mut f);
+        screen::affine(d.v_p, &p, d.v0, dims.m_in, np, &mut v);
+        screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
+        screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
+        let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+        let mut so = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
+        let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
+        so.solve_from_unconstrained_rows(&st, &zu, &wz, &mut zo)
+            .unwrap();
+        black_box(&zo);
+        t_path.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        if info.status != QpStatus::Solved {
+            base_not_solved += 1;
+            continue;
+        }
+        for (i, (a, b)) in u_ours[k].iter().zip(&z[..num]).enumerate() {
+            let j = i % d.nu;
+            let b = b.max(d.u_min[j]).min(d.u_max[j]);
+            max_diff = max_diff.max((a - b).abs());
+        }
+    }
+    let (om, op, ox) = (
+        quantile(&t_ours_c, 0.5),
+        quantile(&t_ours_c, 0.9),
+        quantile(&t_ours_c, 1.0),
+    );
+    let (bm, bp) = (quantile(&t_base, 0.5), quantile(&t_base, 0.9));
+    println!(
+        "bench_constrained problem={name} N={} steps={} ours_median_us={om:.2} ours_p90_us={op:.2} ours_max_us={ox:.2} baseline_median_us={bm:.2} speedup_median={:.2} speedup_p90={:.2} max_abs_diff={max_diff:.2e}",
+        d.horizon,
+        t_base.len(),
+        bm / om,
+        bp / op,
+    );
+    let (pm, pp) = (quantile(&t_path, 0.5), quantile(&t_path, 0.9));
+    println!(
+        "      same replayed path, our solver: median_us={pm:.2} p90_us={pp:.2} speedup_median={:.2} speedup_p90={:.2} baseline_not_solved={base_not_solved}",
+        bm / pm,
+        bp / pp,
+    );
+}
+
+/// One horizon of the sweep: the masses' tables built at run time (`build_plain`, the functions
+/// the compiler runs), the controller's full path (F, v, z_unc, W z_unc from x, then the
+/// warm-started solve) timed on the constrained steps of a 200-step closed loop for our solver
+/// and the frozen baseline, side by side on the same states.
+fn horizon_point(p: &serde_json::Value, nh: usize) {
+    use mpc::controller::{PlainSpec, PlainTables, PlainTerminal, build_plain, plain_rows};
+    let flat = |v: &serde_json::Value| -> Vec<f64> {
+        let a = v.as_array().unwrap();
+        if a.first().is_some_and(|r| r.is_array()) {
+            a.iter()
+                .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+                .collect()
+        } else {
+            a.iter().map(|x| x.as_f64().unwrap()).collect()
+        }
+    };
+    let (a_c, b_c, q, r, pt) = (
+        flat(&p["Ac"]),
+        flat(&p["Bc"]),
+        flat(&p["Q"]),
+        flat(&p["R"]),
+        flat(&p["P"]),
+    );
+    let (x_min, x_max, u_min, u_max) = (
+        flat(&p["x_min"]),
+        flat(&p["x_max"]),
+        flat(&p["u_min"]),
+        flat(&p["u_max"]),
+    );
+    let (n, m) = (12, 3);
+    let spec = PlainSpec {
+        nx: n,
+        nu: m,
+        horizon: nh,
+        a_c: &a_c,
+        b_c: &b_c,
+        ts: 0.5,
+        q: &q,
+        r: &r,
+        terminal: PlainTerminal::Given(&pt),
+        c: &[],
+        ny: 0,
+        x_min: &x_min,
+        x_max: &x_max,
+        y_min: &[],
+        y_max: &[],
+        u_min: &u_min,
+        u_max: &u_max,
+    };
+    let (nz, m_in) = (nh * m, plain_rows(&spec));
+    let z = |len: usize| vec![0.0; len];
+    let (mut a, mut b, mut pp, mut h, mut linv) =
+        (z(n * n), z(n * m), z(n * n), z(nz * nz), z(nz * nz));
+    let (mut f_p, mut k_p, mut w, mut wk_p) = (z(nz * n), z(nz * n), z(m_in * nz), z(m_in * n));
+    let (mut v_p, mut v0, mut lb, mut ub) = (z(m_in * n), z(m_in), z(nz), z(nz));
+    let mut work = z(mpc::controller::plain_work_len(n, m, nh));
+    let mut out = PlainTables {
+        a: &mut a,
+        b: &mut b,
+        p: &mut pp,
+        h: &mut h,
+        linv: &mut linv,
+        f_p: &mut f_p,
+        k_p: &mut k_p,
+        w: &mut w,
+        wk_p: &mut wk_p,
+        v_p: &mut v_p,
+        v0: &mut v0,
+        lb: &mut lb,
+        ub: &mut ub,
+    };
+    build_plain(&spec, &mut out, &mut work).unwrap();
+    let dims = QpDims::new(nz).with_ineq(m_in).with_bounds();
+    let settings = QpSettings::<f64>::dense();
+    let (mut wo, mut iwo) = (
+        z(mpc::qp::dense::work_len(dims)),
+        vec![0usize; mpc::qp::dense::iwork_len(dims)],
+    );
+    let (mut wb, mut iwb) = (
+        z(baseline_qp::work_len(dims)),
+        vec![0usize; baseline_qp::iwork_len(dims)],
+    );
+    let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) =
+        (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
+    let mut rng = Rng(0x5EED_0000 + nh as u64);
+    let mut x: Vec<f64> = flat(&p["reference_first_step"][0]["x0"]);
+    let (mut t_o, mut t_b, mut diff) = (Vec::new(), Vec::new(), 0.0f64);
+    let mut not_solved = 0;
+    for _ in 0..STEPS {
+        screen::affine(&k_p, &x, &[], nz, n, &mut zu);
+        screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
+        screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
+        let unc = wz.iter().zip(&v).all(|(a, b)| a <= b) && screen::within(&zu, &lb, &ub);
+        let u0: Vec<f64> = if unc {
+            mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut iwo);
+            baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwb);
+            zu[..m].to_vec()
+        } else {
+            let t0 = Instant::now();
+            screen::affine(&f_p, black_box(&x), &[], nz, n, &mut f);
+            screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
+            screen::affine(&k_p, &x, &[], nz, n, &mut zu);
+            screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
+            let qp = mpc::qp::dense::DenseQp::from_validated(dims, &linv, &[], &w);
+            let mut s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
+            let io = s
+                .solve_from_unconstrained_rows(
+                    &QpStep::new(&f).ineq(&v).bounds(&lb, &ub),
+                    &zu,
+                    &wz,
+                    &mut zo,
+                )
+                .unwrap();
+            black_box(&zo);
+            t_o.push(t0.elapsed().as_secs_f64() * 1e6);
+            let t0 = Instant::now();
+            screen::affine(&f_p, black_box(&x), &[], nz, n, &mut f);
+            screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
+            screen::affine(&k_p, &x, &[], nz, n, &mut zu);
+            screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
+            let qp = baseline_qp::DenseQp::from_validated(dims, &linv, &[], &w);
+            let mut s = baseline_qp::DenseSolver::new(qp, &mut wb, &mut iwb, settings).unwrap();
+            let ib = s
+                .solve_from_unconstrained_rows(
+                    &QpStep::new(&f).ineq(&v).bounds(&lb, &ub),
+                    &zu,
+                    &wz,
+                    &mut zb,
+                )
+                .unwrap();
+            black_box(&zb);
+            t_b.push(t0.elapsed().as_secs_f64() * 1e6);
+            if io.status == QpStatus::Solved && ib.status == QpStatus::Solved {
+                let dd = zo
+                    .iter()
+                    .zip(&zb)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                if dd > 1e-6 && std::env::var("BENCH_DEBUG").is_ok() {
+                    let obj = |z: &[f64]| {
+                        (0..nz)
+                            .map(|i| {
+                                z[i] * (f[i]
+                                    + 0.5 * (0..nz).map(|j| h[i * nz + j] * z[j]).sum::<f64>())
+                            })
+                            .sum::<f64>()
+                    };
+                    let viol = |z: &[f64]| {
+                        let wz = matvec(&w, z, m_in, nz);
+                        let r = wz
+                            .iter()
+                            .zip(&v)
+                            .map(|(a, b)| a - b)
+                            .fold(f64::MIN, f64::max);
+                        let bb = z
+                            .iter()
+                            .zip(&lb)
+                            .zip(&ub)
+                            .map(|((z, l), u)| (l - z).max(z - u))
+                            .fold(f64::MIN, f64::max);
+                        (r, bb)
+                    };
+                    eprintln!(
+                        "N={nh} diff {dd:e}: ours obj {:.12} viol {:?} it {} act {}; baseline obj {:.12} viol {:?} it {} act {}",
+                        obj(&zo),
+                        viol(&zo),
+                        io.iterations,
+                        io.active,
+                        obj(&zb),
+                        viol(&zb),
+                        ib.iterations,
+                        ib.active
+                    );
+                }
+                diff = diff.max(dd);
+            } else {
+                not_solved += 1;
+            }
+            if io.status == QpStatus::Solved {
+                zo[..m].to_vec()
+            } else {
+                zu[..m]
+                    .iter()
+                    .zip(&u_min)
+                    .zip(&u_max)
+                    .map(|((u, l), h)| u.max(*l).min(*h))
+                    .collect()
+            }
+        };
+        let mut xn = matvec(&a, &x, n, n);
+        for (xi, bi) in xn.iter_mut().zip(matvec(&b, &u0, n, m)) {
+            *xi += bi;
+        }
+        for xi in xn[n / 2..].iter_mut() {
+            *xi += rng.uni(-0.5, 0.5);
+        }
+        x = xn;
+    }
+    let bytes = |w: usize, iw: usize| (w * 8 + iw * 8) as f64 / 1024.0;
+    let tables = (nz * nz + m_in * nz + 2 * m_in * n + 2 * nz * n + m_in + 2 * nz) * 8;
+    println!(
+        "bench_horizon problem=oscillating_masses N={nh} qp_variables={nz} qp_rows={m_in} steps={} ours_median_us={:.2} ours_p90_us={:.2} ours_max_us={:.2} baseline_median_us={:.2} baseline_p90_us={:.2} speedup_median={:.2} speedup_p90={:.2} ours_workspace_kib={:.1} baseline_workspace_kib={:.1} tables_kib={:.1} max_abs_diff={diff:.2e} not_solved={not_solved}",
+        t_o.len(),
+        quantile(&t_o, 0.5),
+        quantile(&t_o, 0.9),
+        quantile(&t_o, 1.0),
+        quantile(&t_b, 0.5),
+        quantile(&t_b, 0.9),
+        quantile(&t_b, 0.5) / quantile(&t_o, 0.5),
+        quantile(&t_b, 0.9) / quantile(&t_o, 0.9),
+        bytes(
+            mpc::qp::dense::work_len(dims),
+            mpc::qp::dense::iwork_len(dims)
+        ),
+        bytes(baseline_qp::work_len(dims), baseline_qp::iwork_len(dims)),
+        tables as f64 / 1024.0,
+    );
+}
+
 fn main() {
     let all = benchmarks(include_str!("../tests/fixtures/mpc_benchmarks.json"));
     let by = |name: &str| {
@@ -485,4 +829,15 @@ fn main() {
         "double_integrator",
         by("double_integrator")
     );
+    let fixture: serde_json::Value =
+        serde_json::from_str(include_str!("../tests/fixtures/mpc_benchmarks.json")).unwrap();
+    let masses = fixture
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "oscillating_masses")
+        .unwrap();
+    for nh in [10, 30, 60, 100] {
+        horizon_point(masses, nh);
+    }
 }

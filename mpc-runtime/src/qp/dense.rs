@@ -1,6 +1,12 @@
 //! The embedded dense QP solver: Goldfarb–Idnani's dual active-set method on a precomputed
 //! inverse factor of H, allocation-free, warm-started from the previous active set.
 //!
+//! Problems without equality rows are solved first by the least-distance dual active-set method
+//! with LDLᵀ updates of `qp::ldp` (issue 16, faster); only its *Solved* answers are taken, any
+//! other outcome is decided again by the Goldfarb–Idnani method below, which also solves every
+//! problem with equality rows. Both share the workspaces ([`work_len`], [`iwork_len`] are the
+//! larger of the two layouts) and the constraint ids, so one warm-starts the other.
+//!
 //! The method solves (2.116)–(2.119) by starting from the unconstrained optimum z = −H⁻¹F and
 //! adding violated constraints one at a time (dropping those whose multiplier would turn
 //! negative), so every iterate is the optimum of the problem restricted to its active set, and
@@ -28,14 +34,18 @@ use crate::linalg::dot;
 /// per row of W its norm, last slack and the path length at which that slack was computed (to
 /// skip rows that cannot have become violated).
 pub const fn work_len(dims: QpDims) -> usize {
-    2 * dims.n * dims.n + 8 * dims.n + 8 + 3 * dims.m_in
+    let gi = 2 * dims.n * dims.n + 8 * dims.n + 8 + 3 * dims.m_in;
+    let ldp = super::ldp::work_len(dims);
+    if gi > ldp { gi } else { ldp }
 }
 
 /// Length of the `usize` workspace: a header, the active set (kept between solves for the warm
 /// start), a scratch copy of it, and one flag per constraint (equalities, rows of W, and both
 /// sides of each bound).
 pub const fn iwork_len(dims: QpDims) -> usize {
-    HDR + 2 * dims.n + dims.m_eq + dims.n_ineq_total()
+    let gi = HDR + 2 * dims.n + dims.m_eq + dims.n_ineq_total();
+    let ldp = super::ldp::iwork_len(dims);
+    if gi > ldp { gi } else { ldp }
 }
 
 /// iwork header: [active count, factor-valid tag, solves since the factor was rebuilt,
@@ -250,7 +260,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
     pub fn multipliers(&self) -> &[T] {
         let n = self.qp.dims.n;
         let q = self.iwork[0].min(n);
-        let u0 = 2 * n * n + 4 * n;
+        let u0 = super::ldp::lam_offset(n);
         &self.work[u0..u0 + q]
     }
 
@@ -296,6 +306,28 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             }
             self.reset();
             return Ok(QpInfo::new(QpStatus::NonFiniteData, 0, 0));
+        }
+        if dims.m_eq == 0 {
+            let fx = super::ldp::Fixed {
+                dims,
+                linv: self.qp.linv,
+                w: self.qp.w,
+            };
+            let work = &mut self.work[..super::ldp::work_len(dims)];
+            let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
+            let info = super::ldp::solve(&fx, step, z_unc, wz_unc, work, iwork, &self.settings, z);
+            if info.status == QpStatus::Solved {
+                return Ok(info);
+            }
+            // Only a Solved answer of the least-distance form is taken (it is checked on every
+            // constraint). Any other outcome — infeasible, iteration limit, loss of accuracy
+            // (e.g. a huge z_unc cancelled by the step, or f32 rounding making it cycle) — is
+            // decided again by Goldfarb–Idnani, which evaluates every constraint on its iterate
+            // directly (with its own iteration limit: a real limit is reached again there). It starts from the same active set (the
+            // ids are shared) and leaves the workspace tagged so the next solve rebuilds the
+            // least-distance tables and factor.
+            self.iwork[1] = 0;
+            self.iwork[3] = 0;
         }
         let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &self.settings);
         let info = gi.run(z_unc, wz_unc, z);
