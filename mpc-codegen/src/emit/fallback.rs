@@ -77,6 +77,32 @@ pub fn control_affine(item: &ItemStruct, shape: &Shape, err: syn::Error) -> Toke
     }
 }
 
+/// After an error: the controller type with its methods, so user code sees one error, not a
+/// cascade of "no method" errors. It never builds into a program (the error stops the build).
+pub fn linear_mpc(item: &ItemStruct) -> TokenStream {
+    let ctrl = crate::emit::mpc::controller_ident(item);
+    let vis = &item.vis;
+    quote! {
+        #[doc(hidden)]
+        #vis struct #ctrl<T = f64>(::core::marker::PhantomData<T>);
+        #[allow(dead_code, unused_variables, clippy::all)]
+        impl<T: ::mpc::__private::Real> #ctrl<T> {
+            /// Stub after a declaration error.
+            pub fn new() -> Self { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn step<X>(&mut self, x: X) -> ::core::result::Result<::mpc::__private::controller::Step<T, 64>, ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn set_reference<X, U>(&mut self, x: X, u: U) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn set_output_reference<Y>(&mut self, y: Y) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn u_seq(&self) -> [T; 4096] { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn reset(&mut self) { ::core::unreachable!() }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -44,7 +44,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
             let item = without_attr(&parsed_nf, LINEAR_MPC);
             let mut out = fallback::control_affine(&item, &shape, err);
             if item.attrs.len() != parsed_nf.attrs.len() {
-                out.extend(crate::emit::mpc::stub(&item));
+                out.extend(crate::emit::fallback::linear_mpc(&item));
             }
             out.extend(nf_stub);
             out

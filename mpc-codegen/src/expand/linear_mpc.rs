@@ -33,7 +33,7 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> TokenStream {
         Ok(ts) => ts,
         Err(err) => {
             let err = err.to_compile_error();
-            let stub = emit::stub(&item);
+            let stub = crate::emit::fallback::linear_mpc(&item);
             // A second `#[linear_mpc]` left on the item would expand again (a cascade of
             // duplicate definitions after the error that says so).
             let item = without_attr(&item, LINEAR_MPC);

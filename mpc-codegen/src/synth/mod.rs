@@ -1,6 +1,8 @@
 //! Stage 3, synthesise: control laws (the feedback-linearising law and its outer loop) and QP
 //! data (condensed MPC).
 
+pub mod check;
+pub mod discretize;
 pub mod feedback;
 pub mod mpc;
 pub mod normal_form_mpc;
