@@ -715,12 +715,116 @@ pub fn synthesize(
     let b = dm(b_m);
     let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
     check_terminal_reference(cx, decl, &a, &b)?;
-    let soft = decl.soft.as_ref().map(|s| s.value);
-
     let (p_term, k_lqr, indexing) =
         terminal_and_gain(cx, decl, spans, (a_m, b_m), (&a, &b), (&q, &r))?;
+    // 1.–2. Augmented model, prestabilised.
+    let aug = augment(decl, (&a, &b), (&q, &r), p_term.as_ref());
+    let cl = prestabilise(decl, &aug, k_lqr.as_ref(), &r);
+    // 3. Condensing.
+    let cd = condensed(cx, decl, &aug, &cl, &r)?;
+    // 4. Constraints.
+    let cs = constraints(decl, &aug, &cl, &cd, c.as_ref(), ny, indexing);
+    let eq = terminal_equality(decl, &aug, &cd, cs.nz, cs.rate);
+    // 5. The QP.
+    let qp = qp_data(cx, decl, &a, &aug, &cl, &cd, &cs)?;
+    // Offset-free observer and steady-state targets.
+    let l_obs = observer(cx, decl, &b)?;
+    let m_target = targets(cx, decl, (&a, &b), c.as_ref(), ny)?;
+    // Displayed matrices of the plain model (2.131)–(2.132).
+    let (mut sx0, mut su0) = (vec![0.0; nh * n * n], vec![0.0; nh * n * nh * m]);
+    let _ = condense::prediction(&a_m.data, &b_m.data, n, m, nh, &mut sx0, &mut su0);
+    let (mut a_bar, mut b_bar) = (vec![0.0; nh * n * n], vec![0.0; nh * n * nh * m]);
+    let _ = condense::condensed_ab(&sx0, &su0, n, m, nh, indexing, &mut a_bar, &mut b_bar);
+    let (tracking, offset_free) = (aug.tracking, aug.offset_free);
+    let layout = [
+        tracking.then_some(aug.ox_r),
+        tracking.then_some(aug.ou_r),
+        offset_free.then_some(aug.oe),
+        cs.rate.then_some(aug.na),
+    ];
+    let (t_z, t_p) = input_map(&aug, &cl, &cd, &cs);
+    Some(MpcSynth {
+        n,
+        m,
+        ny,
+        horizon: nh,
+        nz: cs.nz,
+        ns: cs.ns,
+        np: cs.np,
+        m_in: cs.m_in,
+        m_eq: eq.m_eq,
+        bounds: cs.bounds,
+        indexing: Some(indexing),
+        a: a_m.data.clone(),
+        b: b_m.data.clone(),
+        c: c.as_ref().map(rows_of).unwrap_or_default(),
+        a_bar,
+        b_bar,
+        h: qp.h,
+        linv: qp.linv,
+        f_p: qp.f_p,
+        f0: qp.f0,
+        k_p: qp.k_p,
+        k0: qp.k0,
+        w: cs.w,
+        wk_p: qp.wk_p,
+        wk0: qp.wk0,
+        v_p: cs.v_p,
+        v0: cs.v0,
+        g: eq.g,
+        q_p: eq.q_p,
+        q0: eq.q0,
+        lb: cs.lb,
+        ub: cs.ub,
+        t_z,
+        t_p,
+        u_min: cs.u_min,
+        u_max: cs.u_max,
+        du_min: cs.du_min,
+        du_max: cs.du_max,
+        l_obs,
+        m_target,
+        layout,
+        p_term: p_term.as_ref().map(rows_of).unwrap_or_default(),
+        k_lqr: k_lqr.as_ref().map(rows_of).unwrap_or_default(),
+        cond_h: qp.cond_h,
+        output_tracking0: decl.y_ref.is_some() || offset_free,
+        x_ref0: vec_or(&decl.x_ref, n, 0.0),
+        u_ref0: vec_or(&decl.u_ref, m, 0.0),
+        y_ref0: vec_or(&decl.y_ref, ny, 0.0),
+        max_iterations: decl.max_iterations,
+        prestabilized: cl.prestab,
+        offset_free,
+    })
+}
 
-    // 1. Augmented model x̃ = [x; x_r; u_r; e].
+/// Step 1: the augmented model x̃ = [x; x_r; u_r; e] and its cost.
+struct Augmented {
+    n: usize,
+    m: usize,
+    nh: usize,
+    /// Length of x̃.
+    na: usize,
+    /// Offsets of x_r, u_r, e in x̃.
+    ox_r: usize,
+    ou_r: usize,
+    oe: usize,
+    tracking: bool,
+    offset_free: bool,
+    at: DMatrix<f64>,
+    bt: DMatrix<f64>,
+    qt: DMatrix<f64>,
+    st: DMatrix<f64>,
+    pt: Option<DMatrix<f64>>,
+}
+
+fn augment(
+    decl: &MpcDecl,
+    (a, b): (&DMatrix<f64>, &DMatrix<f64>),
+    (q, r): (&DMatrix<f64>, &DMatrix<f64>),
+    p_term: Option<&DMatrix<f64>>,
+) -> Augmented {
+    let (n, m) = (a.nrows(), b.ncols());
     let tracking = decl.tracking
         || decl.x_ref.is_some()
         || decl.u_ref.is_some()
@@ -734,23 +838,23 @@ pub fn synthesize(
     let mut bt = DMatrix::<f64>::zeros(na, m);
     let mut qt = DMatrix::<f64>::zeros(na, na);
     let mut st = DMatrix::<f64>::zeros(na, m);
-    let mut pt = p_term.as_ref().map(|_| DMatrix::<f64>::zeros(na, na));
-    at.view_mut((0, 0), (n, n)).copy_from(&a);
-    bt.view_mut((0, 0), (n, m)).copy_from(&b);
-    qt.view_mut((0, 0), (n, n)).copy_from(&q);
-    if let (Some(pt), Some(p)) = (pt.as_mut(), &p_term) {
+    let mut pt = p_term.map(|_| DMatrix::<f64>::zeros(na, na));
+    at.view_mut((0, 0), (n, n)).copy_from(a);
+    bt.view_mut((0, 0), (n, m)).copy_from(b);
+    qt.view_mut((0, 0), (n, n)).copy_from(q);
+    if let (Some(pt), Some(p)) = (pt.as_mut(), p_term) {
         pt.view_mut((0, 0), (n, n)).copy_from(p);
     }
     if tracking {
         for i in 0..n + m {
             at[(n + i, n + i)] = 1.0;
         }
-        qt.view_mut((0, ox_r), (n, n)).copy_from(&(-&q));
-        qt.view_mut((ox_r, 0), (n, n)).copy_from(&(-&q));
-        qt.view_mut((ox_r, ox_r), (n, n)).copy_from(&q);
-        qt.view_mut((ou_r, ou_r), (m, m)).copy_from(&r);
-        st.view_mut((ou_r, 0), (m, m)).copy_from(&(-&r));
-        if let (Some(pt), Some(p)) = (pt.as_mut(), &p_term) {
+        qt.view_mut((0, ox_r), (n, n)).copy_from(&(-q));
+        qt.view_mut((ox_r, 0), (n, n)).copy_from(&(-q));
+        qt.view_mut((ox_r, ox_r), (n, n)).copy_from(q);
+        qt.view_mut((ou_r, ou_r), (m, m)).copy_from(r);
+        st.view_mut((ou_r, 0), (m, m)).copy_from(&(-r));
+        if let (Some(pt), Some(p)) = (pt.as_mut(), p_term) {
             pt.view_mut((0, ox_r), (n, n)).copy_from(&(-p));
             pt.view_mut((ox_r, 0), (n, n)).copy_from(&(-p));
             pt.view_mut((ox_r, ox_r), (n, n)).copy_from(p);
@@ -762,29 +866,91 @@ pub fn synthesize(
             at[(oe + i, oe + i)] = 1.0;
         }
     }
-    // 2. Prestabilisation u = −K̃x̃ + v.
+    Augmented {
+        n,
+        m,
+        nh: decl.horizon.value,
+        na,
+        ox_r,
+        ou_r,
+        oe,
+        tracking,
+        offset_free,
+        at,
+        bt,
+        qt,
+        st,
+        pt,
+    }
+}
+
+/// Step 2: the closed loop of u = −K̃x̃ + v (K̃ = 0 without prestabilisation) and its cost.
+struct Closed {
+    prestab: bool,
+    kt: DMatrix<f64>,
+    acl: DMatrix<f64>,
+    qcl: DMatrix<f64>,
+    scl: DMatrix<f64>,
+}
+
+fn prestabilise(
+    decl: &MpcDecl,
+    aug: &Augmented,
+    k_lqr: Option<&DMatrix<f64>>,
+    r: &DMatrix<f64>,
+) -> Closed {
+    let (n, m, na) = (aug.n, aug.m, aug.na);
     let mut kt = DMatrix::<f64>::zeros(m, na);
     if decl.prestabilize.is_some() {
-        let k = k_lqr.as_ref().expect("LQR gain computed above");
+        let k = k_lqr.expect("LQR gain computed above");
         kt.view_mut((0, 0), (m, n)).copy_from(k);
-        if tracking {
-            kt.view_mut((0, ox_r), (m, n)).copy_from(&(-k));
+        if aug.tracking {
+            kt.view_mut((0, aug.ox_r), (m, n)).copy_from(&(-k));
             for i in 0..m {
-                kt[(i, ou_r + i)] = -1.0;
+                kt[(i, aug.ou_r + i)] = -1.0;
             }
         }
     }
     let prestab = decl.prestabilize.is_some();
-    let acl = &at - &bt * &kt;
-    let qcl = &qt + kt.transpose() * &r * &kt - &st * &kt - kt.transpose() * st.transpose();
-    let scl = &st - kt.transpose() * &r;
+    let (at, bt, qt, st) = (&aug.at, &aug.bt, &aug.qt, &aug.st);
+    let acl = at - bt * &kt;
+    let qcl = qt + kt.transpose() * r * &kt - st * &kt - kt.transpose() * st.transpose();
+    let scl = st - kt.transpose() * r;
     let qcl = (&qcl + qcl.transpose()) * 0.5;
+    Closed {
+        prestab,
+        kt,
+        acl,
+        qcl,
+        scl,
+    }
+}
 
-    // 3. Condensing.
+/// Step 3: the prediction (S_x, S_u) of the closed loop, the condensed cost (H in v, F in
+/// x̃0) and the map U = T_z v + T_p x̃0.
+struct Condensed {
+    sx: Vec<f64>,
+    su: Vec<f64>,
+    hv: Vec<f64>,
+    fv: Vec<f64>,
+    sxm: DMatrix<f64>,
+    sum: DMatrix<f64>,
+    tz: DMatrix<f64>,
+    tp: DMatrix<f64>,
+}
+
+fn condensed(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    aug: &Augmented,
+    cl: &Closed,
+    r: &DMatrix<f64>,
+) -> Option<Condensed> {
+    let (m, nh, na) = (aug.m, aug.nh, aug.na);
     let (nn, nm) = (nh * na, nh * m);
     let (mut sx, mut su) = (vec![0.0; nn * na], vec![0.0; nn * nm]);
-    let acl_v = rows_of(&acl);
-    let bt_v = rows_of(&bt);
+    let acl_v = rows_of(&cl.acl);
+    let bt_v = rows_of(&aug.bt);
     if let Err(e) = condense::prediction(&acl_v, &bt_v, na, m, nh, &mut sx, &mut su) {
         cx.error_spanned_by(
             &decl.horizon.expr,
@@ -794,11 +960,11 @@ pub fn synthesize(
     }
     let (mut hv, mut fv) = (vec![0.0; nm * nm], vec![0.0; nm * na]);
     let mut work = vec![0.0; condense::cost_work_len(na, m, nh)];
-    let qcl_v = rows_of(&qcl);
-    let r_v = rows_of(&r);
-    let s_v = rows_of(&scl);
-    let p_v = pt.as_ref().map(rows_of);
-    let has_cross = tracking || prestab;
+    let qcl_v = rows_of(&cl.qcl);
+    let r_v = rows_of(r);
+    let s_v = rows_of(&cl.scl);
+    let p_v = aug.pt.as_ref().map(rows_of);
+    let has_cross = aug.tracking || cl.prestab;
     if let Err(e) = condense::cost(
         &sx,
         &su,
@@ -819,98 +985,131 @@ pub fn synthesize(
     let sxm = DMatrix::from_row_slice(nn, na, &sx);
     let sum = DMatrix::from_row_slice(nn, nm, &su);
     // U = T_z v + T_p x̃0.
-    let (tz, tp) = if prestab {
+    let (tz, tp) = if cl.prestab {
+        let kt = &cl.kt;
         let mut tz = DMatrix::<f64>::identity(nm, nm);
         let mut tp = DMatrix::<f64>::zeros(nm, na);
-        tp.view_mut((0, 0), (m, na)).copy_from(&(-&kt));
+        tp.view_mut((0, 0), (m, na)).copy_from(&(-kt));
         for k in 1..nh {
             let sxk = sxm.view(((k - 1) * na, 0), (na, na));
             let suk = sum.view(((k - 1) * na, 0), (na, nm));
-            tp.view_mut((k * m, 0), (m, na)).copy_from(&(-&kt * sxk));
+            tp.view_mut((k * m, 0), (m, na)).copy_from(&(-kt * sxk));
             let mut blk = tz.view((k * m, 0), (m, nm)).clone_owned();
-            blk -= &kt * suk;
+            blk -= kt * suk;
             tz.view_mut((k * m, 0), (m, nm)).copy_from(&blk);
         }
         (tz, tp)
     } else {
         (DMatrix::identity(nm, nm), DMatrix::zeros(nm, na))
     };
+    Some(Condensed {
+        sx,
+        su,
+        hv,
+        fv,
+        sxm,
+        sum,
+        tz,
+        tp,
+    })
+}
 
-    // 4. Constraints. Rows accumulate as (W in v, V in x̃0, V in u(−1), v0, soft channel).
+/// Constraint rows as they accumulate: (W in v, V in x̃0, V in u(−1), v0, soft channel).
+struct Rows<'a> {
+    w: Vec<Vec<f64>>,
+    vp: Vec<Vec<f64>>,
+    v0: Vec<f64>,
+    slack: Vec<Option<usize>>,
+    prestab: bool,
+    rate: bool,
+    m: usize,
+    tz: &'a DMatrix<f64>,
+    tp: &'a DMatrix<f64>,
+}
+
+impl Rows<'_> {
+    /// Rows W_U U ≤ v0 + V_x x̃0 + V_u u(−1) in U (`in_u`) are mapped through
+    /// U = T_z v + T_p x̃0; rows from the prediction of the (closed-loop) model are already in v.
+    #[allow(clippy::too_many_arguments)]
+    fn push(
+        &mut self,
+        wu: &DMatrix<f64>,
+        v0: &[f64],
+        vx: &DMatrix<f64>,
+        vu: Option<&DMatrix<f64>>,
+        slack: &[Option<usize>],
+        in_u: bool,
+    ) {
+        let (wz, vxz) = if in_u && self.prestab {
+            (wu * self.tz, vx - wu * self.tp)
+        } else {
+            (wu.clone(), vx.clone())
+        };
+        for i in 0..wu.nrows() {
+            self.w.push(wz.row(i).iter().cloned().collect());
+            let mut vp: Vec<f64> = vxz.row(i).iter().cloned().collect();
+            if self.rate {
+                match vu {
+                    Some(vu) => vp.extend(vu.row(i).iter().cloned()),
+                    None => vp.extend(std::iter::repeat_n(0.0, self.m)),
+                }
+            }
+            self.vp.push(vp);
+            self.v0.push(v0[i]);
+            self.slack.push(slack[i]);
+        }
+    }
+}
+
+/// Step 4: the constraint data of the QP.
+struct Constraints {
+    rate: bool,
+    np: usize,
+    nz: usize,
+    ns: usize,
+    m_in: usize,
+    bounds: bool,
+    u_min: Vec<f64>,
+    u_max: Vec<f64>,
+    du_min: Vec<f64>,
+    du_max: Vec<f64>,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    w: Vec<f64>,
+    v_p: Vec<f64>,
+    v0: Vec<f64>,
+}
+
+fn constraints(
+    decl: &MpcDecl,
+    aug: &Augmented,
+    cl: &Closed,
+    cd: &Condensed,
+    c: Option<&DMatrix<f64>>,
+    ny: usize,
+    indexing: Indexing,
+) -> Constraints {
+    let (n, m, nh, na) = (aug.n, aug.m, aug.nh, aug.na);
+    let nm = nh * m;
+    let prestab = cl.prestab;
     let rate = decl.du_min.is_some() && decl.du_max.is_some();
     let np = na + if rate { m } else { 0 };
     let u_min = vec_or(&decl.u_min, m, -NO_BOUND);
     let u_max = vec_or(&decl.u_max, m, NO_BOUND);
-    struct Rows {
-        w: Vec<Vec<f64>>,
-        vp: Vec<Vec<f64>>,
-        v0: Vec<f64>,
-        slack: Vec<Option<usize>>,
-    }
     let mut rows = Rows {
         w: vec![],
         vp: vec![],
         v0: vec![],
         slack: vec![],
+        prestab,
+        rate,
+        m,
+        tz: &cd.tz,
+        tp: &cd.tp,
     };
-    // Rows W_U U ≤ v0 + V_x x̃0 + V_u u(−1) in U (`in_u`) are mapped through
-    // U = T_z v + T_p x̃0; rows from the prediction of the (closed-loop) model are already in v.
-    let push_u_rows = |rows: &mut Rows,
-                       wu: &DMatrix<f64>,
-                       v0: &[f64],
-                       vx: &DMatrix<f64>,
-                       vu: Option<&DMatrix<f64>>,
-                       slack: &[Option<usize>],
-                       in_u: bool| {
-        let (wz, vxz) = if in_u && prestab {
-            (wu * &tz, vx - wu * &tp)
-        } else {
-            (wu.clone(), vx.clone())
-        };
-        for i in 0..wu.nrows() {
-            rows.w.push(wz.row(i).iter().cloned().collect());
-            let mut vp: Vec<f64> = vxz.row(i).iter().cloned().collect();
-            if rate {
-                match vu {
-                    Some(vu) => vp.extend(vu.row(i).iter().cloned()),
-                    None => vp.extend(std::iter::repeat_n(0.0, m)),
-                }
-            }
-            rows.vp.push(vp);
-            rows.v0.push(v0[i]);
-            rows.slack.push(slack[i]);
-        }
-    };
-    let mut lb = Vec::new();
-    let mut ub = Vec::new();
     let input_bounded = u_min.iter().chain(&u_max).any(|v| bounded(*v));
     if input_bounded && prestab {
-        // u_min ≤ u(k) ≤ u_max as rows in U.
-        let mut wu = Vec::new();
-        let mut v0 = Vec::new();
-        for k in 0..nh {
-            for j in 0..m {
-                for (upper, bnd) in [(true, u_max[j]), (false, u_min[j])] {
-                    if bounded(bnd) {
-                        let mut row = vec![0.0; nm];
-                        row[k * m + j] = if upper { 1.0 } else { -1.0 };
-                        wu.push(row);
-                        v0.push(if upper { bnd } else { -bnd });
-                    }
-                }
-            }
-        }
-        let wum = DMatrix::from_fn(wu.len(), nm, |i, j| wu[i][j]);
-        let none = vec![None; wu.len()];
-        push_u_rows(
-            &mut rows,
-            &wum,
-            &v0,
-            &DMatrix::zeros(wu.len(), na),
-            None,
-            &none,
-            true,
-        );
+        input_rows(&mut rows, &u_min, &u_max, nh, na);
     }
     // State and output bounds at k = 1..N (seed indexing: 1..N−1), soft channels numbered.
     let stages = if indexing == Indexing::Seed {
@@ -919,96 +1118,35 @@ pub fn synthesize(
         nh
     };
     let mut ns = 0usize;
-    let add_output_bounds =
-        |rows: &mut Rows, cmat: &DMatrix<f64>, lo: &[f64], hi: &[f64], ns: &mut usize| {
-            let ny = cmat.nrows();
-            let mut ct = DMatrix::<f64>::zeros(ny, na);
-            ct.view_mut((0, 0), (ny, n)).copy_from(cmat);
-            let ct_v = rows_of(&ct);
-            let count = condense::count_bound_rows(lo, hi, stages);
-            if count == 0 {
-                return;
-            }
-            let (mut w, mut v0, mut vx) = (
-                vec![0.0; count * nm],
-                vec![0.0; count],
-                vec![0.0; count * na],
-            );
-            let got = condense::bound_rows(
-                &sx, &su, &ct_v, None, lo, hi, ny, na, m, nh, 1, stages, &mut w, &mut v0, &mut vx,
-            )
-            .expect("sizes computed above");
-            debug_assert_eq!(got, count);
-            // Channel of each row, in the order bound_rows writes them; one slack per channel.
-            let mut ids = vec![None; ny];
-            if soft.is_some() {
-                for (i, id) in ids.iter_mut().enumerate() {
-                    if bounded(lo[i]) || bounded(hi[i]) {
-                        *id = Some(*ns);
-                        *ns += 1;
-                    }
-                }
-            }
-            let mut chan = Vec::with_capacity(count);
-            for _ in 0..stages {
-                for i in 0..ny {
-                    for bnd in [hi[i], lo[i]] {
-                        if bounded(bnd) {
-                            chan.push(ids[i]);
-                        }
-                    }
-                }
-            }
-            let wm = DMatrix::from_row_slice(count, nm, &w);
-            let vxm = DMatrix::from_row_slice(count, na, &vx);
-            push_u_rows(rows, &wm, &v0, &vxm, None, &chan, false);
-        };
+    let soft = decl.soft.is_some();
     if decl.x_min.is_some() || decl.x_max.is_some() {
         let lo = vec_or(&decl.x_min, n, -NO_BOUND);
         let hi = vec_or(&decl.x_max, n, NO_BOUND);
-        add_output_bounds(&mut rows, &DMatrix::identity(n, n), &lo, &hi, &mut ns);
+        let id = DMatrix::identity(n, n);
+        output_rows(&mut rows, (aug, cd), &id, (&lo, &hi), stages, soft, &mut ns);
     }
-    if let Some(cm) = &c
+    if let Some(cm) = c
         && (decl.y_min.is_some() || decl.y_max.is_some())
     {
         let lo = vec_or(&decl.y_min, ny, -NO_BOUND);
         let hi = vec_or(&decl.y_max, ny, NO_BOUND);
-        add_output_bounds(&mut rows, cm, &lo, &hi, &mut ns);
+        output_rows(&mut rows, (aug, cd), cm, (&lo, &hi), stages, soft, &mut ns);
     }
-    let du_min = if rate {
-        vec_or(&decl.du_min, m, -NO_BOUND)
+    let (du_min, du_max) = if rate {
+        (
+            vec_or(&decl.du_min, m, -NO_BOUND),
+            vec_or(&decl.du_max, m, NO_BOUND),
+        )
     } else {
-        vec![]
-    };
-    let du_max = if rate {
-        vec_or(&decl.du_max, m, NO_BOUND)
-    } else {
-        vec![]
+        (vec![], vec![])
     };
     if rate {
-        let count = condense::count_rate_rows(&du_min, &du_max, nh);
-        let (mut w, mut v0, mut vu) = (
-            vec![0.0; count * nm],
-            vec![0.0; count],
-            vec![0.0; count * m],
-        );
-        condense::rate_rows(&du_min, &du_max, m, nh, &mut w, &mut v0, &mut vu)
-            .expect("sizes computed above");
-        let wm = DMatrix::from_row_slice(count, nm, &w);
-        let vum = DMatrix::from_row_slice(count, m, &vu);
-        push_u_rows(
-            &mut rows,
-            &wm,
-            &v0,
-            &DMatrix::zeros(count, na),
-            Some(&vum),
-            &vec![None; count],
-            true,
-        );
+        rate_rows(&mut rows, &du_min, &du_max, nh, na);
     }
     let nz = nm + ns;
     // Simple bounds on z: the inputs (without prestabilisation) and the slacks.
     let bounds = (input_bounded && !prestab) || ns > 0;
+    let (mut lb, mut ub) = (Vec::new(), Vec::new());
     if bounds {
         for _ in 0..nh {
             for j in 0..m {
@@ -1021,22 +1159,169 @@ pub fn synthesize(
             ub.push(NO_BOUND);
         }
     }
-    // Terminal equality x(N) = x_r (2.117).
+    let m_in = rows.w.len();
+    let mut w = Vec::with_capacity(m_in * nz);
+    let mut v_p = Vec::with_capacity(m_in * np);
+    for i in 0..m_in {
+        w.extend(&rows.w[i]);
+        for s in 0..ns {
+            w.push(if rows.slack[i] == Some(s) { -1.0 } else { 0.0 });
+        }
+        v_p.extend(&rows.vp[i]);
+    }
+    Constraints {
+        rate,
+        np,
+        nz,
+        ns,
+        m_in,
+        bounds,
+        u_min,
+        u_max,
+        du_min,
+        du_max,
+        lb,
+        ub,
+        w,
+        v_p,
+        v0: rows.v0,
+    }
+}
+
+/// u_min ≤ u(k) ≤ u_max as rows in U (with prestabilisation, where z is v, not U).
+fn input_rows(rows: &mut Rows<'_>, u_min: &[f64], u_max: &[f64], nh: usize, na: usize) {
+    let m = u_min.len();
+    let nm = nh * m;
+    let mut wu = Vec::new();
+    let mut v0 = Vec::new();
+    for k in 0..nh {
+        for j in 0..m {
+            for (upper, bnd) in [(true, u_max[j]), (false, u_min[j])] {
+                if bounded(bnd) {
+                    let mut row = vec![0.0; nm];
+                    row[k * m + j] = if upper { 1.0 } else { -1.0 };
+                    wu.push(row);
+                    v0.push(if upper { bnd } else { -bnd });
+                }
+            }
+        }
+    }
+    let wum = DMatrix::from_fn(wu.len(), nm, |i, j| wu[i][j]);
+    let none = vec![None; wu.len()];
+    rows.push(&wum, &v0, &DMatrix::zeros(wu.len(), na), None, &none, true);
+}
+
+/// Bounds lo ≤ C x(k) ≤ hi over the stages, one slack per bounded channel when soft.
+fn output_rows(
+    rows: &mut Rows<'_>,
+    (aug, cd): (&Augmented, &Condensed),
+    cmat: &DMatrix<f64>,
+    (lo, hi): (&[f64], &[f64]),
+    stages: usize,
+    soft: bool,
+    ns: &mut usize,
+) {
+    let (n, m, nh, na) = (aug.n, aug.m, aug.nh, aug.na);
+    let nm = nh * m;
+    let ny = cmat.nrows();
+    let mut ct = DMatrix::<f64>::zeros(ny, na);
+    ct.view_mut((0, 0), (ny, n)).copy_from(cmat);
+    let ct_v = rows_of(&ct);
+    let count = condense::count_bound_rows(lo, hi, stages);
+    if count == 0 {
+        return;
+    }
+    let (mut w, mut v0, mut vx) = (
+        vec![0.0; count * nm],
+        vec![0.0; count],
+        vec![0.0; count * na],
+    );
+    let got = condense::bound_rows(
+        &cd.sx, &cd.su, &ct_v, None, lo, hi, ny, na, m, nh, 1, stages, &mut w, &mut v0, &mut vx,
+    )
+    .expect("sizes computed above");
+    debug_assert_eq!(got, count);
+    // Channel of each row, in the order bound_rows writes them; one slack per channel.
+    let mut ids = vec![None; ny];
+    if soft {
+        for (i, id) in ids.iter_mut().enumerate() {
+            if bounded(lo[i]) || bounded(hi[i]) {
+                *id = Some(*ns);
+                *ns += 1;
+            }
+        }
+    }
+    let mut chan = Vec::with_capacity(count);
+    for _ in 0..stages {
+        for i in 0..ny {
+            for bnd in [hi[i], lo[i]] {
+                if bounded(bnd) {
+                    chan.push(ids[i]);
+                }
+            }
+        }
+    }
+    let wm = DMatrix::from_row_slice(count, nm, &w);
+    let vxm = DMatrix::from_row_slice(count, na, &vx);
+    rows.push(&wm, &v0, &vxm, None, &chan, false);
+}
+
+/// Rate bounds du_min ≤ u(k) − u(k−1) ≤ du_max, u(−1) a parameter.
+fn rate_rows(rows: &mut Rows<'_>, du_min: &[f64], du_max: &[f64], nh: usize, na: usize) {
+    let m = du_min.len();
+    let nm = nh * m;
+    let count = condense::count_rate_rows(du_min, du_max, nh);
+    let (mut w, mut v0, mut vu) = (
+        vec![0.0; count * nm],
+        vec![0.0; count],
+        vec![0.0; count * m],
+    );
+    condense::rate_rows(du_min, du_max, m, nh, &mut w, &mut v0, &mut vu)
+        .expect("sizes computed above");
+    let wm = DMatrix::from_row_slice(count, nm, &w);
+    let vum = DMatrix::from_row_slice(count, m, &vu);
+    rows.push(
+        &wm,
+        &v0,
+        &DMatrix::zeros(count, na),
+        Some(&vum),
+        &vec![None; count],
+        true,
+    );
+}
+
+/// The terminal equality x(N) = x_r (2.117) as G z = q_p p + q0.
+struct Equality {
+    g: Vec<f64>,
+    q_p: Vec<f64>,
+    q0: Vec<f64>,
+    m_eq: usize,
+}
+
+fn terminal_equality(
+    decl: &MpcDecl,
+    aug: &Augmented,
+    cd: &Condensed,
+    nz: usize,
+    rate: bool,
+) -> Equality {
+    let (n, m, nh, na) = (aug.n, aug.m, aug.nh, aug.na);
+    let nm = nh * m;
     let (mut g, mut q_p, mut q0) = (Vec::new(), Vec::new(), Vec::new());
     let mut m_eq = 0;
     if decl.terminal == Terminal::Equality {
         let mut ceq = DMatrix::<f64>::zeros(n, na);
         ceq.view_mut((0, 0), (n, n))
             .copy_from(&DMatrix::identity(n, n));
-        if tracking {
-            ceq.view_mut((0, ox_r), (n, n))
+        if aug.tracking {
+            ceq.view_mut((0, aug.ox_r), (n, n))
                 .copy_from(&(-DMatrix::<f64>::identity(n, n)));
         }
         // The prediction (sxm, sum) is of the model the QP decides on: with prestabilisation
         // the closed loop Ã − B̃K̃ driven by v, so x(N) − x_r = ceq (Sx x̃0 + Su v) is already
         // in the decision variable (not in U = T_z v + T_p x̃0).
-        let gz = &ceq * sum.view(((nh - 1) * na, 0), (na, nm));
-        let qxz = -(&ceq * sxm.view(((nh - 1) * na, 0), (na, na)));
+        let gz = &ceq * cd.sum.view(((nh - 1) * na, 0), (na, nm));
+        let qxz = -(&ceq * cd.sxm.view(((nh - 1) * na, 0), (na, na)));
         for i in 0..n {
             let mut row: Vec<f64> = gz.row(i).iter().cloned().collect();
             row.extend(std::iter::repeat_n(0.0, nz - nm));
@@ -1050,30 +1335,46 @@ pub fn synthesize(
         }
         m_eq = n;
     }
-    let m_in = rows.w.len();
-    let mut w = Vec::with_capacity(m_in * nz);
-    let mut v_p = Vec::with_capacity(m_in * np);
-    for i in 0..m_in {
-        w.extend(&rows.w[i]);
-        for s in 0..ns {
-            w.push(if rows.slack[i] == Some(s) { -1.0 } else { 0.0 });
-        }
-        v_p.extend(&rows.vp[i]);
-    }
-    let v0 = rows.v0;
+    Equality { g, q_p, q0, m_eq }
+}
 
-    // 5. The QP: H, F_p, f0, factor, unconstrained map, condition number.
+/// Step 5: the QP's fixed data.
+struct QpData {
+    h: Vec<f64>,
+    f_p: Vec<f64>,
+    f0: Vec<f64>,
+    linv: Vec<f64>,
+    k_p: Vec<f64>,
+    k0: Vec<f64>,
+    wk_p: Vec<f64>,
+    wk0: Vec<f64>,
+    cond_h: f64,
+}
+
+/// H, F_p, f0, the factor, the unconstrained map K_p, k0, and cond(H) (refused above
+/// `max_condition`).
+fn qp_data(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    a: &DMatrix<f64>,
+    aug: &Augmented,
+    cl: &Closed,
+    cd: &Condensed,
+    cs: &Constraints,
+) -> Option<QpData> {
+    let (nh, na, nm) = (aug.nh, aug.na, aug.nh * aug.m);
+    let (nz, ns, np) = (cs.nz, cs.ns, cs.np);
     let mut h = DMatrix::<f64>::zeros(nz, nz);
     h.view_mut((0, 0), (nm, nm))
-        .copy_from(&DMatrix::from_row_slice(nm, nm, &hv));
-    let (rho, wq) = soft.unwrap_or((0.0, 1.0));
+        .copy_from(&DMatrix::from_row_slice(nm, nm, &cd.hv));
+    let (rho, wq) = decl.soft.as_ref().map(|s| s.value).unwrap_or((0.0, 1.0));
     for s in 0..ns {
         h[(nm + s, nm + s)] = 2.0 * wq;
     }
     let h = (&h + h.transpose()) * 0.5;
     let mut f_p = DMatrix::<f64>::zeros(nz, np);
     f_p.view_mut((0, 0), (nm, na))
-        .copy_from(&DMatrix::from_row_slice(nm, na, &fv));
+        .copy_from(&DMatrix::from_row_slice(nm, na, &cd.fv));
     let mut f0 = vec![0.0; nz];
     for s in 0..ns {
         f0[nm + s] = rho;
@@ -1081,27 +1382,7 @@ pub fn synthesize(
     let (lo, hi) = eig_range(&h);
     let cond_h = if lo > 0.0 { hi / lo } else { f64::INFINITY };
     if cond_h.is_nan() || cond_h > decl.max_condition {
-        let rho_a = a
-            .clone()
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(0.0, f64::max);
-        let hint = if prestab {
-            "reduce the horizon or rescale the model".to_string()
-        } else {
-            format!(
-                "the open loop has spectral radius {rho_a:.4} so A^N dominates the prediction; use `prestabilize = true` (u = −Kx + v, K the LQR gain) or a shorter horizon"
-            )
-        };
-        cx.error_spanned_by(
-            &decl.horizon.expr,
-            format!(
-                "the condensed QP is too ill-conditioned at horizon {nh}: cond(H) = {} exceeds {:.1e} (`max_condition`); {hint}",
-                if cond_h.is_finite() { format!("{cond_h:.3e}") } else { "∞ (H is numerically singular)".to_string() },
-                decl.max_condition
-            ),
-        );
+        ill_conditioned(cx, decl, a, cl.prestab, nh, cond_h);
         return None;
     }
     let h_v = rows_of(&h);
@@ -1122,147 +1403,141 @@ pub fn synthesize(
     };
     let k_p = -(&hinv * &f_p);
     let k0 = -(&hinv * nalgebra::DVector::from_vec(f0.clone()));
-    let wmat = DMatrix::from_row_slice(m_in, nz, &w);
+    let wmat = DMatrix::from_row_slice(cs.m_in, nz, &cs.w);
     let wk_p = rows_of(&(&wmat * &k_p));
     let wk0: Vec<f64> = (&wmat * &k0).iter().cloned().collect();
+    Some(QpData {
+        h: h_v,
+        f_p: rows_of(&f_p),
+        f0,
+        linv,
+        k_p: rows_of(&k_p),
+        k0: k0.iter().cloned().collect(),
+        wk_p,
+        wk0,
+        cond_h,
+    })
+}
 
-    // Offset-free observer and steady-state targets.
-    let mut l_obs = Vec::new();
-    if offset_free {
-        // Kalman gain for d(k+1) = d(k), ν = B d + noise (dual Riccati with A = I, C = B).
-        let bt_m = b.transpose();
-        let rvn = (b.norm_squared() / m as f64).max(1e-300);
-        let (mut pd, mut kd) = (vec![0.0; m * m], vec![0.0; n * m]);
-        let mut work = vec![0.0; riccati::dare_work_len(m, n)];
-        let eye_m = rows_of(&DMatrix::<f64>::identity(m, m));
-        let rv = rows_of(&(DMatrix::<f64>::identity(n, n) * rvn));
-        if riccati::dare(
-            &eye_m,
-            &rows_of(&bt_m),
-            &eye_m,
-            &rv,
-            m,
-            n,
-            &mut pd,
-            &mut kd,
-            &mut work,
+/// The error for cond(H) above `max_condition`, on the horizon.
+fn ill_conditioned(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    a: &DMatrix<f64>,
+    prestab: bool,
+    nh: usize,
+    cond_h: f64,
+) {
+    let rho_a = a
+        .clone()
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max);
+    let hint = if prestab {
+        "reduce the horizon or rescale the model".to_string()
+    } else {
+        format!(
+            "the open loop has spectral radius {rho_a:.4} so A^N dominates the prediction; use `prestabilize = true` (u = −Kx + v, K the LQR gain) or a shorter horizon"
         )
-        .is_err()
-        {
-            cx.error_spanned_by(decl.offset_free.as_ref().unwrap(), "the disturbance observer cannot be designed: B has a zero column, so that input's disturbance is not observable");
-            return None;
-        }
-        let kdm = DMatrix::from_row_slice(n, m, &kd);
-        l_obs = rows_of(&kdm.transpose());
-    }
-    let mut m_target = Vec::new();
-    if let Some(cm) = &c
-        && ny == m
-        && (decl.y_ref.is_some() || offset_free)
+    };
+    cx.error_spanned_by(
+        &decl.horizon.expr,
+        format!(
+            "the condensed QP is too ill-conditioned at horizon {nh}: cond(H) = {} exceeds {:.1e} (`max_condition`); {hint}",
+            if cond_h.is_finite() { format!("{cond_h:.3e}") } else { "∞ (H is numerically singular)".to_string() },
+            decl.max_condition
+        ),
+    );
+}
+
+/// The offset-free observer's gain L (m×n), empty without `offset_free`.
+fn observer(cx: &Ctxt, decl: &MpcDecl, b: &DMatrix<f64>) -> Option<Vec<f64>> {
+    let Some(of) = &decl.offset_free else {
+        return Some(Vec::new());
+    };
+    let (n, m) = (b.nrows(), b.ncols());
+    // Kalman gain for d(k+1) = d(k), ν = B d + noise (dual Riccati with A = I, C = B).
+    let bt_m = b.transpose();
+    let rvn = (b.norm_squared() / m as f64).max(1e-300);
+    let (mut pd, mut kd) = (vec![0.0; m * m], vec![0.0; n * m]);
+    let mut work = vec![0.0; riccati::dare_work_len(m, n)];
+    let eye_m = rows_of(&DMatrix::<f64>::identity(m, m));
+    let rv = rows_of(&(DMatrix::<f64>::identity(n, n) * rvn));
+    if riccati::dare(
+        &eye_m,
+        &rows_of(&bt_m),
+        &eye_m,
+        &rv,
+        m,
+        n,
+        &mut pd,
+        &mut kd,
+        &mut work,
+    )
+    .is_err()
     {
-        let mut lhs = DMatrix::<f64>::zeros(n + m, n + m);
-        lhs.view_mut((0, 0), (n, n))
-            .copy_from(&(DMatrix::identity(n, n) - &a));
-        lhs.view_mut((0, n), (n, m)).copy_from(&(-&b));
-        lhs.view_mut((n, 0), (m, n)).copy_from(cm);
-        let mut rhs = DMatrix::<f64>::zeros(n + m, m + ny);
-        rhs.view_mut((0, 0), (n, m)).copy_from(&b);
-        rhs.view_mut((n, m), (ny, ny))
-            .copy_from(&DMatrix::identity(ny, ny));
-        let lu = lhs.clone().full_piv_lu();
-        let sv = lhs.clone().singular_values();
-        let smin = sv.iter().cloned().fold(f64::INFINITY, f64::min);
-        let smax = sv.iter().cloned().fold(0.0, f64::max);
-        match lu.solve(&rhs) {
-            Some(mt) if smin > 1e-10 * smax => m_target = rows_of(&mt),
-            _ => {
-                cx.error_spanned_by(
-                    &decl.c.as_ref().unwrap().expr,
-                    "the steady-state target system [[I − A, −B], [C, 0]] is singular: these outputs cannot be held at an arbitrary reference by a constant input (e.g. the plant has a zero at z = 1)",
-                );
-                return None;
-            }
+        cx.error_spanned_by(of, "the disturbance observer cannot be designed: B has a zero column, so that input's disturbance is not observable");
+        return None;
+    }
+    let kdm = DMatrix::from_row_slice(n, m, &kd);
+    Some(rows_of(&kdm.transpose()))
+}
+
+/// The steady-state target map ((n+m)×(m+ny)), empty without output tracking.
+fn targets(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    (a, b): (&DMatrix<f64>, &DMatrix<f64>),
+    c: Option<&DMatrix<f64>>,
+    ny: usize,
+) -> Option<Vec<f64>> {
+    let (n, m) = (a.nrows(), b.ncols());
+    let Some(cm) = c else {
+        return Some(Vec::new());
+    };
+    if !(ny == m && (decl.y_ref.is_some() || decl.offset_free.is_some())) {
+        return Some(Vec::new());
+    }
+    let mut lhs = DMatrix::<f64>::zeros(n + m, n + m);
+    lhs.view_mut((0, 0), (n, n))
+        .copy_from(&(DMatrix::identity(n, n) - a));
+    lhs.view_mut((0, n), (n, m)).copy_from(&(-b));
+    lhs.view_mut((n, 0), (m, n)).copy_from(cm);
+    let mut rhs = DMatrix::<f64>::zeros(n + m, m + ny);
+    rhs.view_mut((0, 0), (n, m)).copy_from(b);
+    rhs.view_mut((n, m), (ny, ny))
+        .copy_from(&DMatrix::identity(ny, ny));
+    let lu = lhs.clone().full_piv_lu();
+    let sv = lhs.clone().singular_values();
+    let smin = sv.iter().cloned().fold(f64::INFINITY, f64::min);
+    let smax = sv.iter().cloned().fold(0.0, f64::max);
+    match lu.solve(&rhs) {
+        Some(mt) if smin > 1e-10 * smax => Some(rows_of(&mt)),
+        _ => {
+            cx.error_spanned_by(
+                &decl.c.as_ref().unwrap().expr,
+                "the steady-state target system [[I − A, −B], [C, 0]] is singular: these outputs cannot be held at an arbitrary reference by a constant input (e.g. the plant has a zero at z = 1)",
+            );
+            None
         }
     }
+}
 
-    // Displayed matrices of the plain model (2.131)–(2.132).
-    let (mut sx0, mut su0) = (vec![0.0; nh * n * n], vec![0.0; nh * n * nm]);
-    let _ = condense::prediction(&a_m.data, &b_m.data, n, m, nh, &mut sx0, &mut su0);
-    let (mut a_bar, mut b_bar) = (vec![0.0; nh * n * n], vec![0.0; nh * n * nm]);
-    let _ = condense::condensed_ab(&sx0, &su0, n, m, nh, indexing, &mut a_bar, &mut b_bar);
-
-    let layout = [
-        tracking.then_some(ox_r),
-        tracking.then_some(ou_r),
-        offset_free.then_some(oe),
-        rate.then_some(na),
-    ];
-    let x_ref0 = vec_or(&decl.x_ref, n, 0.0);
-    let u_ref0 = vec_or(&decl.u_ref, m, 0.0);
-    let y_ref0 = vec_or(&decl.y_ref, ny, 0.0);
+/// T_z, T_p of U = T_z z + T_p p, row-major over z and p (empty without prestabilisation).
+fn input_map(aug: &Augmented, cl: &Closed, cd: &Condensed, cs: &Constraints) -> (Vec<f64>, Vec<f64>) {
+    let (m, nm) = (aug.m, aug.nh * aug.m);
     let mut tz_z = Vec::new();
     let mut tp_p = Vec::new();
-    if prestab {
+    if cl.prestab {
         for i in 0..nm {
-            tz_z.extend(tz.row(i).iter().cloned());
-            tz_z.extend(std::iter::repeat_n(0.0, nz - nm));
-            tp_p.extend(tp.row(i).iter().cloned());
-            if rate {
+            tz_z.extend(cd.tz.row(i).iter().cloned());
+            tz_z.extend(std::iter::repeat_n(0.0, cs.nz - nm));
+            tp_p.extend(cd.tp.row(i).iter().cloned());
+            if cs.rate {
                 tp_p.extend(std::iter::repeat_n(0.0, m));
             }
         }
     }
-    Some(MpcSynth {
-        n,
-        m,
-        ny,
-        horizon: nh,
-        nz,
-        ns,
-        np,
-        m_in,
-        m_eq,
-        bounds,
-        indexing: Some(indexing),
-        a: a_m.data.clone(),
-        b: b_m.data.clone(),
-        c: c.as_ref().map(rows_of).unwrap_or_default(),
-        a_bar,
-        b_bar,
-        h: h_v,
-        linv,
-        f_p: rows_of(&f_p),
-        f0,
-        k_p: rows_of(&k_p),
-        k0: k0.iter().cloned().collect(),
-        w,
-        wk_p,
-        wk0,
-        v_p,
-        v0,
-        g,
-        q_p,
-        q0,
-        lb,
-        ub,
-        t_z: tz_z,
-        t_p: tp_p,
-        u_min,
-        u_max,
-        du_min,
-        du_max,
-        l_obs,
-        m_target,
-        layout,
-        p_term: p_term.as_ref().map(rows_of).unwrap_or_default(),
-        k_lqr: k_lqr.as_ref().map(rows_of).unwrap_or_default(),
-        cond_h,
-        output_tracking0: decl.y_ref.is_some() || offset_free,
-        x_ref0,
-        u_ref0,
-        y_ref0,
-        max_iterations: decl.max_iterations,
-        prestabilized: prestab,
-        offset_free,
-    })
+    (tz_z, tp_p)
 }
