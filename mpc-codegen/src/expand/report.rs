@@ -156,7 +156,6 @@ fn num(v: f64) -> String {
 
 fn model_report(decl: &ModelDecl, an: &mut Analysis, outer: Option<&OuterGains>) -> ModelReport {
     let n = an.model.states.len();
-    let m = an.model.inputs.len();
     let p = an.chains.len();
     let mut notes = Vec::new();
     let gr = &an.model.graph;
@@ -181,6 +180,33 @@ fn model_report(decl: &ModelDecl, an: &mut Analysis, outer: Option<&OuterGains>)
 
     // The law, symbolically: u = A(x)⁻¹(v − b(x)); for the mechanical form the emitted (2.158).
     let vs = virtual_inputs(&an.model, p);
+    let control_law = control_law(an, &vs, &mut notes);
+    let decoupling_det = an.det.map(|d| formula(&an.model.graph, d));
+    analysis_notes(decl, an, outer, &mut notes);
+    let linearizability = an.linearizability.as_ref().map(|l| Linearizability {
+        controllability_rank: l.rank,
+        involutive: l.involutive,
+        state_linearizable: l.rank == n && l.involutive,
+    });
+    ModelReport {
+        f,
+        g,
+        outputs,
+        zero_dynamics_dim: an.zero_dynamics,
+        decoupling_det,
+        control_law,
+        virtual_inputs: vs,
+        linearizability,
+        notes,
+    }
+}
+
+
+/// The control law as formulas: (2.158) for the mechanical form, u = −A⁻¹b + A⁻¹v written
+/// as the seed does for up to 4 inputs, else a note that it is solved numerically.
+fn control_law(an: &mut Analysis, vs: &[String], notes: &mut Vec<String>) -> Vec<Formula> {
+    let m = an.model.inputs.len();
+    let p = an.chains.len();
     let model = &mut an.model;
     let gr = &mut model.graph;
     let v: Vec<ExprId> = vs.iter().map(|s| gr.var(s)).collect();
@@ -227,7 +253,7 @@ fn model_report(decl: &ModelDecl, an: &mut Analysis, outer: Option<&OuterGains>)
         ));
     }
     let gr = &an.model.graph;
-    let control_law = if law_parts.is_empty() {
+    if law_parts.is_empty() {
         control_law.iter().map(|e| formula(gr, *e)).collect()
     } else {
         law_parts
@@ -237,9 +263,16 @@ fn model_report(decl: &ModelDecl, an: &mut Analysis, outer: Option<&OuterGains>)
                 latex: join_sum(&gr.to_latex(*fb), &gr.to_latex(*fv)),
             })
             .collect()
-    };
-    let decoupling_det = an.det.map(|d| formula(gr, d));
+    }
+}
 
+/// The notes on the checks: the operating point, the zero dynamics, the outer loop's gains.
+fn analysis_notes(
+    decl: &ModelDecl,
+    an: &Analysis,
+    outer: Option<&OuterGains>,
+    notes: &mut Vec<String>,
+) {
     notes.push(format!(
         "checks at the operating point x* = {:?} (declared: {})",
         an.x_op,
@@ -292,22 +325,6 @@ fn model_report(decl: &ModelDecl, an: &mut Analysis, outer: Option<&OuterGains>)
                     .join(", ")
             ));
         }
-    }
-    let linearizability = an.linearizability.as_ref().map(|l| Linearizability {
-        controllability_rank: l.rank,
-        involutive: l.involutive,
-        state_linearizable: l.rank == n && l.involutive,
-    });
-    ModelReport {
-        f,
-        g,
-        outputs,
-        zero_dynamics_dim: an.zero_dynamics,
-        decoupling_det,
-        control_law,
-        virtual_inputs: vs,
-        linearizability,
-        notes,
     }
 }
 

@@ -221,194 +221,41 @@ fn parse_soft(cx: &Ctxt, args: &Args) -> Option<Spanned<(f64, f64)>> {
     }
 }
 
+/// A matrix argument (`flat_is_column`: a flat list is one column, as for B).
+fn matrix(
+    cx: &Ctxt,
+    args: &Args,
+    key: Symbol,
+    what: &'static str,
+    flat_is_column: bool,
+) -> Option<Spanned<Matrix>> {
+    spanned(cx, args, key, |e| {
+        attr::number_matrix(e, what, flat_is_column)
+    })
+}
+
 /// Parses the arguments of `#[linear_mpc(...)]`. With `external_model`, the model comes from
 /// another macro and `a`, `b`, `a_c`, `b_c` are refused. Errors go to `cx`; `None` when the
 /// declaration is unusable.
 pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option<MpcDecl> {
     args.check_keys(cx, "`linear_mpc`", KEYS);
-    let mat = |key: Symbol, what: &'static str, flat_is_column: bool| {
-        spanned(cx, args, key, |e| {
-            attr::number_matrix(e, what, flat_is_column)
-        })
-    };
     let bounds =
         |key: Symbol, what: &'static str| spanned(cx, args, key, |e| attr::bound_list(e, what));
     let list =
         |key: Symbol, what: &'static str| spanned(cx, args, key, |e| attr::number_list(e, what));
 
-    let ts = spanned(cx, args, symbol::SAMPLE_TIME, |e| {
-        let v = attr::number(e)?;
-        if v <= 0.0 {
-            return Err(syn::Error::new_spanned(
-                e,
-                format!("the sample time must be positive, got {v}"),
-            ));
-        }
-        Ok(v)
-    });
-    let has = |k: Symbol| args.get(k);
-    let model = if external_model {
-        for k in [symbol::A, symbol::B, symbol::A_C, symbol::B_C] {
-            if let Some(a) = has(k) {
-                cx.error_spanned_by(
-                    &a.key,
-                    format!(
-                        "`{k}` cannot be given here: the model comes from `control_affine` (linearised at its operating point)"
-                    ),
-                );
-            }
-        }
-        Some(DeclModel::External {
-            ts: ts.map(Box::new),
-        })
-    } else if has(symbol::A).is_some() || has(symbol::B).is_some() {
-        for k in [symbol::A_C, symbol::B_C, symbol::SAMPLE_TIME] {
-            if let Some(a) = has(k) {
-                cx.error_spanned_by(
-                    &a.key,
-                    format!(
-                        "`{k}` cannot be combined with the discrete `a`/`b`: give either `a`, `b` (discrete) or `a_c`, `b_c`, `sample_time` (continuous, discretised by zero-order hold)"
-                    ),
-                );
-            }
-        }
-        let a = args.require(
-            cx,
-            span,
-            symbol::A,
-            "the discrete state matrix A of x(k+1) = Ax(k) + Bu(k)",
-        );
-        let b = args.require(
-            cx,
-            span,
-            symbol::B,
-            "the discrete input matrix B of x(k+1) = Ax(k) + Bu(k)",
-        );
-        let (a, b) = (a.is_some(), b.is_some());
-        let a = if a { mat(symbol::A, "A", false) } else { None };
-        let b = if b { mat(symbol::B, "B", true) } else { None };
-        match (a, b) {
-            (Some(a), Some(b)) => Some(DeclModel::Discrete { a, b }),
-            _ => None,
-        }
-    } else if has(symbol::A_C).is_some() || has(symbol::B_C).is_some() {
-        let ok = args
-            .require(cx, span, symbol::A_C, "the continuous state matrix A_c")
-            .is_some()
-            & args
-                .require(cx, span, symbol::B_C, "the continuous input matrix B_c")
-                .is_some()
-            & args
-                .require(
-                    cx,
-                    span,
-                    symbol::SAMPLE_TIME,
-                    "the sample time of the zero-order hold",
-                )
-                .is_some();
-        let a_c = mat(symbol::A_C, "A_c", false);
-        let b_c = mat(symbol::B_C, "B_c", true);
-        match (ok, a_c, b_c, ts) {
-            (true, Some(a_c), Some(b_c), Some(ts)) => Some(DeclModel::Continuous {
-                a_c,
-                b_c,
-                ts: Box::new(ts),
-            }),
-            _ => None,
-        }
-    } else if let Some(ts) = has(symbol::SAMPLE_TIME) {
-        cx.error_spanned_by(
-            &ts.key,
-            "`sample_time` without a model: a model from `#[control_affine]` reaches only an attribute named \
-             `linear_mpc` written directly below `#[control_affine]` (`#[mpc::linear_mpc(…)]` or `#[linear_mpc(…)]`; \
-             a renamed import such as `use mpc::linear_mpc as lmpc` is not recognised); otherwise give the \
-             continuous model `a_c = [[…]], b_c = [[…]]` with it",
-        );
-        None
-    } else {
-        cx.error_at(
-            span,
-            "missing model: give `a = [[…]], b = [[…]]` (discrete, (2.112)) or `a_c = [[…]], b_c = [[…]], sample_time = …` (continuous)",
-        );
-        None
-    };
-
-    let c = mat(symbol::C, "C", false);
+    let model = parse_model(cx, args, span, external_model);
+    let c = matrix(cx, args, symbol::C, "C", false);
     let q = args
         .require(cx, span, symbol::Q, "the state weight Q of (2.111)")
-        .and_then(|_| mat(symbol::Q, "Q", false));
+        .and_then(|_| matrix(cx, args, symbol::Q, "Q", false));
     let r = args
         .require(cx, span, symbol::R, "the input weight R of (2.111)")
-        .and_then(|_| mat(symbol::R, "R", false));
-    let horizon = args
-        .require(cx, span, symbol::HORIZON, "the horizon N of (2.113)")
-        .and_then(|_| {
-            spanned(cx, args, symbol::HORIZON, |e| {
-                let n = attr::usize_lit(e, "the horizon")?;
-                if n == 0 {
-                    return Err(syn::Error::new_spanned(
-                        e,
-                        "the horizon must be at least 1: N = 0 predicts nothing",
-                    ));
-                }
-                if n > 1000 {
-                    return Err(syn::Error::new_spanned(
-                        e,
-                        format!("horizon {n} is too long for a condensed QP (at most 1000)"),
-                    ));
-                }
-                Ok(n)
-            })
-        });
-
-    let p = mat(symbol::P, "P", false);
-    let term_kw = spanned(cx, args, symbol::TERMINAL, |e| {
-        attr::keyword(e, "terminal ingredient", &["riccati", "none", "equality"])
-    });
-    let (terminal, terminal_expr) = match (p, term_kw) {
-        (Some(p), None) => (Terminal::Given(p.value), Some(p.expr)),
-        (Some(p), Some(t)) => {
-            cx.error_spanned_by(
-                &t.expr,
-                "give either `terminal = …` or the terminal weight `p = [[…]]`, not both",
-            );
-            (Terminal::Given(p.value), Some(p.expr))
-        }
-        (None, Some(t)) => (
-            match t.value.to_string().as_str() {
-                "none" => Terminal::None,
-                "equality" => Terminal::Equality,
-                _ => Terminal::Riccati,
-            },
-            Some(t.expr),
-        ),
-        (None, None) => (Terminal::Riccati, None),
-    };
-
+        .and_then(|_| matrix(cx, args, symbol::R, "R", false));
+    let horizon = parse_horizon(cx, args, span);
+    let (terminal, terminal_expr) = parse_terminal(cx, args);
     let soft = parse_soft(cx, args);
-
-    let max_iterations = spanned(cx, args, symbol::MAX_ITERATIONS, |e| {
-        let n = attr::usize_lit(e, "the iteration limit")?;
-        if n == 0 || n > u32::MAX as usize {
-            return Err(syn::Error::new_spanned(
-                e,
-                "the iteration limit must be between 1 and 2^32 − 1",
-            ));
-        }
-        Ok(n as u32)
-    })
-    .map(|s| s.value);
-    let max_condition = spanned(cx, args, symbol::MAX_CONDITION, |e| {
-        let v = attr::number(e)?;
-        if v < 1.0 {
-            return Err(syn::Error::new_spanned(
-                e,
-                "a condition number is at least 1",
-            ));
-        }
-        Ok(v)
-    })
-    .map_or(1e10, |s| s.value);
+    let (max_iterations, max_condition) = parse_limits(cx, args);
 
     // Every remaining argument is read before any early return, so all errors are reported.
     let u_min = bounds(symbol::U_MIN, "input lower bounds");
@@ -459,6 +306,207 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         c_api,
     };
     Some(decl)
+}
+
+/// The model: external (from `control_affine`), discrete `a`, `b`, or continuous `a_c`, `b_c`,
+/// `sample_time`.
+fn parse_model(cx: &Ctxt, args: &Args, span: Span, external_model: bool) -> Option<DeclModel> {
+    let ts = spanned(cx, args, symbol::SAMPLE_TIME, |e| {
+        let v = attr::number(e)?;
+        if v <= 0.0 {
+            return Err(syn::Error::new_spanned(
+                e,
+                format!("the sample time must be positive, got {v}"),
+            ));
+        }
+        Ok(v)
+    });
+    let has = |k: Symbol| args.get(k);
+    if external_model {
+        for k in [symbol::A, symbol::B, symbol::A_C, symbol::B_C] {
+            if let Some(a) = has(k) {
+                cx.error_spanned_by(
+                    &a.key,
+                    format!(
+                        "`{k}` cannot be given here: the model comes from `control_affine` (linearised at its operating point)"
+                    ),
+                );
+            }
+        }
+        Some(DeclModel::External {
+            ts: ts.map(Box::new),
+        })
+    } else if has(symbol::A).is_some() || has(symbol::B).is_some() {
+        discrete_model(cx, args, span)
+    } else if has(symbol::A_C).is_some() || has(symbol::B_C).is_some() {
+        continuous_model(cx, args, span, ts)
+    } else if let Some(ts) = has(symbol::SAMPLE_TIME) {
+        cx.error_spanned_by(
+            &ts.key,
+            "`sample_time` without a model: a model from `#[control_affine]` reaches only an attribute named \
+             `linear_mpc` written directly below `#[control_affine]` (`#[mpc::linear_mpc(…)]` or `#[linear_mpc(…)]`; \
+             a renamed import such as `use mpc::linear_mpc as lmpc` is not recognised); otherwise give the \
+             continuous model `a_c = [[…]], b_c = [[…]]` with it",
+        );
+        None
+    } else {
+        cx.error_at(
+            span,
+            "missing model: give `a = [[…]], b = [[…]]` (discrete, (2.112)) or `a_c = [[…]], b_c = [[…]], sample_time = …` (continuous)",
+        );
+        None
+    }
+}
+
+/// `a = …, b = …` (2.112).
+fn discrete_model(cx: &Ctxt, args: &Args, span: Span) -> Option<DeclModel> {
+    for k in [symbol::A_C, symbol::B_C, symbol::SAMPLE_TIME] {
+        if let Some(a) = args.get(k) {
+            cx.error_spanned_by(
+                &a.key,
+                format!(
+                    "`{k}` cannot be combined with the discrete `a`/`b`: give either `a`, `b` (discrete) or `a_c`, `b_c`, `sample_time` (continuous, discretised by zero-order hold)"
+                ),
+            );
+        }
+    }
+    let a = args.require(
+        cx,
+        span,
+        symbol::A,
+        "the discrete state matrix A of x(k+1) = Ax(k) + Bu(k)",
+    );
+    let b = args.require(
+        cx,
+        span,
+        symbol::B,
+        "the discrete input matrix B of x(k+1) = Ax(k) + Bu(k)",
+    );
+    let (a, b) = (a.is_some(), b.is_some());
+    let a = if a {
+        matrix(cx, args, symbol::A, "A", false)
+    } else {
+        None
+    };
+    let b = if b {
+        matrix(cx, args, symbol::B, "B", true)
+    } else {
+        None
+    };
+    match (a, b) {
+        (Some(a), Some(b)) => Some(DeclModel::Discrete { a, b }),
+        _ => None,
+    }
+}
+
+/// `a_c = …, b_c = …, sample_time = …`, discretised by zero-order hold.
+fn continuous_model(
+    cx: &Ctxt,
+    args: &Args,
+    span: Span,
+    ts: Option<Spanned<f64>>,
+) -> Option<DeclModel> {
+    let ok = args
+        .require(cx, span, symbol::A_C, "the continuous state matrix A_c")
+        .is_some()
+        & args
+            .require(cx, span, symbol::B_C, "the continuous input matrix B_c")
+            .is_some()
+        & args
+            .require(
+                cx,
+                span,
+                symbol::SAMPLE_TIME,
+                "the sample time of the zero-order hold",
+            )
+            .is_some();
+    let a_c = matrix(cx, args, symbol::A_C, "A_c", false);
+    let b_c = matrix(cx, args, symbol::B_C, "B_c", true);
+    match (ok, a_c, b_c, ts) {
+        (true, Some(a_c), Some(b_c), Some(ts)) => Some(DeclModel::Continuous {
+            a_c,
+            b_c,
+            ts: Box::new(ts),
+        }),
+        _ => None,
+    }
+}
+
+/// `horizon = N`, 1 ≤ N ≤ 1000.
+fn parse_horizon(cx: &Ctxt, args: &Args, span: Span) -> Option<Spanned<usize>> {
+    args.require(cx, span, symbol::HORIZON, "the horizon N of (2.113)")
+        .and_then(|_| {
+            spanned(cx, args, symbol::HORIZON, |e| {
+                let n = attr::usize_lit(e, "the horizon")?;
+                if n == 0 {
+                    return Err(syn::Error::new_spanned(
+                        e,
+                        "the horizon must be at least 1: N = 0 predicts nothing",
+                    ));
+                }
+                if n > 1000 {
+                    return Err(syn::Error::new_spanned(
+                        e,
+                        format!("horizon {n} is too long for a condensed QP (at most 1000)"),
+                    ));
+                }
+                Ok(n)
+            })
+        })
+}
+
+/// `terminal = riccati | none | equality` or `p = [[…]]`, with the tokens written.
+fn parse_terminal(cx: &Ctxt, args: &Args) -> (Terminal, Option<Expr>) {
+    let p = matrix(cx, args, symbol::P, "P", false);
+    let term_kw = spanned(cx, args, symbol::TERMINAL, |e| {
+        attr::keyword(e, "terminal ingredient", &["riccati", "none", "equality"])
+    });
+    match (p, term_kw) {
+        (Some(p), None) => (Terminal::Given(p.value), Some(p.expr)),
+        (Some(p), Some(t)) => {
+            cx.error_spanned_by(
+                &t.expr,
+                "give either `terminal = …` or the terminal weight `p = [[…]]`, not both",
+            );
+            (Terminal::Given(p.value), Some(p.expr))
+        }
+        (None, Some(t)) => (
+            match t.value.to_string().as_str() {
+                "none" => Terminal::None,
+                "equality" => Terminal::Equality,
+                _ => Terminal::Riccati,
+            },
+            Some(t.expr),
+        ),
+        (None, None) => (Terminal::Riccati, None),
+    }
+}
+
+/// `max_iterations` (1 ≤ k < 2³²) and `max_condition` (≥ 1, default 1e10).
+fn parse_limits(cx: &Ctxt, args: &Args) -> (Option<u32>, f64) {
+    let max_iterations = spanned(cx, args, symbol::MAX_ITERATIONS, |e| {
+        let n = attr::usize_lit(e, "the iteration limit")?;
+        if n == 0 || n > u32::MAX as usize {
+            return Err(syn::Error::new_spanned(
+                e,
+                "the iteration limit must be between 1 and 2^32 − 1",
+            ));
+        }
+        Ok(n as u32)
+    })
+    .map(|s| s.value);
+    let max_condition = spanned(cx, args, symbol::MAX_CONDITION, |e| {
+        let v = attr::number(e)?;
+        if v < 1.0 {
+            return Err(syn::Error::new_spanned(
+                e,
+                "a condition number is at least 1",
+            ));
+        }
+        Ok(v)
+    })
+    .map_or(1e10, |s| s.value);
+    (max_iterations, max_condition)
 }
 
 #[cfg(test)]

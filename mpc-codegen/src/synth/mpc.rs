@@ -280,9 +280,23 @@ pub fn check_declaration(
     n: usize,
     m: usize,
 ) -> Option<(DMatrix<f64>, DMatrix<f64>, Option<DMatrix<f64>>, usize)> {
-    let mut bad = false;
-    // Weights.
     let q = dm(&decl.q.value);
+    let mut bad = !check_q(cx, decl, &q, n);
+    let r = dm(&decl.r.value);
+    bad |= !check_r(cx, decl, &r, m);
+    let c = decl.c.as_ref().map(|s| dm(&s.value));
+    let ny = c.as_ref().map_or(0, |c| c.nrows());
+    bad |= !check_lengths(cx, decl, c.as_ref(), n, m);
+    check_bound_pairs(cx, decl);
+    bad |= !check_tracking(cx, decl, c.is_some(), ny, m);
+    if bad || cx.has_errors() {
+        return None;
+    }
+    Some((q, r, c, ny))
+}
+
+/// Q: n×n, symmetric, positive semidefinite.
+fn check_q(cx: &Ctxt, decl: &MpcDecl, q: &DMatrix<f64>, n: usize) -> bool {
     if q.nrows() != n || q.ncols() != n {
         cx.error_spanned_by(
             &decl.q.expr,
@@ -292,21 +306,24 @@ pub fn check_declaration(
                 q.ncols()
             ),
         );
-        bad = true;
-    } else if !is_symmetric(&q) {
+        return false;
+    } else if !is_symmetric(q) {
         cx.error_spanned_by(&decl.q.expr, "Q must be symmetric");
-        bad = true;
-    } else {
-        let (lo, hi) = eig_range(&q);
-        if lo < -1e-12 * hi.abs().max(1.0) {
-            cx.error_spanned_by(
-                &decl.q.expr,
-                format!("Q must be positive semidefinite, but it has the eigenvalue {lo:.3e}"),
-            );
-            bad = true;
-        }
+        return false;
     }
-    let r = dm(&decl.r.value);
+    let (lo, hi) = eig_range(q);
+    if lo < -1e-12 * hi.abs().max(1.0) {
+        cx.error_spanned_by(
+            &decl.q.expr,
+            format!("Q must be positive semidefinite, but it has the eigenvalue {lo:.3e}"),
+        );
+        return false;
+    }
+    true
+}
+
+/// R: m×m, symmetric, positive definite.
+fn check_r(cx: &Ctxt, decl: &MpcDecl, r: &DMatrix<f64>, m: usize) -> bool {
     if r.nrows() != m || r.ncols() != m {
         cx.error_spanned_by(
             &decl.r.expr,
@@ -316,25 +333,35 @@ pub fn check_declaration(
                 r.ncols()
             ),
         );
-        bad = true;
-    } else if !is_symmetric(&r) {
+        return false;
+    } else if !is_symmetric(r) {
         cx.error_spanned_by(&decl.r.expr, "R must be symmetric");
-        bad = true;
-    } else {
-        let (lo, hi) = eig_range(&r);
-        if lo <= 1e-12 * hi.abs().max(1e-300) || lo <= 0.0 {
-            cx.error_spanned_by(
-                &decl.r.expr,
-                format!(
-                    "R must be positive definite (the QP Hessian H = 2(B̄ᵀQ̄B̄ + R̄) needs it), but its smallest eigenvalue is {lo:.3e}"
-                ),
-            );
-            bad = true;
-        }
+        return false;
     }
-    let c = decl.c.as_ref().map(|s| dm(&s.value));
-    let ny = c.as_ref().map_or(0, |c| c.nrows());
-    if let (Some(cm), Some(cs)) = (&c, &decl.c)
+    let (lo, hi) = eig_range(r);
+    if lo <= 1e-12 * hi.abs().max(1e-300) || lo <= 0.0 {
+        cx.error_spanned_by(
+            &decl.r.expr,
+            format!(
+                "R must be positive definite (the QP Hessian H = 2(B̄ᵀQ̄B̄ + R̄) needs it), but its smallest eigenvalue is {lo:.3e}"
+            ),
+        );
+        return false;
+    }
+    true
+}
+
+/// C's columns, and one entry per input, state or output in every bound and reference.
+fn check_lengths(
+    cx: &Ctxt,
+    decl: &MpcDecl,
+    c: Option<&DMatrix<f64>>,
+    n: usize,
+    m: usize,
+) -> bool {
+    let mut ok = true;
+    let ny = c.map_or(0, |c| c.nrows());
+    if let (Some(cm), Some(cs)) = (c, &decl.c)
         && cm.ncols() != n
     {
         cx.error_spanned_by(
@@ -344,7 +371,7 @@ pub fn check_declaration(
                 cm.ncols()
             ),
         );
-        bad = true;
+        ok = false;
     }
     check_len(cx, &decl.u_min, m, "`u_min`", "inputs");
     check_len(cx, &decl.u_max, m, "`u_max`", "inputs");
@@ -365,12 +392,17 @@ pub fn check_declaration(
                     &s.expr,
                     format!("{name} needs the output matrix `c = [[…]]` (y = Cx)"),
                 );
-                bad = true;
+                ok = false;
             } else {
                 check_len(cx, v, ny, name, "outputs (rows of C)");
             }
         }
     }
+    ok
+}
+
+/// Lower bounds below upper bounds; rate bounds on both sides, around 0.
+fn check_bound_pairs(cx: &Ctxt, decl: &MpcDecl) {
     check_order(cx, &decl.u_min, &decl.u_max, ("u_min", "u_max"));
     check_order(cx, &decl.x_min, &decl.x_max, ("x_min", "x_max"));
     check_order(cx, &decl.y_min, &decl.y_max, ("y_min", "y_max"));
@@ -404,23 +436,29 @@ pub fn check_declaration(
             );
         }
     }
+}
+
+/// Offset-free and output tracking need as many outputs as inputs; soft constraints need
+/// state or output bounds.
+fn check_tracking(cx: &Ctxt, decl: &MpcDecl, has_c: bool, ny: usize, m: usize) -> bool {
+    let mut ok = true;
     if let Some(of) = &decl.offset_free {
-        if c.is_none() {
+        if !has_c {
             cx.error_spanned_by(
                 of,
                 "offset-free tracking needs the tracked outputs: give `c = [[…]]` with one row per input and `y_ref = […]`",
             );
-            bad = true;
+            ok = false;
         } else if ny != m {
             cx.error_spanned_by(
                 of,
                 format!("offset-free tracking needs as many tracked outputs as inputs, but C has {ny} rows and there are {m} inputs"),
             );
-            bad = true;
+            ok = false;
         }
     }
     if let Some(yr) = &decl.y_ref
-        && c.is_some()
+        && has_c
         && ny != m
     {
         cx.error_spanned_by(
@@ -429,7 +467,7 @@ pub fn check_declaration(
                 "an output reference needs as many outputs as inputs to define the steady state (C has {ny} rows, {m} inputs); give `x_ref`/`u_ref` instead"
             ),
         );
-        bad = true;
+        ok = false;
     }
     let has_state_bounds = decl.x_min.is_some()
         || decl.x_max.is_some()
@@ -439,12 +477,9 @@ pub fn check_declaration(
         && !has_state_bounds
     {
         cx.error_spanned_by(&s.expr, "soft constraints soften state or output bounds, but none is declared (`x_min`, `x_max`, `y_min`, `y_max`)");
-        bad = true;
+        ok = false;
     }
-    if bad || cx.has_errors() {
-        return None;
-    }
-    Some((q, r, c, ny))
+    ok
 }
 
 /// The declared sample time's tokens (continuous or stacked model), if written.
