@@ -152,7 +152,7 @@ pub(crate) fn stacked_source(
         ModelSource::ContinuousAt {
             a_c,
             b_c,
-            ts: f64::NAN,
+            ts: None,
             x_op,
             u_op,
         }
@@ -164,7 +164,7 @@ pub(crate) fn stacked_source(
         ModelSource::Linearized {
             a_c,
             b_c,
-            ts: f64::NAN,
+            ts: None,
             params: decl.params.clone(),
             x_op,
             u_op,

@@ -12,7 +12,7 @@ use super::attr::{self, Args};
 use super::ctxt::Ctxt;
 use super::symbol::{self, Symbol};
 use proc_macro2::{Span, TokenStream};
-use syn::spanned::Spanned;
+use syn::spanned::Spanned as _;
 use syn::{Attribute, Expr, Fields, Ident, ItemStruct};
 
 /// Every key `#[control_affine(...)]` accepts.
@@ -43,14 +43,7 @@ pub const KEYS: &[Symbol] = &[
 /// relative to the magnitudes of its entries, at compile time and in the run-time law.
 pub const DEFAULT_SINGULAR_TOLERANCE: f64 = 1e-9;
 
-/// A value read from the declaration together with the expression it came from (for spans).
-#[derive(Clone)]
-pub struct Located<T> {
-    /// The value.
-    pub value: T,
-    /// The user's expression.
-    pub expr: Expr,
-}
+pub use super::Spanned;
 
 /// How the dynamics are declared.
 #[derive(Clone)]
@@ -120,9 +113,9 @@ pub enum OuterLoop {
     /// Not declared: only the linearising law is emitted.
     None,
     /// Desired closed-loop poles; one list for all outputs, or one list per output.
-    Poles(Located<Vec<Vec<Pole>>>),
+    Poles(Spanned<Vec<Vec<Pole>>>),
     /// Gains k_0 … k_(r−1) given directly; one list for all outputs, or one per output.
-    Gains(Located<Vec<Vec<f64>>>),
+    Gains(Spanned<Vec<Vec<f64>>>),
 }
 
 /// The declaration `#[control_affine(...)] struct …`.
@@ -145,11 +138,11 @@ pub struct ModelDecl {
     /// The whole `output = [...]` value, if written.
     pub output_expr: Option<Expr>,
     /// Operating point x*.
-    pub operating_point: Option<Located<Vec<f64>>>,
+    pub operating_point: Option<Spanned<Vec<f64>>>,
     /// Input at the operating point u*.
-    pub operating_input: Option<Located<Vec<f64>>>,
+    pub operating_input: Option<Spanned<Vec<f64>>>,
     /// Relative degree the user expects, per output.
-    pub expect_relative_degree: Option<Located<Vec<usize>>>,
+    pub expect_relative_degree: Option<Spanned<Vec<usize>>>,
     /// Outer loop.
     pub outer: OuterLoop,
     /// Nominal parameter values for compile-time checks.
@@ -287,7 +280,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     let p = outputs.len();
 
     // Operating point and input.
-    let numbers = |key: Symbol, what: &str, len: usize| -> Option<Located<Vec<f64>>> {
+    let numbers = |key: Symbol, what: &str, len: usize| -> Option<Spanned<Vec<f64>>> {
         let a = args.get(key)?;
         let v = cx.ok(attr::number_list(&a.value, what))?;
         if v.len() != len {
@@ -306,7 +299,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
             );
             return None;
         }
-        Some(Located {
+        Some(Spanned {
             value: v,
             expr: a.value.clone(),
         })
@@ -504,7 +497,7 @@ fn parse_outputs(cx: &Ctxt, args: &Args, span: Span, form: &Form, m: usize) -> O
 }
 
 /// Expected relative degree: one number (every output) or one per output.
-fn parse_expect(cx: &Ctxt, args: &Args, p: usize) -> Option<Located<Vec<usize>>> {
+fn parse_expect(cx: &Ctxt, args: &Args, p: usize) -> Option<Spanned<Vec<usize>>> {
     // Expected relative degree: one number (every output) or one per output.
     args.get(symbol::EXPECT_RELATIVE_DEGREE).and_then(|a| {
         let v = match attr::unparen(&a.value) {
@@ -527,7 +520,7 @@ fn parse_expect(cx: &Ctxt, args: &Args, p: usize) -> Option<Located<Vec<usize>>>
             );
             return None;
         }
-        Some(Located {
+        Some(Spanned {
             value: v,
             expr: a.value.clone(),
         })
@@ -547,14 +540,14 @@ fn parse_outer(cx: &Ctxt, args: &Args) -> OuterLoop {
             OuterLoop::None
         }
         (Some(a), None) => match cx.ok(parse_poles(&a.value)) {
-            Some(v) => OuterLoop::Poles(Located {
+            Some(v) => OuterLoop::Poles(Spanned {
                 value: v,
                 expr: a.value.clone(),
             }),
             None => OuterLoop::None,
         },
         (None, Some(b)) => match cx.ok(parse_gains(&b.value)) {
-            Some(v) => OuterLoop::Gains(Located {
+            Some(v) => OuterLoop::Gains(Spanned {
                 value: v,
                 expr: b.value.clone(),
             }),

@@ -7,14 +7,7 @@ use super::symbol::{self, Symbol};
 use proc_macro2::Span;
 use syn::Expr;
 
-/// A parsed value with the expression it came from (for error spans).
-#[derive(Clone)]
-pub struct Spanned<T> {
-    /// The value.
-    pub value: T,
-    /// The user's tokens.
-    pub expr: Expr,
-}
+pub use super::Spanned;
 
 /// Where (A, B) come from in the declaration.
 #[derive(Clone)]
@@ -455,11 +448,22 @@ fn parse_horizon(cx: &Ctxt, args: &Args, span: Span) -> Option<Spanned<usize>> {
         })
 }
 
+/// The keywords of `terminal = …` and what each means.
+const TERMINALS: [(Symbol, Terminal); 3] = [
+    (symbol::RICCATI, Terminal::Riccati),
+    (symbol::NONE, Terminal::None),
+    (symbol::EQUALITY, Terminal::Equality),
+];
+
 /// `terminal = riccati | none | equality` or `p = [[…]]`, with the tokens written.
 fn parse_terminal(cx: &Ctxt, args: &Args) -> (Terminal, Option<Expr>) {
     let p = matrix(cx, args, symbol::P, "P", false);
     let term_kw = spanned(cx, args, symbol::TERMINAL, |e| {
-        attr::keyword(e, "terminal ingredient", &["riccati", "none", "equality"])
+        let words = TERMINALS.map(|(s, _)| s.as_str());
+        let id = attr::keyword(e, "terminal ingredient", &words)?;
+        let kind = TERMINALS.iter().find(|(s, _)| id == *s).map(|(_, t)| t);
+        kind.cloned()
+            .ok_or_else(|| syn::Error::new_spanned(&id, "unknown terminal ingredient"))
     });
     match (p, term_kw) {
         (Some(p), None) => (Terminal::Given(p.value), Some(p.expr)),
@@ -470,14 +474,7 @@ fn parse_terminal(cx: &Ctxt, args: &Args) -> (Terminal, Option<Expr>) {
             );
             (Terminal::Given(p.value), Some(p.expr))
         }
-        (None, Some(t)) => (
-            match t.value.to_string().as_str() {
-                "none" => Terminal::None,
-                "equality" => Terminal::Equality,
-                _ => Terminal::Riccati,
-            },
-            Some(t.expr),
-        ),
+        (None, Some(t)) => (t.value, Some(t.expr)),
         (None, None) => (Terminal::Riccati, None),
     }
 }

@@ -81,6 +81,12 @@ pub const U_MIN: Symbol = Symbol("u_min");
 pub const U_MAX: Symbol = Symbol("u_max");
 /// Terminal cost choice: `riccati`, `none`.
 pub const TERMINAL: Symbol = Symbol("terminal");
+/// `terminal = riccati`: P from the discrete Riccati equation (default).
+pub const RICCATI: Symbol = Symbol("riccati");
+/// `terminal = none`: no terminal weight, the seed's indexing (2.127).
+pub const NONE: Symbol = Symbol("none");
+/// `terminal = equality`: x(N) = x_r (2.117).
+pub const EQUALITY: Symbol = Symbol("equality");
 /// Lower state bounds, x(k) for k = 1..N.
 pub const X_MIN: Symbol = Symbol("x_min");
 /// Upper state bounds.

@@ -9,15 +9,23 @@ use crate::parse::mpc::{DeclModel, MpcDecl, Spanned};
 use crate::synth::mpc::{self as smpc, ModelSpans};
 
 /// The error for a continuous model without a usable sample time.
-pub const NEEDS_TS: &str =
+const NEEDS_TS: &str =
     "`linear_mpc` on a continuous model needs its sample time: add `sample_time = …` (seconds)";
 
 /// The sample time of a continuous model: the attribute's `sample_time` when the model comes
-/// from another macro and the attribute has one, else the model's own.
-pub fn sample_time(decl: &MpcDecl, model_ts: f64) -> f64 {
-    match &decl.model {
-        DeclModel::External { ts: Some(t) } => t.value,
+/// from another macro and the attribute has one, else the model's own; an error (spanned on
+/// the attribute) when there is none or it is not a positive number.
+pub fn sample_time(cx: &Ctxt, decl: &MpcDecl, model_ts: Option<f64>) -> Option<f64> {
+    let ts = match &decl.model {
+        DeclModel::External { ts: Some(t) } => Some(t.value),
         _ => model_ts,
+    };
+    match ts {
+        Some(t) if t.is_finite() && t > 0.0 => Some(t),
+        _ => {
+            cx.error_at(decl.span, NEEDS_TS);
+            None
+        }
     }
 }
 
@@ -30,9 +38,11 @@ pub fn discretize(
 ) -> Option<(Matrix, Matrix)> {
     match source {
         ModelSource::Discrete { a, b } => Some((a.clone(), b.clone())),
-        ModelSource::Continuous { a_c, b_c, ts }
-        | ModelSource::ContinuousAt { a_c, b_c, ts, .. } => {
-            zoh(cx, decl, a_c, b_c, sample_time(decl, *ts), spans)
+        ModelSource::Continuous { a_c, b_c, ts } => {
+            zoh(cx, decl, a_c, b_c, sample_time(cx, decl, Some(*ts))?, spans)
+        }
+        ModelSource::ContinuousAt { a_c, b_c, ts, .. } => {
+            zoh(cx, decl, a_c, b_c, sample_time(cx, decl, *ts)?, spans)
         }
         ModelSource::Linearized { params, .. } => {
             let msg = "`linear_mpc` on a model with struct-field parameters is not supported yet: give the parameters as numbers in the model so its Jacobians are constants";
@@ -45,7 +55,7 @@ pub fn discretize(
     }
 }
 
-/// Zero-order hold of (A_c, B_c) at sample time `ts`.
+/// Zero-order hold of (A_c, B_c) at the (checked, positive) sample time `ts`.
 fn zoh(
     cx: &Ctxt,
     decl: &MpcDecl,
@@ -54,10 +64,6 @@ fn zoh(
     ts: f64,
     spans: &ModelSpans<'_>,
 ) -> Option<(Matrix, Matrix)> {
-    if !(ts.is_finite() && ts > 0.0) {
-        cx.error_at(decl.span, NEEDS_TS);
-        return None;
-    }
     let (n, m) = smpc::check_model(cx, decl.span, spans, a_c, b_c, ("A_c", "B_c"))?;
     let mut ad = vec![0.0; n * n];
     let mut bd = vec![0.0; n * m];

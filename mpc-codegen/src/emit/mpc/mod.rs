@@ -64,8 +64,8 @@ pub enum ModelSource {
         a_c: Matrix,
         /// B_c = g(x*).
         b_c: Matrix,
-        /// Sample time (NaN: take it from the attribute).
-        ts: f64,
+        /// The model's own sample time, if it has one (the attribute's `sample_time` wins).
+        ts: Option<f64>,
         /// Operating point x*.
         x_op: Vec<f64>,
         /// Operating input u*.
@@ -79,8 +79,8 @@ pub enum ModelSource {
         a_c: Vec<Vec<TokenStream>>,
         /// ∂(f + g u)/∂u entries as code.
         b_c: Vec<Vec<TokenStream>>,
-        /// Sample time.
-        ts: f64,
+        /// The model's own sample time, if it has one (the attribute's `sample_time` wins).
+        ts: Option<f64>,
         /// The struct fields the entries depend on.
         params: Vec<Ident>,
         /// Operating point x*.

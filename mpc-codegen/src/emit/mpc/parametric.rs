@@ -17,8 +17,8 @@ pub struct ParamModel<'a> {
     pub a_c: &'a [Vec<TokenStream>],
     /// ∂(f + g u)/∂u entries as code.
     pub b_c: &'a [Vec<TokenStream>],
-    /// The model's sample time (the attribute's wins).
-    pub ts: f64,
+    /// The model's own sample time, if any (the attribute's wins).
+    pub ts: Option<f64>,
     /// The struct fields the entries depend on.
     pub params: &'a [Ident],
     /// Operating point x*.
@@ -119,11 +119,7 @@ fn plan<'a>(
     model: &'a ParamModel<'a>,
 ) -> Option<Plan<'a>> {
     let (n, m) = check::parametric_sizes(cx, decl, model.a_c, model.b_c)?;
-    let ts = discretize::sample_time(decl, model.ts);
-    if !(ts.is_finite() && ts > 0.0) {
-        cx.error_at(decl.span, discretize::NEEDS_TS);
-        return None;
-    }
+    let ts = discretize::sample_time(cx, decl, model.ts)?;
     check::parametric_options(cx, decl, model.params);
     let (q, r, c, ny) = smpc::check_declaration(cx, decl, n, m)?;
     if cx.has_errors() {
