@@ -201,7 +201,6 @@ fn model_report(decl: &ModelDecl, an: &mut Analysis, outer: Option<&OuterGains>)
     }
 }
 
-
 /// The control law as formulas: (2.158) for the mechanical form, u = −A⁻¹b + A⁻¹v written
 /// as the seed does for up to 4 inputs, else a note that it is solved numerically.
 fn control_law(an: &mut Analysis, vs: &[String], notes: &mut Vec<String>) -> Vec<Formula> {

@@ -352,13 +352,7 @@ fn check_r(cx: &Ctxt, decl: &MpcDecl, r: &DMatrix<f64>, m: usize) -> bool {
 }
 
 /// C's columns, and one entry per input, state or output in every bound and reference.
-fn check_lengths(
-    cx: &Ctxt,
-    decl: &MpcDecl,
-    c: Option<&DMatrix<f64>>,
-    n: usize,
-    m: usize,
-) -> bool {
+fn check_lengths(cx: &Ctxt, decl: &MpcDecl, c: Option<&DMatrix<f64>>, n: usize, m: usize) -> bool {
     let mut ok = true;
     let ny = c.map_or(0, |c| c.nrows());
     if let (Some(cm), Some(cs)) = (c, &decl.c)
@@ -1560,7 +1554,12 @@ fn targets(
 }
 
 /// T_z, T_p of U = T_z z + T_p p, row-major over z and p (empty without prestabilisation).
-fn input_map(aug: &Augmented, cl: &Closed, cd: &Condensed, cs: &Constraints) -> (Vec<f64>, Vec<f64>) {
+fn input_map(
+    aug: &Augmented,
+    cl: &Closed,
+    cd: &Condensed,
+    cs: &Constraints,
+) -> (Vec<f64>, Vec<f64>) {
     let (m, nm) = (aug.m, aug.nh * aug.m);
     let mut tz_z = Vec::new();
     let mut tp_p = Vec::new();

@@ -571,4 +571,3 @@ fn large_warning(
         };
     })
 }
-

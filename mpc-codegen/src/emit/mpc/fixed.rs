@@ -158,7 +158,10 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
         None => quote!(::mpc::__private::controller::fixed::NO_PAIR),
     });
     let (lb, ub) = (arr(&lb), arr(&ub));
-    let (f64_impl, f32_impl) = (fixed_impl(p, quote!(f64), false), fixed_impl(p, quote!(f32), true));
+    let (f64_impl, f32_impl) = (
+        fixed_impl(p, quote!(f64), false),
+        fixed_impl(p, quote!(f32), true),
+    );
     let (nx_l, nz_l, mip_l) = (&p.l.nx, &p.l.nz, &p.l.mip);
     Some(quote! {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
@@ -236,8 +239,7 @@ pub fn set_references(p: &Plan<'_>, this: TokenStream) -> Option<TokenStream> {
 pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<TokenStream> {
     let tab = tables_ref(p);
     let nu_l = &p.l.nu;
-    let tracking_off =
-        (!p.s.m_target.is_empty()).then(|| quote!(&&!self.__mpc_output_tracking));
+    let tracking_off = (!p.s.m_target.is_empty()).then(|| quote!(&&!self.__mpc_output_tracking));
     p.fixed.then(|| {
         quote! {
             // The unconstrained path (`controller::fixed`): when x(0) is finite and

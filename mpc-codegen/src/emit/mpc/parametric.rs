@@ -204,7 +204,11 @@ fn consts_impl(p: &Plan<'_>) -> TokenStream {
     };
     let (umin_abs, umax_abs) = (arr(&absolute(&p.u_min)), arr(&absolute(&p.u_max)));
     let (xop, uop) = (arr(p.model.x_op), arr(p.model.u_op));
-    let bounds_tok = if p.bounds { quote!(true) } else { quote!(false) };
+    let bounds_tok = if p.bounds {
+        quote!(true)
+    } else {
+        quote!(false)
+    };
     let (name, nx_l, nu_l, nh_l) = (p.name, usz(p.n), usz(p.m), usz(p.nh));
     let (nz_l, min_l) = (usz(p.nz), usz(p.m_in));
     quote! {

@@ -233,8 +233,16 @@ pub fn consts_impl(p: &Plan<'_>, t: &Emitted) -> TokenStream {
     });
     let (nh_l, nz_l, ns_l, min_l, meq_l, np_l) = (&l.nh, &l.nz, &l.ns, &l.min, &l.meq, &l.np);
     let cond = lit(s.cond_h);
-    let indexing_tok = if p.seed { quote!(Seed) } else { quote!(Terminal) };
-    let bounds_tok = if s.bounds { quote!(true) } else { quote!(false) };
+    let indexing_tok = if p.seed {
+        quote!(Seed)
+    } else {
+        quote!(Terminal)
+    };
+    let bounds_tok = if s.bounds {
+        quote!(true)
+    } else {
+        quote!(false)
+    };
     let (consts, hidden) = (&t.public, &t.hidden);
     quote! {
         #[doc = #doc_impl]
