@@ -4,7 +4,7 @@
 //!
 //!     cargo run --release --example companion
 
-use mpc::__private::nalgebra::SVector;
+use mpc::SVector;
 #[path = "common/mod.rs"]
 mod common;
 

@@ -10,7 +10,7 @@
 //!
 //!     cargo run --release --example fl_mpc_arm
 
-use mpc::__private::nalgebra::{SMatrix, SVector};
+use mpc::{SMatrix, SVector};
 use std::time::Instant;
 #[path = "common/mod.rs"]
 mod common;

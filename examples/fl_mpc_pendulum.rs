@@ -8,7 +8,7 @@
 //!
 //!     cargo run --release --example fl_mpc_pendulum
 
-use mpc::__private::nalgebra::SVector;
+use mpc::SVector;
 use mpc::controller::normal_form::LaterStages;
 use std::time::Instant;
 #[path = "common/mod.rs"]

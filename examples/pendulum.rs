@@ -4,7 +4,7 @@
 //!
 //!     cargo run --release --example pendulum
 
-use mpc::__private::nalgebra::SVector;
+use mpc::SVector;
 #[path = "common/mod.rs"]
 mod common;
 

@@ -4,7 +4,7 @@
 //!
 //!     cargo run --release --example predator_prey
 
-use mpc::__private::nalgebra::{SMatrix, SVector};
+use mpc::{SMatrix, SVector};
 #[path = "common/mod.rs"]
 mod common;
 

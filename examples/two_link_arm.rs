@@ -6,7 +6,7 @@
 //!
 //!     cargo run --release --example two_link_arm
 
-use mpc::__private::nalgebra::{SMatrix, SVector};
+use mpc::{SMatrix, SVector};
 #[path = "common/mod.rs"]
 mod common;
 

@@ -90,6 +90,13 @@ pub mod plot;
 
 pub use mpc_macros::*;
 pub use mpc_runtime::*;
+/// The linear-algebra crate of the generated API: `control_affine` methods take and return
+/// its statically sized vectors and matrices.
+pub use nalgebra;
+/// Statically sized matrices (`SMatrix<f64, 2, 1>`), as in the generated API's signatures.
+pub use nalgebra::SMatrix;
+/// Statically sized column vectors (`SVector<f64, 2>`), as in the generated API's signatures.
+pub use nalgebra::SVector;
 
 /// Items the emitted code refers to. Not a stable API: use the re-exports at the crate root.
 #[doc(hidden)]
