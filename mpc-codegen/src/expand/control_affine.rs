@@ -46,7 +46,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> TokenStream {
             let item = without_attr(&parsed_nf, LINEAR_MPC);
             let mut out = fallback::control_affine(&item, &shape, err);
             if item.attrs.len() != parsed_nf.attrs.len() {
-                out.extend(crate::emit::mpc::stub(&item));
+                out.extend(crate::emit::fallback::linear_mpc(&item));
             }
             out.extend(nf_stub);
             out.extend(nl_stub);
@@ -158,7 +158,7 @@ pub(crate) fn stacked_source(
         ModelSource::ContinuousAt {
             a_c,
             b_c,
-            ts: f64::NAN,
+            ts: None,
             x_op,
             u_op,
         }
@@ -170,7 +170,7 @@ pub(crate) fn stacked_source(
         ModelSource::Linearized {
             a_c,
             b_c,
-            ts: f64::NAN,
+            ts: None,
             params: decl.params.clone(),
             x_op,
             u_op,
