@@ -7,7 +7,7 @@
 //!
 //!     cargo run --release -p mpc-examples --example bench_nmpc
 
-use mpc::__private::nalgebra::SVector;
+use mpc::SVector;
 use mpc::controller::nonlinear::{self, NmpcModel};
 use std::hint::black_box;
 use std::time::Instant;

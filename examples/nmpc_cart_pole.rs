@@ -9,7 +9,7 @@
 //!
 //!     cargo run --release -p mpc-examples --example nmpc_cart_pole
 
-use mpc::__private::nalgebra::SVector;
+use mpc::SVector;
 use std::time::Instant;
 #[path = "common/mod.rs"]
 mod common;

@@ -101,8 +101,8 @@ impl PyPendulum {
     /// u = A(x)⁻¹(v − b(x)) with v from the outer loop towards a constant θ_ref. Raises
     /// `ArithmeticError` where the law is undefined (singular decoupling, non-finite data).
     fn control(&self, x: [f64; 2], theta_ref: f64) -> PyResult<f64> {
-        let x = mpc::__private::nalgebra::SVector::<f64, 2>::from(x);
-        let r = Pendulum::constant_reference(&mpc::__private::nalgebra::SVector::<f64, 1>::new(
+        let x = mpc::SVector::<f64, 2>::from(x);
+        let r = Pendulum::constant_reference(&mpc::SVector::<f64, 1>::new(
             theta_ref,
         ));
         self.inner
@@ -113,8 +113,8 @@ impl PyPendulum {
 
     /// ẋ = f(x) + g(x)u, for simulating the plant from Python.
     fn dynamics(&self, x: [f64; 2], u: f64) -> [f64; 2] {
-        let x = mpc::__private::nalgebra::SVector::<f64, 2>::from(x);
-        let u = mpc::__private::nalgebra::SVector::<f64, 1>::new(u);
+        let x = mpc::SVector::<f64, 2>::from(x);
+        let u = mpc::SVector::<f64, 1>::new(u);
         let d = self.inner.dynamics(&x, &u);
         [d[0], d[1]]
     }
