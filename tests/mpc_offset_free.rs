@@ -73,53 +73,363 @@ macro_rules! case {
 
 case!(Of, OfMpc, of);
 case!(OfUb, OfUbMpc, of_ub, u_min = [-2.0], u_max = [2.0]);
-case!(OfXb, OfXbMpc, of_xb, x_min = [-5.0, -5.0], x_max = [5.0, 5.0]);
+case!(
+    OfXb,
+    OfXbMpc,
+    of_xb,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0]
+);
 case!(OfYb, OfYbMpc, of_yb, y_min = [-5.0], y_max = [5.0]);
-case!(OfSoft, OfSoftMpc, of_soft, soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0]);
+case!(
+    OfSoft,
+    OfSoftMpc,
+    of_soft,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0]
+);
 case!(OfRate, OfRateMpc, of_rate, du_min = [-0.5], du_max = [0.5]);
 case!(OfTNone, OfTNoneMpc, of_t_none, terminal = none);
 case!(OfTEq, OfTEqMpc, of_t_eq, terminal = equality);
 case!(OfTP, OfTPMpc, of_t_p, p = diag(20.0, 5.0));
 case!(OfPre, OfPreMpc, of_pre, prestabilize = true);
 case!(OfCheck, OfCheckMpc, of_check, self_check = true);
-case!(OfUbXb, OfUbXbMpc, of_ub_xb, u_min = [-2.0], u_max = [2.0], x_min = [-5.0, -5.0], x_max = [5.0, 5.0]);
-case!(OfUbYb, OfUbYbMpc, of_ub_yb, u_min = [-2.0], u_max = [2.0], y_min = [-5.0], y_max = [5.0]);
-case!(OfUbSoft, OfUbSoftMpc, of_ub_soft, u_min = [-2.0], u_max = [2.0], soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0]);
-case!(OfUbRate, OfUbRateMpc, of_ub_rate, u_min = [-2.0], u_max = [2.0], du_min = [-0.5], du_max = [0.5]);
-case!(OfUbTNone, OfUbTNoneMpc, of_ub_t_none, u_min = [-2.0], u_max = [2.0], terminal = none);
-case!(OfUbTEq, OfUbTEqMpc, of_ub_t_eq, u_min = [-2.0], u_max = [2.0], terminal = equality);
-case!(OfUbTP, OfUbTPMpc, of_ub_t_p, u_min = [-2.0], u_max = [2.0], p = diag(20.0, 5.0));
-case!(OfUbPre, OfUbPreMpc, of_ub_pre, u_min = [-2.0], u_max = [2.0], prestabilize = true);
-case!(OfUbCheck, OfUbCheckMpc, of_ub_check, u_min = [-2.0], u_max = [2.0], self_check = true);
-case!(OfXbYb, OfXbYbMpc, of_xb_yb, x_min = [-5.0, -5.0], x_max = [5.0, 5.0], y_min = [-5.0], y_max = [5.0]);
-case!(OfXbRate, OfXbRateMpc, of_xb_rate, x_min = [-5.0, -5.0], x_max = [5.0, 5.0], du_min = [-0.5], du_max = [0.5]);
-case!(OfXbTNone, OfXbTNoneMpc, of_xb_t_none, x_min = [-5.0, -5.0], x_max = [5.0, 5.0], terminal = none);
-case!(OfXbTEq, OfXbTEqMpc, of_xb_t_eq, x_min = [-5.0, -5.0], x_max = [5.0, 5.0], terminal = equality);
-case!(OfXbTP, OfXbTPMpc, of_xb_t_p, x_min = [-5.0, -5.0], x_max = [5.0, 5.0], p = diag(20.0, 5.0));
-case!(OfXbPre, OfXbPreMpc, of_xb_pre, x_min = [-5.0, -5.0], x_max = [5.0, 5.0], prestabilize = true);
-case!(OfXbCheck, OfXbCheckMpc, of_xb_check, x_min = [-5.0, -5.0], x_max = [5.0, 5.0], self_check = true);
-case!(OfYbSoft, OfYbSoftMpc, of_yb_soft, y_min = [-5.0], y_max = [5.0], soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0]);
-case!(OfYbRate, OfYbRateMpc, of_yb_rate, y_min = [-5.0], y_max = [5.0], du_min = [-0.5], du_max = [0.5]);
-case!(OfYbTNone, OfYbTNoneMpc, of_yb_t_none, y_min = [-5.0], y_max = [5.0], terminal = none);
-case!(OfYbTEq, OfYbTEqMpc, of_yb_t_eq, y_min = [-5.0], y_max = [5.0], terminal = equality);
-case!(OfYbTP, OfYbTPMpc, of_yb_t_p, y_min = [-5.0], y_max = [5.0], p = diag(20.0, 5.0));
-case!(OfYbPre, OfYbPreMpc, of_yb_pre, y_min = [-5.0], y_max = [5.0], prestabilize = true);
-case!(OfYbCheck, OfYbCheckMpc, of_yb_check, y_min = [-5.0], y_max = [5.0], self_check = true);
-case!(OfSoftRate, OfSoftRateMpc, of_soft_rate, soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0], du_min = [-0.5], du_max = [0.5]);
-case!(OfSoftTNone, OfSoftTNoneMpc, of_soft_t_none, soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0], terminal = none);
-case!(OfSoftTEq, OfSoftTEqMpc, of_soft_t_eq, soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0], terminal = equality);
-case!(OfSoftTP, OfSoftTPMpc, of_soft_t_p, soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0], p = diag(20.0, 5.0));
-case!(OfSoftPre, OfSoftPreMpc, of_soft_pre, soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0], prestabilize = true);
-case!(OfSoftCheck, OfSoftCheckMpc, of_soft_check, soft_penalty = 1e4, x_min = [-1e30, -3.0], x_max = [1e30, 3.0], self_check = true);
-case!(OfRateTNone, OfRateTNoneMpc, of_rate_t_none, du_min = [-0.5], du_max = [0.5], terminal = none);
-case!(OfRateTEq, OfRateTEqMpc, of_rate_t_eq, du_min = [-0.5], du_max = [0.5], terminal = equality);
-case!(OfRateTP, OfRateTPMpc, of_rate_t_p, du_min = [-0.5], du_max = [0.5], p = diag(20.0, 5.0));
-case!(OfRatePre, OfRatePreMpc, of_rate_pre, du_min = [-0.5], du_max = [0.5], prestabilize = true);
-case!(OfRateCheck, OfRateCheckMpc, of_rate_check, du_min = [-0.5], du_max = [0.5], self_check = true);
-case!(OfTNonePre, OfTNonePreMpc, of_t_none_pre, terminal = none, prestabilize = true);
-case!(OfTNoneCheck, OfTNoneCheckMpc, of_t_none_check, terminal = none, self_check = true);
-case!(OfTEqPre, OfTEqPreMpc, of_t_eq_pre, terminal = equality, prestabilize = true);
-case!(OfTEqCheck, OfTEqCheckMpc, of_t_eq_check, terminal = equality, self_check = true);
-case!(OfTPPre, OfTPPreMpc, of_t_p_pre, p = diag(20.0, 5.0), prestabilize = true);
-case!(OfTPCheck, OfTPCheckMpc, of_t_p_check, p = diag(20.0, 5.0), self_check = true);
-case!(OfPreCheck, OfPreCheckMpc, of_pre_check, prestabilize = true, self_check = true);
+case!(
+    OfUbXb,
+    OfUbXbMpc,
+    of_ub_xb,
+    u_min = [-2.0],
+    u_max = [2.0],
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0]
+);
+case!(
+    OfUbYb,
+    OfUbYbMpc,
+    of_ub_yb,
+    u_min = [-2.0],
+    u_max = [2.0],
+    y_min = [-5.0],
+    y_max = [5.0]
+);
+case!(
+    OfUbSoft,
+    OfUbSoftMpc,
+    of_ub_soft,
+    u_min = [-2.0],
+    u_max = [2.0],
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0]
+);
+case!(
+    OfUbRate,
+    OfUbRateMpc,
+    of_ub_rate,
+    u_min = [-2.0],
+    u_max = [2.0],
+    du_min = [-0.5],
+    du_max = [0.5]
+);
+case!(
+    OfUbTNone,
+    OfUbTNoneMpc,
+    of_ub_t_none,
+    u_min = [-2.0],
+    u_max = [2.0],
+    terminal = none
+);
+case!(
+    OfUbTEq,
+    OfUbTEqMpc,
+    of_ub_t_eq,
+    u_min = [-2.0],
+    u_max = [2.0],
+    terminal = equality
+);
+case!(
+    OfUbTP,
+    OfUbTPMpc,
+    of_ub_t_p,
+    u_min = [-2.0],
+    u_max = [2.0],
+    p = diag(20.0, 5.0)
+);
+case!(
+    OfUbPre,
+    OfUbPreMpc,
+    of_ub_pre,
+    u_min = [-2.0],
+    u_max = [2.0],
+    prestabilize = true
+);
+case!(
+    OfUbCheck,
+    OfUbCheckMpc,
+    of_ub_check,
+    u_min = [-2.0],
+    u_max = [2.0],
+    self_check = true
+);
+case!(
+    OfXbYb,
+    OfXbYbMpc,
+    of_xb_yb,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0],
+    y_min = [-5.0],
+    y_max = [5.0]
+);
+case!(
+    OfXbRate,
+    OfXbRateMpc,
+    of_xb_rate,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0],
+    du_min = [-0.5],
+    du_max = [0.5]
+);
+case!(
+    OfXbTNone,
+    OfXbTNoneMpc,
+    of_xb_t_none,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0],
+    terminal = none
+);
+case!(
+    OfXbTEq,
+    OfXbTEqMpc,
+    of_xb_t_eq,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0],
+    terminal = equality
+);
+case!(
+    OfXbTP,
+    OfXbTPMpc,
+    of_xb_t_p,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0],
+    p = diag(20.0, 5.0)
+);
+case!(
+    OfXbPre,
+    OfXbPreMpc,
+    of_xb_pre,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0],
+    prestabilize = true
+);
+case!(
+    OfXbCheck,
+    OfXbCheckMpc,
+    of_xb_check,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0],
+    self_check = true
+);
+case!(
+    OfYbSoft,
+    OfYbSoftMpc,
+    of_yb_soft,
+    y_min = [-5.0],
+    y_max = [5.0],
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0]
+);
+case!(
+    OfYbRate,
+    OfYbRateMpc,
+    of_yb_rate,
+    y_min = [-5.0],
+    y_max = [5.0],
+    du_min = [-0.5],
+    du_max = [0.5]
+);
+case!(
+    OfYbTNone,
+    OfYbTNoneMpc,
+    of_yb_t_none,
+    y_min = [-5.0],
+    y_max = [5.0],
+    terminal = none
+);
+case!(
+    OfYbTEq,
+    OfYbTEqMpc,
+    of_yb_t_eq,
+    y_min = [-5.0],
+    y_max = [5.0],
+    terminal = equality
+);
+case!(
+    OfYbTP,
+    OfYbTPMpc,
+    of_yb_t_p,
+    y_min = [-5.0],
+    y_max = [5.0],
+    p = diag(20.0, 5.0)
+);
+case!(
+    OfYbPre,
+    OfYbPreMpc,
+    of_yb_pre,
+    y_min = [-5.0],
+    y_max = [5.0],
+    prestabilize = true
+);
+case!(
+    OfYbCheck,
+    OfYbCheckMpc,
+    of_yb_check,
+    y_min = [-5.0],
+    y_max = [5.0],
+    self_check = true
+);
+case!(
+    OfSoftRate,
+    OfSoftRateMpc,
+    of_soft_rate,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0],
+    du_min = [-0.5],
+    du_max = [0.5]
+);
+case!(
+    OfSoftTNone,
+    OfSoftTNoneMpc,
+    of_soft_t_none,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0],
+    terminal = none
+);
+case!(
+    OfSoftTEq,
+    OfSoftTEqMpc,
+    of_soft_t_eq,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0],
+    terminal = equality
+);
+case!(
+    OfSoftTP,
+    OfSoftTPMpc,
+    of_soft_t_p,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0],
+    p = diag(20.0, 5.0)
+);
+case!(
+    OfSoftPre,
+    OfSoftPreMpc,
+    of_soft_pre,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0],
+    prestabilize = true
+);
+case!(
+    OfSoftCheck,
+    OfSoftCheckMpc,
+    of_soft_check,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0],
+    self_check = true
+);
+case!(
+    OfRateTNone,
+    OfRateTNoneMpc,
+    of_rate_t_none,
+    du_min = [-0.5],
+    du_max = [0.5],
+    terminal = none
+);
+case!(
+    OfRateTEq,
+    OfRateTEqMpc,
+    of_rate_t_eq,
+    du_min = [-0.5],
+    du_max = [0.5],
+    terminal = equality
+);
+case!(
+    OfRateTP,
+    OfRateTPMpc,
+    of_rate_t_p,
+    du_min = [-0.5],
+    du_max = [0.5],
+    p = diag(20.0, 5.0)
+);
+case!(
+    OfRatePre,
+    OfRatePreMpc,
+    of_rate_pre,
+    du_min = [-0.5],
+    du_max = [0.5],
+    prestabilize = true
+);
+case!(
+    OfRateCheck,
+    OfRateCheckMpc,
+    of_rate_check,
+    du_min = [-0.5],
+    du_max = [0.5],
+    self_check = true
+);
+case!(
+    OfTNonePre,
+    OfTNonePreMpc,
+    of_t_none_pre,
+    terminal = none,
+    prestabilize = true
+);
+case!(
+    OfTNoneCheck,
+    OfTNoneCheckMpc,
+    of_t_none_check,
+    terminal = none,
+    self_check = true
+);
+case!(
+    OfTEqPre,
+    OfTEqPreMpc,
+    of_t_eq_pre,
+    terminal = equality,
+    prestabilize = true
+);
+case!(
+    OfTEqCheck,
+    OfTEqCheckMpc,
+    of_t_eq_check,
+    terminal = equality,
+    self_check = true
+);
+case!(
+    OfTPPre,
+    OfTPPreMpc,
+    of_t_p_pre,
+    p = diag(20.0, 5.0),
+    prestabilize = true
+);
+case!(
+    OfTPCheck,
+    OfTPCheckMpc,
+    of_t_p_check,
+    p = diag(20.0, 5.0),
+    self_check = true
+);
+case!(
+    OfPreCheck,
+    OfPreCheckMpc,
+    of_pre_check,
+    prestabilize = true,
+    self_check = true
+);

@@ -48,7 +48,12 @@ fn prestabilised_terminal_equality_reaches_a_reference_with_nonzero_input() {
         );
         // Same QP optimum in another parametrisation.
         for k in 0..up.len() {
-            assert!((up[k] - uq[k]).abs() < 1e-6, "u({k}): {} vs {}", up[k], uq[k]);
+            assert!(
+                (up[k] - uq[k]).abs() < 1e-6,
+                "u({k}): {} vs {}",
+                up[k],
+                uq[k]
+            );
         }
     }
     // At the reference the sequence is u_r throughout.

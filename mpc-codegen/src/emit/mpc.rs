@@ -833,9 +833,12 @@ pub fn emit_with(
                     #fixed_tab,
                     &mut self.__mpc_fixed,
                     x,
-                    &mut self.__mpc_u_seq,
+                    &mut self.__mpc_z_unc,
                 )
             {
+                // (Into z_unc first: a failed attempt leaves the last plan in u_seq, the
+                // shifted-plan candidate of a general step that does not finish.)
+                self.__mpc_u_seq = self.__mpc_z_unc;
                 ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_iwork);
                 // (x_prev, u_prev serve rate bounds and the observer only: not here.)
                 let mut u = [T::zero(); #nu_l];
@@ -1154,20 +1157,33 @@ pub fn emit_with(
             pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
                 #shift_x
                 #fast_path
-                self.__mpc_step_qp(x)
+                self.__mpc_step_qp(x, ::core::option::Option::None)
             }
 
-            /// The general step (`controller::step`) from the state in the controller's
+            /// [`Self::step`] with a time budget: `stop` is called before every QP iteration
+            /// (e.g. `&mut || Instant::now() >= deadline`, or a hardware timer read); when it
+            /// returns true the solve ends and the step returns the shifted previous plan if it
+            /// is feasible (`MpcStatus::ShiftedPlan(Unfinished::TimeLimit)`), else the clipped
+            /// fallback (`MpcStatus::TimeLimit`). The active set reached is kept, so the next
+            /// step continues from it.
+            pub fn step_until(&mut self, x: &[T; #nx_l], stop: &mut dyn FnMut() -> bool) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+                #shift_x
+                #fast_path
+                self.__mpc_step_qp(x, ::core::option::Option::Some(stop))
+            }
+
+            /// The general step (`controller::step_until`) from the state in the controller's
             /// coordinates: parameter vector, ball screen, warm-started dual active-set solve.
             #[inline(never)]
-            fn __mpc_step_qp(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+            fn __mpc_step_qp(&mut self, x: &[T; #nx_l], stop: ::core::option::Option<&mut dyn FnMut() -> bool>) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
                 let settings = self.__mpc_settings;
                 let mut st = self.__mpc_state();
-                let (status, iterations, max_slack) = ::mpc::__private::controller::step(
+                let (status, iterations, max_slack) = ::mpc::__private::controller::step_until(
                     &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
                     &settings,
                     &mut st,
                     x,
+                    stop,
                 )?;
                 let mut u = [T::zero(); #nu_l];
                 u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);

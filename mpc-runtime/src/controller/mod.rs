@@ -121,9 +121,47 @@ pub enum MpcStatus {
     /// The constraints cannot be met (e.g. a hard state bound violated at x(0) that no input
     /// can restore); u is the fallback input.
     Infeasible,
-    /// The solver's iteration limit was reached; u is the fallback input.
+    /// The solver's iteration limit was reached and no feasible plan was at hand; u is the
+    /// fallback input: the unconstrained optimum clipped to the input and rate bounds, which
+    /// ignores state and output bounds (see [`MpcStatus::ShiftedPlan`] for when it is avoided).
     MaxIterations,
+    /// The caller's deadline (`step_until`) stopped the solver and no feasible plan was at
+    /// hand; u is the fallback input, as for [`MpcStatus::MaxIterations`].
+    TimeLimit,
     /// The solver broke down numerically; u is the fallback input.
+    NumericalError,
+    /// The solve did not finish (the reason given), and u is from an input sequence checked
+    /// to meet every constraint of this step's QP at the measured state — input, rate, state
+    /// and output bounds and equalities, to the solver's tolerance: feasible, not optimal.
+    /// The candidates are the previous plan shifted by one step (its last input held) and the
+    /// clipped fallback; of those that pass, the one of lower QP cost is applied (which one is
+    /// the [`Candidate`]). Checked only where the decision vector is U itself (no slacks, no
+    /// prestabilisation) and the QP has rows or equalities (with input bounds alone the
+    /// clipped fallback is feasible by construction and the status stays `MaxIterations`, …).
+    /// When neither passes, the status is `MaxIterations`, `TimeLimit` or `NumericalError`.
+    Feasible(Unfinished, Candidate),
+}
+
+/// Which feasible input sequence a [`MpcStatus::Feasible`] step applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Candidate {
+    /// The previous step's sequence shifted by one step, its last input held. When the model
+    /// holds and the previous step was feasible, it meets the constraints of stages 0..N−2 by
+    /// construction (the receding-horizon argument); only the held last input can fail.
+    ShiftedPlan,
+    /// The unconstrained optimum clipped to the input and rate bounds, which here also met
+    /// the state and output bounds.
+    ClippedOptimum,
+}
+
+/// Why a step's QP solve did not finish (the reason carried by [`MpcStatus::Feasible`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Unfinished {
+    /// The iteration limit (`settings_mut().max_iter`, `max_iterations = …`).
+    MaxIterations,
+    /// The caller's deadline check.
+    TimeLimit,
+    /// A numerical breakdown.
     NumericalError,
 }
 
@@ -131,6 +169,12 @@ impl MpcStatus {
     /// True only for [`MpcStatus::Solved`].
     pub const fn is_solved(self) -> bool {
         matches!(self, MpcStatus::Solved)
+    }
+
+    /// True when the input sequence applied is known to meet every declared constraint of
+    /// the QP at the measured state: [`MpcStatus::Solved`] and [`MpcStatus::Feasible`].
+    pub const fn is_feasible(self) -> bool {
+        matches!(self, MpcStatus::Solved | MpcStatus::Feasible(..))
     }
 }
 
@@ -347,6 +391,21 @@ pub fn step<T: Real>(
     st: &mut MpcState<'_, T>,
     x: &[T],
 ) -> Result<(MpcStatus, u32, T), MpcError> {
+    step_until(data, settings, st, x, None)
+}
+
+/// [`step`] with a time budget: `stop`, when given, is called before every QP iteration and
+/// a `true` ends the solve ([`MpcStatus::TimeLimit`], or [`MpcStatus::Feasible`] when a
+/// feasible sequence is at hand). The check is the caller's (a clock compared with a
+/// deadline, a hardware timer), so the step needs no clock itself and stays `no_std`; the
+/// time after the last check is bounded by one iteration plus the fallback (O(m_in·N·m)).
+pub fn step_until<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    x: &[T],
+    stop: Option<&mut dyn FnMut() -> bool>,
+) -> Result<(MpcStatus, u32, T), MpcError> {
     let (n, m, nh) = (data.nx, data.nu, data.horizon);
     let nz = data.dims.n;
     let num = nh * m;
@@ -395,29 +454,51 @@ pub fn step<T: Real>(
         DenseSolver::<T>::clear_active_set(st.iwork);
         crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
-        solve_qp(data, settings, st)?
+        solve_qp(data, settings, st, stop)?
     };
     let status = match info.status {
         QpStatus::Solved => MpcStatus::Solved,
         QpStatus::PrimalInfeasible => MpcStatus::Infeasible,
         QpStatus::MaxIterations => MpcStatus::MaxIterations,
+        QpStatus::TimeLimit => MpcStatus::TimeLimit,
         QpStatus::NonFiniteData | QpStatus::NumericalError => MpcStatus::NumericalError,
     };
     // (The shortcut's z is the finite z_unc.)
     let solved = status.is_solved() && (shortcut || check_finite(st.z).is_ok());
-    let status = if status.is_solved() && !solved {
+    let mut status = if status.is_solved() && !solved {
         MpcStatus::NumericalError
     } else {
         status
     };
-    write_sequence(data, st, solved, shortcut);
+    let unfinished = match status {
+        MpcStatus::MaxIterations => Some(Unfinished::MaxIterations),
+        MpcStatus::TimeLimit => Some(Unfinished::TimeLimit),
+        MpcStatus::NumericalError => Some(Unfinished::NumericalError),
+        _ => None,
+    };
     let mut max_slack = T::zero();
+    let rows = dims.m_in + dims.m_eq > 0 && nz == num && data.t_z.is_empty() && m > 0;
+    let why = unfinished.filter(|_| rows);
+    if why.is_some() {
+        // The shifted previous plan into z (before the sequence is overwritten).
+        st.z[..num - m].copy_from_slice(&st.u_seq[m..num]);
+        st.z[num - m..num].copy_from_slice(&st.u_seq[num - m..num]);
+    }
+    write_sequence(data, st, solved, shortcut);
     if solved {
         for s in &st.z[num.min(nz)..nz] {
             max_slack = max_slack.max(*s);
         }
     } else {
         fallback(data, st);
+    }
+    if let Some(why) = why {
+        if let Some(c) = choose_feasible(data, settings, st) {
+            if c == Candidate::ShiftedPlan {
+                st.u_seq[..num].copy_from_slice(&st.z[..num]);
+            }
+            status = MpcStatus::Feasible(why, c);
+        }
     }
     // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
     // the applied input is always within its bounds.
@@ -527,11 +608,102 @@ fn parameters<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T])
     }
 }
 
-/// The full path: F, v, q from p and the dense solve warm-started from the kept active set.
+/// Picks the input sequence of a step whose solve did not finish, between the shifted
+/// previous plan (in `st.z`) and the clipped fallback (in `st.u_seq`): those that meet every
+/// constraint of this step's QP ([`feasible`]); of two, the one of lower cost
+/// ½zᵀHz + Fᵀz = ½‖Lᵀ(z − z_unc)‖² + const. `None`: neither is feasible. Costs
+/// O((m_in + m_eq)·N·m + (N·m)²). Only where z is U (no slacks, no prestabilisation).
+fn choose_feasible<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+) -> Option<Candidate> {
+    let nz = data.dims.n;
+    let shifted = feasible(data, settings, st, &st.z[..nz]);
+    let clipped = feasible(data, settings, st, &st.u_seq[..nz]);
+    match (shifted, clipped) {
+        (false, false) => None,
+        (true, false) => Some(Candidate::ShiftedPlan),
+        (false, true) => Some(Candidate::ClippedOptimum),
+        (true, true) => {
+            let (z, u, z_unc, y) = (&*st.z, &*st.u_seq, &*st.z_unc, &mut *st.f);
+            let cs = excess_cost(data, &z[..nz], z_unc, y);
+            let cc = excess_cost(data, &u[..nz], z_unc, y);
+            Some(if cs < cc {
+                Candidate::ShiftedPlan
+            } else {
+                Candidate::ClippedOptimum
+            })
+        }
+    }
+}
+
+/// ‖Lᵀ(z − z_unc)‖² (twice the cost above the unconstrained optimum, as H = LLᵀ): Lᵀd from
+/// the stored L⁻¹ by back substitution on L⁻ᵀ y = d (upper triangular), y in `y` (nz).
+fn excess_cost<T: Real>(data: &MpcData<'_, T>, z: &[T], z_unc: &[T], y: &mut [T]) -> T {
+    let nz = data.dims.n;
+    let l = data.linv;
+    let mut sum = T::zero();
+    for i in (0..nz).rev() {
+        let mut s = z[i] - z_unc[i];
+        for j in i + 1..nz {
+            s -= l[j * nz + i] * y[j];
+        }
+        y[i] = s / l[i * nz + i];
+        sum += y[i] * y[i];
+    }
+    sum
+}
+
+/// Whether the sequence `z` (= U) meets every constraint of this step's QP: input and simple
+/// bounds, the rate bound of the first move, the rows W z ≤ v (state, output and rate bounds,
+/// v of this step's parameters) and the equalities G z = q, to the solver's tolerance
+/// `tol_feas·(1 + |b|)`. A non-finite entry fails.
+fn feasible<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &MpcState<'_, T>,
+    z: &[T],
+) -> bool {
+    let (m, dims, nz) = (data.nu, data.dims, data.dims.n);
+    let tol = settings.tol_feas;
+    let le = |a: T, b: T| a <= b + tol * (T::one() + b.abs());
+    let mut ok = z.iter().all(|v| v.is_finite());
+    for (k, chunk) in z.chunks_exact(m).enumerate() {
+        for (j, u) in chunk.iter().enumerate() {
+            ok &= le(data.u_min[j], *u) && le(*u, data.u_max[j]);
+            if dims.bounds {
+                let i = k * m + j;
+                ok &= le(data.lb[i], *u) && le(*u, data.ub[i]);
+            }
+        }
+    }
+    if !data.du_min.is_empty() && *st.have_prev {
+        for j in 0..m {
+            let du = z[j] - st.u_prev[j];
+            ok &= le(data.du_min[j], du) && le(du, data.du_max[j]);
+        }
+    }
+    for (i, v) in st.v[..dims.m_in].iter().enumerate() {
+        if !ok {
+            return false;
+        }
+        ok &= crate::qp::no_upper(*v) || le(dot(&data.w[i * nz..(i + 1) * nz], z), *v);
+    }
+    for (i, q) in st.q[..dims.m_eq].iter().enumerate() {
+        let r = dot(&data.g[i * nz..(i + 1) * nz], z) - *q;
+        ok &= r.abs() <= tol * (T::one() + q.abs());
+    }
+    ok
+}
+
+/// The full path: F, v, q from p and the dense solve warm-started from the kept active set
+/// (stopped by `stop`, when given, as [`step_until`] says).
 fn solve_qp<T: Real>(
     data: &MpcData<'_, T>,
     settings: &QpSettings<T>,
     st: &mut MpcState<'_, T>,
+    stop: Option<&mut dyn FnMut() -> bool>,
 ) -> Result<crate::qp::QpInfo, MpcError> {
     let (np, dims, nz) = (data.np, data.dims, data.dims.n);
     affine(data.f_p, st.p, data.f0, nz, np, st.f);
@@ -540,6 +712,9 @@ fn solve_qp<T: Real>(
 
     let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
+    if let Some(stop) = stop {
+        solver = solver.until(stop);
+    }
     let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
     if dims.bounds {
         qstep = qstep.bounds(data.lb, data.ub);

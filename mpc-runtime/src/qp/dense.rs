@@ -186,12 +186,26 @@ impl<'a, T: Real> DenseQp<'a, T> {
 /// are when the next solve starts from the same set, rebuilt from L⁻¹ every 256 reuses), and the
 /// norms of W's rows. They therefore belong to one [`DenseQp`]: call [`DenseSolver::reset`]
 /// before using them with other setup data.
-#[derive(Debug)]
 pub struct DenseSolver<'a, T> {
     qp: DenseQp<'a, T>,
     work: &'a mut [T],
     iwork: &'a mut [usize],
     settings: QpSettings<T>,
+    /// Caller-supplied deadline check, called before every iteration (see [`DenseSolver::until`]).
+    stop: Option<&'a mut dyn FnMut() -> bool>,
+}
+
+impl<T> core::fmt::Debug for DenseSolver<'_, T>
+where
+    T: core::fmt::Debug,
+{
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("DenseSolver")
+            .field("qp", &self.qp)
+            .field("settings", &self.settings)
+            .field("deadline", &self.stop.is_some())
+            .finish_non_exhaustive()
+    }
 }
 
 impl<'a, T: Real> DenseSolver<'a, T> {
@@ -210,7 +224,19 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             work,
             iwork,
             settings,
+            stop: None,
         })
+    }
+
+    /// Adds a time budget: `stop` is called before every iteration (active-set change) and,
+    /// when it returns true, the solve ends with [`QpStatus::TimeLimit`] (e.g.
+    /// `|| Instant::now() >= deadline`, or a read of a hardware timer). As on
+    /// [`QpStatus::MaxIterations`], `z` is then the last (dual) iterate — not primal feasible —
+    /// and the active set reached is kept for the next solve's warm start, so a run of limited
+    /// solves on slowly changing data keeps making progress.
+    pub fn until(mut self, stop: &'a mut dyn FnMut() -> bool) -> Self {
+        self.stop = Some(stop);
+        self
     }
 
     /// Forgets the active set kept for the warm start.
@@ -298,6 +324,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             return Ok(QpInfo::new(QpStatus::NonFiniteData, 0, 0));
         }
         let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &self.settings);
+        gi.stop = self.stop.as_deref_mut();
         let info = gi.run(z_unc, wz_unc, z);
         Ok(info)
     }
@@ -366,6 +393,8 @@ struct Gi<'s, 'a, T> {
     iw: &'s mut [usize],
     q: usize,
     iters: u32,
+    /// The deadline check of [`DenseSolver::until`].
+    stop: Option<&'s mut (dyn FnMut() -> bool + 'a)>,
 }
 
 const NONE: usize = 0;
@@ -425,6 +454,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             iw,
             q: 0,
             iters: 0,
+            stop: None,
         }
     }
 
@@ -737,6 +767,15 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         (best_id != usize::MAX).then_some((best_id, best_s))
     }
 
+    /// The iteration limit, then the caller's deadline.
+    fn limit(&mut self) -> Option<QpStatus> {
+        if self.iters >= self.set.max_iter {
+            return Some(QpStatus::MaxIterations);
+        }
+        let stopped = self.stop.as_mut().is_some_and(|stop| stop());
+        stopped.then_some(QpStatus::TimeLimit)
+    }
+
     fn finish(&mut self, status: QpStatus, x: &mut [T]) -> QpInfo {
         let status = if status == QpStatus::Solved && x.iter().any(|v| !v.is_finite()) {
             QpStatus::NumericalError
@@ -759,8 +798,11 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
         }
         // Keep the active set (equalities first) with J and R for the next solve's warm start,
         // and for `active_set`/`multipliers` (aligned with `u`).
+        // A solve stopped by a limit keeps its (consistent) active set and factor too: the
+        // next solve continues from it instead of from scratch.
         let q = self.q;
-        if status == QpStatus::Solved {
+        let limited = matches!(status, QpStatus::MaxIterations | QpStatus::TimeLimit);
+        if status == QpStatus::Solved || limited {
             self.iw[0] = q;
             self.iw[1] = if q > 0 { FACTOR_VALID } else { 0 };
         } else {
@@ -898,8 +940,8 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                 }
             }
             let Some((k, _)) = worst else { break };
-            if self.iters >= self.set.max_iter {
-                return self.finish(QpStatus::MaxIterations, x);
+            if let Some(limit) = self.limit() {
+                return self.finish(limit, x);
             }
             self.drop_at(k);
             self.solve_on_active(x);
@@ -941,8 +983,8 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             changed = true;
             let mut u_p = T::zero();
             loop {
-                if self.iters >= self.set.max_iter {
-                    return self.finish(QpStatus::MaxIterations, x);
+                if let Some(limit) = self.limit() {
+                    return self.finish(limit, x);
                 }
                 // Step directions: primal z = J₂d₂, dual r = R⁻¹d₁, with d = Jᵀn_p.
                 let dd = self.compute_d(p);

@@ -148,6 +148,9 @@ pub enum QpStatus {
     PrimalInfeasible,
     /// The iteration limit was reached first; `z` is the last iterate, not an optimum.
     MaxIterations,
+    /// The caller's deadline check ([`dense::DenseSolver::until`]) said stop first; `z` is the
+    /// last iterate, not an optimum.
+    TimeLimit,
     /// The data contained NaN or an infinity where none is allowed; checked before solving.
     NonFiniteData,
     /// The method broke down numerically (ill-conditioning, loss of accuracy); `z` is not
