@@ -492,13 +492,13 @@ pub fn step_until<T: Real>(
     } else {
         fallback(data, st);
     }
-    if let Some(why) = why {
-        if let Some(c) = choose_feasible(data, settings, st) {
-            if c == Candidate::ShiftedPlan {
-                st.u_seq[..num].copy_from_slice(&st.z[..num]);
-            }
-            status = MpcStatus::Feasible(why, c);
+    if let Some(why) = why
+        && let Some(c) = choose_feasible(data, settings, st)
+    {
+        if c == Candidate::ShiftedPlan {
+            st.u_seq[..num].copy_from_slice(&st.z[..num]);
         }
+        status = MpcStatus::Feasible(why, c);
     }
     // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
     // the applied input is always within its bounds.
@@ -679,8 +679,8 @@ fn feasible<T: Real>(
         }
     }
     if !data.du_min.is_empty() && *st.have_prev {
-        for j in 0..m {
-            let du = z[j] - st.u_prev[j];
+        for (j, (zj, up)) in z.iter().zip(st.u_prev.iter()).take(m).enumerate() {
+            let du = *zj - *up;
             ok &= le(data.du_min[j], du) && le(du, data.du_max[j]);
         }
     }
