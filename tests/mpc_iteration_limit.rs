@@ -18,19 +18,60 @@ use mpc::controller::{Candidate, MpcStatus, Unfinished};
 )]
 pub struct CartPole;
 
+/// The same plant and bounds with the terminal equality x(N) = 0 (2.117): the shifted plan
+/// with the tail u = u_r = 0 is then feasible at every step once one plan was (recursive
+/// feasibility), so a capped loop keeps every bound.
+#[mpc::linear_mpc(
+    a_c = [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -0.981, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 21.582, 0.0]],
+    b_c = [[0.0], [1.0], [0.0], [-2.0]],
+    sample_time = 0.05,
+    q = diag(1.0, 0.1, 10.0, 0.1), r = [[0.1]], horizon = 20, terminal = equality,
+    u_min = [-5.0], u_max = [5.0],
+    x_min = [-1e30, -1e30, -0.1, -1e30], x_max = [1e30, 1e30, 0.1, 1e30],
+)]
+pub struct CartPoleEq;
+
+/// The issue's set-up: ZOH at 20 ms, N = 40, |F| ≤ 5, |ΔF| ≤ 0.5, |φ| ≤ 0.1 (Riccati terminal
+/// weight, no terminal constraint).
+#[mpc::linear_mpc(
+    a_c = [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -0.981, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 21.582, 0.0]],
+    b_c = [[0.0], [1.0], [0.0], [-2.0]],
+    sample_time = 0.02,
+    q = diag(1.0, 0.1, 10.0, 0.1), r = [[0.1]], horizon = 40,
+    u_min = [-5.0], u_max = [5.0], du_min = [-0.5], du_max = [0.5],
+    x_min = [-1e30, -1e30, -0.1, -1e30], x_max = [1e30, 1e30, 0.1, 1e30],
+)]
+pub struct IssueCartPole;
+
+/// The issue's set-up with the terminal equality.
+#[mpc::linear_mpc(
+    a_c = [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -0.981, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 21.582, 0.0]],
+    b_c = [[0.0], [1.0], [0.0], [-2.0]],
+    sample_time = 0.02,
+    q = diag(1.0, 0.1, 10.0, 0.1), r = [[0.1]], horizon = 40, terminal = equality,
+    u_min = [-5.0], u_max = [5.0], du_min = [-0.5], du_max = [0.5],
+    x_min = [-1e30, -1e30, -0.1, -1e30], x_max = [1e30, 1e30, 0.1, 1e30],
+)]
+pub struct IssueCartPoleEq;
+
 const NX: usize = 4;
 
-fn next(x: &[f64; NX], u: f64) -> [f64; NX] {
+fn next_with(a: &[f64], b: &[f64], x: &[f64; NX], u: f64) -> [f64; NX] {
     let mut n = [0.0; NX];
     for i in 0..NX {
         for j in 0..NX {
-            n[i] += CartPole::A[i * NX + j] * x[j];
+            n[i] += a[i * NX + j] * x[j];
         }
-        n[i] += CartPole::B[i] * u;
+        n[i] += b[i] * u;
     }
     n
 }
 
+fn next(x: &[f64; NX], u: f64) -> [f64; NX] {
+    next_with(&CartPole::A, &CartPole::B, x, u)
+}
+
+#[derive(Debug)]
 struct Run {
     max_phi: f64,
     unsolved: usize,
@@ -39,52 +80,68 @@ struct Run {
     unverified: usize,
     /// Steps reported feasible whose next state left |φ| ≤ 0.1 (must be none).
     false_feasible: usize,
+    /// The first step whose next state left |φ| ≤ 0.1.
+    first_violation: Option<usize>,
     final_norm: f64,
 }
 
-/// Closed loop from `x0` for `steps` steps with `max_iter` QP iterations per step (on the
-/// exact discrete model); every input within its bounds. With `startup`, the first step runs
-/// with the full budget (a start-up step off the real-time path gives the first plan).
+/// Closed loop of the controller `$ctrl` (model of `$plant`) from `x0` for `steps` steps with
+/// `max_iter` QP iterations per step (on the exact discrete model); every input within its
+/// bounds. With `startup`, the first step runs with the full budget (a start-up step off the
+/// real-time path gives the first plan).
+macro_rules! closed_loop {
+    ($plant:ident, $ctrl:ident, $x0:expr, $max_iter:expr, $steps:expr, $startup:expr) => {{
+        let (x0, max_iter, steps, startup): ([f64; NX], u32, usize, bool) =
+            ($x0, $max_iter, $steps, $startup);
+        let mut c = $ctrl::new();
+        c.settings_mut().max_iter = if startup { 1000 } else { max_iter };
+        let mut x = x0;
+        let mut r = Run {
+            max_phi: x0[2].abs(),
+            unsolved: 0,
+            shifted: 0,
+            clipped_feasible: 0,
+            unverified: 0,
+            false_feasible: 0,
+            first_violation: None,
+            final_norm: 0.0,
+        };
+        for k in 0..steps {
+            let s = c.step(&x).unwrap();
+            c.settings_mut().max_iter = max_iter;
+            assert!(s.u[0].abs() <= 5.0, "step {k}: u = {}", s.u[0]);
+            match s.status {
+                MpcStatus::Solved => {}
+                MpcStatus::Feasible(Unfinished::MaxIterations, Candidate::ShiftedPlan) => {
+                    r.unsolved += 1;
+                    r.shifted += 1;
+                }
+                MpcStatus::Feasible(Unfinished::MaxIterations, Candidate::ClippedOptimum) => {
+                    r.unsolved += 1;
+                    r.clipped_feasible += 1;
+                }
+                _ => {
+                    r.unsolved += 1;
+                    r.unverified += 1;
+                }
+            }
+            x = next_with(&$plant::A, &$plant::B, &x, s.u[0]);
+            let out = x[2].abs() > 0.1 + 1e-6;
+            if s.status.is_feasible() && out {
+                r.false_feasible += 1;
+            }
+            if out && r.first_violation.is_none() {
+                r.first_violation = Some(k);
+            }
+            r.max_phi = r.max_phi.max(x[2].abs());
+        }
+        r.final_norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        r
+    }};
+}
+
 fn run_from(x0: [f64; NX], max_iter: u32, steps: usize, startup: bool) -> Run {
-    let mut c = CartPoleMpc::new();
-    c.settings_mut().max_iter = if startup { 1000 } else { max_iter };
-    let mut x = x0;
-    let mut r = Run {
-        max_phi: x0[2].abs(),
-        unsolved: 0,
-        shifted: 0,
-        clipped_feasible: 0,
-        unverified: 0,
-        false_feasible: 0,
-        final_norm: 0.0,
-    };
-    for k in 0..steps {
-        let s = c.step(&x).unwrap();
-        c.settings_mut().max_iter = max_iter;
-        assert!(s.u[0].abs() <= 5.0, "step {k}: u = {}", s.u[0]);
-        match s.status {
-            MpcStatus::Solved => {}
-            MpcStatus::Feasible(Unfinished::MaxIterations, Candidate::ShiftedPlan) => {
-                r.unsolved += 1;
-                r.shifted += 1;
-            }
-            MpcStatus::Feasible(Unfinished::MaxIterations, Candidate::ClippedOptimum) => {
-                r.unsolved += 1;
-                r.clipped_feasible += 1;
-            }
-            _ => {
-                r.unsolved += 1;
-                r.unverified += 1;
-            }
-        }
-        x = next(&x, s.u[0]);
-        if s.status.is_feasible() && x[2].abs() > 0.1 + 1e-6 {
-            r.false_feasible += 1;
-        }
-        r.max_phi = r.max_phi.max(x[2].abs());
-    }
-    r.final_norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-    r
+    closed_loop!(CartPole, CartPoleMpc, x0, max_iter, steps, startup)
 }
 
 fn run(x0: [f64; NX], max_iter: u32, steps: usize) -> Run {
@@ -195,4 +252,90 @@ fn a_deadline_stops_the_solve_with_a_feasible_input() {
     assert!(limited > 0 && calls > 0);
     // Without a deadline the same controller continues to solve.
     assert_eq!(c.step(&x).unwrap().status, MpcStatus::Solved);
+}
+
+/// Seeded starts, moving, around the upright pendulum, uniform in ±`scale`.
+fn starts(seed: u64, count: usize, scale: [f64; NX]) -> Vec<[f64; NX]> {
+    let mut rng = Rng(seed);
+    (0..count)
+        .map(|_| core::array::from_fn(|i| scale[i] * rng.next()))
+        .collect()
+}
+
+/// With the terminal equality the shifted plan (tail u_r = 0) is recursively feasible: after
+/// a start-up step with the full budget, no capped step is unverified and no run leaves
+/// |φ| ≤ 0.1 — over every start from which the unlimited controller solves every step.
+#[test]
+fn terminal_equality_makes_every_capped_step_feasible() {
+    let (mut runs, mut unsolved, mut shifted) = (0, 0, 0);
+    // (x(N) = 0 within 1 s and |F| ≤ 5 is reachable from closer starts than the riccati loop's.)
+    for x0 in starts(15, 200, [0.5, 0.3, 0.05, 0.1]) {
+        let full = closed_loop!(CartPoleEq, CartPoleEqMpc, x0, 1000, 200, false);
+        if full.unsolved > 0 {
+            continue;
+        }
+        runs += 1;
+        let r = closed_loop!(CartPoleEq, CartPoleEqMpc, x0, 3, 200, true);
+        assert_eq!(r.unverified, 0, "x0 = {x0:?}: {r:?}");
+        assert_eq!(r.false_feasible, 0, "x0 = {x0:?}: {r:?}");
+        assert!(r.max_phi <= 0.1 + 1e-6, "x0 = {x0:?}: {r:?}");
+        unsolved += r.unsolved;
+        shifted += r.shifted;
+    }
+    println!(
+        "terminal equality, max_iter = 3: {runs} runs × 200 steps, {unsolved} unfinished steps \
+         ({shifted} shifted plan), all feasible, every run within |φ| ≤ 0.1"
+    );
+    assert!(runs >= 40, "{runs}");
+    assert!(shifted > 0, "the cap must bind");
+}
+
+/// The issue's set-up (20 ms, N = 40, |ΔF| ≤ 0.5): with max_iter = 3 and the Riccati weight
+/// alone, and with the terminal equality. Measured (printed): from the issue-like start at rest
+/// 1.5 m away the capped Riccati loop leaves |φ| ≤ 0.1 (0.1045 at step 24) after 13 steps
+/// with no feasible candidate — without a terminal constraint the shifted plan's appended
+/// stage is not guaranteed (linear_mpc.md, "iteration or time limit"); every step reported
+/// feasible is, and the other starts stay within the bound.
+#[test]
+fn the_issues_setup_with_three_iterations() {
+    let mut report = Vec::new();
+    for (i, x0) in [START, [0.5, -0.3, 0.05, 0.2], [-1.0, 0.4, -0.04, -0.1], [0.1, 0.05, 0.02, 0.0]]
+        .into_iter()
+        .enumerate()
+    {
+        let full = closed_loop!(IssueCartPole, IssueCartPoleMpc, x0, 1000, 500, false);
+        let capped = closed_loop!(IssueCartPole, IssueCartPoleMpc, x0, 3, 500, true);
+        let full_eq = closed_loop!(IssueCartPoleEq, IssueCartPoleEqMpc, x0, 1000, 500, false);
+        let eq = closed_loop!(IssueCartPoleEq, IssueCartPoleEqMpc, x0, 3, 500, true);
+        println!(
+            "start {i} {x0:?}: unlimited max|φ| = {:.4} ({} unsolved); riccati capped max|φ| = {:.4}, \
+             {} unfinished ({} shifted, {} clipped feasible, {} unverified), first violation {:?}; \
+             equality unlimited {} unsolved, capped max|φ| = {:.4}, {} unfinished ({} shifted, {} unverified)",
+            full.max_phi,
+            full.unsolved,
+            capped.max_phi,
+            capped.unsolved,
+            capped.shifted,
+            capped.clipped_feasible,
+            capped.unverified,
+            capped.first_violation,
+            full_eq.unsolved,
+            eq.max_phi,
+            eq.unsolved,
+            eq.shifted,
+            eq.unverified
+        );
+        assert_eq!(capped.false_feasible, 0);
+        assert_eq!(eq.false_feasible, 0);
+        report.push((full, capped, full_eq, eq));
+    }
+    // (With |ΔF| ≤ 0.5 per 20 ms the equality x(N) = 0 within 0.8 s is not met by the
+    // unlimited loop either from these starts: no guarantee is claimed there.)
+    for (full, _, full_eq, eq) in &report {
+        assert_eq!(full.unsolved, 0);
+        if full_eq.unsolved == 0 {
+            assert_eq!(eq.unverified, 0, "{eq:?}");
+            assert!(eq.max_phi <= 0.1 + 1e-6, "{eq:?}");
+        }
+    }
 }

@@ -18,6 +18,13 @@ pub const INFEASIBLE: c_int = 1;
 pub const MAX_ITERATIONS: c_int = 2;
 /// The QP solver broke down numerically; `u` holds the fallback input.
 pub const NUMERICAL_ERROR: c_int = 3;
+/// The QP solve did not finish (iteration limit or numerical breakdown), and `u` is from a
+/// sequence checked to meet every constraint at this state (`MpcStatus::Feasible`): feasible,
+/// not optimal.
+pub const FEASIBLE: c_int = 4;
+/// The caller's deadline stopped the solve; `u` holds the fallback input (not reached from C,
+/// whose step has no deadline).
+pub const TIME_LIMIT: c_int = 5;
 /// A pointer argument is null.
 pub const NULL_POINTER: c_int = -1;
 /// A pointer argument is not aligned for its type (`double`, or the controller's alignment).
@@ -56,6 +63,16 @@ pub const CODES: &[(&str, c_int, &str)] = &[
         "NUMERICAL_ERROR",
         NUMERICAL_ERROR,
         "the QP solver broke down: u holds the fallback input",
+    ),
+    (
+        "FEASIBLE",
+        FEASIBLE,
+        "the solve did not finish: u is from a sequence checked feasible, not optimal",
+    ),
+    (
+        "TIME_LIMIT",
+        TIME_LIMIT,
+        "the deadline stopped the solve: u holds the fallback input",
     ),
     (
         "NULL_POINTER",
@@ -116,6 +133,8 @@ pub const fn status_code(s: MpcStatus) -> c_int {
         MpcStatus::Infeasible => INFEASIBLE,
         MpcStatus::MaxIterations => MAX_ITERATIONS,
         MpcStatus::NumericalError => NUMERICAL_ERROR,
+        MpcStatus::Feasible(..) => FEASIBLE,
+        MpcStatus::TimeLimit => TIME_LIMIT,
     }
 }
 
@@ -124,7 +143,7 @@ pub const fn error_code(e: &MpcError) -> c_int {
     match e {
         MpcError::NonFiniteState(_) => NON_FINITE_STATE,
         MpcError::StateOutOfRange(_) => STATE_OUT_OF_RANGE,
-        MpcError::NonFiniteReference(_) => NON_FINITE_REFERENCE,
+        MpcError::NonFiniteReference(_) | MpcError::ReferenceOutOfRange(_) => NON_FINITE_REFERENCE,
         MpcError::Qp(_) | MpcError::Setup(_) => INTERNAL,
     }
 }

@@ -8,3 +8,4 @@ pub mod mpc;
 pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;
+pub mod runtime_data;

@@ -1005,6 +1005,7 @@ pub fn emit_with(
         }
     });
     let step_ty = format_ident!("{}Step", name, span = name.span());
+    let runtime_data = super::runtime_data::emit(&super::runtime_data::Parts { name, ctrl: &ctrl, step_ty: &step_ty, s, op: op.is_some(), bounds: quote!(#fixed_bound) });
     let new_doc = format!(
         "A controller in `f64` with no history (cold start) and the declared references; for \
          `f32` use `{ctrl}::<f32>::default()`."
@@ -1170,33 +1171,35 @@ pub fn emit_with(
             pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
                 #shift_x
                 #fast_path
-                self.__mpc_step_qp(x, ::core::option::Option::None)
+                self.__mpc_step_qp(x, ::core::option::Option::None, ::core::option::Option::None)
             }
 
             /// [`Self::step`] with a time budget: `stop` is called before every QP iteration
             /// (e.g. `&mut || Instant::now() >= deadline`, or a hardware timer read); when it
-            /// returns true the solve ends and the step returns the shifted previous plan if it
-            /// is feasible (`MpcStatus::ShiftedPlan(Unfinished::TimeLimit)`), else the clipped
-            /// fallback (`MpcStatus::TimeLimit`). The active set reached is kept, so the next
-            /// step continues from it.
+            /// returns true the solve ends and the step applies a sequence checked feasible at
+            /// `x` — the shifted previous plan or the clipped optimum, of lower cost
+            /// (`MpcStatus::Feasible(Unfinished::TimeLimit, which)`) — else the clipped fallback
+            /// (`MpcStatus::TimeLimit`, state bounds not guaranteed). The active set reached is
+            /// kept, so the next step continues from it.
             pub fn step_until(&mut self, x: &[T; #nx_l], stop: &mut dyn FnMut() -> bool) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
                 #shift_x
                 #fast_path
-                self.__mpc_step_qp(x, ::core::option::Option::Some(stop))
+                self.__mpc_step_qp(x, ::core::option::Option::Some(stop), ::core::option::Option::None)
             }
 
             /// The general step (`controller::step_until`) from the state in the controller's
             /// coordinates: parameter vector, ball screen, warm-started dual active-set solve.
             #[inline(never)]
-            fn __mpc_step_qp(&mut self, x: &[T; #nx_l], stop: ::core::option::Option<&mut dyn FnMut() -> bool>) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+            fn __mpc_step_qp(&mut self, x: &[T; #nx_l], stop: ::core::option::Option<&mut dyn FnMut() -> bool>, preview: ::core::option::Option<::mpc::__private::controller::Preview<'_, T>>) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
                 let settings = self.__mpc_settings;
                 let mut st = self.__mpc_state();
-                let (status, iterations, max_slack) = ::mpc::__private::controller::step_until(
+                let (status, iterations, max_slack) = ::mpc::__private::controller::step_preview(
                     &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
                     &settings,
                     &mut st,
                     x,
                     stop,
+                    preview,
                 )?;
                 let mut u = [T::zero(); #nu_l];
                 u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
@@ -1236,6 +1239,7 @@ pub fn emit_with(
             #dist
         }
 
+        #runtime_data
         #self_check
     }
 }

@@ -112,6 +112,10 @@ pub struct MpcDecl {
     pub self_check: bool,
     /// No warning for a controller too large for a thread's stack (`allow_large = true`).
     pub allow_large: bool,
+    /// Accept unstable modes the input cannot reach or Q does not see (`allow_unstable_modes`).
+    pub allow_unstable_modes: bool,
+    /// `preview = true`: a state reference per stage (`step_with_preview`).
+    pub preview: Option<Expr>,
     /// `extern "C"` entry points requested (`c_api = …`).
     pub c_api: Option<super::capi::CApi>,
 }
@@ -149,6 +153,8 @@ pub const KEYS: &[Symbol] = &[
     symbol::MAX_CONDITION,
     symbol::SELF_CHECK,
     symbol::ALLOW_LARGE,
+    symbol::ALLOW_UNSTABLE_MODES,
+    symbol::PREVIEW,
     symbol::C_API,
 ];
 
@@ -427,6 +433,8 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     let prestabilize = flag(cx, args, symbol::PRESTABILIZE, "`prestabilize`");
     let self_check = flag(cx, args, symbol::SELF_CHECK, "`self_check`").is_some();
     let allow_large = flag(cx, args, symbol::ALLOW_LARGE, "`allow_large`").is_some();
+    let preview = flag(cx, args, symbol::PREVIEW, "`preview`");
+    let allow_unstable_modes = flag(cx, args, symbol::ALLOW_UNSTABLE_MODES, "`allow_unstable_modes`").is_some();
     let c_api = super::capi::parse(cx, args, "controller's name in snake case");
     let decl = MpcDecl {
         span,
@@ -456,6 +464,8 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         max_condition,
         self_check,
         allow_large,
+        allow_unstable_modes,
+        preview,
         c_api,
     };
     Some(decl)

@@ -136,5 +136,11 @@ pub const SELF_CHECK: Symbol = Symbol("self_check");
 /// `allow_large = true`: no compile-time warning for a controller above
 /// `mpc_runtime::controller::place::LARGE_BYTES`.
 pub const ALLOW_LARGE: Symbol = Symbol("allow_large");
+/// `preview = true`: `step_with_preview(&x, &refs)`, a state reference per stage
+/// (synth/preview.rs).
+pub const PREVIEW: Symbol = Symbol("preview");
+/// `allow_unstable_modes = true`: accept an unstable mode the MPC cannot act on
+/// (synth/modes.rs).
+pub const ALLOW_UNSTABLE_MODES: Symbol = Symbol("allow_unstable_modes");
 /// `c_api = true | "prefix"`: `extern "C"` entry points (emit/capi.rs), on both macros.
 pub const C_API: Symbol = Symbol("c_api");

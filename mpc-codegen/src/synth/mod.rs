@@ -2,5 +2,7 @@
 //! data (condensed MPC).
 
 pub mod feedback;
+pub mod modes;
 pub mod mpc;
 pub mod normal_form_mpc;
+pub mod preview;

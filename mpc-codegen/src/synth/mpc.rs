@@ -134,6 +134,8 @@ pub struct MpcSynth {
     pub prestabilized: bool,
     /// Offset-free tracking.
     pub offset_free: bool,
+    /// Reference preview F_R (nz × N·n, [`super::preview`]), empty without `preview = true`.
+    pub f_r: Vec<f64>,
 }
 
 fn dm(m: &Matrix) -> DMatrix<f64> {
@@ -715,6 +717,10 @@ pub fn synthesize(
     let b = dm(b_m);
     let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
     check_terminal_reference(cx, decl, &a, &b)?;
+    if scale_diagnosis(decl, &a, &b).is_none() {
+        super::modes::check(cx, decl, spans.a, (&a, &b, &q))?;
+    }
+    super::preview::check(cx, decl)?;
     let soft = decl.soft.as_ref().map(|s| s.value);
 
     let (p_term, k_lqr, indexing) =
@@ -725,7 +731,8 @@ pub fn synthesize(
         || decl.x_ref.is_some()
         || decl.u_ref.is_some()
         || decl.y_ref.is_some()
-        || decl.offset_free.is_some();
+        || decl.offset_free.is_some()
+        || decl.preview.is_some();
     let offset_free = decl.offset_free.is_some();
     let (ox_r, ou_r) = (n, 2 * n);
     let oe = if tracking { 2 * n + m } else { n };
@@ -1264,5 +1271,10 @@ pub fn synthesize(
         max_iterations: decl.max_iterations,
         prestabilized: prestab,
         offset_free,
+        f_r: if decl.preview.is_some() {
+            super::preview::f_r(&sum, (n, na, nh, nz), &q, p_term.as_ref())
+        } else {
+            Vec::new()
+        },
     })
 }

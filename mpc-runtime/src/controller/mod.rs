@@ -190,6 +190,9 @@ pub enum MpcError {
     StateOutOfRange(usize),
     /// A reference has a NaN or infinite entry (its index).
     NonFiniteReference(usize),
+    /// A previewed reference has an entry not finite or beyond ±[`state_limit`] (its index in
+    /// the stacked references), or its cost term overflowed; nothing in the controller changed.
+    ReferenceOutOfRange(usize),
     /// Misuse of the QP interface (wrong sizes): a bug in the generated code.
     Qp(QpError),
     /// The controller could not be built for these model parameters (run-time synthesis).
@@ -207,6 +210,9 @@ impl core::fmt::Display for MpcError {
                 )
             }
             MpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
+            MpcError::ReferenceOutOfRange(i) => {
+                write!(f, "previewed reference entry {i} is not finite or beyond the controller's range")
+            }
             MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
             MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
         }
@@ -407,9 +413,40 @@ pub fn step_until<T: Real>(
     x: &[T],
     stop: Option<&mut dyn FnMut() -> bool>,
 ) -> Result<(MpcStatus, u32, T), MpcError> {
-    let (n, m, nh) = (data.nx, data.nu, data.horizon);
-    let nz = data.dims.n;
-    let num = nh * m;
+    step_preview(data, settings, st, x, stop, None)
+}
+
+/// A reference preview for [`step_preview`]: a state reference r_k for each predicted state
+/// x(k), k = 1..N, in the controller's coordinates (deviations from the operating point),
+/// and the table F_R (nz × N·n, emitted by `#[linear_mpc(preview = true)]`) that maps them to
+/// the QP's linear term: ΔF = F_R (R − 1⊗x_r) with x_r the reference of this step (after
+/// output-tracking targets are computed), since the stage cost (x_k − r_k)ᵀQ_k(x_k − r_k)
+/// differs from (x_k − x_r)ᵀQ_k(x_k − x_r) only in its term linear in x_k.
+#[derive(Debug)]
+pub struct Preview<'a, T> {
+    /// R = [r_1; …; r_N] (N·n).
+    pub refs: &'a [T],
+    /// F_R (nz × N·n, row-major).
+    pub f_r: &'a [f64],
+    /// Workspace for ΔF (nz).
+    pub df: &'a mut [T],
+}
+
+/// [`step_until`] with a reference preview: ΔF ([`Preview`]) is added to the QP's F = F_p p +
+/// f0; H, the rows W z ≤ v (on x, not on x − r) and L⁻¹ do not change. The unconstrained
+/// optimum becomes z_unc − H⁻¹ΔF (from the stored L⁻¹, O(nz²)), and the step takes the full
+/// path (the ball screen certifies from p alone). Wrong lengths are [`MpcError::Qp`]; a
+/// reference entry not finite or beyond ±[`state_limit`] is [`MpcError::ReferenceOutOfRange`]
+/// (its index in R) before anything changes.
+pub fn step_preview<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    x: &[T],
+    stop: Option<&mut dyn FnMut() -> bool>,
+    preview: Option<Preview<'_, T>>,
+) -> Result<(MpcStatus, u32, T), MpcError> {
+    let (n, m) = (data.nx, data.nu);
     if x.len() != n {
         return Err(MpcError::Qp(QpError::Dimension {
             what: "x",
@@ -417,12 +454,95 @@ pub fn step_until<T: Real>(
             got: x.len(),
         }));
     }
+    if let Some(pv) = &preview {
+        check_preview(data, pv)?;
+    }
     check_state(x)?;
     observe(data, st, x);
     parameters(data, st, x);
+    let df = match preview {
+        Some(pv) => Some(preview_term(data, st, pv)?),
+        None => None,
+    };
+    let (info, shortcut) = solve_step(data, settings, st, stop, df.as_deref())?;
+    let (status, max_slack) = apply_sequence(data, settings, st, info.status, shortcut);
+    st.x_prev.copy_from_slice(x);
+    st.u_prev.copy_from_slice(&st.u_seq[..m]);
+    *st.have_prev = true;
+    Ok((status, info.iterations, max_slack))
+}
 
-    let np = data.np;
-    let dims = data.dims;
+/// Sizes and range of a [`Preview`] (before the step changes anything).
+fn check_preview<T: Real>(data: &MpcData<'_, T>, pv: &Preview<'_, T>) -> Result<(), MpcError> {
+    let (nz, cols) = (data.dims.n, data.horizon * data.nx);
+    for (what, expected, got) in [
+        ("preview references", cols, pv.refs.len()),
+        ("preview table", nz * cols, pv.f_r.len()),
+        ("preview workspace", nz, pv.df.len()),
+    ] {
+        if expected != got {
+            return Err(MpcError::Qp(QpError::Dimension {
+                what,
+                expected,
+                got,
+            }));
+        }
+    }
+    let lim = state_limit::<T>();
+    match pv.refs.iter().position(|r| !r.is_finite() || r.abs() > lim) {
+        Some(i) => Err(MpcError::ReferenceOutOfRange(i)),
+        None => Ok(()),
+    }
+}
+
+/// ΔF = F_R (R − 1⊗x_r) into the preview's workspace, x_r of this step.
+fn preview_term<'a, T: Real>(
+    data: &MpcData<'_, T>,
+    st: &MpcState<'_, T>,
+    pv: Preview<'a, T>,
+) -> Result<&'a mut [T], MpcError> {
+    let (n, cols) = (data.nx, data.horizon * data.nx);
+    for (j, d) in pv.df.iter_mut().enumerate() {
+        let row = &pv.f_r[j * cols..(j + 1) * cols];
+        let mut s = T::zero();
+        for (c, (f, r)) in row.iter().zip(pv.refs).enumerate() {
+            s += T::lit(*f) * (*r - st.x_ref[c % n]);
+        }
+        *d = s;
+    }
+    check_finite(pv.df).map_err(MpcError::ReferenceOutOfRange)?;
+    Ok(pv.df)
+}
+
+/// z_unc ← z_unc − H⁻¹ df with H⁻¹ = L⁻ᵀL⁻¹ (L⁻¹ stored lower triangular); `y` (nz) is
+/// scratch.
+fn shift_unconstrained<T: Real>(data: &MpcData<'_, T>, df: &[T], z_unc: &mut [T], y: &mut [T]) {
+    let nz = data.dims.n;
+    let l = data.linv;
+    for i in 0..nz {
+        y[i] = dot(&l[i * nz..i * nz + i + 1], &df[..i + 1]);
+    }
+    for (j, z) in z_unc.iter_mut().enumerate().take(nz) {
+        let mut s = T::zero();
+        for i in j..nz {
+            s += l[i * nz + j] * y[i];
+        }
+        *z -= s;
+    }
+}
+
+/// The QP of a step: the unconstrained optimum, the ball-screen shortcut when it certifies
+/// it (never with a preview term `df`), else the warm-started dual active-set solve. Returns
+/// the solver's outcome and whether the shortcut was taken.
+fn solve_step<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    stop: Option<&mut dyn FnMut() -> bool>,
+    df: Option<&[T]>,
+) -> Result<(crate::qp::QpInfo, bool), MpcError> {
+    let (nz, np, dims) = (data.dims.n, data.np, data.dims);
+    let num = data.horizon * data.nu;
     let unc_ok = affine_within(
         data.k_p,
         st.p,
@@ -433,13 +553,17 @@ pub fn step_until<T: Real>(
         if dims.bounds { data.lb } else { &[] },
         data.ub,
     );
+    if let Some(df) = df {
+        shift_unconstrained(data, df, st.z_unc, st.z);
+    }
 
     // The unconstrained optimum z_unc = K_p p + k0 (2.136) is the QP's unique optimum when it
     // meets every row and bound (H is positive definite). The ball screen certifies the rows in
     // O(np) (`qp::screen`), so F, v and W z_unc are then not needed. Only taken where the full
     // path is exactly this: no equality rows (2.117), no slacks (their optimum sits on a
     // bound), an iteration budget, and a finite optimum; otherwise the full path below.
-    let shortcut = dims.m_eq == 0
+    let shortcut = df.is_none()
+        && dims.m_eq == 0
         && nz == num
         && settings.max_iter > 0
         && st.work.len() == crate::qp::dense::work_len(dims)
@@ -455,9 +579,24 @@ pub fn step_until<T: Real>(
         DenseSolver::<T>::clear_active_set(st.iwork);
         crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
-        solve_qp(data, settings, st, stop)?
+        solve_qp(data, settings, st, stop, df)?
     };
-    let status = match info.status {
+    Ok((info, shortcut))
+}
+
+/// From the solver's outcome to the sequence applied: the solution, or on a limit a sequence
+/// checked feasible ([`choose_feasible`]), else the clipped fallback; inputs projected onto
+/// their bounds. Returns the step's status and the largest slack.
+fn apply_sequence<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    qp_status: QpStatus,
+    shortcut: bool,
+) -> (MpcStatus, T) {
+    let (m, nz, dims) = (data.nu, data.dims.n, data.dims);
+    let num = data.horizon * m;
+    let status = match qp_status {
         QpStatus::Solved => MpcStatus::Solved,
         QpStatus::PrimalInfeasible => MpcStatus::Infeasible,
         QpStatus::MaxIterations => MpcStatus::MaxIterations,
@@ -510,10 +649,7 @@ pub fn step_until<T: Real>(
             }
         }
     }
-    st.x_prev.copy_from_slice(x);
-    st.u_prev.copy_from_slice(&st.u_seq[..m]);
-    *st.have_prev = true;
-    Ok((status, info.iterations, max_slack))
+    (status, max_slack)
 }
 
 /// The disturbance observer (offset-free tracking): d̂ ← d̂ + L (x − A x⁻ − B (u⁻ + d̂)).
@@ -610,17 +746,18 @@ fn parameters<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T])
 }
 
 /// Picks the input sequence of a step whose solve did not finish, between the shifted
-/// previous plan (in `st.z`) and the clipped fallback (in `st.u_seq`): those that meet every
-/// constraint of this step's QP ([`feasible`]); of two, the one of lower cost
-/// ½zᵀHz + Fᵀz = ½‖Lᵀ(z − z_unc)‖² + const. `None`: neither is feasible. Costs
-/// O((m_in + m_eq)·N·m + (N·m)²). Only where z is U (no slacks, no prestabilisation).
+/// previous plan (in `st.z`, its tail chosen by [`shifted_plan`]) and the clipped fallback
+/// (in `st.u_seq`): those that meet every constraint of this step's QP ([`feasible`]); of two,
+/// the one of lower cost ½zᵀHz + Fᵀz = ½‖Lᵀ(z − z_unc)‖² + const. `None`: neither is
+/// feasible. Costs O((m_in + m_eq)·N·m + (N·m)²). Only where z is U (no slacks, no
+/// prestabilisation).
 fn choose_feasible<T: Real>(
     data: &MpcData<'_, T>,
     settings: &QpSettings<T>,
     st: &mut MpcState<'_, T>,
 ) -> Option<Candidate> {
     let nz = data.dims.n;
-    let shifted = feasible(data, settings, st, &st.z[..nz]);
+    let shifted = shifted_plan(data, settings, st);
     let clipped = feasible(data, settings, st, &st.u_seq[..nz]);
     match (shifted, clipped) {
         (false, false) => None,
@@ -637,6 +774,46 @@ fn choose_feasible<T: Real>(
             })
         }
     }
+}
+
+/// Whether the previous plan shifted by one step (in `st.z`, its last input held) is feasible
+/// here, with its last input u(N−1) either held or replaced by the input reference u_r (0 at
+/// the origin): the feasible one, of lower cost when both are, is left in `st.z`.
+///
+/// The u_r tail is what makes the terminal equality x(N) = x_r (2.117) recursively feasible:
+/// if the previous plan met it and the model holds, x(N+1) = A x_r + B u_r = x_r (x_r is an
+/// equilibrium of u_r, checked at compile time), so the shifted plan meets every constraint of
+/// this step — stages 1..N−1 are the previous plan's 2..N. Without a terminal constraint only
+/// stages 1..N−1 are guaranteed, and the appended stage may leave a state bound.
+fn shifted_plan<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+) -> bool {
+    let (m, nz) = (data.nu, data.dims.n);
+    let num = data.horizon * m;
+    let held = feasible(data, settings, st, &st.z[..nz]);
+    // (With N = 1 the held input is not kept elsewhere in z: only that tail is tried.)
+    if m == 0 || data.horizon < 2 || st.u_ref.len() < m || st.z[num - m..num] == st.u_ref[..m] {
+        return held;
+    }
+    let cost_held = if held {
+        let (z, z_unc, y) = (&*st.z, &*st.z_unc, &mut *st.f);
+        excess_cost(data, &z[..nz], z_unc, y)
+    } else {
+        T::zero()
+    };
+    st.z[num - m..num].copy_from_slice(&st.u_ref[..m]);
+    let reference = feasible(data, settings, st, &st.z[..nz]);
+    let better = reference && {
+        let (z, z_unc, y) = (&*st.z, &*st.z_unc, &mut *st.f);
+        !held || excess_cost(data, &z[..nz], z_unc, y) < cost_held
+    };
+    if !better {
+        // Back to the held tail: the previous plan's last input, the entry before it in z.
+        st.z.copy_within(num - 2 * m..num - m, num - m);
+    }
+    held || reference
 }
 
 /// ‖Lᵀ(z − z_unc)‖² (twice the cost above the unconstrained optimum, as H = LLᵀ): Lᵀd from
@@ -705,9 +882,15 @@ fn solve_qp<T: Real>(
     settings: &QpSettings<T>,
     st: &mut MpcState<'_, T>,
     stop: Option<&mut dyn FnMut() -> bool>,
+    df: Option<&[T]>,
 ) -> Result<crate::qp::QpInfo, MpcError> {
     let (np, dims, nz) = (data.np, data.dims, data.dims.n);
     affine(data.f_p, st.p, data.f0, nz, np, st.f);
+    if let Some(df) = df {
+        for (f, d) in st.f[..nz].iter_mut().zip(df) {
+            *f += *d;
+        }
+    }
     affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
     affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
 
@@ -720,7 +903,8 @@ fn solve_qp<T: Real>(
     if dims.bounds {
         qstep = qstep.bounds(data.lb, data.ub);
     }
-    let info = if data.wk_p.is_empty() {
+    // (W z_unc from the W K_p table is of z_unc before a preview shift: then from W itself.)
+    let info = if data.wk_p.is_empty() || df.is_some() {
         solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
     } else {
         affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);

@@ -87,6 +87,7 @@ pub fn status_of(s: crate::qp::QpStatus) -> super::MpcStatus {
         QpStatus::Solved => super::MpcStatus::Solved,
         QpStatus::PrimalInfeasible => super::MpcStatus::Infeasible,
         QpStatus::MaxIterations => super::MpcStatus::MaxIterations,
+        QpStatus::TimeLimit => super::MpcStatus::TimeLimit,
         QpStatus::NonFiniteData | QpStatus::NumericalError => super::MpcStatus::NumericalError,
     }
 }
