@@ -50,7 +50,9 @@ fn run(hz: f64, steps: usize) -> (f64, f64, f64) {
     for k in 0..steps {
         let refs: [[f64; NX]; N] = core::array::from_fn(|j| r(k + j + 1));
         let a = with.step_with_preview(&x, &refs).expect("finite state");
-        without.set_reference(&r(k), &[0.0]).expect("finite reference");
+        without
+            .set_reference(&r(k), &[0.0])
+            .expect("finite reference");
         let b = without.step(&y).expect("finite state");
         assert!(
             a.status == MpcStatus::Solved && b.status == MpcStatus::Solved,

@@ -299,9 +299,14 @@ fn terminal_equality_makes_every_capped_step_feasible() {
 #[test]
 fn the_issues_setup_with_three_iterations() {
     let mut report = Vec::new();
-    for (i, x0) in [START, [0.5, -0.3, 0.05, 0.2], [-1.0, 0.4, -0.04, -0.1], [0.1, 0.05, 0.02, 0.0]]
-        .into_iter()
-        .enumerate()
+    for (i, x0) in [
+        START,
+        [0.5, -0.3, 0.05, 0.2],
+        [-1.0, 0.4, -0.04, -0.1],
+        [0.1, 0.05, 0.02, 0.0],
+    ]
+    .into_iter()
+    .enumerate()
     {
         let full = closed_loop!(IssueCartPole, IssueCartPoleMpc, x0, 1000, 500, false);
         let capped = closed_loop!(IssueCartPole, IssueCartPoleMpc, x0, 3, 500, true);

@@ -51,7 +51,11 @@ fn predicted_states_are_the_condensed_prediction() {
             for j in 0..N {
                 p += CartPole::B_BAR[row * N + j] * u[j];
             }
-            assert!((xs[k + 1][i] - p).abs() <= 1e-9 * (1.0 + p.abs()), "x({})[{i}]", k + 1);
+            assert!(
+                (xs[k + 1][i] - p).abs() <= 1e-9 * (1.0 + p.abs()),
+                "x({})[{i}]",
+                k + 1
+            );
         }
     }
     let x1 = next(&x0, s.u[0]);
@@ -76,7 +80,12 @@ fn a_constant_preview_is_the_step_with_that_reference() {
     assert_eq!(sb.status, MpcStatus::Solved);
     let (ua, ub) = (a.u_seq(), b.u_seq());
     for k in 0..N {
-        assert!((ua[k] - ub[k]).abs() < 1e-9, "u({k}): {} vs {}", ua[k], ub[k]);
+        assert!(
+            (ua[k] - ub[k]).abs() < 1e-9,
+            "u({k}): {} vs {}",
+            ua[k],
+            ub[k]
+        );
     }
 }
 
@@ -109,7 +118,10 @@ fn the_preview_plan_minimises_the_preview_cost() {
         j
     };
     let mut a = CartPoleMpc::new();
-    assert_eq!(a.step_with_preview(&x0, &refs).unwrap().status, MpcStatus::Solved);
+    assert_eq!(
+        a.step_with_preview(&x0, &refs).unwrap().status,
+        MpcStatus::Solved
+    );
     let mut b = CartPoleMpc::new();
     b.set_reference(&refs[0], &[0.0]).unwrap();
     assert_eq!(b.step(&x0).unwrap().status, MpcStatus::Solved);
@@ -143,7 +155,9 @@ fn a_bad_preview_is_an_error_and_changes_nothing() {
 #[test]
 fn preview_tracks_a_sine_better_than_a_reference_set_each_step() {
     let (with, without, viol) = track(0.25, 500);
-    println!("0.25 Hz: max error with preview {with:.4}, constant reference {without:.4}, violation {viol:.2e}");
+    println!(
+        "0.25 Hz: max error with preview {with:.4}, constant reference {without:.4}, violation {viol:.2e}"
+    );
     assert!(with < 0.5 * without, "{with} vs {without}");
     assert!(viol <= 1e-7, "{viol}");
 }

@@ -1005,7 +1005,14 @@ pub fn emit_with(
         }
     });
     let step_ty = format_ident!("{}Step", name, span = name.span());
-    let runtime_data = super::runtime_data::emit(&super::runtime_data::Parts { name, ctrl: &ctrl, step_ty: &step_ty, s, op: op.is_some(), bounds: quote!(#fixed_bound) });
+    let runtime_data = super::runtime_data::emit(&super::runtime_data::Parts {
+        name,
+        ctrl: &ctrl,
+        step_ty: &step_ty,
+        s,
+        op: op.is_some(),
+        bounds: quote!(#fixed_bound),
+    });
     let new_doc = format!(
         "A controller in `f64` with no history (cold start) and the declared references; for \
          `f32` use `{ctrl}::<f32>::default()`."

@@ -434,7 +434,13 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     let self_check = flag(cx, args, symbol::SELF_CHECK, "`self_check`").is_some();
     let allow_large = flag(cx, args, symbol::ALLOW_LARGE, "`allow_large`").is_some();
     let preview = flag(cx, args, symbol::PREVIEW, "`preview`");
-    let allow_unstable_modes = flag(cx, args, symbol::ALLOW_UNSTABLE_MODES, "`allow_unstable_modes`").is_some();
+    let allow_unstable_modes = flag(
+        cx,
+        args,
+        symbol::ALLOW_UNSTABLE_MODES,
+        "`allow_unstable_modes`",
+    )
+    .is_some();
     let c_api = super::capi::parse(cx, args, "controller's name in snake case");
     let decl = MpcDecl {
         span,

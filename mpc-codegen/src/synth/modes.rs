@@ -87,7 +87,8 @@ fn unreachable(a: &DMatrix<f64>, b: &DMatrix<f64>, l: Complex<f64>) -> Option<Ve
     let mut m = DMatrix::<Complex<f64>>::zeros(n, n + b.ncols());
     let shifted = complex(a, sa) - DMatrix::<Complex<f64>>::identity(n, n) * (l / sa);
     m.view_mut((0, 0), (n, n)).copy_from(&shifted);
-    m.view_mut((0, n), (n, b.ncols())).copy_from(&complex(b, sb));
+    m.view_mut((0, n), (n, b.ncols()))
+        .copy_from(&complex(b, sb));
     let svd = m.svd(true, false);
     let (i, s) = svd
         .singular_values
@@ -193,7 +194,9 @@ pub fn check(
     let modes = blind_modes(a, b, q);
     let terminal = match decl.terminal {
         crate::parse::mpc::Terminal::None => "no terminal ingredient corrects this",
-        crate::parse::mpc::Terminal::Equality => "the terminal equality cannot be met from most states",
+        crate::parse::mpc::Terminal::Equality => {
+            "the terminal equality cannot be met from most states"
+        }
         _ => "the terminal weight has no stabilising Riccati solution",
     };
     for mode in &modes {
@@ -227,7 +230,10 @@ mod tests {
         let v: Vec<f64> = modes[0].vector.iter().map(|z| z.re).collect();
         assert_eq!(v, [0.0, 1.0]);
         let msg = describe(&modes[0], "none");
-        assert!(msg.contains("λ = 1.1") && msg.contains("w = [0, 1]"), "{msg}");
+        assert!(
+            msg.contains("λ = 1.1") && msg.contains("w = [0, 1]"),
+            "{msg}"
+        );
     }
 
     /// A coupled unreachable mode: A = T diag(0.5, 1.2) T⁻¹, B = T e₁; the left eigenvector of
@@ -294,8 +300,22 @@ mod tests {
             4,
             4,
             &[
-                1.0, ts, 0.0, 0.0, 0.0, 1.0, -0.981 * ts, 0.0, 0.0, 0.0, 1.0, ts, 0.0, 0.0,
-                21.582 * ts, 1.0,
+                1.0,
+                ts,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                -0.981 * ts,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                ts,
+                0.0,
+                0.0,
+                21.582 * ts,
+                1.0,
             ],
         );
         let b = d(4, 1, &[0.0, ts, 0.0, -2.0 * ts]);

@@ -75,6 +75,9 @@ mod tests {
         let p = DMatrix::from_element(1, 1, 3.0);
         let f = f_r(&su, (1, 1, 2, 2), &q, Some(&p));
         assert_eq!(f, [-2.0, -6.0, 0.0, -6.0]);
-        assert_eq!(f_r(&su, (1, 1, 2, 3), &q, None), [-2.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(
+            f_r(&su, (1, 1, 2, 3), &q, None),
+            [-2.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        );
     }
 }

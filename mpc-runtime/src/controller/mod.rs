@@ -211,7 +211,10 @@ impl core::fmt::Display for MpcError {
             }
             MpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
             MpcError::ReferenceOutOfRange(i) => {
-                write!(f, "previewed reference entry {i} is not finite or beyond the controller's range")
+                write!(
+                    f,
+                    "previewed reference entry {i} is not finite or beyond the controller's range"
+                )
             }
             MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
             MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
