@@ -42,10 +42,11 @@ pub fn emit(p: &Parts<'_>) -> TokenStream {
     } else {
         (TokenStream::new(), TokenStream::new())
     };
-    let d_hat = s
-        .offset_free
-        .then(|| quote!(+ self.__mpc_d_hat[j]))
-        .unwrap_or_default();
+    let d_hat = if s.offset_free {
+        quote!(+ self.__mpc_d_hat[j])
+    } else {
+        TokenStream::new()
+    };
     let preview = preview(p);
     quote! {
         #preview
