@@ -159,7 +159,8 @@ fn three_iterations_keep_the_pendulum_within_its_bound() {
     let full = run(START, 1000, 300);
     assert_eq!(full.unsolved, 0);
     assert!(full.max_phi <= 0.1 + 1e-9, "{}", full.max_phi);
-    for cap in [3] {
+    {
+        let cap = 3;
         let r = run(START, cap, 300);
         println!(
             "max_iter = {cap}: max |φ| = {:.4}, {} unfinished steps ({} shifted plan, {} clipped \

@@ -1,5 +1,6 @@
 //! Issue 15.2, 15.3, 15.5: the predicted state trajectory, the reference preview and the
 //! unstable modes an MPC cannot act on.
+#![allow(clippy::needless_range_loop)] // (index arithmetic of the condensed matrices)
 
 use mpc::controller::{MpcError, MpcStatus};
 
