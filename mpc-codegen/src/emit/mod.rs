@@ -9,3 +9,4 @@ pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
 #[cfg(feature = "cli")]
 pub mod report;
+pub mod runtime_data;

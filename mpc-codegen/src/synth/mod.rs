@@ -4,6 +4,8 @@
 pub mod check;
 pub mod discretize;
 pub mod feedback;
+pub mod modes;
 pub mod mpc;
 pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
+pub mod preview;

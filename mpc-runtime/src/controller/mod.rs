@@ -123,9 +123,47 @@ pub enum MpcStatus {
     /// The constraints cannot be met (e.g. a hard state bound violated at x(0) that no input
     /// can restore); u is the fallback input.
     Infeasible,
-    /// The solver's iteration limit was reached; u is the fallback input.
+    /// The solver's iteration limit was reached and no feasible plan was at hand; u is the
+    /// fallback input: the unconstrained optimum clipped to the input and rate bounds, which
+    /// ignores state and output bounds (see [`MpcStatus::ShiftedPlan`] for when it is avoided).
     MaxIterations,
+    /// The caller's deadline (`step_until`) stopped the solver and no feasible plan was at
+    /// hand; u is the fallback input, as for [`MpcStatus::MaxIterations`].
+    TimeLimit,
     /// The solver broke down numerically; u is the fallback input.
+    NumericalError,
+    /// The solve did not finish (the reason given), and u is from an input sequence checked
+    /// to meet every constraint of this step's QP at the measured state — input, rate, state
+    /// and output bounds and equalities, to the solver's tolerance: feasible, not optimal.
+    /// The candidates are the previous plan shifted by one step (its last input held) and the
+    /// clipped fallback; of those that pass, the one of lower QP cost is applied (which one is
+    /// the [`Candidate`]). Checked only where the decision vector is U itself (no slacks, no
+    /// prestabilisation) and the QP has rows or equalities (with input bounds alone the
+    /// clipped fallback is feasible by construction and the status stays `MaxIterations`, …).
+    /// When neither passes, the status is `MaxIterations`, `TimeLimit` or `NumericalError`.
+    Feasible(Unfinished, Candidate),
+}
+
+/// Which feasible input sequence a [`MpcStatus::Feasible`] step applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Candidate {
+    /// The previous step's sequence shifted by one step, its last input held. When the model
+    /// holds and the previous step was feasible, it meets the constraints of stages 0..N−2 by
+    /// construction (the receding-horizon argument); only the held last input can fail.
+    ShiftedPlan,
+    /// The unconstrained optimum clipped to the input and rate bounds, which here also met
+    /// the state and output bounds.
+    ClippedOptimum,
+}
+
+/// Why a step's QP solve did not finish (the reason carried by [`MpcStatus::Feasible`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Unfinished {
+    /// The iteration limit (`settings_mut().max_iter`, `max_iterations = …`).
+    MaxIterations,
+    /// The caller's deadline check.
+    TimeLimit,
+    /// A numerical breakdown.
     NumericalError,
 }
 
@@ -133,6 +171,12 @@ impl MpcStatus {
     /// True only for [`MpcStatus::Solved`].
     pub const fn is_solved(self) -> bool {
         matches!(self, MpcStatus::Solved)
+    }
+
+    /// True when the input sequence applied is known to meet every declared constraint of
+    /// the QP at the measured state: [`MpcStatus::Solved`] and [`MpcStatus::Feasible`].
+    pub const fn is_feasible(self) -> bool {
+        matches!(self, MpcStatus::Solved | MpcStatus::Feasible(..))
     }
 }
 
@@ -147,6 +191,9 @@ pub enum MpcError {
     StateOutOfRange(usize),
     /// A reference has a NaN or infinite entry (its index).
     NonFiniteReference(usize),
+    /// A previewed reference has an entry not finite or beyond ±[`state_limit`] (its index in
+    /// the stacked references), or its cost term overflowed; nothing in the controller changed.
+    ReferenceOutOfRange(usize),
     /// Misuse of the QP interface (wrong sizes): a bug in the generated code.
     Qp(QpError),
     /// The controller could not be built for these model parameters (run-time synthesis).
@@ -164,6 +211,12 @@ impl core::fmt::Display for MpcError {
                 )
             }
             MpcError::NonFiniteReference(i) => write!(f, "reference entry {i} is not finite"),
+            MpcError::ReferenceOutOfRange(i) => {
+                write!(
+                    f,
+                    "previewed reference entry {i} is not finite or beyond the controller's range"
+                )
+            }
             MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
             MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
         }
@@ -349,9 +402,55 @@ pub fn step<T: Real>(
     st: &mut MpcState<'_, T>,
     x: &[T],
 ) -> Result<(MpcStatus, u32, T), MpcError> {
-    let (n, m, nh) = (data.nx, data.nu, data.horizon);
-    let nz = data.dims.n;
-    let num = nh * m;
+    step_until(data, settings, st, x, None)
+}
+
+/// [`step`] with a time budget: `stop`, when given, is called before every QP iteration and
+/// a `true` ends the solve ([`MpcStatus::TimeLimit`], or [`MpcStatus::Feasible`] when a
+/// feasible sequence is at hand). The check is the caller's (a clock compared with a
+/// deadline, a hardware timer), so the step needs no clock itself and stays `no_std`; the
+/// time after the last check is bounded by one iteration plus the fallback (O(m_in·N·m)).
+pub fn step_until<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    x: &[T],
+    stop: Option<&mut dyn FnMut() -> bool>,
+) -> Result<(MpcStatus, u32, T), MpcError> {
+    step_preview(data, settings, st, x, stop, None)
+}
+
+/// A reference preview for [`step_preview`]: a state reference r_k for each predicted state
+/// x(k), k = 1..N, in the controller's coordinates (deviations from the operating point),
+/// and the table F_R (nz × N·n, emitted by `#[linear_mpc(preview = true)]`) that maps them to
+/// the QP's linear term: ΔF = F_R (R − 1⊗x_r) with x_r the reference of this step (after
+/// output-tracking targets are computed), since the stage cost (x_k − r_k)ᵀQ_k(x_k − r_k)
+/// differs from (x_k − x_r)ᵀQ_k(x_k − x_r) only in its term linear in x_k.
+#[derive(Debug)]
+pub struct Preview<'a, T> {
+    /// R = [r_1; …; r_N] (N·n).
+    pub refs: &'a [T],
+    /// F_R (nz × N·n, row-major).
+    pub f_r: &'a [f64],
+    /// Workspace for ΔF (nz).
+    pub df: &'a mut [T],
+}
+
+/// [`step_until`] with a reference preview: ΔF ([`Preview`]) is added to the QP's F = F_p p +
+/// f0; H, the rows W z ≤ v (on x, not on x − r) and L⁻¹ do not change. The unconstrained
+/// optimum becomes z_unc − H⁻¹ΔF (from the stored L⁻¹, O(nz²)), and the step takes the full
+/// path (the ball screen certifies from p alone). Wrong lengths are [`MpcError::Qp`]; a
+/// reference entry not finite or beyond ±[`state_limit`] is [`MpcError::ReferenceOutOfRange`]
+/// (its index in R) before anything changes.
+pub fn step_preview<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    x: &[T],
+    stop: Option<&mut dyn FnMut() -> bool>,
+    preview: Option<Preview<'_, T>>,
+) -> Result<(MpcStatus, u32, T), MpcError> {
+    let (n, m) = (data.nx, data.nu);
     if x.len() != n {
         return Err(MpcError::Qp(QpError::Dimension {
             what: "x",
@@ -359,12 +458,95 @@ pub fn step<T: Real>(
             got: x.len(),
         }));
     }
+    if let Some(pv) = &preview {
+        check_preview(data, pv)?;
+    }
     check_state(x)?;
     observe(data, st, x);
     parameters(data, st, x);
+    let df = match preview {
+        Some(pv) => Some(preview_term(data, st, pv)?),
+        None => None,
+    };
+    let (info, shortcut) = solve_step(data, settings, st, stop, df.as_deref())?;
+    let (status, max_slack) = apply_sequence(data, settings, st, info.status, shortcut);
+    st.x_prev.copy_from_slice(x);
+    st.u_prev.copy_from_slice(&st.u_seq[..m]);
+    *st.have_prev = true;
+    Ok((status, info.iterations, max_slack))
+}
 
-    let np = data.np;
-    let dims = data.dims;
+/// Sizes and range of a [`Preview`] (before the step changes anything).
+fn check_preview<T: Real>(data: &MpcData<'_, T>, pv: &Preview<'_, T>) -> Result<(), MpcError> {
+    let (nz, cols) = (data.dims.n, data.horizon * data.nx);
+    for (what, expected, got) in [
+        ("preview references", cols, pv.refs.len()),
+        ("preview table", nz * cols, pv.f_r.len()),
+        ("preview workspace", nz, pv.df.len()),
+    ] {
+        if expected != got {
+            return Err(MpcError::Qp(QpError::Dimension {
+                what,
+                expected,
+                got,
+            }));
+        }
+    }
+    let lim = state_limit::<T>();
+    match pv.refs.iter().position(|r| !r.is_finite() || r.abs() > lim) {
+        Some(i) => Err(MpcError::ReferenceOutOfRange(i)),
+        None => Ok(()),
+    }
+}
+
+/// ΔF = F_R (R − 1⊗x_r) into the preview's workspace, x_r of this step.
+fn preview_term<'a, T: Real>(
+    data: &MpcData<'_, T>,
+    st: &MpcState<'_, T>,
+    pv: Preview<'a, T>,
+) -> Result<&'a mut [T], MpcError> {
+    let (n, cols) = (data.nx, data.horizon * data.nx);
+    for (j, d) in pv.df.iter_mut().enumerate() {
+        let row = &pv.f_r[j * cols..(j + 1) * cols];
+        let mut s = T::zero();
+        for (c, (f, r)) in row.iter().zip(pv.refs).enumerate() {
+            s += T::lit(*f) * (*r - st.x_ref[c % n]);
+        }
+        *d = s;
+    }
+    check_finite(pv.df).map_err(MpcError::ReferenceOutOfRange)?;
+    Ok(pv.df)
+}
+
+/// z_unc ← z_unc − H⁻¹ df with H⁻¹ = L⁻ᵀL⁻¹ (L⁻¹ stored lower triangular); `y` (nz) is
+/// scratch.
+fn shift_unconstrained<T: Real>(data: &MpcData<'_, T>, df: &[T], z_unc: &mut [T], y: &mut [T]) {
+    let nz = data.dims.n;
+    let l = data.linv;
+    for i in 0..nz {
+        y[i] = dot(&l[i * nz..i * nz + i + 1], &df[..i + 1]);
+    }
+    for (j, z) in z_unc.iter_mut().enumerate().take(nz) {
+        let mut s = T::zero();
+        for i in j..nz {
+            s += l[i * nz + j] * y[i];
+        }
+        *z -= s;
+    }
+}
+
+/// The QP of a step: the unconstrained optimum, the ball-screen shortcut when it certifies
+/// it (never with a preview term `df`), else the warm-started dual active-set solve. Returns
+/// the solver's outcome and whether the shortcut was taken.
+fn solve_step<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    stop: Option<&mut dyn FnMut() -> bool>,
+    df: Option<&[T]>,
+) -> Result<(crate::qp::QpInfo, bool), MpcError> {
+    let (nz, np, dims) = (data.dims.n, data.np, data.dims);
+    let num = data.horizon * data.nu;
     let unc_ok = affine_within(
         data.k_p,
         st.p,
@@ -375,13 +557,17 @@ pub fn step<T: Real>(
         if dims.bounds { data.lb } else { &[] },
         data.ub,
     );
+    if let Some(df) = df {
+        shift_unconstrained(data, df, st.z_unc, st.z);
+    }
 
     // The unconstrained optimum z_unc = K_p p + k0 (2.136) is the QP's unique optimum when it
     // meets every row and bound (H is positive definite). The ball screen certifies the rows in
     // O(np) (`qp::screen`), so F, v and W z_unc are then not needed. Only taken where the full
     // path is exactly this: no equality rows (2.117), no slacks (their optimum sits on a
     // bound), an iteration budget, and a finite optimum; otherwise the full path below.
-    let shortcut = dims.m_eq == 0
+    let shortcut = df.is_none()
+        && dims.m_eq == 0
         && nz == num
         && settings.max_iter > 0
         && st.work.len() == crate::qp::dense::work_len(dims)
@@ -397,29 +583,66 @@ pub fn step<T: Real>(
         DenseSolver::<T>::clear_active_set(st.iwork);
         crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
-        solve_qp(data, settings, st)?
+        solve_qp(data, settings, st, stop, df)?
     };
-    let status = match info.status {
+    Ok((info, shortcut))
+}
+
+/// From the solver's outcome to the sequence applied: the solution, or on a limit a sequence
+/// checked feasible ([`choose_feasible`]), else the clipped fallback; inputs projected onto
+/// their bounds. Returns the step's status and the largest slack.
+fn apply_sequence<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+    qp_status: QpStatus,
+    shortcut: bool,
+) -> (MpcStatus, T) {
+    let (m, nz, dims) = (data.nu, data.dims.n, data.dims);
+    let num = data.horizon * m;
+    let status = match qp_status {
         QpStatus::Solved => MpcStatus::Solved,
         QpStatus::PrimalInfeasible => MpcStatus::Infeasible,
         QpStatus::MaxIterations => MpcStatus::MaxIterations,
+        QpStatus::TimeLimit => MpcStatus::TimeLimit,
         QpStatus::NonFiniteData | QpStatus::NumericalError => MpcStatus::NumericalError,
     };
     // (The shortcut's z is the finite z_unc.)
     let solved = status.is_solved() && (shortcut || check_finite(st.z).is_ok());
-    let status = if status.is_solved() && !solved {
+    let mut status = if status.is_solved() && !solved {
         MpcStatus::NumericalError
     } else {
         status
     };
-    write_sequence(data, st, solved, shortcut);
+    let unfinished = match status {
+        MpcStatus::MaxIterations => Some(Unfinished::MaxIterations),
+        MpcStatus::TimeLimit => Some(Unfinished::TimeLimit),
+        MpcStatus::NumericalError => Some(Unfinished::NumericalError),
+        _ => None,
+    };
     let mut max_slack = T::zero();
+    let rows = dims.m_in + dims.m_eq > 0 && nz == num && data.t_z.is_empty() && m > 0;
+    let why = unfinished.filter(|_| rows);
+    if why.is_some() {
+        // The shifted previous plan into z (before the sequence is overwritten).
+        st.z[..num - m].copy_from_slice(&st.u_seq[m..num]);
+        st.z[num - m..num].copy_from_slice(&st.u_seq[num - m..num]);
+    }
+    write_sequence(data, st, solved, shortcut);
     if solved {
         for s in &st.z[num.min(nz)..nz] {
             max_slack = max_slack.max(*s);
         }
     } else {
         fallback(data, st);
+    }
+    if let Some(why) = why
+        && let Some(c) = choose_feasible(data, settings, st)
+    {
+        if c == Candidate::ShiftedPlan {
+            st.u_seq[..num].copy_from_slice(&st.z[..num]);
+        }
+        status = MpcStatus::Feasible(why, c);
     }
     // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
     // the applied input is always within its bounds.
@@ -430,10 +653,7 @@ pub fn step<T: Real>(
             }
         }
     }
-    st.x_prev.copy_from_slice(x);
-    st.u_prev.copy_from_slice(&st.u_seq[..m]);
-    *st.have_prev = true;
-    Ok((status, info.iterations, max_slack))
+    (status, max_slack)
 }
 
 /// The disturbance observer (offset-free tracking): d̂ ← d̂ + L (x − A x⁻ − B (u⁻ + d̂)).
@@ -529,24 +749,166 @@ fn parameters<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T])
     }
 }
 
-/// The full path: F, v, q from p and the dense solve warm-started from the kept active set.
+/// Picks the input sequence of a step whose solve did not finish, between the shifted
+/// previous plan (in `st.z`, its tail chosen by [`shifted_plan`]) and the clipped fallback
+/// (in `st.u_seq`): those that meet every constraint of this step's QP ([`feasible`]); of two,
+/// the one of lower cost ½zᵀHz + Fᵀz = ½‖Lᵀ(z − z_unc)‖² + const. `None`: neither is
+/// feasible. Costs O((m_in + m_eq)·N·m + (N·m)²). Only where z is U (no slacks, no
+/// prestabilisation).
+fn choose_feasible<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+) -> Option<Candidate> {
+    let nz = data.dims.n;
+    let shifted = shifted_plan(data, settings, st);
+    let clipped = feasible(data, settings, st, &st.u_seq[..nz]);
+    match (shifted, clipped) {
+        (false, false) => None,
+        (true, false) => Some(Candidate::ShiftedPlan),
+        (false, true) => Some(Candidate::ClippedOptimum),
+        (true, true) => {
+            let (z, u, z_unc, y) = (&*st.z, &*st.u_seq, &*st.z_unc, &mut *st.f);
+            let cs = excess_cost(data, &z[..nz], z_unc, y);
+            let cc = excess_cost(data, &u[..nz], z_unc, y);
+            Some(if cs < cc {
+                Candidate::ShiftedPlan
+            } else {
+                Candidate::ClippedOptimum
+            })
+        }
+    }
+}
+
+/// Whether the previous plan shifted by one step (in `st.z`, its last input held) is feasible
+/// here, with its last input u(N−1) either held or replaced by the input reference u_r (0 at
+/// the origin): the feasible one, of lower cost when both are, is left in `st.z`.
+///
+/// The u_r tail is what makes the terminal equality x(N) = x_r (2.117) recursively feasible:
+/// if the previous plan met it and the model holds, x(N+1) = A x_r + B u_r = x_r (x_r is an
+/// equilibrium of u_r, checked at compile time), so the shifted plan meets every constraint of
+/// this step — stages 1..N−1 are the previous plan's 2..N. Without a terminal constraint only
+/// stages 1..N−1 are guaranteed, and the appended stage may leave a state bound.
+fn shifted_plan<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &mut MpcState<'_, T>,
+) -> bool {
+    let (m, nz) = (data.nu, data.dims.n);
+    let num = data.horizon * m;
+    let held = feasible(data, settings, st, &st.z[..nz]);
+    // (With N = 1 the held input is not kept elsewhere in z: only that tail is tried.)
+    if m == 0 || data.horizon < 2 || st.u_ref.len() < m || st.z[num - m..num] == st.u_ref[..m] {
+        return held;
+    }
+    let cost_held = if held {
+        let (z, z_unc, y) = (&*st.z, &*st.z_unc, &mut *st.f);
+        excess_cost(data, &z[..nz], z_unc, y)
+    } else {
+        T::zero()
+    };
+    st.z[num - m..num].copy_from_slice(&st.u_ref[..m]);
+    let reference = feasible(data, settings, st, &st.z[..nz]);
+    let better = reference && {
+        let (z, z_unc, y) = (&*st.z, &*st.z_unc, &mut *st.f);
+        !held || excess_cost(data, &z[..nz], z_unc, y) < cost_held
+    };
+    if !better {
+        // Back to the held tail: the previous plan's last input, the entry before it in z.
+        st.z.copy_within(num - 2 * m..num - m, num - m);
+    }
+    held || reference
+}
+
+/// ‖Lᵀ(z − z_unc)‖² (twice the cost above the unconstrained optimum, as H = LLᵀ): Lᵀd from
+/// the stored L⁻¹ by back substitution on L⁻ᵀ y = d (upper triangular), y in `y` (nz).
+fn excess_cost<T: Real>(data: &MpcData<'_, T>, z: &[T], z_unc: &[T], y: &mut [T]) -> T {
+    let nz = data.dims.n;
+    let l = data.linv;
+    let mut sum = T::zero();
+    for i in (0..nz).rev() {
+        let mut s = z[i] - z_unc[i];
+        for j in i + 1..nz {
+            s -= l[j * nz + i] * y[j];
+        }
+        y[i] = s / l[i * nz + i];
+        sum += y[i] * y[i];
+    }
+    sum
+}
+
+/// Whether the sequence `z` (= U) meets every constraint of this step's QP: input and simple
+/// bounds, the rate bound of the first move, the rows W z ≤ v (state, output and rate bounds,
+/// v of this step's parameters) and the equalities G z = q, to the solver's tolerance
+/// `tol_feas·(1 + |b|)`. A non-finite entry fails.
+fn feasible<T: Real>(
+    data: &MpcData<'_, T>,
+    settings: &QpSettings<T>,
+    st: &MpcState<'_, T>,
+    z: &[T],
+) -> bool {
+    let (m, dims, nz) = (data.nu, data.dims, data.dims.n);
+    let tol = settings.tol_feas;
+    let le = |a: T, b: T| a <= b + tol * (T::one() + b.abs());
+    let mut ok = z.iter().all(|v| v.is_finite());
+    for (k, chunk) in z.chunks_exact(m).enumerate() {
+        for (j, u) in chunk.iter().enumerate() {
+            ok &= le(data.u_min[j], *u) && le(*u, data.u_max[j]);
+            if dims.bounds {
+                let i = k * m + j;
+                ok &= le(data.lb[i], *u) && le(*u, data.ub[i]);
+            }
+        }
+    }
+    if !data.du_min.is_empty() && *st.have_prev {
+        for (j, (zj, up)) in z.iter().zip(st.u_prev.iter()).take(m).enumerate() {
+            let du = *zj - *up;
+            ok &= le(data.du_min[j], du) && le(du, data.du_max[j]);
+        }
+    }
+    for (i, v) in st.v[..dims.m_in].iter().enumerate() {
+        if !ok {
+            return false;
+        }
+        ok &= crate::qp::no_upper(*v) || le(dot(&data.w[i * nz..(i + 1) * nz], z), *v);
+    }
+    for (i, q) in st.q[..dims.m_eq].iter().enumerate() {
+        let r = dot(&data.g[i * nz..(i + 1) * nz], z) - *q;
+        ok &= r.abs() <= tol * (T::one() + q.abs());
+    }
+    ok
+}
+
+/// The full path: F, v, q from p and the dense solve warm-started from the kept active set
+/// (stopped by `stop`, when given, as [`step_until`] says).
 fn solve_qp<T: Real>(
     data: &MpcData<'_, T>,
     settings: &QpSettings<T>,
     st: &mut MpcState<'_, T>,
+    stop: Option<&mut dyn FnMut() -> bool>,
+    df: Option<&[T]>,
 ) -> Result<crate::qp::QpInfo, MpcError> {
     let (np, dims, nz) = (data.np, data.dims, data.dims.n);
     affine(data.f_p, st.p, data.f0, nz, np, st.f);
+    if let Some(df) = df {
+        for (f, d) in st.f[..nz].iter_mut().zip(df) {
+            *f += *d;
+        }
+    }
     affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
     affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
 
     let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
+    if let Some(stop) = stop {
+        solver = solver.until(stop);
+    }
     let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
     if dims.bounds {
         qstep = qstep.bounds(data.lb, data.ub);
     }
-    let info = if data.wk_p.is_empty() {
+    // (W z_unc from the W K_p table is of z_unc before a preview shift: then from W itself.)
+    let info = if data.wk_p.is_empty() || df.is_some() {
         solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
     } else {
         affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);

@@ -252,9 +252,12 @@ pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<Token
                     #tab,
                     &mut self.__mpc_fixed,
                     x,
-                    &mut self.__mpc_u_seq,
+                    &mut self.__mpc_z_unc,
                 )
             {
+                // (Into z_unc first: a failed attempt leaves the last plan in u_seq, the
+                // shifted-plan candidate of a general step that does not finish.)
+                self.__mpc_u_seq = self.__mpc_z_unc;
                 ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_iwork);
                 // (x_prev, u_prev serve rate bounds and the observer only: not here.)
                 let mut u = [T::zero(); #nu_l];

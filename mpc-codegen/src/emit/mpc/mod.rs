@@ -290,6 +290,15 @@ pub fn emit_with(
     let fixed_tables = fixed::tables(&p);
     let controller = controller::controller(&p);
     let self_check = decl.self_check.then(|| self_check::self_check(p.name, s));
+    let fixed_bound = fixed::bound(&p);
+    let runtime_data = super::runtime_data::emit(&super::runtime_data::Parts {
+        name: p.name,
+        ctrl: &p.ctrl,
+        step_ty: &p.step_ty,
+        s,
+        op: op.is_some(),
+        bounds: quote!(#fixed_bound),
+    });
     quote! {
         #item_tok
 
@@ -301,6 +310,7 @@ pub fn emit_with(
 
         #controller
 
+        #runtime_data
         #self_check
     }
 }
