@@ -413,40 +413,7 @@ fn run<C: Clone>(
 
     constrained_line(e, name, &traj, &t_ours, &u_ours, timer);
 
-    // Clarabel at defaults on the same condensed QP, set up once, updated per step.
-    let dims = d.dims;
-    let step0 = QpStep::new(&traj[0].f).ineq(&traj[0].v).bounds(d.lb, d.ub);
-    let mut cl = ClarabelQp::new(dims, e.h, d.g, d.w, &step0, QpSettings::clarabel()).unwrap();
-    let mut z = vec![0.0; nz];
-    let mut t_cl = Vec::with_capacity(STEPS);
-    for r in &traj {
-        let s = QpStep::new(&r.f).ineq(&r.v).bounds(d.lb, d.ub);
-        let t0 = Instant::now();
-        cl.solve(&s, &mut z).unwrap();
-        t_cl.push(t0.elapsed().as_secs_f64() * 1e6);
-    }
-
-    // Clarabel at defaults on the sparse formulation.
-    let sp = sparse(bm, horizon);
-    let sdims = QpDims {
-        n: sp.n,
-        m_eq: sp.m_eq,
-        m_in: 0,
-        bounds: true,
-    };
-    let q0 = sp.q(&traj[0].x);
-    let sstep0 = QpStep::new(&sp.f).eq(&q0).bounds(&sp.lb, &sp.ub);
-    let mut cs =
-        ClarabelQp::new(sdims, &sp.h, &sp.g, &[], &sstep0, QpSettings::clarabel()).unwrap();
-    let mut zs = vec![0.0; sp.n];
-    let mut t_cs = Vec::with_capacity(STEPS);
-    for r in &traj {
-        let q = sp.q(&r.x);
-        let s = QpStep::new(&sp.f).eq(&q).bounds(&sp.lb, &sp.ub);
-        let t0 = Instant::now();
-        cs.solve(&s, &mut zs).unwrap();
-        t_cs.push(t0.elapsed().as_secs_f64() * 1e6);
-    }
+    let (mut t_cl, mut t_cs) = clarabel_times(e, bm, &traj);
 
     let ref_not_solved = traj.iter().filter(|r| !r.solved).count();
     let (ours, cla, spa, unc) = (
@@ -468,6 +435,49 @@ fn run<C: Clone>(
         runs.len(),
         timer * 1e6,
     );
+}
+
+/// Clarabel at defaults along the same sequence: on the identical condensed QP (set up once,
+/// updated per step) and on the sparse formulation; the solve times in µs.
+fn clarabel_times(e: &Emitted<'_>, bm: &Benchmark, traj: &[Rec]) -> (Vec<f64>, Vec<f64>) {
+    let d = &e.data;
+    let (horizon, nz) = (d.horizon, d.dims.n);
+    // Clarabel at defaults on the same condensed QP, set up once, updated per step.
+    let dims = d.dims;
+    let step0 = QpStep::new(&traj[0].f).ineq(&traj[0].v).bounds(d.lb, d.ub);
+    let mut cl = ClarabelQp::new(dims, e.h, d.g, d.w, &step0, QpSettings::clarabel()).unwrap();
+    let mut z = vec![0.0; nz];
+    let mut t_cl = Vec::with_capacity(STEPS);
+    for r in traj {
+        let s = QpStep::new(&r.f).ineq(&r.v).bounds(d.lb, d.ub);
+        let t0 = Instant::now();
+        cl.solve(&s, &mut z).unwrap();
+        t_cl.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+
+    // Clarabel at defaults on the sparse formulation.
+    let sp = sparse(bm, horizon);
+    let sdims = QpDims {
+        n: sp.n,
+        m_eq: sp.m_eq,
+        m_in: 0,
+        bounds: true,
+    };
+    let q0 = sp.q(&traj[0].x);
+    let sstep0 = QpStep::new(&sp.f).eq(&q0).bounds(&sp.lb, &sp.ub);
+    let mut cs =
+        ClarabelQp::new(sdims, &sp.h, &sp.g, &[], &sstep0, QpSettings::clarabel()).unwrap();
+    let mut zs = vec![0.0; sp.n];
+    let mut t_cs = Vec::with_capacity(STEPS);
+    for r in traj {
+        let q = sp.q(&r.x);
+        let s = QpStep::new(&sp.f).eq(&q).bounds(&sp.lb, &sp.ub);
+        let t0 = Instant::now();
+        cs.solve(&s, &mut zs).unwrap();
+        t_cs.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+
+    (t_cl, t_cs)
 }
 
 /// Quantile q of the sorted copy of `v` (NaN when empty).
@@ -582,7 +592,30 @@ fn constrained_line(
 /// the compiler runs), the controller's full path (F, v, z_unc, W z_unc from x, then the
 /// warm-started solve) timed on the constrained steps of a 200-step closed loop for our solver
 /// and the frozen baseline, side by side on the same states.
-fn horizon_point(p: &serde_json::Value, nh: usize) {
+/// The oscillating-masses QP at horizon `nh`, built at run time by `build_plain`.
+struct HorizonData {
+    n: usize,
+    m: usize,
+    nz: usize,
+    m_in: usize,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    h: Vec<f64>,
+    linv: Vec<f64>,
+    f_p: Vec<f64>,
+    k_p: Vec<f64>,
+    w: Vec<f64>,
+    wk_p: Vec<f64>,
+    v_p: Vec<f64>,
+    v0: Vec<f64>,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    u_min: Vec<f64>,
+    u_max: Vec<f64>,
+    x0: Vec<f64>,
+}
+
+fn horizon_data(p: &serde_json::Value, nh: usize) -> HorizonData {
     use mpc::controller::{PlainSpec, PlainTables, PlainTerminal, build_plain, plain_rows};
     let flat = |v: &serde_json::Value| -> Vec<f64> {
         let a = v.as_array().unwrap();
@@ -650,6 +683,73 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
         ub: &mut ub,
     };
     build_plain(&spec, &mut out, &mut work).unwrap();
+    HorizonData {
+        n,
+        m,
+        nz,
+        m_in,
+        a,
+        b,
+        h,
+        linv,
+        f_p,
+        k_p,
+        w,
+        wk_p,
+        v_p,
+        v0,
+        lb,
+        ub,
+        u_min,
+        u_max,
+        x0: flat(&p["reference_first_step"][0]["x0"]),
+    }
+}
+
+/// The objective and the worst inequality and bound violations of `z` (for `BENCH_DEBUG`).
+fn objective_violation(d: &HorizonData, f: &[f64], v: &[f64], z: &[f64]) -> (f64, (f64, f64)) {
+    let (nz, m_in) = (d.nz, d.m_in);
+    let obj = (0..nz)
+        .map(|i| z[i] * (f[i] + 0.5 * (0..nz).map(|j| d.h[i * nz + j] * z[j]).sum::<f64>()))
+        .sum::<f64>();
+    let wz = matvec(&d.w, z, m_in, nz);
+    let r = wz
+        .iter()
+        .zip(v)
+        .map(|(a, b)| a - b)
+        .fold(f64::MIN, f64::max);
+    let bb = z
+        .iter()
+        .zip(&d.lb)
+        .zip(&d.ub)
+        .map(|((z, l), u)| (l - z).max(z - u))
+        .fold(f64::MIN, f64::max);
+    (obj, (r, bb))
+}
+
+fn horizon_point(p: &serde_json::Value, nh: usize) {
+    let d = horizon_data(p, nh);
+    let HorizonData {
+        n,
+        m,
+        nz,
+        m_in,
+        ref a,
+        ref b,
+        ref linv,
+        ref f_p,
+        ref k_p,
+        ref w,
+        ref wk_p,
+        ref v_p,
+        ref v0,
+        ref lb,
+        ref ub,
+        ref u_min,
+        ref u_max,
+        ..
+    } = d;
+    let z = |len: usize| vec![0.0; len];
     let dims = QpDims::new(nz).with_ineq(m_in).with_bounds();
     let settings = QpSettings::<f64>::dense();
     let (mut wo, mut iwo) = (
@@ -663,7 +763,7 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
     let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) =
         (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
     let mut rng = Rng(0x5EED_0000 + nh as u64);
-    let mut x: Vec<f64> = flat(&p["reference_first_step"][0]["x0"]);
+    let mut x: Vec<f64> = d.x0.clone();
     let (mut t_o, mut t_b, mut diff) = (Vec::new(), Vec::new(), 0.0f64);
     let mut not_solved = 0;
     for _ in 0..STEPS {
@@ -717,37 +817,16 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
                     .map(|(a, b)| (a - b).abs())
                     .fold(0.0, f64::max);
                 if dd > 1e-6 && std::env::var("BENCH_DEBUG").is_ok() {
-                    let obj = |z: &[f64]| {
-                        (0..nz)
-                            .map(|i| {
-                                z[i] * (f[i]
-                                    + 0.5 * (0..nz).map(|j| h[i * nz + j] * z[j]).sum::<f64>())
-                            })
-                            .sum::<f64>()
-                    };
-                    let viol = |z: &[f64]| {
-                        let wz = matvec(&w, z, m_in, nz);
-                        let r = wz
-                            .iter()
-                            .zip(&v)
-                            .map(|(a, b)| a - b)
-                            .fold(f64::MIN, f64::max);
-                        let bb = z
-                            .iter()
-                            .zip(&lb)
-                            .zip(&ub)
-                            .map(|((z, l), u)| (l - z).max(z - u))
-                            .fold(f64::MIN, f64::max);
-                        (r, bb)
-                    };
+                    let (oo, vo) = objective_violation(&d, &f, &v, &zo);
+                    let (ob, vb) = objective_violation(&d, &f, &v, &zb);
                     eprintln!(
                         "N={nh} diff {dd:e}: ours obj {:.12} viol {:?} it {} act {}; baseline obj {:.12} viol {:?} it {} act {}",
-                        obj(&zo),
-                        viol(&zo),
+                        oo,
+                        vo,
                         io.iterations,
                         io.active,
-                        obj(&zb),
-                        viol(&zb),
+                        ob,
+                        vb,
                         ib.iterations,
                         ib.active
                     );
@@ -761,8 +840,8 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             } else {
                 zu[..m]
                     .iter()
-                    .zip(&u_min)
-                    .zip(&u_max)
+                    .zip(u_min)
+                    .zip(u_max)
                     .map(|((u, l), h)| u.max(*l).min(*h))
                     .collect()
             }

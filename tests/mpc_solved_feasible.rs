@@ -423,6 +423,27 @@ fn closed_loop(
 }
 
 /// The specs, read from the declarations above.
+/// The fields a spec leaves at "none": no C, no rate, state or output bounds, hard, no
+/// terminal equality.
+const NO_EXTRAS: Spec = Spec {
+    a: &[],
+    b: &[],
+    c: &[],
+    n: 0,
+    m: 0,
+    horizon: 0,
+    u_min: &[],
+    u_max: &[],
+    du: &[],
+    x_min: &[],
+    x_max: &[],
+    y_min: &[],
+    y_max: &[],
+    soft: false,
+    last_stage: 0,
+    terminal_equality: false,
+};
+
 fn specs() -> Vec<(&'static str, Spec)> {
     const U1: &[f64] = &[-1.0];
     const U1X: &[f64] = &[1.0];
@@ -432,20 +453,14 @@ fn specs() -> Vec<(&'static str, Spec)> {
             Spec {
                 a: &RateDi::A,
                 b: &RateDi::B,
-                c: &[],
                 n: 2,
                 m: 1,
                 horizon: 6,
                 u_min: U1,
                 u_max: U1X,
                 du: &[-0.2, 0.2],
-                x_min: &[],
-                x_max: &[],
-                y_min: &[],
-                y_max: &[],
-                soft: false,
                 last_stage: 6,
-                terminal_equality: false,
+                ..NO_EXTRAS
             },
         ),
         (
@@ -453,20 +468,15 @@ fn specs() -> Vec<(&'static str, Spec)> {
             Spec {
                 a: &StateDi::A,
                 b: &StateDi::B,
-                c: &[],
                 n: 2,
                 m: 1,
                 horizon: 20,
                 u_min: U1,
                 u_max: U1X,
-                du: &[],
                 x_min: &[-3.0, -0.5],
                 x_max: &[3.0, 0.5],
-                y_min: &[],
-                y_max: &[],
-                soft: false,
                 last_stage: 20,
-                terminal_equality: false,
+                ..NO_EXTRAS
             },
         ),
         (
@@ -474,7 +484,6 @@ fn specs() -> Vec<(&'static str, Spec)> {
             Spec {
                 a: &SoftRateDi::A,
                 b: &SoftRateDi::B,
-                c: &[],
                 n: 2,
                 m: 1,
                 horizon: 15,
@@ -483,11 +492,9 @@ fn specs() -> Vec<(&'static str, Spec)> {
                 du: &[-0.3, 0.3],
                 x_min: &[-NONE, -0.4],
                 x_max: &[NONE, 0.4],
-                y_min: &[],
-                y_max: &[],
                 soft: true,
                 last_stage: 15,
-                terminal_equality: false,
+                ..NO_EXTRAS
             },
         ),
         (
@@ -501,14 +508,10 @@ fn specs() -> Vec<(&'static str, Spec)> {
                 horizon: 12,
                 u_min: &[-2.0],
                 u_max: &[2.0],
-                du: &[],
-                x_min: &[],
-                x_max: &[],
                 y_min: &[-1.0],
                 y_max: &[1.2],
-                soft: false,
                 last_stage: 11,
-                terminal_equality: false,
+                ..NO_EXTRAS
             },
         ),
         (
@@ -516,20 +519,14 @@ fn specs() -> Vec<(&'static str, Spec)> {
             Spec {
                 a: &EqDi::A,
                 b: &EqDi::B,
-                c: &[],
                 n: 2,
                 m: 1,
                 horizon: 25,
                 u_min: U1,
                 u_max: U1X,
-                du: &[],
-                x_min: &[],
-                x_max: &[],
-                y_min: &[],
-                y_max: &[],
-                soft: false,
                 last_stage: 25,
                 terminal_equality: true,
+                ..NO_EXTRAS
             },
         ),
         (
@@ -537,20 +534,15 @@ fn specs() -> Vec<(&'static str, Spec)> {
             Spec {
                 a: &AftiPre::A,
                 b: &AftiPre::B,
-                c: &[],
                 n: 4,
                 m: 2,
                 horizon: 10,
                 u_min: &[-25.0, -25.0],
                 u_max: &[25.0, 25.0],
-                du: &[],
                 x_min: &[-NONE, -0.5, -NONE, -NONE],
                 x_max: &[NONE, 0.5, NONE, NONE],
-                y_min: &[],
-                y_max: &[],
-                soft: false,
                 last_stage: 10,
-                terminal_equality: false,
+                ..NO_EXTRAS
             },
         ),
         (
@@ -565,13 +557,11 @@ fn specs() -> Vec<(&'static str, Spec)> {
                 u_min: &[-5.0],
                 u_max: &[5.0],
                 du: &[-1.0, 1.0],
-                x_min: &[],
-                x_max: &[],
                 y_min: &[-1.5],
                 y_max: &[1.5],
                 soft: true,
                 last_stage: 15,
-                terminal_equality: false,
+                ..NO_EXTRAS
             },
         ),
         (
@@ -579,7 +569,6 @@ fn specs() -> Vec<(&'static str, Spec)> {
             Spec {
                 a: &TwoMasses::A,
                 b: &TwoMasses::B,
-                c: &[],
                 n: 4,
                 m: 2,
                 horizon: 10,
@@ -588,11 +577,8 @@ fn specs() -> Vec<(&'static str, Spec)> {
                 du: &[-0.4, 0.4, -0.4, 0.4],
                 x_min: &[-2.0, -1.0, -2.0, -1.0],
                 x_max: &[2.0, 1.0, 2.0, 1.0],
-                y_min: &[],
-                y_max: &[],
-                soft: false,
                 last_stage: 10,
-                terminal_equality: false,
+                ..NO_EXTRAS
             },
         ),
     ]

@@ -897,6 +897,20 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
     }
 
     fn run(&mut self, z_unc: Option<&[T]>, wz_unc: Option<&[T]>, x: &mut [T]) -> QpInfo {
+        match self.start(z_unc, wz_unc, x) {
+            Ok(()) => self.main_loop(x),
+            Err(info) => info,
+        }
+    }
+
+    /// Steps 1 and 2 of [`Self::run`]: the unconstrained optimum when it is feasible, otherwise
+    /// the starting active set, made dual feasible. `Err` carries a finished answer.
+    fn start(
+        &mut self,
+        z_unc: Option<&[T]>,
+        wz_unc: Option<&[T]>,
+        x: &mut [T],
+    ) -> Result<(), QpInfo> {
         let n = self.n;
         let m_eq = self.qp.dims.m_eq;
         let flags = HDR + 2 * n;
@@ -909,7 +923,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             .fold(false, |b, (l, u)| b | (l > u))
         {
             self.q = 0;
-            return self.finish(QpStatus::PrimalInfeasible, x);
+            return Err(self.finish(QpStatus::PrimalInfeasible, x));
         }
         let warm_count = if self.set.warm_start {
             self.iw[0].min(n)
@@ -937,7 +951,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             have_unc = true;
             if self.most_violated(x, wz_unc).is_none() {
                 self.q = 0;
-                return self.finish(QpStatus::Solved, x);
+                return Err(self.finish(QpStatus::Solved, x));
             }
         }
 
@@ -975,7 +989,7 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
             }
             let Some((k, _)) = worst else { break };
             if let Some(limit) = self.limit() {
-                return self.finish(limit, x);
+                return Err(self.finish(limit, x));
             }
             self.drop_at(k);
             self.solve_on_active(x);
@@ -986,11 +1000,16 @@ impl<'s, 'a, T: Real> Gi<'s, 'a, T> {
                 let b = self.st.q[id];
                 let s = self.ndot(id, x) - b;
                 if s.abs() > self.set.tol_feas * (T::one() + b.abs()) * T::lit(100.0) {
-                    return self.finish(QpStatus::PrimalInfeasible, x);
+                    return Err(self.finish(QpStatus::PrimalInfeasible, x));
                 }
             }
         }
+        Ok(())
+    }
 
+    /// Step 3 of [`Self::run`]: add the most violated constraint (Goldfarb–Idnani) until none is.
+    fn main_loop(&mut self, x: &mut [T]) -> QpInfo {
+        let m_eq = self.qp.dims.m_eq;
         // 3. Main loop: add the most violated constraint (Goldfarb–Idnani).
         let dep2 = self.set.tol_dep * self.set.tol_dep;
         let mut changed = false;
