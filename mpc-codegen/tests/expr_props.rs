@@ -293,6 +293,13 @@ proptest! {
         let id = build(&mut g, &e);
         let text = g.to_math(id);
         let back = g.parse_math(&text, None).unwrap();
+        let finite = |g: &Graph, e| g.eval(e, &env).is_ok_and(|v: f64| v.is_finite());
+        if text.contains("nan") || text.contains("inf") {
+            // An expression that is non-finite everywhere (x/(y − y)) prints as its value: the
+            // text re-parses as that value, never as a number.
+            prop_assert!(!finite(&g, id) && !finite(&g, back), "{} reparsed as {}", text, g.to_math(back));
+            return Ok(());
+        }
         prop_assert_eq!(back, id, "{} reparsed as {}", text, g.to_math(back));
         // In a fresh graph (other ids, so other term orders) the printed form is the same value.
         let mut h = Graph::new();

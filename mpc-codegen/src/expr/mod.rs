@@ -329,6 +329,12 @@ impl Graph {
 
     /// Interns a node that is already in canonical form.
     fn intern(&mut self, n: Node) -> ExprId {
+        // One NaN constant, whatever its sign and payload bits (0/0 computes a negative NaN,
+        // "nan" parses as a positive one), so that printing and re-parsing finds the same node.
+        let n = match n {
+            Node::Const(v) if v.is_nan() => Node::Const(f64::NAN),
+            other => other,
+        };
         if let Some(&id) = self.table.get(&n) {
             return id;
         }

@@ -2,9 +2,10 @@
 //! inverse factor of H, allocation-free, warm-started from the previous active set.
 //!
 //! Problems without equality rows are solved first by the least-distance dual active-set method
-//! with LDLᵀ updates of `qp::ldp` (issue 16, faster); only its *Solved* answers are taken, any
-//! other outcome is decided again by the Goldfarb–Idnani method below, which also solves every
-//! problem with equality rows. Both share the workspaces ([`work_len`], [`iwork_len`] are the
+//! with LDLᵀ updates of `qp::ldp` (issue 16, faster); its *Solved* answers are taken, and at
+//! the iteration limit its limit (the active set kept for the next solve); any other outcome is
+//! decided again by the Goldfarb–Idnani method below, which also solves every problem with
+//! equality rows and every solve with a deadline. Both share the workspaces ([`work_len`], [`iwork_len`] are the
 //! larger of the two layouts) and the constraint ids, so one warm-starts the other.
 //!
 //! The method solves (2.116)–(2.119) by starting from the unconstrained optimum z = −H⁻¹F and
@@ -344,15 +345,17 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             let work = &mut self.work[..super::ldp::work_len(dims)];
             let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
             let info = super::ldp::solve(&fx, step, z_unc, wz_unc, work, iwork, &self.settings, z);
-            if info.status == QpStatus::Solved {
+            // At the iteration limit the answer is the limit's: a second method would spend a
+            // second budget. The active set reached is kept, so the next warm-started solve
+            // continues from it (an iteration cap spread over steps converges).
+            if matches!(info.status, QpStatus::Solved | QpStatus::MaxIterations) {
                 return Ok(info);
             }
             // Only a Solved answer of the least-distance form is taken (it is checked on every
-            // constraint). Any other outcome — infeasible, iteration limit, loss of accuracy
+            // constraint). Any other outcome — infeasible, loss of accuracy
             // (e.g. a huge z_unc cancelled by the step, or f32 rounding making it cycle) — is
             // decided again by Goldfarb–Idnani, which evaluates every constraint on its iterate
-            // directly (with its own iteration limit: a real limit is reached again there). It starts from the same active set (the
-            // ids are shared) and leaves the workspace tagged so the next solve rebuilds the
+            // directly. It starts from the same active set (the ids are shared) and leaves the workspace tagged so the next solve rebuilds the
             // least-distance tables and factor.
             self.iwork[1] = 0;
             self.iwork[3] = 0;

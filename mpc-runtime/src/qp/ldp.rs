@@ -863,7 +863,8 @@ impl<T: Real> Ldp<'_, T> {
     }
 
     /// z = z_unc + dz, active bounds exactly on their values; keeps the active set (with its
-    /// vectors and factor) for the next warm start when solved.
+    /// vectors and factor) for the next warm start when solved or stopped by the iteration
+    /// limit.
     fn finish(&mut self, status: QpStatus, z: &mut [T]) -> QpInfo {
         for ((z, a), b) in z.iter_mut().zip(self.zu).zip(self.dz.iter()) {
             *z = *a + *b;
@@ -882,6 +883,11 @@ impl<T: Real> Ldp<'_, T> {
                     Con::Row(_) => {}
                 }
             }
+            self.iw[0] = self.q;
+            self.iw[1] = FACTOR_VALID;
+        } else if status == QpStatus::MaxIterations {
+            // The limit is checked between iterations, where the active set, its flags and the
+            // factor agree: keep them, so the next (warm-started) solve continues this one.
             self.iw[0] = self.q;
             self.iw[1] = FACTOR_VALID;
         } else {
