@@ -141,7 +141,9 @@ pub const fn status_code(s: MpcStatus) -> c_int {
 /// The code of a step's fault.
 pub const fn error_code(e: &MpcError) -> c_int {
     match e {
-        MpcError::NonFiniteState(_) => NON_FINITE_STATE,
+        MpcError::NonFiniteState(_)
+        | MpcError::NonFiniteOutput(_)
+        | MpcError::NonFiniteInput(_) => NON_FINITE_STATE,
         MpcError::StateOutOfRange(_) => STATE_OUT_OF_RANGE,
         MpcError::NonFiniteReference(_) | MpcError::ReferenceOutOfRange(_) => NON_FINITE_REFERENCE,
         MpcError::Qp(_) | MpcError::Setup(_) => INTERNAL,

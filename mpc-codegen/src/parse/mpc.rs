@@ -111,6 +111,24 @@ pub struct MpcDecl {
     pub preview: Option<Expr>,
     /// `extern "C"` entry points requested (`c_api = …`).
     pub c_api: Option<super::capi::CApi>,
+    /// The steady-state Kalman filter (`observer = kalman`, `process_noise`, …), if declared.
+    pub kalman: Option<KalmanDecl>,
+}
+
+/// `observer = kalman, process_noise = …, measurement_noise = …[, disturbance_noise = …]`:
+/// the covariances as written (a flat list is a diagonal), checked against the model's sizes
+/// in `synth::kalman`.
+#[derive(Clone)]
+pub struct KalmanDecl {
+    /// The tokens that asked for the filter (`observer = kalman`, else the first noise key's
+    /// value), for errors about the filter as a whole.
+    pub at: Expr,
+    /// W, covariance of the process noise on x(k+1) = Ax + Bu + w.
+    pub process: Spanned<Matrix>,
+    /// V, covariance of the measurement noise on y = Cx + v.
+    pub measurement: Spanned<Matrix>,
+    /// W_d, covariance of the disturbance's random walk d(k+1) = d(k) + w_d (offset-free).
+    pub disturbance: Option<Spanned<Matrix>>,
 }
 
 /// Every argument `#[linear_mpc]` accepts.
@@ -148,6 +166,10 @@ pub const KEYS: &[Symbol] = &[
     symbol::ALLOW_LARGE,
     symbol::ALLOW_UNSTABLE_MODES,
     symbol::PREVIEW,
+    symbol::OBSERVER,
+    symbol::PROCESS_NOISE,
+    symbol::MEASUREMENT_NOISE,
+    symbol::DISTURBANCE_NOISE,
     symbol::C_API,
 ];
 
@@ -282,6 +304,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     )
     .is_some();
     let c_api = super::capi::parse(cx, args, "controller's name in snake case");
+    let kalman = parse_kalman(cx, args, span);
     let decl = MpcDecl {
         span,
         model: model?,
@@ -313,8 +336,83 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         allow_unstable_modes,
         preview,
         c_api,
+        kalman,
     };
     Some(decl)
+}
+
+/// A covariance: `[[…], …]` or `diag(…)` as a matrix, a flat list `[w1, w2, …]` as its diagonal.
+fn covariance(e: &Expr, what: &'static str) -> syn::Result<Matrix> {
+    if let Expr::Array(a) = attr::unparen(e)
+        && !a.elems.is_empty()
+        && !a
+            .elems
+            .iter()
+            .any(|x| matches!(attr::unparen(x), Expr::Array(_)))
+    {
+        let d = attr::number_list(e, what)?;
+        let n = d.len();
+        let mut data = vec![0.0; n * n];
+        for (i, v) in d.iter().enumerate() {
+            data[i * n + i] = *v;
+        }
+        return Ok(Matrix {
+            rows: n,
+            cols: n,
+            data,
+        });
+    }
+    attr::number_matrix(e, what, false)
+}
+
+/// The Kalman filter's keys: `observer = kalman` (implied by the noise keys), `process_noise`
+/// and `measurement_noise` (both required), `disturbance_noise` (with `offset_free`). Errors go
+/// to `cx`; `None` without a filter or when a key is unusable.
+fn parse_kalman(cx: &Ctxt, args: &Args, span: Span) -> Option<KalmanDecl> {
+    let observer = args.get(symbol::OBSERVER).and_then(|arg| {
+        let words = [symbol::KALMAN.as_str()];
+        cx.ok(attr::keyword(&arg.value, "observer", &words))
+            .map(|_| arg.value.clone())
+    });
+    let cov = |key: Symbol, what: &'static str| spanned(cx, args, key, |e| covariance(e, what));
+    let process = cov(symbol::PROCESS_NOISE, "the process-noise covariance W");
+    let measurement = cov(symbol::MEASUREMENT_NOISE, "the measurement-noise covariance V");
+    let disturbance = cov(symbol::DISTURBANCE_NOISE, "the disturbance-noise covariance W_d");
+    let wanted = args.get(symbol::OBSERVER).is_some()
+        || args.get(symbol::PROCESS_NOISE).is_some()
+        || args.get(symbol::MEASUREMENT_NOISE).is_some()
+        || args.get(symbol::DISTURBANCE_NOISE).is_some();
+    if !wanted {
+        return None;
+    }
+    let at = observer
+        .clone()
+        .or_else(|| process.as_ref().map(|s| s.expr.clone()))
+        .or_else(|| measurement.as_ref().map(|s| s.expr.clone()))
+        .or_else(|| disturbance.as_ref().map(|s| s.expr.clone()));
+    for (key, what) in [
+        (
+            symbol::PROCESS_NOISE,
+            "the process-noise covariance W of x(k+1) = Ax + Bu + w (a list is its diagonal, one entry per state)",
+        ),
+        (
+            symbol::MEASUREMENT_NOISE,
+            "the measurement-noise covariance V of y = Cx + v (a list is its diagonal, one entry per row of `c`)",
+        ),
+    ] {
+        if args.get(key).is_none() {
+            cx.error_at(
+                span,
+                format!("missing argument `{key} = …` for the Kalman filter ({what})"),
+            );
+        }
+    }
+    Some(KalmanDecl {
+        at: at?,
+        process: process?,
+        measurement: measurement?,
+        disturbance,
+    })
 }
 
 /// The model: external (from `control_affine`), discrete `a`, `b`, or continuous `a_c`, `b_c`,

@@ -148,5 +148,15 @@ pub const PREVIEW: Symbol = Symbol("preview");
 /// `allow_unstable_modes = true`: accept an unstable mode the MPC cannot act on
 /// (synth/modes.rs).
 pub const ALLOW_UNSTABLE_MODES: Symbol = Symbol("allow_unstable_modes");
+/// `observer = kalman`: a steady-state Kalman filter from y = Cx (synth/kalman.rs).
+pub const OBSERVER: Symbol = Symbol("observer");
+/// `kalman`, the value of `observer`.
+pub const KALMAN: Symbol = Symbol("kalman");
+/// Process-noise covariance W of the Kalman filter.
+pub const PROCESS_NOISE: Symbol = Symbol("process_noise");
+/// Measurement-noise covariance V of the Kalman filter.
+pub const MEASUREMENT_NOISE: Symbol = Symbol("measurement_noise");
+/// Covariance W_d of the disturbance's random walk (Kalman filter with `offset_free`).
+pub const DISTURBANCE_NOISE: Symbol = Symbol("disturbance_noise");
 /// `c_api = true | "prefix"`: `extern "C"` entry points (emit/capi.rs), on both macros.
 pub const C_API: Symbol = Symbol("c_api");

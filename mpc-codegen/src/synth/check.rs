@@ -63,6 +63,11 @@ pub fn parametric_options(cx: &Ctxt, decl: &MpcDecl, params: &[Ident]) {
             equality,
         ),
         (
+            "the Kalman filter (`observer`, `process_noise`, `measurement_noise`)",
+            decl.kalman.is_some(),
+            decl.kalman.as_ref().map(|k| k.at.clone()),
+        ),
+        (
             "`self_check` (its tables are only known at run time)",
             decl.self_check,
             None,

@@ -4,6 +4,7 @@
 pub mod check;
 pub mod discretize;
 pub mod feedback;
+pub mod kalman;
 pub mod modes;
 pub mod mpc;
 pub mod nonlinear_mpc;

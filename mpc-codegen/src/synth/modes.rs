@@ -46,10 +46,16 @@ pub struct Mode {
 
 /// The unstable eigenvalues of `a`, each once (a conjugate pair by its Im > 0 member).
 fn unstable_eigenvalues(a: &DMatrix<f64>) -> Vec<Complex<f64>> {
+    eigenvalues_beyond(a, 1.0 + UNSTABLE_MARGIN)
+}
+
+/// The eigenvalues of `a` of modulus above `radius`, each once (a conjugate pair by its
+/// Im > 0 member).
+fn eigenvalues_beyond(a: &DMatrix<f64>, radius: f64) -> Vec<Complex<f64>> {
     let mut out: Vec<Complex<f64>> = Vec::new();
     for l in a.clone().complex_eigenvalues().iter() {
         let near = |z: &Complex<f64>| (z - l).norm() <= 1e-6 * l.norm().max(1.0);
-        if l.norm() > 1.0 + UNSTABLE_MARGIN && l.im >= 0.0 && !out.iter().any(near) {
+        if l.norm() > radius && l.im >= 0.0 && !out.iter().any(near) {
             out.push(*l);
         }
     }
@@ -100,15 +106,17 @@ fn unreachable(a: &DMatrix<f64>, b: &DMatrix<f64>, l: Complex<f64>) -> Option<Ve
 }
 
 /// The right eigenvector v of λ with Qv = 0, if the state weight does not see λ: the right
-/// singular vector of the smallest singular value of [(A − λI)/‖A‖; Q/‖Q‖].
+/// singular vector of the smallest singular value of [(A − λI)/‖A‖; Q/‖Q‖] (Q any number of
+/// rows: also the output matrix C of the detectability test).
 fn unweighted(a: &DMatrix<f64>, q: &DMatrix<f64>, l: Complex<f64>) -> Option<Vec<Complex<f64>>> {
     let n = a.nrows();
     let sa = a.amax().max(l.norm()).max(1e-300);
     let sq = q.amax().max(1e-300);
-    let mut m = DMatrix::<Complex<f64>>::zeros(2 * n, n);
+    let mut m = DMatrix::<Complex<f64>>::zeros(n + q.nrows(), n);
     let shifted = complex(a, sa) - DMatrix::<Complex<f64>>::identity(n, n) * (l / sa);
     m.view_mut((0, 0), (n, n)).copy_from(&shifted);
-    m.view_mut((n, 0), (n, n)).copy_from(&complex(q, sq));
+    m.view_mut((n, 0), (q.nrows(), n))
+        .copy_from(&complex(q, sq));
     let svd = m.svd(false, true);
     let (i, s) = svd
         .singular_values
@@ -141,7 +149,25 @@ pub fn blind_modes(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Vec<
     out
 }
 
-fn show(z: Complex<f64>) -> String {
+/// Every mode of A with |λ| ≥ 1 (unstable or marginal) that the measurements y = Cx do not
+/// see: an eigenvector v (Av = λv) with Cv = 0 (the PBH test rank [A − λI; C] < n). Empty when
+/// (C, A) is detectable, which a state estimator with a stable error needs; the vector is v.
+/// Marginal modes count: an unseen integrator's estimate would drift unbounded.
+pub fn undetected_modes(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Vec<Mode> {
+    eigenvalues_beyond(a, 1.0 - UNSTABLE_MARGIN)
+        .into_iter()
+        .filter_map(|l| {
+            unweighted(a, c, l).map(|vector| Mode {
+                eigenvalue: l,
+                vector,
+                why: Blind::Unweighted,
+            })
+        })
+        .collect()
+}
+
+/// A complex number as in the messages: `1.1`, `0.5+0.2i`.
+pub fn show(z: Complex<f64>) -> String {
     let r = |x: f64| {
         let s = format!("{x:.4}");
         s.trim_end_matches('0').trim_end_matches('.').to_string()

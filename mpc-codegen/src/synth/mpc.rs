@@ -136,6 +136,8 @@ pub struct MpcSynth {
     pub offset_free: bool,
     /// Reference preview F_R (nz × N·n, [`super::preview`]), empty without `preview = true`.
     pub f_r: Vec<f64>,
+    /// The steady-state Kalman filter ([`super::kalman`]), with `observer = kalman`.
+    pub kalman: Option<super::kalman::KalmanSynth>,
 }
 
 fn dm(m: &Matrix) -> DMatrix<f64> {
@@ -745,6 +747,10 @@ pub fn synthesize(
     let a = dm(a_m);
     let b = dm(b_m);
     let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
+    let kalman = match &decl.kalman {
+        Some(k) => Some(super::kalman::synthesize(cx, decl, k, (&a, &b), c.as_ref())?),
+        None => None,
+    };
     check_terminal_reference(cx, decl, &a, &b)?;
     if scale_diagnosis(decl, &a, &b).is_none() {
         super::modes::check(cx, decl, spans.a, (&a, &b, &q))?;
@@ -763,7 +769,12 @@ pub fn synthesize(
     // 5. The QP.
     let qp = qp_data(cx, decl, &a, &aug, &cl, &cd, &cs)?;
     // Offset-free observer and steady-state targets.
-    let l_obs = observer(cx, decl, &b)?;
+    // With the Kalman filter, d̂ is its estimate: the runtime's own disturbance observer is off.
+    let l_obs = if kalman.is_some() {
+        Vec::new()
+    } else {
+        observer(cx, decl, &b)?
+    };
     let m_target = targets(cx, decl, (&a, &b), c.as_ref(), ny)?;
     // Displayed matrices of the plain model (2.131)–(2.132).
     let (mut sx0, mut su0) = (vec![0.0; nh * n * n], vec![0.0; nh * n * nh * m]);
@@ -835,6 +846,7 @@ pub fn synthesize(
         } else {
             Vec::new()
         },
+        kalman,
     })
 }
 

@@ -20,6 +20,7 @@
 //! recovered as U = T_z z + T_p p.
 
 pub mod fixed;
+pub mod kalman;
 pub mod nonlinear;
 pub mod normal_form;
 pub mod place;
@@ -198,6 +199,12 @@ pub enum MpcError {
     Qp(QpError),
     /// The controller could not be built for these model parameters (run-time synthesis).
     Setup(&'static str),
+    /// A measured output given to the Kalman filter has a NaN or infinite entry (its index);
+    /// the estimate did not change.
+    NonFiniteOutput(usize),
+    /// An applied input given to the Kalman filter's prediction has a NaN or infinite entry
+    /// (its index); the estimate did not change.
+    NonFiniteInput(usize),
 }
 
 impl core::fmt::Display for MpcError {
@@ -219,6 +226,8 @@ impl core::fmt::Display for MpcError {
             }
             MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
             MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
+            MpcError::NonFiniteOutput(i) => write!(f, "measured output entry {i} is not finite"),
+            MpcError::NonFiniteInput(i) => write!(f, "applied input entry {i} is not finite"),
         }
     }
 }

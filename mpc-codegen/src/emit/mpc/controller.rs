@@ -45,6 +45,7 @@ fn struct_decl(p: &Plan<'_>) -> TokenStream {
     let z_off_field = p.fixed.then(|| quote!(__mpc_fixed: #fixed_ty,));
     let (nx_l, nu_l, ny_l, nz_l, meq_l, nun_l, nd_l) =
         (&l.nx, &l.nu, &l.ny, &l.nz, &l.meq, &l.nun, &l.nd);
+    let kf_fields = super::kalman::fields(p);
     quote! {
         #[doc = #doc_ctrl]
         #[derive(Debug, Clone)]
@@ -70,6 +71,7 @@ fn struct_decl(p: &Plan<'_>) -> TokenStream {
             __mpc_have_prev: bool,
             __mpc_output_tracking: bool,
             __mpc_settings: ::mpc::__private::qp::QpSettings<T>,
+            #kf_fields
         }
     }
 }
@@ -149,6 +151,7 @@ fn in_place_parts<'a>(p: &'a Plan<'a>) -> InPlaceParts<'a> {
         ],
         out_track0: s.output_tracking0,
         after: quote!(#init_screen #z_off_default),
+        kf_write: super::kalman::init_in_place(p),
     }
 }
 
@@ -366,6 +369,7 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
 fn general_methods(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
     let nun_l = &p.l.nun;
     let unshift_u = &sh.u_seq;
+    let kf_reset = super::kalman::reset(p);
     quote! {
         /// The optimal input sequence U = [u(k+0); …; u(k+N−1)] (2.114) of the last step
         /// (the fallback sequence when it was not solved; zeros before the first step).
@@ -382,6 +386,7 @@ fn general_methods(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
             self.__mpc_iwork.fill(0);
             self.__mpc_have_prev = false;
             self.__mpc_d_hat.fill(T::zero());
+            #kf_reset
         }
 
         /// The QP solver settings (iteration limit, tolerances, warm start).
@@ -457,6 +462,8 @@ pub(super) struct InPlaceParts<'a> {
     out_track0: bool,
     /// Run on `__mpc_s: &mut Self` once every field is written (screen, references).
     after: TokenStream,
+    /// Writes the Kalman filter's fields through `p` (with `observer = kalman` only).
+    kf_write: Option<TokenStream>,
 }
 
 /// `unsafe impl InPlace` of the controller (`controller::place`): every field written once
@@ -464,7 +471,7 @@ pub(super) struct InPlaceParts<'a> {
 /// of the controller is built anywhere else (a controller at horizon 500 is 4 MB).
 fn init_in_place_tokens(ip: &InPlaceParts<'_>) -> TokenStream {
     let (name, ctrl, fixed_bound, max_iter) = (ip.name, ip.ctrl, &ip.fixed_bound, &ip.max_iter);
-    let (z_off_write, after) = (&ip.z_off_write, &ip.after);
+    let (z_off_write, after, kf_write) = (&ip.z_off_write, &ip.after, &ip.kf_write);
     let [x_ref0, u_ref0, y_ref0] = &ip.refs;
     let out_track0 = ip.out_track0;
     let zeroed = [
@@ -504,6 +511,7 @@ fn init_in_place_tokens(ip: &InPlaceParts<'_>) -> TokenStream {
                     #(::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).#zeroed), T::zero());)*
                     ::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_iwork), 0usize);
                     #z_off_write
+                    #kf_write
                     ::core::ptr::addr_of_mut!((*p).__mpc_x_ref).write([#(#x_ref0),*]);
                     ::core::ptr::addr_of_mut!((*p).__mpc_u_ref).write([#(#u_ref0),*]);
                     ::core::ptr::addr_of_mut!((*p).__mpc_y_ref).write([#(#y_ref0),*]);
@@ -535,7 +543,8 @@ fn controller_bytes(s: &MpcSynth, fixed_rows: Option<usize>) -> usize {
     };
     let fixed = fixed_rows.map_or(0, |mi| s.nz + 2 * mi + 2 * n + 3);
     let nd = if s.offset_free { m } else { 0 };
-    let words = dense::work_len(dims)
+    let kf = s.kalman.as_ref().map_or(0, |k| 2 * k.ne + k.ny + 1);
+    let words = kf + dense::work_len(dims)
         + dense::iwork_len(dims)
         + s.np
         + 3 * s.nz

@@ -23,6 +23,7 @@
 
 mod controller;
 mod fixed;
+mod kalman;
 mod parametric;
 mod plan;
 mod self_check;
@@ -299,6 +300,8 @@ pub fn emit_with(
         op: op.is_some(),
         bounds: quote!(#fixed_bound),
     });
+    let kalman = kalman::tables(&p);
+    let kalman_methods = kalman::methods(&p, fixed_bound.clone());
     quote! {
         #item_tok
 
@@ -312,6 +315,8 @@ pub fn emit_with(
 
         #runtime_data
         #self_check
+        #kalman
+        #kalman_methods
     }
 }
 

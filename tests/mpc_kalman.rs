@@ -1,0 +1,293 @@
+//! The steady-state Kalman filter of `#[linear_mpc(observer = kalman, …)]` (issue 15.4):
+//!
+//! - its compile-time gain, covariance and predictor gain against the independent reference
+//!   tests/fixtures/kalman_gains.json (SciPy's `solve_discrete_are`, written by
+//!   scripts/gen_kalman_fixture.py), to 1e-9;
+//! - output feedback: the MPC fed by the filter from noisy y (seeded LCG noise) on the double
+//!   integrator with an unmeasured constant input disturbance reaches the reference with zero
+//!   offset (offset-free), within its input bounds, and its estimate converges;
+//! - run-time faults: a non-finite y is an error and leaves the estimate unchanged; `f32`.
+#![deny(warnings)]
+#![allow(clippy::needless_range_loop)]
+
+use mpc::controller::{MpcError, MpcStatus};
+use serde_json::Value;
+
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1, 0.0], [-0.2, 0.95, 0.1], [0.0, 0.0, 0.9]],
+    b = [[0.0], [0.0], [0.1]],
+    c = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+    q = diag(1.0, 1.0, 1.0),
+    r = [[0.1]],
+    horizon = 10,
+    u_min = [-1.0],
+    u_max = [1.0],
+    observer = kalman,
+    process_noise = [[0.01, 0.002, 0.0], [0.002, 0.02, 0.0], [0.0, 0.0, 0.005]],
+    measurement_noise = [0.04, 0.01],
+)]
+pub struct KfThree;
+
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]],
+    b = [[0.005], [0.1]],
+    c = [[1.0, 0.0]],
+    q = diag(1.0, 0.1),
+    r = [[0.1]],
+    horizon = 20,
+    u_min = [-2.0],
+    u_max = [2.0],
+    y_ref = [0.5],
+    offset_free = true,
+    process_noise = [1e-6, 1e-4],
+    measurement_noise = [1e-4],
+    disturbance_noise = [1e-3],
+)]
+pub struct KfDoubleIntegrator;
+
+fn fixture() -> Value {
+    let text = include_str!("fixtures/kalman_gains.json");
+    serde_json::from_str(text).expect("kalman_gains.json parses")
+}
+
+/// A fixture matrix, row-major.
+fn flat(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("matrix")
+        .iter()
+        .flat_map(|row| {
+            row.as_array()
+                .expect("row")
+                .iter()
+                .map(|x| x.as_f64().expect("number"))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+fn assert_close(got: &[f64], want: &[f64], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    let scale = want.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (g - w).abs() <= 1e-9 * scale,
+            "{what}[{i}]: compile time {g}, SciPy {w} (difference {:.3e})",
+            (g - w).abs()
+        );
+    }
+}
+
+/// The gains of both declarations against SciPy, and the declarations against the fixture's
+/// data (so a change of one without the other is caught).
+#[test]
+fn gains_match_scipy() {
+    let fx = fixture();
+    let plants = &fx["plants"];
+    type Tabs = (
+        &'static [f64],
+        &'static [f64],
+        &'static [f64],
+        &'static [f64],
+        &'static [f64],
+        &'static [f64],
+        usize,
+    );
+    let cases: [(&str, Tabs); 2] = [
+        (
+            "KfThree",
+            (
+                &KfThree::A,
+                &KfThree::B,
+                &KfThree::C,
+                &KfThree::KALMAN_P,
+                &KfThree::KALMAN_GAIN,
+                &KfThree::KALMAN_PREDICTOR_GAIN,
+                KfThree::KALMAN_NE,
+            ),
+        ),
+        (
+            "KfDoubleIntegrator",
+            (
+                &KfDoubleIntegrator::A,
+                &KfDoubleIntegrator::B,
+                &KfDoubleIntegrator::C,
+                &KfDoubleIntegrator::KALMAN_P,
+                &KfDoubleIntegrator::KALMAN_GAIN,
+                &KfDoubleIntegrator::KALMAN_PREDICTOR_GAIN,
+                KfDoubleIntegrator::KALMAN_NE,
+            ),
+        ),
+    ];
+    for (name, (a, b, c, p, m, l, ne)) in cases {
+        let f = &plants[name];
+        assert_eq!(a, &flat(&f["a"])[..], "{name}: A differs from the fixture's");
+        assert_eq!(b, &flat(&f["b"])[..], "{name}: B");
+        assert_eq!(c, &flat(&f["c"])[..], "{name}: C");
+        assert_eq!(ne as u64, f["ne"].as_u64().unwrap(), "{name}: NE");
+        assert_close(p, &flat(&f["p"]), &format!("{name}: KALMAN_P"));
+        assert_close(m, &flat(&f["m"]), &format!("{name}: KALMAN_GAIN"));
+        assert_close(l, &flat(&f["l"]), &format!("{name}: KALMAN_PREDICTOR_GAIN"));
+    }
+}
+
+/// A 64-bit linear congruential generator (Knuth's MMIX constants) and Box–Muller normals:
+/// deterministic noise without a crate.
+struct Lcg(u64);
+
+impl Lcg {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+
+    fn normal(&mut self) -> f64 {
+        let (u1, u2) = (self.uniform(), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// One closed-loop run of the double integrator x(k+1) = Ax + B(u + d) from rest, measured
+/// y = x1 + σ·n(k) for the first `noisy` steps and exactly afterwards.
+struct Run {
+    /// The true output at each step.
+    y: Vec<f64>,
+    /// The largest |u|.
+    max_u: f64,
+    /// The largest state-estimation error over the last 100 noisy steps (‖x − x̂‖∞).
+    est_err: f64,
+    /// |d̂ − d| at the end.
+    d_err: f64,
+    /// Steps not `Solved`.
+    unsolved: usize,
+}
+
+fn run(d: f64, sigma: f64, noisy: usize, quiet: usize, seed: u64) -> Run {
+    let mut ctrl = KfDoubleIntegratorMpc::new();
+    let mut rng = Lcg(seed);
+    let (a, b) = (KfDoubleIntegrator::A, KfDoubleIntegrator::B);
+    let mut x = [0.0f64, 0.0];
+    let mut out = Run {
+        y: Vec::new(),
+        max_u: 0.0,
+        est_err: 0.0,
+        d_err: 0.0,
+        unsolved: 0,
+    };
+    for k in 0..noisy + quiet {
+        let noise = if k < noisy { sigma * rng.normal() } else { 0.0 };
+        let y = [x[0] + noise];
+        let xh = ctrl.observe(&y).unwrap();
+        if k + 100 >= noisy && k < noisy {
+            let e = (x[0] - xh[0]).abs().max((x[1] - xh[1]).abs());
+            out.est_err = out.est_err.max(e);
+        }
+        let s = ctrl.step(&xh).unwrap();
+        ctrl.predict(&s.u).unwrap();
+        if s.status != MpcStatus::Solved {
+            out.unsolved += 1;
+        }
+        let u = s.u[0];
+        assert!(u.is_finite());
+        out.max_u = out.max_u.max(u.abs());
+        out.y.push(x[0]);
+        x = [
+            a[0] * x[0] + a[1] * x[1] + b[0] * (u + d),
+            a[2] * x[0] + a[3] * x[1] + b[1] * (u + d),
+        ];
+    }
+    out.d_err = (ctrl.disturbance()[0] - d).abs();
+    out
+}
+
+/// Output feedback with an unmeasured input disturbance d = 0.3 and measurement noise
+/// σ = 0.01 (the declared V = 1e-4): the mean output over the last noisy steps is at the
+/// reference to within the noise's averaging, every input within |u| ≤ 2, and once the noise
+/// stops the output settles at the reference exactly (zero offset) and d̂ = d.
+#[test]
+fn noisy_output_feedback_reaches_zero_offset() {
+    let (d, y_ref) = (0.3, 0.5);
+    let r = run(d, 0.01, 600, 400, 0x5eed);
+    assert!(r.max_u <= 2.0 + 1e-12, "input bound violated: {}", r.max_u);
+    assert_eq!(r.unsolved, 0, "every step should be solved");
+    let tail = &r.y[400..600];
+    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+    assert!(
+        (mean - y_ref).abs() < 5e-3,
+        "mean output over the noisy tail {mean}, reference {y_ref}"
+    );
+    assert!(
+        r.est_err < 0.05,
+        "estimation error over the noisy tail {}",
+        r.est_err
+    );
+    let last = *r.y.last().unwrap();
+    assert!(
+        (last - y_ref).abs() < 1e-7,
+        "final offset {:.3e} after the noise stopped",
+        last - y_ref
+    );
+    assert!(r.d_err < 1e-6, "disturbance estimate off by {:.3e}", r.d_err);
+}
+
+/// Without noise the same loop is exact: zero offset with and without the disturbance, and a
+/// KfThree regulator (no offset-free, two outputs) drives its state to 0 through `step_output`.
+#[test]
+fn exact_measurements_converge() {
+    for d in [0.0, -0.5] {
+        let r = run(d, 0.0, 0, 800, 1);
+        let last = *r.y.last().unwrap();
+        assert!((last - 0.5).abs() < 1e-7, "d = {d}: final y {last}");
+        assert!(r.max_u <= 2.0 + 1e-12);
+    }
+    let mut c = KfThreeMpc::new();
+    let (a, b) = (KfThree::A, KfThree::B);
+    let mut x = [1.0, -0.5, 0.3];
+    for _ in 0..300 {
+        let y = [x[0], x[2]];
+        let s = c.step_output(&y).unwrap();
+        assert!(s.u[0].abs() <= 1.0 + 1e-12);
+        let mut nx = [0.0; 3];
+        for i in 0..3 {
+            nx[i] = (0..3).map(|j| a[i * 3 + j] * x[j]).sum::<f64>() + b[i] * s.u[0];
+        }
+        x = nx;
+    }
+    assert!(x.iter().all(|v| v.abs() < 1e-6), "{x:?}");
+    let e = c.state_estimate();
+    assert!((0..3).all(|i| (e[i] - x[i]).abs() < 1e-6), "{e:?} vs {x:?}");
+}
+
+/// A non-finite measurement is an error naming its entry and changes nothing; `reset` and
+/// `set_state_estimate`; the `f32` controller runs the same filter.
+#[test]
+fn faults_and_f32() {
+    let mut c = KfDoubleIntegratorMpc::new();
+    c.step_output(&[0.1]).unwrap();
+    let before = c.state_estimate();
+    assert_eq!(c.observe(&[f64::NAN]), Err(MpcError::NonFiniteOutput(0)));
+    assert_eq!(
+        c.step_output(&[f64::INFINITY]).map(|s| s.u),
+        Err(MpcError::NonFiniteOutput(0))
+    );
+    assert_eq!(c.state_estimate(), before, "unchanged after the errors");
+    assert_eq!(c.predict(&[f64::NAN]), Err(MpcError::NonFiniteInput(0)));
+    assert_eq!(c.state_estimate(), before);
+    c.set_state_estimate(&[0.2, 0.0]).unwrap();
+    assert_eq!(c.state_estimate(), [0.2, 0.0]);
+    assert!(c.set_state_estimate(&[f64::NAN, 0.0]).is_err());
+    c.reset();
+    assert_eq!(c.state_estimate(), [0.0, 0.0]);
+    assert_eq!(c.disturbance(), &[0.0]);
+
+    let mut c32 = KfDoubleIntegratorMpc::<f32>::default();
+    let mut x = [0.0f32, 0.0];
+    for _ in 0..600 {
+        let s = c32.step_output(&[x[0]]).unwrap();
+        let u = s.u[0] + 0.3;
+        x = [x[0] + 0.1 * x[1] + 0.005 * u, x[1] + 0.1 * u];
+    }
+    assert!((x[0] - 0.5).abs() < 1e-3, "f32: y = {}", x[0]);
+}
