@@ -139,7 +139,7 @@ fn covariances(
                 &k.at,
                 format!(
                     "with `offset_free = true` the Kalman filter also estimates the input disturbance d: give \
-                     `disturbance_noise = […]` ({m} variances > 0), the covariance W_d of its random walk \
+                     `disturbance_noise = […]` (one variance > 0 per input, {m} in all), the covariance W_d of its random walk \
                      d(k+1) = d(k) + w_d (larger: faster, noisier disturbance estimate)"
                 ),
             );
@@ -206,16 +206,16 @@ fn check_detectable(
         let (model, vec) = if offset_free {
             (
                 "the offset-free model [[A, B], [0, I]] of (x, d)",
-                "ξ = (x, d)",
+                " (over x, then d)",
             )
         } else {
-            ("A", "x")
+            ("A", "")
         };
         cx.error_spanned_by(
             c_expr,
             format!(
                 "the Kalman filter needs (C, A) detectable, but {model} has the mode λ = {} (|λ| = {}) with \
-                 eigenvector {vec} = [{}] and C·v = 0: no measured output sees it, so its estimation error \
+                 eigenvector v = [{}]{vec} and C·v = 0: no measured output sees it, so its estimation error \
                  would never decay; measure it (a row of `c` with C·v ≠ 0){}",
                 modes::show(mode.eigenvalue),
                 modes::show(Complex::new(mode.eigenvalue.norm(), 0.0)),
@@ -259,15 +259,18 @@ pub fn synthesize(
     let mut work = vec![0.0; riccati::dare_work_len(ne, ny)];
     let (aet, cet) = (rows_of(&ae.transpose()), rows_of(&ce.transpose()));
     let (wv, vv) = (rows_of(&we), rows_of(&v));
-    if let Err(e) = riccati::dare(&aet, &cet, &wv, &vv, ne, ny, &mut p, &mut kd, &mut work) {
+    let unexcited = |why: String| {
         cx.error_spanned_by(
             &k.process.expr,
             format!(
-                "the Kalman filter's Riccati equation has no stabilising solution ({e}): with (C, A) detectable \
+                "the Kalman filter's Riccati equation has no stabilising solution ({why}): with (C, A) detectable \
                  this means a mode of A on the unit circle (|λ| = 1, e.g. an integrator) that the process noise \
                  does not excite; give that state some process noise in `process_noise`"
             ),
         );
+    };
+    if let Err(e) = riccati::dare(&aet, &cet, &wv, &vv, ne, ny, &mut p, &mut kd, &mut work) {
+        unexcited(e.to_string());
         return None;
     }
     let pm = DMatrix::from_row_slice(ne, ne, &p);
@@ -284,13 +287,9 @@ pub fn synthesize(
     let l = &ae * &gain;
     let rho = spectral_radius(&(&ae - &l * &ce));
     if rho.is_nan() || rho >= 1.0 {
-        cx.error_spanned_by(
-            &k.process.expr,
-            format!(
-                "the Kalman filter's error dynamics A − LC are not stable (spectral radius {rho:.6}): the model is \
-                 too badly scaled for the filter's Riccati equation in f64"
-            ),
-        );
+        unexcited(format!(
+            "its solution leaves the error dynamics A − LC with spectral radius {rho:.6}"
+        ));
         return None;
     }
     Some(KalmanSynth {
@@ -307,4 +306,98 @@ pub fn synthesize(
         l: rows_of(&l),
         rho,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::parse::attr::Args;
+    use quote::quote;
+
+    fn design(ts: proc_macro2::TokenStream) -> Result<KalmanSynth, Vec<String>> {
+        let args = Args::parse(ts).map_err(|e| vec![e.to_string()])?;
+        let cx = Ctxt::new();
+        let decl = crate::parse::mpc::parse(&args, &cx, proc_macro2::Span::call_site(), false);
+        let out = decl.and_then(|d| {
+            let crate::parse::mpc::DeclModel::Discrete { a, b } = &d.model else {
+                return None;
+            };
+            let am = DMatrix::from_row_slice(a.value.rows, a.value.cols, &a.value.data);
+            let bm = DMatrix::from_row_slice(b.value.rows, b.value.cols, &b.value.data);
+            let c = d.c.as_ref().map(|c| DMatrix::from_row_slice(c.value.rows, c.value.cols, &c.value.data));
+            synthesize(&cx, &d, d.kalman.as_ref()?, (&am, &bm), c.as_ref())
+        });
+        match cx.check() {
+            Ok(()) => Ok(out.expect("no error, so a filter")),
+            Err(e) => Err(e.into_iter().map(|e| e.to_string()).collect()),
+        }
+    }
+
+    /// Scalar: P = a²P − a²P²/(P + v) + w ⇔ P² + (v − a²v − w)P − wv = 0, M = P/(P + v).
+    #[test]
+    fn scalar_filter_matches_the_closed_form() {
+        let (a, w, v) = (0.9f64, 0.2, 0.5);
+        let k = design(quote!(
+            a = [[0.9]], b = [[1.0]], c = [[1.0]], q = [[1.0]], r = [[1.0]], horizon = 3,
+            process_noise = [0.2], measurement_noise = [0.5]
+        ))
+        .unwrap();
+        let qb = v - a * a * v - w;
+        let p = (-qb + (qb * qb + 4.0 * w * v).sqrt()) / 2.0;
+        assert!((k.p[0] - p).abs() < 1e-12, "{} {p}", k.p[0]);
+        assert!((k.m[0] - p / (p + v)).abs() < 1e-12);
+        assert!((k.l[0] - a * p / (p + v)).abs() < 1e-12);
+        assert!(k.rho < 1.0 && k.ne == 1 && !k.offset_free);
+    }
+
+    /// With `offset_free` the filter's state is (x, d) and its error dynamics are stable.
+    #[test]
+    fn offset_free_estimates_the_disturbance() {
+        let k = design(quote!(
+            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
+            q = diag(1.0, 1.0), r = [[0.1]], horizon = 5, y_ref = [0.0], offset_free = true,
+            process_noise = [1e-6, 1e-4], measurement_noise = [1e-4], disturbance_noise = [1e-3]
+        ))
+        .unwrap();
+        assert_eq!((k.ne, k.ny), (3, 1));
+        assert_eq!(k.a_e, [1.0, 0.1, 0.005, 0.0, 1.0, 0.1, 0.0, 0.0, 1.0]);
+        assert!(k.rho < 1.0);
+        assert!(k.m[2] > 0.0, "the disturbance's gain {}", k.m[2]);
+    }
+
+    #[test]
+    fn refusals_name_the_problem() {
+        let e = design(quote!(
+            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], q = diag(1.0, 1.0), r = [[0.1]],
+            horizon = 5, observer = kalman, process_noise = [1.0, 1.0], measurement_noise = [1.0]
+        ))
+        .unwrap_err();
+        assert!(e[0].contains("`c = [[…]]`"), "{e:?}");
+        let e = design(quote!(
+            a = [[0.5, 0.0], [0.0, 1.0]], b = [[1.0], [1.0]], c = [[1.0, 0.0]], q = diag(1.0, 1.0),
+            r = [[0.1]], horizon = 5, process_noise = [1.0, 1.0], measurement_noise = [1.0]
+        ))
+        .unwrap_err();
+        assert!(e[0].contains("λ = 1 ") && e[0].contains("v = [0, 1]"), "{e:?}");
+        let e = design(quote!(
+            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
+            q = diag(1.0, 1.0), r = [[0.1]], horizon = 5, process_noise = [1.0, 1.0],
+            measurement_noise = [1.0], disturbance_noise = [1.0]
+        ))
+        .unwrap_err();
+        assert!(e[0].contains("not enabled"), "{e:?}");
+        let e = design(quote!(
+            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
+            q = diag(1.0, 1.0), r = [[0.1]], horizon = 5, process_noise = [0.0, 0.0],
+            measurement_noise = [1.0]
+        ))
+        .unwrap_err();
+        assert!(e[0].contains("no stabilising solution"), "{e:?}");
+        let e = design(quote!(
+            a = [[1.0]], b = [[1.0]], c = [[1.0]], q = [[1.0]], r = [[1.0]], horizon = 3,
+            observer = luenberger, process_noise = [1.0], measurement_noise = [1.0]
+        ))
+        .unwrap_err();
+        assert!(e[0].contains("accepted are `kalman`"), "{e:?}");
+    }
 }

@@ -12,9 +12,7 @@ use crate::synth::kalman::KalmanSynth;
 use proc_macro2::TokenStream;
 use quote::quote;
 
-const GAIN_DOC: &str = "Steady-state Kalman gain M (current/filter form), NE×NY row-major, computed at compile time.
-
-```text
+const GAIN_DOC: &str = "```text
 model:   ξ(k+1) = A_e ξ(k) + B_e u(k) + w(k),  y(k) = C_e ξ(k) + v(k),  w ~ (0, W_e), v ~ (0, V)
          ξ = x (A_e = A, B_e = B, C_e = C, W_e = W), or with offset_free ξ = [x; d]:
          A_e = [[A, B], [0, I]], B_e = [B; 0], C_e = [C, 0], W_e = diag(W, W_d)
@@ -42,8 +40,11 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
         let vis = if hidden { quote!(#[doc(hidden)]) } else { quote!(#[doc = #doc]) };
         quote!(#vis pub const #id: [f64; #len] = #a;)
     };
+    let gain_doc = format!(
+        "Steady-state Kalman gain M (current/filter form), {ne}×{ny} row-major, computed at compile time.\n\n{GAIN_DOC}"
+    );
     let items = [
-        konst("KALMAN_GAIN", GAIN_DOC.into(), &k.m, false),
+        konst("KALMAN_GAIN", gain_doc, &k.m, false),
         konst(
             "KALMAN_PREDICTOR_GAIN",
             format!(
