@@ -7,9 +7,10 @@
 //!
 //!     cargo run --release --example observer_mpc
 //!
-//! `final_offset` is |mean θ − θ_r| over the last 2 s (noise averages out; it is zero without
-//! noise), `max_estimation_error` the largest ‖x − x̂‖∞ over the last 10 s, `max_violation` how
-//! far any applied input went beyond its bound.
+//! `final_offset` is |mean θ − θ_r| over the last 10 s (the noise averages out),
+//! `noise_free_offset` the same for a run without noise (zero: offset-free),
+//! `max_estimation_error` the largest ‖x − x̂(k|k)‖∞ over the last 10 s, `max_violation` how far
+//! any applied input went beyond its bound.
 
 use mpc::controller::MpcStatus;
 
@@ -51,48 +52,82 @@ impl Lcg {
     }
 }
 
-pub fn main() {
-    const STEPS: usize = 600;
-    const SIGMA: f64 = 0.005;
-    let (a, b, theta_r) = (Motor::A, Motor::B, 1.0);
+/// What one closed-loop run measured.
+struct Run {
+    /// |mean θ − θ_r| over the last 10 s.
+    offset: f64,
+    /// Largest ‖x − x̂‖∞ over the last 10 s.
+    max_est: f64,
+    /// Largest |u| − 1 beyond the bound (0 when none).
+    max_violation: f64,
+    /// The final disturbance estimate.
+    d_hat: f64,
+    /// Steps not `Solved`.
+    unsolved: usize,
+}
+
+const STEPS: usize = 600;
+const TAIL: usize = 200;
+const THETA_R: f64 = 1.0;
+const LOAD: f64 = -0.3;
+
+fn run(sigma: f64) -> Run {
+    let (a, b) = (Motor::A, Motor::B);
     let mut ctrl = MotorMpc::new();
     let mut rng = Lcg(2026);
     let mut x = [0.0f64, 0.0];
-    let (mut max_est, mut max_violation, mut tail, mut unsolved) = (0.0f64, 0.0f64, 0.0, 0);
-    let mut d = 0.0;
+    let mut r = Run {
+        offset: 0.0,
+        max_est: 0.0,
+        max_violation: 0.0,
+        d_hat: 0.0,
+        unsolved: 0,
+    };
+    let mut mean = 0.0;
     for k in 0..STEPS {
-        if k == 40 {
-            d = -0.3; // the load arrives at t = 2 s, unmeasured
-        }
-        let y = [x[0] + SIGMA * rng.normal()];
-        let s = ctrl.step_output(&y).expect("finite measurement");
+        let d = if k >= 40 { LOAD } else { 0.0 }; // the load arrives at t = 2 s, unmeasured
+        let y = [x[0] + sigma * rng.normal()];
+        // Output feedback: correct the estimate with y, step from it, predict with the input
+        // applied (`ctrl.step_output(&y)` does the three).
+        let xh = ctrl.observe(&y).expect("finite measurement");
+        let s = ctrl.step(&xh).expect("finite estimate");
+        ctrl.predict(&s.u).expect("finite input");
         if s.status != MpcStatus::Solved {
-            unsolved += 1;
+            r.unsolved += 1;
         }
         let u = s.u[0];
-        max_violation = max_violation.max(u.abs() - 1.0).max(0.0);
-        if k >= STEPS - 200 {
-            let xh = ctrl.state_estimate();
-            max_est = max_est.max((x[0] - xh[0]).abs()).max((x[1] - xh[1]).abs());
-        }
-        if k >= STEPS - 40 {
-            tail += x[0] / 40.0;
+        r.max_violation = r.max_violation.max(u.abs() - 1.0);
+        if k >= STEPS - TAIL {
+            r.max_est = r.max_est.max((x[0] - xh[0]).abs()).max((x[1] - xh[1]).abs());
+            mean += x[0] / TAIL as f64;
         }
         x = [
             a[0] * x[0] + a[1] * x[1] + b[0] * (u + d),
             a[2] * x[0] + a[3] * x[1] + b[1] * (u + d),
         ];
     }
-    let offset = (tail - theta_r).abs();
-    let d_hat = ctrl.disturbance()[0];
+    r.offset = (mean - THETA_R).abs();
+    r.d_hat = ctrl.disturbance()[0];
+    r
+}
+
+pub fn main() {
+    let noisy = run(0.005);
+    let exact = run(0.0);
     println!(
-        "observer_mpc steps={STEPS} final_offset={offset:.2e} max_estimation_error={max_est:.2e} \
-         max_violation={max_violation:.1e} d={d} d_hat={d_hat:.4} unsolved={unsolved} \
-         kalman_gain=[{:.4}, {:.4}, {:.4}]",
+        "observer_mpc steps={STEPS} final_offset={:.2e} max_estimation_error={:.2e} max_violation={:.1e} \
+         d={LOAD} d_hat={:.4} unsolved={} noise_free_offset={:.1e} kalman_gain=[{:.4}, {:.4}, {:.4}]",
+        noisy.offset,
+        noisy.max_est,
+        noisy.max_violation.max(0.0),
+        noisy.d_hat,
+        noisy.unsolved,
+        exact.offset,
         Motor::KALMAN_GAIN[0],
         Motor::KALMAN_GAIN[1],
         Motor::KALMAN_GAIN[2]
     );
-    assert!(offset < 5e-3, "offset {offset}");
-    assert!(max_violation == 0.0);
+    assert!(noisy.offset < 2e-3, "offset {}", noisy.offset);
+    assert!(exact.offset < 1e-9, "noise-free offset {}", exact.offset);
+    assert!(noisy.max_violation <= 0.0 && exact.max_violation <= 0.0);
 }
