@@ -98,7 +98,10 @@ fn run(sigma: f64) -> Run {
         let u = s.u[0];
         r.max_violation = r.max_violation.max(u.abs() - 1.0);
         if k >= STEPS - TAIL {
-            r.max_est = r.max_est.max((x[0] - xh[0]).abs()).max((x[1] - xh[1]).abs());
+            r.max_est = r
+                .max_est
+                .max((x[0] - xh[0]).abs())
+                .max((x[1] - xh[1]).abs());
             mean += x[0] / TAIL as f64;
         }
         x = [

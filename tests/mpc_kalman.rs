@@ -120,7 +120,11 @@ fn gains_match_scipy() {
     ];
     for (name, (a, b, c, p, m, l, ne)) in cases {
         let f = &plants[name];
-        assert_eq!(a, &flat(&f["a"])[..], "{name}: A differs from the fixture's");
+        assert_eq!(
+            a,
+            &flat(&f["a"])[..],
+            "{name}: A differs from the fixture's"
+        );
         assert_eq!(b, &flat(&f["b"])[..], "{name}: B");
         assert_eq!(c, &flat(&f["c"])[..], "{name}: C");
         assert_eq!(ne as u64, f["ne"].as_u64().unwrap(), "{name}: NE");
@@ -230,7 +234,11 @@ fn noisy_output_feedback_reaches_zero_offset() {
         "final offset {:.3e} after the noise stopped",
         last - y_ref
     );
-    assert!(r.d_err < 1e-6, "disturbance estimate off by {:.3e}", r.d_err);
+    assert!(
+        r.d_err < 1e-6,
+        "disturbance estimate off by {:.3e}",
+        r.d_err
+    );
 }
 
 /// Without noise the same loop is exact: zero offset with and without the disturbance, and a

@@ -376,8 +376,14 @@ fn parse_kalman(cx: &Ctxt, args: &Args, span: Span) -> Option<KalmanDecl> {
     });
     let cov = |key: Symbol, what: &'static str| spanned(cx, args, key, |e| covariance(e, what));
     let process = cov(symbol::PROCESS_NOISE, "the process-noise covariance W");
-    let measurement = cov(symbol::MEASUREMENT_NOISE, "the measurement-noise covariance V");
-    let disturbance = cov(symbol::DISTURBANCE_NOISE, "the disturbance-noise covariance W_d");
+    let measurement = cov(
+        symbol::MEASUREMENT_NOISE,
+        "the measurement-noise covariance V",
+    );
+    let disturbance = cov(
+        symbol::DISTURBANCE_NOISE,
+        "the disturbance-noise covariance W_d",
+    );
     let wanted = args.get(symbol::OBSERVER).is_some()
         || args.get(symbol::PROCESS_NOISE).is_some()
         || args.get(symbol::MEASUREMENT_NOISE).is_some()

@@ -82,7 +82,10 @@ fn check_cov(
     }
     let scale = m.amax().max(1e-300);
     if m.iter().any(|v| !v.is_finite()) || (&m - m.transpose()).amax() > 1e-12 * scale {
-        cx.error_spanned_by(&s.expr, format!("`{key}` must be a finite symmetric matrix"));
+        cx.error_spanned_by(
+            &s.expr,
+            format!("`{key}` must be a finite symmetric matrix"),
+        );
         return None;
     }
     let e = m.clone().symmetric_eigen().eigenvalues;
@@ -324,7 +327,9 @@ mod tests {
             };
             let am = DMatrix::from_row_slice(a.value.rows, a.value.cols, &a.value.data);
             let bm = DMatrix::from_row_slice(b.value.rows, b.value.cols, &b.value.data);
-            let c = d.c.as_ref().map(|c| DMatrix::from_row_slice(c.value.rows, c.value.cols, &c.value.data));
+            let c =
+                d.c.as_ref()
+                    .map(|c| DMatrix::from_row_slice(c.value.rows, c.value.cols, &c.value.data));
             synthesize(&cx, &d, d.kalman.as_ref()?, (&am, &bm), c.as_ref())
         });
         match cx.check() {
@@ -338,8 +343,14 @@ mod tests {
     fn scalar_filter_matches_the_closed_form() {
         let (a, w, v) = (0.9f64, 0.2, 0.5);
         let k = design(quote!(
-            a = [[0.9]], b = [[1.0]], c = [[1.0]], q = [[1.0]], r = [[1.0]], horizon = 3,
-            process_noise = [0.2], measurement_noise = [0.5]
+            a = [[0.9]],
+            b = [[1.0]],
+            c = [[1.0]],
+            q = [[1.0]],
+            r = [[1.0]],
+            horizon = 3,
+            process_noise = [0.2],
+            measurement_noise = [0.5]
         ))
         .unwrap();
         let qb = v - a * a * v - w;
@@ -354,9 +365,17 @@ mod tests {
     #[test]
     fn offset_free_estimates_the_disturbance() {
         let k = design(quote!(
-            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
-            q = diag(1.0, 1.0), r = [[0.1]], horizon = 5, y_ref = [0.0], offset_free = true,
-            process_noise = [1e-6, 1e-4], measurement_noise = [1e-4], disturbance_noise = [1e-3]
+            a = [[1.0, 0.1], [0.0, 1.0]],
+            b = [[0.005], [0.1]],
+            c = [[1.0, 0.0]],
+            q = diag(1.0, 1.0),
+            r = [[0.1]],
+            horizon = 5,
+            y_ref = [0.0],
+            offset_free = true,
+            process_noise = [1e-6, 1e-4],
+            measurement_noise = [1e-4],
+            disturbance_noise = [1e-3]
         ))
         .unwrap();
         assert_eq!((k.ne, k.ny), (3, 1));
@@ -368,34 +387,67 @@ mod tests {
     #[test]
     fn refusals_name_the_problem() {
         let e = design(quote!(
-            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], q = diag(1.0, 1.0), r = [[0.1]],
-            horizon = 5, observer = kalman, process_noise = [1.0, 1.0], measurement_noise = [1.0]
+            a = [[1.0, 0.1], [0.0, 1.0]],
+            b = [[0.005], [0.1]],
+            q = diag(1.0, 1.0),
+            r = [[0.1]],
+            horizon = 5,
+            observer = kalman,
+            process_noise = [1.0, 1.0],
+            measurement_noise = [1.0]
         ))
         .unwrap_err();
         assert!(e[0].contains("`c = [[…]]`"), "{e:?}");
         let e = design(quote!(
-            a = [[0.5, 0.0], [0.0, 1.0]], b = [[1.0], [1.0]], c = [[1.0, 0.0]], q = diag(1.0, 1.0),
-            r = [[0.1]], horizon = 5, process_noise = [1.0, 1.0], measurement_noise = [1.0]
+            a = [[0.5, 0.0], [0.0, 1.0]],
+            b = [[1.0], [1.0]],
+            c = [[1.0, 0.0]],
+            q = diag(1.0, 1.0),
+            r = [[0.1]],
+            horizon = 5,
+            process_noise = [1.0, 1.0],
+            measurement_noise = [1.0]
         ))
         .unwrap_err();
-        assert!(e[0].contains("λ = 1 ") && e[0].contains("v = [0, 1]"), "{e:?}");
+        assert!(
+            e[0].contains("λ = 1 ") && e[0].contains("v = [0, 1]"),
+            "{e:?}"
+        );
         let e = design(quote!(
-            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
-            q = diag(1.0, 1.0), r = [[0.1]], horizon = 5, process_noise = [1.0, 1.0],
-            measurement_noise = [1.0], disturbance_noise = [1.0]
+            a = [[1.0, 0.1], [0.0, 1.0]],
+            b = [[0.005], [0.1]],
+            c = [[1.0, 0.0]],
+            q = diag(1.0, 1.0),
+            r = [[0.1]],
+            horizon = 5,
+            process_noise = [1.0, 1.0],
+            measurement_noise = [1.0],
+            disturbance_noise = [1.0]
         ))
         .unwrap_err();
         assert!(e[0].contains("not enabled"), "{e:?}");
         let e = design(quote!(
-            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
-            q = diag(1.0, 1.0), r = [[0.1]], horizon = 5, process_noise = [0.0, 0.0],
+            a = [[1.0, 0.1], [0.0, 1.0]],
+            b = [[0.005], [0.1]],
+            c = [[1.0, 0.0]],
+            q = diag(1.0, 1.0),
+            r = [[0.1]],
+            horizon = 5,
+            process_noise = [0.0, 0.0],
             measurement_noise = [1.0]
         ))
         .unwrap_err();
         assert!(e[0].contains("no stabilising solution"), "{e:?}");
         let e = design(quote!(
-            a = [[1.0]], b = [[1.0]], c = [[1.0]], q = [[1.0]], r = [[1.0]], horizon = 3,
-            observer = luenberger, process_noise = [1.0], measurement_noise = [1.0]
+            a = [[1.0]],
+            b = [[1.0]],
+            c = [[1.0]],
+            q = [[1.0]],
+            r = [[1.0]],
+            horizon = 3,
+            observer = luenberger,
+            process_noise = [1.0],
+            measurement_noise = [1.0]
         ))
         .unwrap_err();
         assert!(e[0].contains("accepted are `kalman`"), "{e:?}");

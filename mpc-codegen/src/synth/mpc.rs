@@ -748,7 +748,13 @@ pub fn synthesize(
     let b = dm(b_m);
     let (q, r, c, ny) = check_declaration(cx, decl, n, m)?;
     let kalman = match &decl.kalman {
-        Some(k) => Some(super::kalman::synthesize(cx, decl, k, (&a, &b), c.as_ref())?),
+        Some(k) => Some(super::kalman::synthesize(
+            cx,
+            decl,
+            k,
+            (&a, &b),
+            c.as_ref(),
+        )?),
         None => None,
     };
     check_terminal_reference(cx, decl, &a, &b)?;

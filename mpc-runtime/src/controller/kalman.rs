@@ -146,6 +146,9 @@ mod tests {
             predict(&data, &post, &[f64::INFINITY], &mut prior),
             Err(MpcError::NonFiniteInput(0))
         );
-        assert!((prior[0] - m[0] - 0.5).abs() < 1e-15, "unchanged after an error");
+        assert!(
+            (prior[0] - m[0] - 0.5).abs() < 1e-15,
+            "unchanged after an error"
+        );
     }
 }

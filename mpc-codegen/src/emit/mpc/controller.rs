@@ -544,7 +544,8 @@ fn controller_bytes(s: &MpcSynth, fixed_rows: Option<usize>) -> usize {
     let fixed = fixed_rows.map_or(0, |mi| s.nz + 2 * mi + 2 * n + 3);
     let nd = if s.offset_free { m } else { 0 };
     let kf = s.kalman.as_ref().map_or(0, |k| 2 * k.ne + k.ny + 1);
-    let words = kf + dense::work_len(dims)
+    let words = kf
+        + dense::work_len(dims)
         + dense::iwork_len(dims)
         + s.np
         + 3 * s.nz

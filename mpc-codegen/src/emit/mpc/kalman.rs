@@ -37,7 +37,11 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
     let konst = |id: &str, doc: String, v: &[f64], hidden: bool| {
         let id = quote::format_ident!("{}", id);
         let (len, a) = (usz(v.len()), arr(v));
-        let vis = if hidden { quote!(#[doc(hidden)]) } else { quote!(#[doc = #doc]) };
+        let vis = if hidden {
+            quote!(#[doc(hidden)])
+        } else {
+            quote!(#[doc = #doc])
+        };
         quote!(#vis pub const #id: [f64; #len] = #a;)
     };
     let gain_doc = format!(
@@ -56,7 +60,9 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
         ),
         konst(
             "KALMAN_P",
-            format!("A priori steady-state estimation-error covariance P of the filter's DARE ({ne}×{ne}, see `KALMAN_GAIN`)."),
+            format!(
+                "A priori steady-state estimation-error covariance P of the filter's DARE ({ne}×{ne}, see `KALMAN_GAIN`)."
+            ),
             &k.p,
             false,
         ),
@@ -164,9 +170,9 @@ pub fn methods(p: &Plan<'_>, bounds: Option<TokenStream>) -> Option<TokenStream>
     let k = filter(p)?;
     let (name, ctrl, step_ty, s) = (p.name, &p.ctrl, &p.step_ty, p.s);
     let (nx_l, nu_l, ny_l, n) = (&p.l.nx, &p.l.nu, &p.l.ny, s.n);
-    let set_d = k.offset_free.then(|| {
-        quote!(self.__mpc_d_hat.copy_from_slice(&self.__mpc_kf_post[#nx_l..]);)
-    });
+    let set_d = k
+        .offset_free
+        .then(|| quote!(self.__mpc_d_hat.copy_from_slice(&self.__mpc_kf_post[#nx_l..]);));
     let (shift_y, shift_u, add_x, sub_x) = match p.op {
         Some((x_op, _)) => {
             let c = Matrix {
