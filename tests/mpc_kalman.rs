@@ -300,3 +300,53 @@ fn faults_and_f32() {
     }
     assert!((x[0] - 0.5).abs() < 1e-3, "f32: y = {}", x[0]);
 }
+
+/// The pendulum (2.150) held at 1 rad by the MPC stacked under `control_affine` (linearised at
+/// x* = (1, 0), u* = 9.81 sin 1), fed by the Kalman filter from the measured angle alone: y, u
+/// and the estimate are absolute. The nonlinear plant with an input disturbance of 0.5 settles
+/// at the reference (offset-free absorbs the disturbance and the linearisation error).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()],
+    g = [0.0, 1.0],
+    output = [x1],
+    operating_point = [1.0, 0.0],
+    operating_input = [8.254830360965467],
+    poles = [-2.0, -3.0],
+)]
+#[mpc::linear_mpc(
+    sample_time = 0.05, c = [[1.0, 0.0]], q = diag(10.0, 1.0), r = [[0.1]], horizon = 30,
+    u_min = [-20.0], u_max = [20.0], y_ref = [1.0], offset_free = true,
+    process_noise = [1e-6, 1e-4], measurement_noise = [1e-4], disturbance_noise = [1e-2],
+)]
+pub struct HeldMeasured;
+
+#[test]
+fn stacked_model_in_absolute_values() {
+    let rk4 = |x: [f64; 2], u: f64, h: f64| {
+        let f = |x: [f64; 2]| [x[1], -9.81 * x[0].sin() + u];
+        let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
+        let k1 = f(x);
+        let k2 = f(add(x, k1, h / 2.0));
+        let k3 = f(add(x, k2, h / 2.0));
+        let k4 = f(add(x, k3, h));
+        [
+            x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        ]
+    };
+    let mut c = HeldMeasuredMpc::new();
+    c.set_state_estimate(&[0.7, 0.0]).unwrap();
+    assert_eq!(c.state_estimate(), [0.7, 0.0]);
+    let mut x = [0.7, 0.0];
+    for _ in 0..600 {
+        let s = c.step_output(&[x[0]]).unwrap();
+        assert!(s.status.is_solved(), "{:?}", s.status);
+        for _ in 0..10 {
+            x = rk4(x, s.u[0] + 0.5, 0.005);
+        }
+    }
+    assert!((x[0] - 1.0).abs() < 1e-6, "settles at {x:?}");
+    let e = c.state_estimate();
+    assert!((e[0] - x[0]).abs() < 1e-6, "estimate {e:?}, state {x:?}");
+}

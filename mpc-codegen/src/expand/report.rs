@@ -455,8 +455,22 @@ fn mpc_report(decl: &MpcDecl, s: &MpcSynth, source: &ModelSource) -> MpcReport {
         },
         if s.ns > 0 { ", then the slacks" } else { "" }
     )];
-    if s.offset_free {
-        notes.push("offset-free tracking: disturbance observer on x(k+1) = Ax + Bu + e".into());
+    match (&s.kalman, s.offset_free) {
+        (Some(k), _) => notes.push(format!(
+            "steady-state Kalman filter from y = Cx (`KALMAN_GAIN`, {}×{}{}): error dynamics A − LC with spectral radius {:.4}",
+            k.ne,
+            k.ny,
+            if k.offset_free {
+                ", estimating (x, d) of the offset-free model"
+            } else {
+                ""
+            },
+            k.rho
+        )),
+        (None, true) => {
+            notes.push("offset-free tracking: disturbance observer on x(k+1) = Ax + Bu + e".into())
+        }
+        (None, false) => {}
     }
     if s.ny > 0 {
         notes.push(format!("{} outputs y = Cx", s.ny));

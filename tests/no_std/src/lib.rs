@@ -81,3 +81,34 @@ pub fn mpc_input(x: [f64; 2]) -> Option<f64> {
     let mut ctrl = DoubleIntegratorMpc::<f64>::new();
     ctrl.step(&x).ok().map(|s| s.u[0])
 }
+
+/// The double integrator measuring only its position, with the steady-state Kalman filter of
+/// the offset-free model (x, d) designed at compile time.
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]],
+    b = [[0.005], [0.1]],
+    c = [[1.0, 0.0]],
+    q = diag(1.0, 0.1),
+    r = [[0.1]],
+    horizon = 20,
+    u_min = [-2.0],
+    u_max = [2.0],
+    y_ref = [0.5],
+    offset_free = true,
+    process_noise = [1e-6, 1e-4],
+    measurement_noise = [1e-4],
+    disturbance_noise = [1e-3],
+)]
+pub struct MeasuredIntegrator;
+
+/// Output feedback in `f32`: `steps` samples of the Kalman filter and the MPC on the double
+/// integrator with an input disturbance `d`; the final position, or `None` on a fault.
+pub fn output_feedback(steps: usize, d: f32) -> Option<f32> {
+    let mut ctrl = MeasuredIntegratorMpc::<f32>::default();
+    let mut x = [0.0f32, 0.0];
+    for _ in 0..steps {
+        let u = ctrl.step_output(&[x[0]]).ok()?.u[0] + d;
+        x = [x[0] + 0.1 * x[1] + 0.005 * u, x[1] + 0.1 * u];
+    }
+    Some(x[0])
+}

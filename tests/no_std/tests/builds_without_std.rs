@@ -15,6 +15,9 @@ fn generated_controllers_compute_in_no_std_crate() {
     let u = mpc_nostd_check::nf_mpc_torque(0.0, 0.0).expect("finite state");
     assert_eq!(u, 2.5, "saturates at the upper limit: {u}");
     assert_eq!(mpc_nostd_check::nf_mpc_torque(f32::NAN, 0.0), None);
+    // Output feedback through the Kalman filter reaches the reference despite the disturbance.
+    let y = mpc_nostd_check::output_feedback(600, 0.3).expect("no fault");
+    assert!((y - 0.5).abs() < 1e-3, "final position {y}");
 }
 
 #[test]
