@@ -76,14 +76,13 @@ pub fn correct<T: Real>(
     for (i, e) in innov.iter_mut().enumerate().take(ny) {
         *e = y[i] - dot(&data.c[i * ne..(i + 1) * ne], &prior[..ne]);
     }
-    for i in 0..ne {
-        let v = prior[i] + dot(&data.m[i * ny..(i + 1) * ny], &innov[..ny]);
-        if !v.is_finite() {
-            return Err(MpcError::NonFiniteState(i));
-        }
+    let innov = &innov[..ny];
+    let next = |i: usize| prior[i] + dot(&data.m[i * ny..(i + 1) * ny], innov);
+    if let Some(i) = (0..ne).find(|&i| !next(i).is_finite()) {
+        return Err(MpcError::NonFiniteState(i));
     }
     for (i, p) in post.iter_mut().enumerate().take(ne) {
-        *p = prior[i] + dot(&data.m[i * ny..(i + 1) * ny], &innov[..ny]);
+        *p = next(i);
     }
     Ok(())
 }
