@@ -189,8 +189,7 @@ fn zero_test_tolerance_follows_the_magnitudes_of_the_terms() {
          g = [[x1 + 1e6, x1 + 1e6 + 1.0], [x1 + 1e6 - 1.0, x1 + 1e6]], output = [x1, x2]";
     let refused = err_text(model);
     assert!(
-        refused.contains("relative to the magnitudes of its entries")
-            && refused.contains("singular_tolerance"),
+        refused.contains("relative to the magnitudes of its entries") && refused.contains("singular_tolerance"),
         "{refused}"
     );
     assert!(!refused.contains("singular everywhere"), "{refused}");

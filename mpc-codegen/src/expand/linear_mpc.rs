@@ -181,15 +181,7 @@ mod tests {
             pub const F_X: [f64; 1] = S::B_BAR;
         )
         .to_string();
-        assert!(
-            s.contains(
-                &quote!(
-                    pub const B_BAR: [f64; 1] = [0f64];
-                )
-                .to_string()
-            ),
-            "{s}"
-        );
+        assert!(s.contains(&quote!(pub const B_BAR: [f64; 1] = [0f64];).to_string()), "{s}");
         let want_nx = quote!(
             pub const NX: usize = 1;
         )
