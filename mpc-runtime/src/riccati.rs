@@ -1,5 +1,8 @@
 //! The discrete algebraic Riccati equation, for the terminal weight `terminal = riccati` and the
-//! LQR gain used by prestabilisation and by the disturbance observer.
+//! LQR gain used by prestabilisation and by the disturbance observer, and — on the dual pair
+//! (Aᵀ, Cᵀ) with the noise covariances (W, V) as weights — for the steady-state Kalman filter of
+//! `observer = kalman` (its P is then the a priori error covariance and K = Lᵀ, the transposed
+//! predictor gain; [`crate::controller::kalman`]).
 //!
 //! ```text
 //! P = AᵀPA − AᵀPB (R + BᵀPB)⁻¹ BᵀPA + Q,        K = (R + BᵀPB)⁻¹ BᵀPA
