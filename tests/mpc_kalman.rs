@@ -6,7 +6,9 @@
 //! - output feedback: the MPC fed by the filter from noisy y (seeded LCG noise) on the double
 //!   integrator with an unmeasured constant input disturbance reaches the reference with zero
 //!   offset (offset-free), within its input bounds, and its estimate converges;
-//! - run-time faults: a non-finite y is an error and leaves the estimate unchanged; `f32`.
+//! - a model stacked under `control_affine` (absolute y, u and estimate);
+//! - run-time faults: a non-finite y is an error and leaves the estimate unchanged; `f32`;
+//! - no allocation in `observe`, `step`, `predict`, `step_output`.
 #![deny(warnings)]
 #![allow(clippy::needless_range_loop)]
 
@@ -349,4 +351,61 @@ fn stacked_model_in_absolute_values() {
     assert!((x[0] - 1.0).abs() < 1e-6, "settles at {x:?}");
     let e = c.state_estimate();
     assert!((e[0] - x[0]).abs() < 1e-6, "estimate {e:?}, state {x:?}");
+}
+
+/// A global allocator counting the allocations of the thread that asks (as tests/step_alloc.rs).
+struct Counting;
+static ALLOCS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+thread_local! {
+    static COUNT_HERE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        if COUNT_HERE.try_with(|c| c.get()).unwrap_or(false) {
+            ALLOCS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        }
+        unsafe { std::alloc::System.alloc(l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, new: usize) -> *mut u8 {
+        if COUNT_HERE.try_with(|c| c.get()).unwrap_or(false) {
+            ALLOCS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        }
+        unsafe { std::alloc::System.realloc(p, l, new) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// `observe`, `step`, `predict` and `step_output` allocate nothing.
+#[test]
+fn output_feedback_does_not_allocate() {
+    let mut c = KfDoubleIntegratorMpc::new();
+    let mut k3 = KfThreeMpc::new();
+    let mut rng = Lcg(7);
+    let (mut x, mut x3) = ([0.0f64, 0.0], [1.0f64, -0.5, 0.3]);
+    COUNT_HERE.with(|f| f.set(true));
+    let before = ALLOCS.load(std::sync::atomic::Ordering::SeqCst);
+    for _ in 0..200 {
+        let xh = c.observe(&[x[0] + 0.01 * rng.normal()]).unwrap();
+        let u = c.step(&xh).unwrap().u[0];
+        c.predict(&[u]).unwrap();
+        x = [
+            x[0] + 0.1 * x[1] + 0.005 * (u + 0.3),
+            x[1] + 0.1 * (u + 0.3),
+        ];
+        let u3 = k3.step_output(&[x3[0], x3[2]]).unwrap().u[0];
+        x3 = [
+            x3[0] + 0.1 * x3[1],
+            -0.2 * x3[0] + 0.95 * x3[1] + 0.1 * x3[2],
+            0.9 * x3[2] + 0.1 * u3,
+        ];
+    }
+    let n = ALLOCS.load(std::sync::atomic::Ordering::SeqCst) - before;
+    COUNT_HERE.with(|f| f.set(false));
+    assert_eq!(n, 0, "allocations in 200 output-feedback steps");
 }
