@@ -409,3 +409,64 @@ fn output_feedback_does_not_allocate() {
     COUNT_HERE.with(|f| f.set(false));
     assert_eq!(n, 0, "allocations in 200 output-feedback steps");
 }
+
+/// The Kalman filter of the offset-free model composed with each other feature: from exact
+/// measurements of y = x1 alone, with the input disturbance 0.1, every controller reaches the
+/// reference 0.5 with no offset and estimates d.
+macro_rules! composed {
+    ($plant:ident, $ctrl:ident, $test:ident $(, $($extra:tt)*)?) => {
+        #[mpc::linear_mpc(
+            a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]], c = [[1.0, 0.0]],
+            q = diag(1.0, 0.1), r = [[0.1]], horizon = 20, y_ref = [0.5], offset_free = true,
+            process_noise = [1e-6, 1e-4], measurement_noise = [1e-4], disturbance_noise = [1e-3]
+            $(, $($extra)*)?
+        )]
+        pub struct $plant;
+
+        #[test]
+        fn $test() {
+            let mut c = $ctrl::new();
+            let (mut x, d) = ([0.0f64, 0.0], 0.1);
+            for _ in 0..800 {
+                let u = c.step_output(&[x[0]]).unwrap().u[0];
+                x = [x[0] + 0.1 * x[1] + 0.005 * (u + d), x[1] + 0.1 * (u + d)];
+            }
+            assert!((x[0] - 0.5).abs() < 1e-7, "{}: y = {}", stringify!($plant), x[0]);
+            assert!((c.disturbance()[0] - d).abs() < 1e-6, "{}: d̂ = {:?}", stringify!($plant), c.disturbance());
+        }
+    };
+}
+
+composed!(
+    KfUb,
+    KfUbMpc,
+    with_input_bounds,
+    u_min = [-2.0],
+    u_max = [2.0]
+);
+composed!(
+    KfXb,
+    KfXbMpc,
+    with_state_bounds,
+    x_min = [-5.0, -5.0],
+    x_max = [5.0, 5.0]
+);
+composed!(
+    KfSoft,
+    KfSoftMpc,
+    with_soft_bounds,
+    soft_penalty = 1e4,
+    x_min = [-1e30, -3.0],
+    x_max = [1e30, 3.0]
+);
+composed!(
+    KfRate,
+    KfRateMpc,
+    with_rate_bounds,
+    du_min = [-0.5],
+    du_max = [0.5]
+);
+composed!(KfTNone, KfTNoneMpc, with_terminal_none, terminal = none);
+composed!(KfTEq, KfTEqMpc, with_terminal_equality, terminal = equality);
+composed!(KfPre, KfPreMpc, with_prestabilization, prestabilize = true);
+composed!(KfCheck, KfCheckMpc, with_self_check, self_check = true);
