@@ -69,7 +69,14 @@ fn flat(v: &Value) -> Vec<f64> {
 
 fn assert_close(got: &[f64], want: &[f64], what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: length");
-    let scale = want.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    let scale = want.iter().fold(1e-300f64, |a, v| a.max(v.abs()));
+    let worst = got
+        .iter()
+        .zip(want)
+        .fold(0.0f64, |a, (g, w)| a.max((g - w).abs()));
+    println!(
+        "{what}: largest difference from SciPy {worst:.2e} (largest entry {scale:.3e}; tolerance 1e-9 of it)"
+    );
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         assert!(
             (g - w).abs() <= 1e-9 * scale,
