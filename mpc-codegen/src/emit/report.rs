@@ -101,6 +101,14 @@ pub struct MpcReport {
     pub constraints: Vec<String>,
     /// Remarks (decision-vector layout, prestabilisation, offset-free tracking).
     pub notes: Vec<String>,
+    /// The names of the states, inputs and outputs (`state_names`, … or `x1`, `u1`, `y1`, …).
+    pub names: crate::synth::names::Names,
+    /// The state weight Q (2.111).
+    pub q: Vec<Vec<f64>>,
+    /// The input weight R (2.111).
+    pub r: Vec<Vec<f64>>,
+    /// The declared bounds, absolute.
+    pub bounds: Vec<crate::synth::names::BoundRow>,
 }
 
 /// Everything reported for one annotated item.
@@ -266,6 +274,12 @@ fn item_json(it: &ItemReport) -> Value {
             "cond_H": finite_json(p.cond_h),
             "constraints": strings(&p.constraints),
             "notes": strings(&p.notes),
+            "Q": matrix_json(&p.q),
+            "R": matrix_json(&p.r),
+            "state_names": strings(&p.names.states),
+            "input_names": strings(&p.names.inputs),
+            "output_names": strings(&p.names.outputs),
+            "bounds": bounds_json(&p.bounds),
         });
         if let Value::Object(q) = &mut q {
             if let Some(a_c) = &p.a_c {
@@ -294,6 +308,16 @@ fn item_json(it: &ItemReport) -> Value {
         o.insert("normal_form_mpc".into(), nf_json(p));
     }
     Value::Object(o)
+}
+
+/// The bounds as `[{"kind": "u", "name": "F", "min": -1.0, "max": null}, …]` (null: none).
+fn bounds_json(rows: &[crate::synth::names::BoundRow]) -> Value {
+    let side = |b: Option<f64>| b.map_or(Value::Null, finite_json);
+    Value::Array(
+        rows.iter()
+            .map(|r| json!({"kind": r.kind, "name": r.name, "min": side(r.min), "max": side(r.max)}))
+            .collect(),
+    )
 }
 
 fn nf_json(p: &NfMpcReport) -> Value {
@@ -361,6 +385,29 @@ fn highest_derivative(out: &OutputReport, inputs: &[String], latex: bool) -> Str
     } else {
         terms.join(" + ")
     }
+}
+
+/// The MPC's names and bounds as markdown list items.
+fn mpc_names_markdown(p: &MpcReport) -> String {
+    let mut s = format!(
+        "- states: {}; inputs: {}\n",
+        p.names.states.join(", "),
+        p.names.inputs.join(", ")
+    );
+    if !p.names.outputs.is_empty() {
+        s += &format!("- outputs y = Cx: {}\n", p.names.outputs.join(", "));
+    }
+    let side = |b: Option<f64>| b.map_or("none".to_string(), crate::emit::mpc::doc::num);
+    for b in &p.bounds {
+        s += &format!(
+            "- bound on {} `{}`: min {}, max {}\n",
+            b.kind,
+            b.name,
+            side(b.min),
+            side(b.max)
+        );
+    }
+    s
 }
 
 fn item_markdown(it: &ItemReport) -> String {
@@ -479,6 +526,7 @@ fn item_markdown(it: &ItemReport) -> String {
         for n in &p.notes {
             s += &format!("- {n}\n");
         }
+        s += &mpc_names_markdown(p);
         if let (Some(a_c), Some(b_c)) = (&p.a_c, &p.b_c) {
             s += &format!(
                 "\nA_c =\n\n{}\nB_c =\n\n{}",
@@ -487,9 +535,11 @@ fn item_markdown(it: &ItemReport) -> String {
             );
         }
         s += &format!(
-            "\nA =\n\n{}\nB =\n\n{}",
+            "\nA =\n\n{}\nB =\n\n{}\nQ =\n\n{}\nR =\n\n{}",
             matrix_text(&p.a),
-            matrix_text(&p.b)
+            matrix_text(&p.b),
+            matrix_text(&p.q),
+            matrix_text(&p.r)
         );
         if p.h.len() <= 12 {
             s += &format!(

@@ -155,12 +155,18 @@ pub(crate) fn stacked_source(
                 "the linearised model could not be evaluated at the operating point",
             )
         })?;
+        let name = |v: &[syn::Ident]| {
+            v.iter()
+                .map(|i| syn::ext::IdentExt::unraw(i).to_string())
+                .collect()
+        };
         ModelSource::ContinuousAt {
             a_c,
             b_c,
             ts: None,
             x_op,
             u_op,
+            names: (name(&decl.states), name(&decl.inputs)),
         }
     } else {
         let (a_c, b_c) = lin.tokens(&analysis.model.graph, &|name: &str| {

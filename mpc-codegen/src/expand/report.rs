@@ -100,12 +100,10 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> syn::Result<ItemRepor
         .ok_or_else(|| bug(item.ident.span(), "linear_mpc not synthesised"))?;
     let (source, _) =
         emit_mpc::declared_source(&decl).ok_or_else(|| bug(decl.span, "no declared model"))?;
-    let n = synth.n;
-    let m = synth.m;
     Ok(ItemReport {
         name: item.ident.to_string(),
-        states: (1..=n).map(|i| format!("x{i}")).collect(),
-        inputs: (1..=m).map(|j| format!("u{j}")).collect(),
+        states: synth.names.states.clone(),
+        inputs: synth.names.inputs.clone(),
         params: vec![],
         model: None,
         mpc: Some(mpc_report(&decl, &synth, &source)),
@@ -464,6 +462,11 @@ fn mpc_report(decl: &MpcDecl, s: &MpcSynth, source: &ModelSource) -> MpcReport {
     let fx: Vec<f64> = (0..nz)
         .flat_map(|i| s.f_p[i * np..i * np + n].to_vec())
         .collect();
+    let bounds = crate::synth::names::bound_rows(
+        decl,
+        &s.names,
+        op.as_ref().map(|(x, u)| (&x[..], &u[..])),
+    );
     MpcReport {
         horizon: s.horizon,
         source: source_text,
@@ -480,6 +483,10 @@ fn mpc_report(decl: &MpcDecl, s: &MpcSynth, source: &ModelSource) -> MpcReport {
         cond_h: s.cond_h,
         constraints,
         notes,
+        names: s.names.clone(),
+        q: rows(&decl.q.value.data, n, n),
+        r: rows(&decl.r.value.data, m, m),
+        bounds,
     }
 }
 

@@ -246,6 +246,40 @@ pub fn array_elems<'a>(e: &'a Expr, what: &str) -> syn::Result<Vec<&'a Expr>> {
     }
 }
 
+/// A list of names `["position", "velocity"]`: string literals, none empty, none repeated,
+/// none with a control character (they are printed in docs and reports).
+pub fn name_list(e: &Expr, what: &str) -> syn::Result<Vec<String>> {
+    let mut out: Vec<String> = Vec::new();
+    for el in array_elems(e, what)? {
+        let name = match unparen(el) {
+            Expr::Lit(syn::ExprLit {
+                lit: syn::Lit::Str(s),
+                ..
+            }) => s.value(),
+            other => {
+                return Err(syn::Error::new_spanned(
+                    other,
+                    format!("expected a string literal in the list of {what}, e.g. `[\"position\", \"velocity\"]`"),
+                ));
+            }
+        };
+        let bad = if name.trim().is_empty() {
+            Some("a name must not be empty".to_string())
+        } else if name.chars().any(char::is_control) {
+            Some("a name must not contain control characters (tabs, newlines)".to_string())
+        } else if out.contains(&name) {
+            Some(format!("`{name}` is named twice in {what}"))
+        } else {
+            None
+        };
+        if let Some(msg) = bad {
+            return Err(syn::Error::new_spanned(el, msg));
+        }
+        out.push(name);
+    }
+    Ok(out)
+}
+
 /// A list of identifiers `[x1, x2]`, each a plain identifier, none repeated.
 pub fn ident_list(e: &Expr, what: &str) -> syn::Result<Vec<Ident>> {
     let mut out: Vec<Ident> = Vec::new();

@@ -111,6 +111,20 @@ pub struct MpcDecl {
     pub preview: Option<Expr>,
     /// `extern "C"` entry points requested (`c_api = …`).
     pub c_api: Option<super::capi::CApi>,
+    /// `state_names`, `input_names`, `output_names`, as written (their lengths are checked
+    /// against the model in [`crate::synth::names`]).
+    pub names: DeclNames,
+}
+
+/// The names a declaration gives its states, inputs and outputs.
+#[derive(Clone, Default)]
+pub struct DeclNames {
+    /// `state_names = […]`.
+    pub states: Option<Spanned<Vec<String>>>,
+    /// `input_names = […]`.
+    pub inputs: Option<Spanned<Vec<String>>>,
+    /// `output_names = […]`.
+    pub outputs: Option<Spanned<Vec<String>>>,
 }
 
 /// Every argument `#[linear_mpc]` accepts.
@@ -148,6 +162,9 @@ pub const KEYS: &[Symbol] = &[
     symbol::ALLOW_LARGE,
     symbol::ALLOW_UNSTABLE_MODES,
     symbol::PREVIEW,
+    symbol::STATE_NAMES,
+    symbol::INPUT_NAMES,
+    symbol::OUTPUT_NAMES,
     symbol::C_API,
 ];
 
@@ -282,6 +299,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     )
     .is_some();
     let c_api = super::capi::parse(cx, args, "controller's name in snake case");
+    let names = parse_names(cx, args);
     let decl = MpcDecl {
         span,
         model: model?,
@@ -313,8 +331,20 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         allow_unstable_modes,
         preview,
         c_api,
+        names,
     };
     Some(decl)
+}
+
+/// `state_names`, `input_names`, `output_names`: lists of string literals.
+pub fn parse_names(cx: &Ctxt, args: &Args) -> DeclNames {
+    let names =
+        |key: Symbol, what: &'static str| spanned(cx, args, key, |e| attr::name_list(e, what));
+    DeclNames {
+        states: names(symbol::STATE_NAMES, "state names"),
+        inputs: names(symbol::INPUT_NAMES, "input names"),
+        outputs: names(symbol::OUTPUT_NAMES, "output names"),
+    }
 }
 
 /// The model: external (from `control_affine`), discrete `a`, `b`, or continuous `a_c`, `b_c`,

@@ -148,5 +148,11 @@ pub const PREVIEW: Symbol = Symbol("preview");
 /// `allow_unstable_modes = true`: accept an unstable mode the MPC cannot act on
 /// (synth/modes.rs).
 pub const ALLOW_UNSTABLE_MODES: Symbol = Symbol("allow_unstable_modes");
+/// `state_names = ["p", "v"]`: names of the states in docs, reports and `STATE_NAMES`.
+pub const STATE_NAMES: Symbol = Symbol("state_names");
+/// `input_names = ["F"]`: names of the inputs (`INPUT_NAMES`).
+pub const INPUT_NAMES: Symbol = Symbol("input_names");
+/// `output_names = ["y"]`: names of the outputs y = Cx (`OUTPUT_NAMES`).
+pub const OUTPUT_NAMES: Symbol = Symbol("output_names");
 /// `c_api = true | "prefix"`: `extern "C"` entry points (emit/capi.rs), on both macros.
 pub const C_API: Symbol = Symbol("c_api");

@@ -6,6 +6,7 @@ pub mod discretize;
 pub mod feedback;
 pub mod modes;
 pub mod mpc;
+pub mod names;
 pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
 pub mod preview;

@@ -136,6 +136,8 @@ pub struct MpcSynth {
     pub offset_free: bool,
     /// Reference preview F_R (nz × N·n, [`super::preview`]), empty without `preview = true`.
     pub f_r: Vec<f64>,
+    /// The names of the states, inputs and outputs ([`super::names`]).
+    pub names: super::names::Names,
 }
 
 fn dm(m: &Matrix) -> DMatrix<f64> {
@@ -291,6 +293,7 @@ pub fn check_declaration(
     bad |= !check_lengths(cx, decl, c.as_ref(), n, m);
     check_bound_pairs(cx, decl);
     bad |= !check_tracking(cx, decl, c.is_some(), ny, m);
+    bad |= !super::names::check(cx, decl, n, m, ny);
     if bad || cx.has_errors() {
         return None;
     }
@@ -835,6 +838,7 @@ pub fn synthesize(
         } else {
             Vec::new()
         },
+        names: super::names::resolve(decl, (n, m, ny), None),
     })
 }
 

@@ -22,6 +22,7 @@
 //! [`crate::emit::fallback`].
 
 mod controller;
+pub mod doc;
 mod fixed;
 mod parametric;
 mod plan;
@@ -70,6 +71,8 @@ pub enum ModelSource {
         x_op: Vec<f64>,
         /// Operating input u*.
         u_op: Vec<f64>,
+        /// The model's state and input names (the defaults of `state_names`, `input_names`).
+        names: (Vec<String>, Vec<String>),
     },
     /// Jacobians at the operating point. With no parameters they are numbers (pass
     /// [`ModelSource::ContinuousAt`]); with struct-field parameters they are emitted code
@@ -216,7 +219,11 @@ pub fn synthesize_with_model(
                 Some((x, u)) => shift_decl(&decl, x, u),
                 None => decl,
             };
-            let synth = smpc::synthesize(cx, &decl, &a, &b, &spans)?;
+            let mut synth = smpc::synthesize(cx, &decl, &a, &b, &spans)?;
+            if let ModelSource::ContinuousAt { names, .. } = source {
+                let sizes = (synth.n, synth.m, synth.ny);
+                synth.names = crate::synth::names::resolve(&decl, sizes, Some((&names.0, &names.1)));
+            }
             Some(Synthesized { decl, synth, op })
         })
 }

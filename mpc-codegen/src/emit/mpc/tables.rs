@@ -213,6 +213,23 @@ fn hessian_doc(p: &Plan<'_>) -> String {
     )
 }
 
+/// `STATE_NAMES`, `INPUT_NAMES`, `OUTPUT_NAMES` (`state_names = […]` or `x1`, `u1`, `y1`, …).
+fn names_consts(n: &crate::synth::names::Names) -> TokenStream {
+    let list = |v: &[String]| {
+        let len = usz(v.len());
+        quote!([&'static str; #len] = [#(#v),*])
+    };
+    let (x, u, y) = (list(&n.states), list(&n.inputs), list(&n.outputs));
+    quote! {
+        /// The states' names (`state_names = […]`; default `x1`, `x2`, …), in state order.
+        pub const STATE_NAMES: #x;
+        /// The inputs' names (`input_names = […]`; default `u1`, …).
+        pub const INPUT_NAMES: #u;
+        /// The outputs' names y = Cx (`output_names = […]`; default `y1`, …; empty without C).
+        pub const OUTPUT_NAMES: #y;
+    }
+}
+
 /// `impl Plant { sizes; tables }`.
 pub fn consts_impl(p: &Plan<'_>, t: &Emitted) -> TokenStream {
     let (name, s, l) = (p.name, p.s, &p.l);
@@ -244,6 +261,7 @@ pub fn consts_impl(p: &Plan<'_>, t: &Emitted) -> TokenStream {
         quote!(false)
     };
     let (consts, hidden) = (&t.public, &t.hidden);
+    let names = names_consts(&s.names);
     quote! {
         #[doc = #doc_impl]
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
@@ -272,6 +290,7 @@ pub fn consts_impl(p: &Plan<'_>, t: &Emitted) -> TokenStream {
                 m_in: #min_l,
                 bounds: #bounds_tok,
             };
+            #names
             #(#consts)*
             #(#hidden)*
         }
