@@ -821,14 +821,7 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
                     let (ob, vb) = objective_violation(&d, &f, &v, &zb);
                     eprintln!(
                         "N={nh} diff {dd:e}: ours obj {:.12} viol {:?} it {} act {}; baseline obj {:.12} viol {:?} it {} act {}",
-                        oo,
-                        vo,
-                        io.iterations,
-                        io.active,
-                        ob,
-                        vb,
-                        ib.iterations,
-                        ib.active
+                        oo, vo, io.iterations, io.active, ob, vb, ib.iterations, ib.active
                     );
                 }
                 diff = diff.max(dd);

@@ -113,6 +113,9 @@ pub struct MpcDecl {
     pub c_api: Option<super::capi::CApi>,
     /// The steady-state Kalman filter (`observer = kalman`, `process_noise`, …), if declared.
     pub kalman: Option<KalmanDecl>,
+    /// `state_names`, `input_names`, `output_names`, as written (their lengths are checked
+    /// against the model in [`crate::synth::names`]).
+    pub names: DeclNames,
 }
 
 /// `observer = kalman, process_noise = …, measurement_noise = …[, disturbance_noise = …]`:
@@ -129,6 +132,17 @@ pub struct KalmanDecl {
     pub measurement: Spanned<Matrix>,
     /// W_d, covariance of the disturbance's random walk d(k+1) = d(k) + w_d (offset-free).
     pub disturbance: Option<Spanned<Matrix>>,
+}
+
+/// The names a declaration gives its states, inputs and outputs.
+#[derive(Clone, Default)]
+pub struct DeclNames {
+    /// `state_names = […]`.
+    pub states: Option<Spanned<Vec<String>>>,
+    /// `input_names = […]`.
+    pub inputs: Option<Spanned<Vec<String>>>,
+    /// `output_names = […]`.
+    pub outputs: Option<Spanned<Vec<String>>>,
 }
 
 /// Every argument `#[linear_mpc]` accepts.
@@ -170,6 +184,9 @@ pub const KEYS: &[Symbol] = &[
     symbol::PROCESS_NOISE,
     symbol::MEASUREMENT_NOISE,
     symbol::DISTURBANCE_NOISE,
+    symbol::STATE_NAMES,
+    symbol::INPUT_NAMES,
+    symbol::OUTPUT_NAMES,
     symbol::C_API,
 ];
 
@@ -305,6 +322,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     .is_some();
     let c_api = super::capi::parse(cx, args, "controller's name in snake case");
     let kalman = parse_kalman(cx, args, span);
+    let names = parse_names(cx, args);
     let decl = MpcDecl {
         span,
         model: model?,
@@ -337,6 +355,7 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         preview,
         c_api,
         kalman,
+        names,
     };
     Some(decl)
 }
@@ -419,6 +438,17 @@ fn parse_kalman(cx: &Ctxt, args: &Args, span: Span) -> Option<KalmanDecl> {
         measurement: measurement?,
         disturbance,
     })
+}
+
+/// `state_names`, `input_names`, `output_names`: lists of string literals.
+pub fn parse_names(cx: &Ctxt, args: &Args) -> DeclNames {
+    let names =
+        |key: Symbol, what: &'static str| spanned(cx, args, key, |e| attr::name_list(e, what));
+    DeclNames {
+        states: names(symbol::STATE_NAMES, "state names"),
+        inputs: names(symbol::INPUT_NAMES, "input names"),
+        outputs: names(symbol::OUTPUT_NAMES, "output names"),
+    }
 }
 
 /// The model: external (from `control_affine`), discrete `a`, `b`, or continuous `a_c`, `b_c`,

@@ -158,5 +158,11 @@ pub const PROCESS_NOISE: Symbol = Symbol("process_noise");
 pub const MEASUREMENT_NOISE: Symbol = Symbol("measurement_noise");
 /// Covariance W_d of the disturbance's random walk (Kalman filter with `offset_free`).
 pub const DISTURBANCE_NOISE: Symbol = Symbol("disturbance_noise");
+/// `state_names = ["p", "v"]`: names of the states in docs, reports and `STATE_NAMES`.
+pub const STATE_NAMES: Symbol = Symbol("state_names");
+/// `input_names = ["F"]`: names of the inputs (`INPUT_NAMES`).
+pub const INPUT_NAMES: Symbol = Symbol("input_names");
+/// `output_names = ["y"]`: names of the outputs y = Cx (`OUTPUT_NAMES`).
+pub const OUTPUT_NAMES: Symbol = Symbol("output_names");
 /// `c_api = true | "prefix"`: `extern "C"` entry points (emit/capi.rs), on both macros.
 pub const C_API: Symbol = Symbol("c_api");

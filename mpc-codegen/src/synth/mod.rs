@@ -7,6 +7,7 @@ pub mod feedback;
 pub mod kalman;
 pub mod modes;
 pub mod mpc;
+pub mod names;
 pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
 pub mod preview;

@@ -138,6 +138,8 @@ pub struct MpcSynth {
     pub f_r: Vec<f64>,
     /// The steady-state Kalman filter ([`super::kalman`]), with `observer = kalman`.
     pub kalman: Option<super::kalman::KalmanSynth>,
+    /// The names of the states, inputs and outputs ([`super::names`]).
+    pub names: super::names::Names,
 }
 
 fn dm(m: &Matrix) -> DMatrix<f64> {
@@ -293,6 +295,7 @@ pub fn check_declaration(
     bad |= !check_lengths(cx, decl, c.as_ref(), n, m);
     check_bound_pairs(cx, decl);
     bad |= !check_tracking(cx, decl, c.is_some(), ny, m);
+    bad |= !super::names::check(cx, decl, n, m, ny);
     if bad || cx.has_errors() {
         return None;
     }
@@ -853,6 +856,7 @@ pub fn synthesize(
             Vec::new()
         },
         kalman,
+        names: super::names::resolve(decl, (n, m, ny), None),
     })
 }
 
