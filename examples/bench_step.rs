@@ -767,25 +767,25 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
     let (mut t_o, mut t_b, mut diff) = (Vec::new(), Vec::new(), 0.0f64);
     let mut not_solved = 0;
     for _ in 0..STEPS {
-        screen::affine(&k_p, &x, &[], nz, n, &mut zu);
-        screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
-        screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
-        let unc = wz.iter().zip(&v).all(|(a, b)| a <= b) && screen::within(&zu, &lb, &ub);
+        screen::affine(k_p, &x, &[], nz, n, &mut zu);
+        screen::affine(wk_p, &x, &[], m_in, n, &mut wz);
+        screen::affine(v_p, &x, v0, m_in, n, &mut v);
+        let unc = wz.iter().zip(&v).all(|(a, b)| a <= b) && screen::within(&zu, lb, ub);
         let u0: Vec<f64> = if unc {
             mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut iwo);
             baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwb);
             zu[..m].to_vec()
         } else {
             let t0 = Instant::now();
-            screen::affine(&f_p, black_box(&x), &[], nz, n, &mut f);
-            screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
-            screen::affine(&k_p, &x, &[], nz, n, &mut zu);
-            screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
-            let qp = mpc::qp::dense::DenseQp::from_validated(dims, &linv, &[], &w);
+            screen::affine(f_p, black_box(&x), &[], nz, n, &mut f);
+            screen::affine(v_p, &x, v0, m_in, n, &mut v);
+            screen::affine(k_p, &x, &[], nz, n, &mut zu);
+            screen::affine(wk_p, &x, &[], m_in, n, &mut wz);
+            let qp = mpc::qp::dense::DenseQp::from_validated(dims, linv, &[], w);
             let mut s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
             let io = s
                 .solve_from_unconstrained_rows(
-                    &QpStep::new(&f).ineq(&v).bounds(&lb, &ub),
+                    &QpStep::new(&f).ineq(&v).bounds(lb, ub),
                     &zu,
                     &wz,
                     &mut zo,
@@ -794,15 +794,15 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             black_box(&zo);
             t_o.push(t0.elapsed().as_secs_f64() * 1e6);
             let t0 = Instant::now();
-            screen::affine(&f_p, black_box(&x), &[], nz, n, &mut f);
-            screen::affine(&v_p, &x, &v0, m_in, n, &mut v);
-            screen::affine(&k_p, &x, &[], nz, n, &mut zu);
-            screen::affine(&wk_p, &x, &[], m_in, n, &mut wz);
-            let qp = baseline_qp::DenseQp::from_validated(dims, &linv, &[], &w);
+            screen::affine(f_p, black_box(&x), &[], nz, n, &mut f);
+            screen::affine(v_p, &x, v0, m_in, n, &mut v);
+            screen::affine(k_p, &x, &[], nz, n, &mut zu);
+            screen::affine(wk_p, &x, &[], m_in, n, &mut wz);
+            let qp = baseline_qp::DenseQp::from_validated(dims, linv, &[], w);
             let mut s = baseline_qp::DenseSolver::new(qp, &mut wb, &mut iwb, settings).unwrap();
             let ib = s
                 .solve_from_unconstrained_rows(
-                    &QpStep::new(&f).ineq(&v).bounds(&lb, &ub),
+                    &QpStep::new(&f).ineq(&v).bounds(lb, ub),
                     &zu,
                     &wz,
                     &mut zb,
@@ -839,8 +839,8 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
                     .collect()
             }
         };
-        let mut xn = matvec(&a, &x, n, n);
-        for (xi, bi) in xn.iter_mut().zip(matvec(&b, &u0, n, m)) {
+        let mut xn = matvec(a, &x, n, n);
+        for (xi, bi) in xn.iter_mut().zip(matvec(b, &u0, n, m)) {
             *xi += bi;
         }
         for xi in xn[n / 2..].iter_mut() {

@@ -28,9 +28,9 @@ fn size_is_exposed() {
         LongMpc::<f64>::SIZE_BYTES,
         core::mem::size_of::<LongMpc<f64>>()
     );
-    assert!(LongMpc::<f64>::SIZE_BYTES > 4_000_000);
-    assert!(LongMpc::<f32>::SIZE_BYTES < LongMpc::<f64>::SIZE_BYTES);
-    assert!(ShortMpc::<f64>::SIZE_BYTES < mpc::controller::place::LARGE_BYTES);
+    const { assert!(LongMpc::<f64>::SIZE_BYTES > 4_000_000) };
+    const { assert!(LongMpc::<f32>::SIZE_BYTES < LongMpc::<f64>::SIZE_BYTES) };
+    const { assert!(ShortMpc::<f64>::SIZE_BYTES < mpc::controller::place::LARGE_BYTES) };
 }
 
 #[test]
