@@ -78,7 +78,7 @@ impl NfMpcData {
 }
 
 /// The exact discretisation of one chain of r integrators under a held input: A = e^{JT} with
-/// A[i][j] = T^(j−i)/(j−i)!, B[i] = T^(r−i)/(r−i)!.
+/// `A[i][j] = T^(j−i)/(j−i)!`, `B[i] = T^(r−i)/(r−i)!`.
 pub fn chain(r: usize, ts: f64) -> (Vec<f64>, Vec<f64>) {
     let fact = |k: usize| (1..=k).map(|v| v as f64).product::<f64>();
     let mut a = vec![0.0; r * r];

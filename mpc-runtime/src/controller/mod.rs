@@ -126,7 +126,7 @@ pub enum MpcStatus {
     Infeasible,
     /// The solver's iteration limit was reached and no feasible plan was at hand; u is the
     /// fallback input: the unconstrained optimum clipped to the input and rate bounds, which
-    /// ignores state and output bounds (see [`MpcStatus::ShiftedPlan`] for when it is avoided).
+    /// ignores state and output bounds (see [`Candidate::ShiftedPlan`] for when it is avoided).
     MaxIterations,
     /// The caller's deadline (`step_until`) stopped the solver and no feasible plan was at
     /// hand; u is the fallback input, as for [`MpcStatus::MaxIterations`].

@@ -13,10 +13,10 @@
 //! [`ModelSource`] is the contract with `#[control_affine]`, which linearises a nonlinear model
 //! and hands (A_c, B_c) here.
 //!
-//! One function per emitted item, all driven by one [`plan::Plan`] computed once:
-//! [`tables`] (the table consts and the `Tables` impls), [`fixed`] (the fixed-size
-//! unconstrained path), [`controller`] (the controller type), [`self_check`] (the optional
-//! test module); [`parametric`] emits the controller of a model with struct-field parameters.
+//! One function per emitted item, all driven by one `plan::Plan` computed once:
+//! `tables` (the table consts and the `Tables` impls), `fixed` (the fixed-size
+//! unconstrained path), `controller` (the controller type), `self_check` (the optional
+//! test module); `parametric` emits the controller of a model with struct-field parameters.
 //! Discretisation and the shift into deviations are in [`crate::synth::discretize`], the
 //! checks of the parametric case in [`crate::synth::check`], the stub after an error in
 //! [`crate::emit::fallback`].
