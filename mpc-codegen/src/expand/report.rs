@@ -342,6 +342,52 @@ fn declared<T>(v: &Option<crate::parse::mpc::Spanned<T>>) -> bool {
     v.is_some()
 }
 
+/// The constraint types active in the QP, one line each.
+fn constraint_lines(decl: &MpcDecl, s: &MpcSynth) -> Vec<String> {
+    let m = s.m;
+    let mut constraints = Vec::new();
+    if declared(&decl.u_min) || declared(&decl.u_max) {
+        constraints.push(if s.bounds {
+            format!(
+                "input bounds u_min ≤ u(k) ≤ u_max (2.115): {} simple bounds on U",
+                2 * m * s.horizon
+            )
+        } else {
+            "input bounds u_min ≤ u(k) ≤ u_max (2.115): rows of W z ≤ v (2.118) (prestabilised, u = −Kx + v)".to_string()
+        });
+    }
+    if declared(&decl.du_min) || declared(&decl.du_max) {
+        constraints.push(
+            "input-rate bounds du_min ≤ u(k) − u(k−1) ≤ du_max: rows of W z ≤ v (2.118)".into(),
+        );
+    }
+    let soft = if s.ns > 0 {
+        format!(", soft: {} slack variables with exact penalty", s.ns)
+    } else {
+        String::new()
+    };
+    if declared(&decl.x_min) || declared(&decl.x_max) {
+        constraints.push(format!(
+            "state bounds x_min ≤ x(k) ≤ x_max: rows of W z ≤ v (2.118){soft}"
+        ));
+    }
+    if declared(&decl.y_min) || declared(&decl.y_max) {
+        constraints.push(format!(
+            "output bounds y_min ≤ Cx(k) ≤ y_max: rows of W z ≤ v (2.118){soft}"
+        ));
+    }
+    if s.m_eq > 0 {
+        constraints.push(format!(
+            "terminal equality x(N) = x_r: {} rows of G z = q (2.117)",
+            s.m_eq
+        ));
+    }
+    if s.m_in > 0 {
+        constraints.push(format!("{} inequality rows W z ≤ v in all", s.m_in));
+    }
+    constraints
+}
+
 fn mpc_report(decl: &MpcDecl, s: &MpcSynth, source: &ModelSource) -> MpcReport {
     let (n, m, nz, np) = (s.n, s.m, s.nz, s.np);
     let ts = match &decl.model {
@@ -403,46 +449,7 @@ fn mpc_report(decl: &MpcDecl, s: &MpcSynth, source: &ModelSource) -> MpcReport {
     }
     .to_string();
 
-    let mut constraints = Vec::new();
-    if declared(&decl.u_min) || declared(&decl.u_max) {
-        constraints.push(if s.bounds {
-            format!(
-                "input bounds u_min ≤ u(k) ≤ u_max (2.115): {} simple bounds on U",
-                2 * m * s.horizon
-            )
-        } else {
-            "input bounds u_min ≤ u(k) ≤ u_max (2.115): rows of W z ≤ v (2.118) (prestabilised, u = −Kx + v)".to_string()
-        });
-    }
-    if declared(&decl.du_min) || declared(&decl.du_max) {
-        constraints.push(
-            "input-rate bounds du_min ≤ u(k) − u(k−1) ≤ du_max: rows of W z ≤ v (2.118)".into(),
-        );
-    }
-    let soft = if s.ns > 0 {
-        format!(", soft: {} slack variables with exact penalty", s.ns)
-    } else {
-        String::new()
-    };
-    if declared(&decl.x_min) || declared(&decl.x_max) {
-        constraints.push(format!(
-            "state bounds x_min ≤ x(k) ≤ x_max: rows of W z ≤ v (2.118){soft}"
-        ));
-    }
-    if declared(&decl.y_min) || declared(&decl.y_max) {
-        constraints.push(format!(
-            "output bounds y_min ≤ Cx(k) ≤ y_max: rows of W z ≤ v (2.118){soft}"
-        ));
-    }
-    if s.m_eq > 0 {
-        constraints.push(format!(
-            "terminal equality x(N) = x_r: {} rows of G z = q (2.117)",
-            s.m_eq
-        ));
-    }
-    if s.m_in > 0 {
-        constraints.push(format!("{} inequality rows W z ≤ v in all", s.m_in));
-    }
+    let constraints = constraint_lines(decl, s);
 
     let mut notes = vec![format!(
         "decision vector z: {nz} entries ({}{}); parameter vector p: {np} entries",
