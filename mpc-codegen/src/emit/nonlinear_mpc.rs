@@ -31,9 +31,11 @@ pub fn description(d: &NmpcData) -> Vec<String> {
     vec![
         "Nonlinear MPC by SQP with a Gauss–Newton Hessian on the declared model:".into(),
         String::new(),
+        "```text".into(),
         "    min Σ_{k=0}^{N−1} [(x_k − x_r)ᵀQ(x_k − x_r) + (u_k − u_r)ᵀR(u_k − u_r)] + (x_N − x_r)ᵀP(x_N − x_r)".into(),
         "    s.t. x_0 = x(t), x_{k+1} = Φ(x_k, u_k) (explicit RK4 of ẋ = f(x) + g(x)u over the sample time with M".into(),
         "    equal substeps, u held), u_min ≤ u_k ≤ u_max, x_min ≤ x_k ≤ x_max for k = 1..N.".into(),
+        "```".into(),
         String::new(),
         format!(
             "Here N = {}, T_s = {} s, M = {}, Q = diag{:?}, R = diag{:?}, P = {}, u ∈ [{:?}, {:?}], {} state-bound rows per stage.",

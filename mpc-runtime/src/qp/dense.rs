@@ -2,10 +2,12 @@
 //! inverse factor of H, allocation-free, warm-started from the previous active set.
 //!
 //! Problems without equality rows are solved first by the least-distance dual active-set method
-//! with LDLᵀ updates of `qp::ldp` (issue 16, faster); its *Solved* answers are taken, and at
-//! the iteration limit its limit (the active set kept for the next solve); any other outcome is
-//! decided again by the Goldfarb–Idnani method below, which also solves every problem with
-//! equality rows and every solve with a deadline. Both share the workspaces ([`work_len`], [`iwork_len`] are the
+//! with LDLᵀ updates of `qp::ldp` (issue 16, faster); only its *Solved* answers are taken, any
+//! other outcome is decided again by the Goldfarb–Idnani method below, starting from the active
+//! set the first method reached. The first method gets half of `max_iter` (rounded up), the
+//! second what the first left, so `max_iter` bounds the two together (all counted in
+//! `QpInfo::iterations`); a solve with a deadline is Goldfarb–Idnani's alone. Goldfarb–Idnani
+//! also solves every problem with equality rows. Both share the workspaces ([`work_len`], [`iwork_len`] are the
 //! larger of the two layouts) and the constraint ids, so one warm-starts the other.
 //!
 //! The method solves (2.116)–(2.119) by starting from the unconstrained optimum z = −H⁻¹F and
@@ -336,6 +338,8 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         }
         // With a deadline (`until`) the solve is Goldfarb–Idnani's alone, which checks it before
         // every iteration; the least-distance path runs only under the iteration limit.
+        // Iterations of the least-distance attempt, counted in the answer when it falls back.
+        let mut ldp_iterations = 0;
         if dims.m_eq == 0 && self.stop.is_none() {
             let fx = super::ldp::Fixed {
                 dims,
@@ -344,15 +348,18 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             };
             let work = &mut self.work[..super::ldp::work_len(dims)];
             let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
-            let info = super::ldp::solve(&fx, step, z_unc, wz_unc, work, iwork, &self.settings, z);
-            // At the iteration limit the answer is the limit's: a second method would spend a
-            // second budget. The active set reached is kept, so the next warm-started solve
-            // continues from it (an iteration cap spread over steps converges).
-            if matches!(info.status, QpStatus::Solved | QpStatus::MaxIterations) {
+            // Half the iteration budget (rounded up) for the least-distance attempt; what it
+            // leaves is Goldfarb–Idnani's, so `max_iter` bounds the two together.
+            let mut first = self.settings;
+            first.max_iter = self.settings.max_iter.div_ceil(2);
+            let info = super::ldp::solve(&fx, step, z_unc, wz_unc, work, iwork, &first, z);
+            if info.status == QpStatus::Solved {
                 return Ok(info);
             }
+            ldp_iterations = info.iterations;
             // Only a Solved answer of the least-distance form is taken (it is checked on every
-            // constraint). Any other outcome — infeasible, loss of accuracy
+            // constraint). Any other outcome — infeasible, iteration limit (in f32 rounding can
+            // make it cycle), loss of accuracy
             // (e.g. a huge z_unc cancelled by the step, or f32 rounding making it cycle) — is
             // decided again by Goldfarb–Idnani, which evaluates every constraint on its iterate
             // directly. It starts from the same active set (the ids are shared) and leaves the workspace tagged so the next solve rebuilds the
@@ -360,9 +367,12 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             self.iwork[1] = 0;
             self.iwork[3] = 0;
         }
-        let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &self.settings);
+        let mut rest = self.settings;
+        rest.max_iter = rest.max_iter.saturating_sub(ldp_iterations);
+        let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &rest);
         gi.stop = self.stop.as_deref_mut();
-        let info = gi.run(z_unc, wz_unc, z);
+        let mut info = gi.run(z_unc, wz_unc, z);
+        info.iterations += ldp_iterations;
         Ok(info)
     }
 }

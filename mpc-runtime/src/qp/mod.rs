@@ -253,7 +253,9 @@ pub(crate) fn check_len(what: &'static str, got: usize, expected: usize) -> Resu
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct QpSettings<T> {
     /// Maximum iterations (active-set changes, or interior-point steps). Default 1000 for
-    /// [`QpSettings::dense`], 200 for [`QpSettings::clarabel`] (clarabel's own default).
+    /// [`QpSettings::dense`], 200 for [`QpSettings::clarabel`] (clarabel's own default). The
+    /// dense solver shares it between its two methods (the least-distance one gets half,
+    /// Goldfarb–Idnani, from where that stopped, the rest).
     pub max_iter: u32,
     /// Primal feasibility tolerance: a constraint `aᵀz ≤ b` counts as satisfied when
     /// `aᵀz − b ≤ tol_feas·(1 + |b|)`. Default `1e-9` for f64, `1e-5` for f32 (dense); `1e-8`

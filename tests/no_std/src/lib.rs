@@ -112,3 +112,28 @@ pub fn output_feedback(steps: usize, d: f32) -> Option<f32> {
     }
     Some(x[0])
 }
+
+/// The pendulum (2.150) under the nonlinear MPC (real-time iterations: one SQP iteration per
+/// sample, `prepare` then `feedback`), |u| ≤ 5, in `f32`.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()],
+    g = [0.0, 1.0],
+    output = [x1],
+    operating_point = [0.0, 0.0],
+    poles = [-1.0, -1.5],
+)]
+#[mpc::nonlinear_mpc(
+    sample_time = 0.05, horizon = 10, substeps = 2,
+    q = [10.0, 1.0], r = [0.05],
+    u_min = [-5.0], u_max = [5.0],
+)]
+pub struct RtiPendulum;
+
+/// One real-time iteration of the nonlinear MPC at (θ, ω): `prepare` (linearise along the
+/// shifted plan) then `feedback` (the QP at the measured state); the input, or `None` on a fault.
+pub fn nmpc_torque(c: &mut RtiPendulumNmpc<f32>, theta: f32, omega: f32) -> Option<f32> {
+    c.prepare().ok()?;
+    let x = mpc::SVector::<f32, 2>::new(theta, omega);
+    Some(c.feedback(&x).ok()?.u[0])
+}

@@ -18,6 +18,26 @@ fn generated_controllers_compute_in_no_std_crate() {
     // Output feedback through the Kalman filter reaches the reference despite the disturbance.
     let y = mpc_nostd_check::output_feedback(600, 0.3).expect("no fault");
     assert!((y - 0.5).abs() < 1e-3, "final position {y}");
+    // The nonlinear MPC (real-time iterations, f32) brings the pendulum back from 0.5 rad
+    // within its torque limit; a non-finite state is a fault, not a NaN input.
+    let mut c = mpc_nostd_check::RtiPendulumNmpc::<f32>::new(mpc_nostd_check::RtiPendulum);
+    let (mut th, mut om) = (0.5f32, 0.0f32);
+    for k in 0..200 {
+        let u = mpc_nostd_check::nmpc_torque(&mut c, th, om).expect("finite state");
+        assert!(u.abs() <= 5.0 + 1e-4, "step {k}: u = {u}");
+        if k == 0 {
+            assert!(u < 0.0, "pushes back: {u}");
+        }
+        for _ in 0..10 {
+            let h = 0.005;
+            (th, om) = (th + h * om, om + h * (-9.81 * th.sin() + u));
+        }
+    }
+    assert!(
+        th.abs() < 1e-2 && om.abs() < 1e-2,
+        "regulated: ({th}, {om})"
+    );
+    assert_eq!(mpc_nostd_check::nmpc_torque(&mut c, f32::NAN, 0.0), None);
 }
 
 #[test]
