@@ -11,7 +11,7 @@ use std::process::Command;
 #[path = "c_api/src/decl.rs"]
 mod decl;
 
-use decl::{DoubleIntegrator, DoubleIntegratorMpc, Pendulum};
+use decl::{DoubleIntegrator, DoubleIntegratorMpc, MeasuredMpc, Pendulum};
 use mpc::__private::capi as code;
 use mpc::__private::nalgebra::{SMatrix, SVector};
 
@@ -158,6 +158,35 @@ fn expected() -> String {
     s += &format!("di nan {}\n", code::error_code(&e));
     s += &format!("di null {}\n", code::NULL_POINTER);
     s += &format!("di reset {}\n", code::OK);
+
+    s += &format!("kf init {}\n", code::OK);
+    let mut kf = MeasuredMpc::new();
+    let mut x = [0.0f64, 0.0];
+    for k in 0..150 {
+        let st = kf.step_output(&[x[0]]).expect("finite output");
+        let status = code::status_code(st.status);
+        let u = st.u[0];
+        s += &format!(
+            "kf {k} {status} {} {} {}\n",
+            bits(u),
+            bits(x[0]),
+            bits(x[1])
+        );
+        let ud = u + 0.3;
+        x = [x[0] + 0.1 * x[1] + 0.005 * ud, x[1] + 0.1 * ud];
+    }
+    println!(
+        "kf: position after 150 steps {} (reference 0.5, disturbance 0.3)",
+        x[0]
+    );
+    assert!(
+        (x[0] - 0.5).abs() < 1e-6,
+        "output feedback tracks: {}",
+        x[0]
+    );
+    let e = kf.step_output(&[f64::NAN]).unwrap_err();
+    s += &format!("kf nan {}\n", code::error_code(&e));
+    s += &format!("kf null {}\n", code::NULL_POINTER);
 
     let p = Pendulum {
         m: 2.0,

@@ -62,8 +62,33 @@ static void law_loop(void) {
     printf("pendulum null %d\n", pendulum_control(params, x, y_ref, NULL));
 }
 
+/* Output feedback: only y = x[0] is measured, an input disturbance of 0.3 acts on the plant. */
+static int kf_loop(void) {
+    size_t size = kf_size(), align = kf_align();
+    void *mem = aligned_alloc(align, (size + align - 1) / align * align);
+    if (!mem) return 1;
+    printf("kf init %d\n", kf_init(mem, size));
+    double x[KF_NX] = {0.0, 0.0}, y[KF_NY] = {0.0}, u[KF_NU] = {0.0};
+    for (int k = 0; k < 150; k++) {
+        y[0] = x[0];
+        int status = kf_step_output(mem, y, u);
+        printf("kf %d %d %016llx %016llx %016llx\n", k, status, bits(u[0]), bits(x[0]), bits(x[1]));
+        double ud = u[0] + 0.3;
+        double x0 = x[0] + 0.1 * x[1] + 0.005 * ud;
+        double x1 = x[1] + 0.1 * ud;
+        x[0] = x0;
+        x[1] = x1;
+    }
+    double bad[KF_NY] = {NAN};
+    printf("kf nan %d\n", kf_step_output(mem, bad, u));
+    printf("kf null %d\n", kf_step_output(mem, NULL, u));
+    free(mem);
+    return 0;
+}
+
 int main(void) {
     if (mpc_loop() != 0) return 1;
+    if (kf_loop() != 0) return 1;
     law_loop();
     return 0;
 }

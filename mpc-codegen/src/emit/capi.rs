@@ -57,26 +57,28 @@ fn constants(prefix: &str, sizes: &[(&str, usize, &str)]) -> TokenStream {
 /// The entry points of a controller `ctrl` (`PlantMpc`): caller storage, no allocator.
 ///
 /// `size()`/`align()` of the storage, `init(mem, len)` (builds the controller in place),
-/// `step(ctrl, x, u)`, `reset(ctrl)`.
+/// `step(ctrl, x, u)`, `reset(ctrl)`; with a Kalman filter of `ny` measured outputs
+/// (`observer_ny`), also `step_output(ctrl, y, u)`.
 pub fn controller(
     c_api: Option<&CApi>,
     ctrl: &Ident,
-    nx: usize,
-    nu: usize,
-    horizon: usize,
+    (nx, nu, horizon): (usize, usize, usize),
+    observer_ny: Option<usize>,
 ) -> TokenStream {
     let Some(c_api) = c_api else {
         return TokenStream::new();
     };
     let p = c_api.prefix_or(&ctrl.to_string());
-    let consts = constants(
-        &p,
-        &[
-            ("NX", nx, "Number of states: the length of `x`."),
-            ("NU", nu, "Number of inputs: the length of `u`."),
-            ("HORIZON", horizon, "Prediction horizon N."),
-        ],
-    );
+    let mut sizes = vec![
+        ("NX", nx, "Number of states: the length of `x`."),
+        ("NU", nu, "Number of inputs: the length of `u`."),
+        ("HORIZON", horizon, "Prediction horizon N."),
+    ];
+    if let Some(ny) = observer_ny {
+        sizes.push(("NY", ny, "Number of measured outputs: the length of `y`."));
+    }
+    let consts = constants(&p, &sizes);
+    let step_output = observer_ny.map(|ny| step_output(&p, ctrl, ny, nu));
     let (size, align, init, step, reset) = (
         sym(&p, "size"),
         sym(&p, "align"),
@@ -169,6 +171,8 @@ pub fn controller(
             }
         }
 
+        #step_output
+
         #[doc = #reset_doc]
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #reset(ctrl: *mut ::core::ffi::c_void) -> ::core::ffi::c_int {
@@ -179,6 +183,56 @@ pub fn controller(
             // SAFETY: non-null, aligned, initialised by `init`, not aliased (the contract).
             unsafe { &mut *__mpc_ctrl }.reset();
             #ok
+        }
+    }
+}
+
+/// `step_output(ctrl, y, u)`: the Kalman filter's correction with the measurement `y`, the step
+/// from the estimate, the time update with the input applied (`step_output` of the Rust API).
+fn step_output(p: &str, ctrl: &Ident, ny: usize, nu: usize) -> TokenStream {
+    let (name, init, step, ok) = (
+        sym(p, "step_output"),
+        sym(p, "init"),
+        sym(p, "step"),
+        konst(p, "OK"),
+    );
+    let (ny_l, nu_l) = (usz(ny), usz(nu));
+    let rt = quote!(::mpc::__private);
+    let ty = quote!(#ctrl<f64>);
+    let doc = format!(
+        " One output-feedback step: reads the measurement `y[{ny}]`, corrects the Kalman \
+         filter's estimate, steps the MPC from it, predicts with the input and writes it to \
+         `u[{nu}]`. Returns `{ok}` (solved), a positive code (`u` is the fallback input) or a \
+         negative code (fault, e.g. a non-finite `y`: `u` not written, the estimate unchanged).\n\n\
+         # Safety\n\nAs for `{step}`: `ctrl` null or initialised by `{init}`, not in use by \
+         another call; `y` null or valid for reading {ny} doubles; `u` null or valid for \
+         writing {nu} doubles, not overlapping `ctrl`."
+    );
+    quote! {
+        #[doc = #doc]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #name(ctrl: *mut ::core::ffi::c_void, y: *const f64, u: *mut f64) -> ::core::ffi::c_int {
+            let __mpc_ctrl = ctrl.cast::<#ty>();
+            let __mpc_checked = #rt::capi::check_ptr(__mpc_ctrl.cast_const())
+                .and_then(|()| #rt::capi::check_ptr(u.cast_const()));
+            if let ::core::result::Result::Err(code) = __mpc_checked {
+                return code;
+            }
+            // SAFETY: `y` is checked by `read`, valid for NY reads (the contract).
+            let __mpc_y: [f64; #ny_l] = match unsafe { #rt::capi::read::<#ny_l>(y) } {
+                ::core::result::Result::Ok(v) => v,
+                ::core::result::Result::Err(code) => return code,
+            };
+            // SAFETY: non-null, aligned, initialised by `init`, not aliased (the contract).
+            let __mpc_ctrl = unsafe { &mut *__mpc_ctrl };
+            match __mpc_ctrl.step_output(&__mpc_y) {
+                ::core::result::Result::Ok(s) => {
+                    // SAFETY: `u` non-null, aligned (checked), valid for NU writes (the contract).
+                    unsafe { u.cast::<[f64; #nu_l]>().write(s.u) };
+                    #rt::capi::status_code(s.status)
+                }
+                ::core::result::Result::Err(e) => #rt::capi::error_code(&e),
+            }
         }
     }
 }

@@ -33,3 +33,24 @@ pub struct Pendulum {
     /// Gravity.
     pub g: f64,
 }
+
+/// The double integrator measuring only its position, under an input disturbance: the
+/// steady-state Kalman filter of the offset-free model feeds the MPC; entry points `kf_*`
+/// (with `kf_step_output`).
+#[mpc::linear_mpc(
+    a = [[1.0, 0.1], [0.0, 1.0]],
+    b = [[0.005], [0.1]],
+    c = [[1.0, 0.0]],
+    q = diag(1.0, 0.1),
+    r = [[0.1]],
+    horizon = 20,
+    u_min = [-2.0],
+    u_max = [2.0],
+    y_ref = [0.5],
+    offset_free = true,
+    process_noise = [1e-6, 1e-4],
+    measurement_noise = [1e-4],
+    disturbance_noise = [1e-3],
+    c_api = "kf",
+)]
+pub struct Measured;

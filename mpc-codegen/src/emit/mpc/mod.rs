@@ -273,7 +273,13 @@ pub fn emit(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream
 /// The `extern "C"` entry points of the controller, when `c_api = …` asks for them.
 fn capi(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream {
     let ctrl = controller_ident(item);
-    super::capi::controller(decl.c_api.as_ref(), &ctrl, s.n, s.m, s.horizon)
+    let observer_ny = s.kalman.as_ref().map(|_| s.ny);
+    super::capi::controller(
+        decl.c_api.as_ref(),
+        &ctrl,
+        (s.n, s.m, s.horizon),
+        observer_ny,
+    )
 }
 
 /// [`emit`] with an operating point (x*, u*) for a linearised model (the controller works in
