@@ -128,6 +128,36 @@ pub struct ItemReport {
     pub mpc: Option<MpcReport>,
     /// Present for a stacked `#[normal_form_mpc]`.
     pub nf_mpc: Option<NfMpcReport>,
+    /// Present for a stacked `#[nonlinear_mpc]`.
+    pub nmpc: Option<NmpcReport>,
+}
+
+/// The nonlinear MPC of a `#[nonlinear_mpc]` stacked under `#[control_affine]`: the NLP it
+/// solves by SQP (real-time iterations), its weights and limits.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NmpcReport {
+    /// Horizon N.
+    pub horizon: usize,
+    /// Sample time T_s.
+    pub sample_time: f64,
+    /// RK4 substeps M per sample.
+    pub substeps: usize,
+    /// diag Q.
+    pub q: Vec<f64>,
+    /// diag R.
+    pub r: Vec<f64>,
+    /// The terminal weight P (n × n) and how it was obtained.
+    pub p: Vec<Vec<f64>>,
+    /// See `p`.
+    pub p_source: String,
+    /// Input limits (±1e30: none).
+    pub u_min: Vec<f64>,
+    /// See `u_min`.
+    pub u_max: Vec<f64>,
+    /// State-bound rows of each stage: (state index, sign, signed bound): sign·x_i ≤ bound.
+    pub state_bounds: Vec<(usize, f64, f64)>,
+    /// The description shared with the controller's rustdoc.
+    pub description: Vec<String>,
 }
 
 /// The MPC on the exact normal form (2.171) of a `#[normal_form_mpc]` stacked under
@@ -307,6 +337,9 @@ fn item_json(it: &ItemReport) -> Value {
     if let Some(p) = &it.nf_mpc {
         o.insert("normal_form_mpc".into(), nf_json(p));
     }
+    if let Some(p) = &it.nmpc {
+        o.insert("nonlinear_mpc".into(), nmpc_json(p));
+    }
     Value::Object(o)
 }
 
@@ -320,6 +353,28 @@ fn bounds_json(rows: &[crate::synth::names::BoundRow]) -> Value {
             )
             .collect(),
     )
+}
+
+fn nmpc_json(p: &NmpcReport) -> Value {
+    let lim = |v: &[f64]| Value::Array(v.iter().map(|&x| finite_json(x)).collect());
+    let rows: Vec<Value> = p
+        .state_bounds
+        .iter()
+        .map(|(i, sg, b)| json!({"state": i, "sign": finite_json(*sg), "bound": finite_json(*b)}))
+        .collect();
+    json!({
+        "horizon": p.horizon,
+        "sample_time": finite_json(p.sample_time),
+        "substeps": p.substeps,
+        "Q_diag": lim(&p.q),
+        "R_diag": lim(&p.r),
+        "P": matrix_json(&p.p),
+        "P_source": p.p_source,
+        "u_min": lim(&p.u_min),
+        "u_max": lim(&p.u_max),
+        "state_bounds": rows,
+        "description": strings(&p.description),
+    })
 }
 
 fn nf_json(p: &NfMpcReport) -> Value {
@@ -560,6 +615,40 @@ fn item_markdown(it: &ItemReport) -> String {
     if let Some(p) = &it.nf_mpc {
         s += &nf_markdown(p);
     }
+    if let Some(p) = &it.nmpc {
+        s += &nmpc_markdown(p);
+    }
+    s
+}
+
+/// The `## Nonlinear MPC` section.
+fn nmpc_markdown(p: &NmpcReport) -> String {
+    let mut s = format!(
+        "\n## Nonlinear MPC (SQP, real-time iterations)\n\n- horizon N = {}, T_s = {} s, {} RK4 substeps per sample\n- Q = diag{:?}, R = diag{:?}, P: {}\n",
+        p.horizon, p.sample_time, p.substeps, p.q, p.r, p.p_source
+    );
+    for (j, (lo, hi)) in p.u_min.iter().zip(&p.u_max).enumerate() {
+        let side = |b: f64| {
+            if b.abs() >= 1e30 {
+                "none".to_string()
+            } else {
+                format!("{b}")
+            }
+        };
+        s += &format!("- input {}: min {}, max {}\n", j + 1, side(*lo), side(*hi));
+    }
+    for (i, sg, b) in &p.state_bounds {
+        s += &format!(
+            "- state bound: {}x{} ≤ {b} at k = 1..N\n",
+            if *sg < 0.0 { "−" } else { "" },
+            i + 1
+        );
+    }
+    s += "\n";
+    for l in &p.description {
+        s += &format!("{l}\n");
+    }
+    s += &format!("\nP =\n\n{}", matrix_text(&p.p));
     s
 }
 
@@ -735,6 +824,7 @@ mod tests {
             }),
             mpc: None,
             nf_mpc: None,
+            nmpc: None,
         }
     }
 

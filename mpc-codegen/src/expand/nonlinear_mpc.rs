@@ -80,6 +80,31 @@ pub fn synthesize(
     synth::nonlinear_mpc::synthesize(&nm, decl, analysis)
 }
 
+/// The report of a stacked `#[nonlinear_mpc]` (`mpc-codegen report`), if there is one.
+#[cfg(feature = "cli")]
+pub fn report(
+    decl: &ModelDecl,
+    analysis: &mut Analysis,
+) -> syn::Result<Option<crate::emit::report::NmpcReport>> {
+    let Some(attr) = &decl.stacked_nmpc else {
+        return Ok(None);
+    };
+    let d = synthesize(decl, analysis, attr)?;
+    Ok(Some(crate::emit::report::NmpcReport {
+        horizon: d.horizon,
+        sample_time: d.ts,
+        substeps: d.substeps,
+        q: d.q.clone(),
+        r: d.r.clone(),
+        p: d.p.chunks(d.nx).map(<[f64]>::to_vec).collect(),
+        p_source: d.p_source.to_string(),
+        u_min: d.u_min.clone(),
+        u_max: d.u_max.clone(),
+        state_bounds: d.xb.clone(),
+        description: crate::emit::nonlinear_mpc::description(&d),
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use quote::quote;

@@ -45,6 +45,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> syn::Result<ItemR
     let outer = feedback::outer_gains(&decl, &an)?;
     let model = model_report(&decl, &mut an, outer.as_ref());
     let nf_mpc = super::normal_form_mpc::report(&decl, &an)?;
+    let nmpc = super::nonlinear_mpc::report(&decl, &mut an)?;
     let mpc = match &decl.stacked_mpc {
         Some(attr) => {
             let (args, source) = super::control_affine::stacked_source(&decl, &mut an, attr)?;
@@ -65,6 +66,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> syn::Result<ItemR
                     }),
                     mpc: None,
                     nf_mpc,
+                    nmpc,
                 });
             }
             let cx = Ctxt::new();
@@ -83,6 +85,7 @@ pub fn control_affine(attr: TokenStream, item: TokenStream) -> syn::Result<ItemR
         model: Some(model),
         mpc,
         nf_mpc,
+        nmpc,
     })
 }
 
@@ -108,6 +111,7 @@ pub fn linear_mpc(attr: TokenStream, item: TokenStream) -> syn::Result<ItemRepor
         model: None,
         mpc: Some(mpc_report(&decl, &synth, &source)),
         nf_mpc: None,
+        nmpc: None,
     })
 }
 
