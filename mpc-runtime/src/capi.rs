@@ -161,6 +161,11 @@ pub const fn feedback_code(e: &FeedbackError) -> c_int {
         FeedbackError::NonFiniteResult
         | FeedbackError::NonFiniteNormalForm { .. }
         | FeedbackError::NonFiniteVirtualInput { .. } => NON_FINITE_RESULT,
+        // Only the Rust API of `integral = true` returns these.
+        FeedbackError::InvalidTimeStep { .. } | FeedbackError::InvalidInputBounds { .. } => {
+            NON_FINITE_REFERENCE
+        }
+        FeedbackError::NonFiniteIntegral { .. } => NON_FINITE_RESULT,
     }
 }
 

@@ -52,6 +52,24 @@ pub enum FeedbackError {
         /// Index of the first offending entry of v.
         index: usize,
     },
+    /// The time step of an outer loop with integral action (`integral = true`) is not a finite
+    /// positive number.
+    InvalidTimeStep {
+        /// The step given.
+        dt: f64,
+    },
+    /// The integrated tracking error ξ_index of an outer loop with integral action would overflow
+    /// (or was set to a non-finite value); the integrator keeps its previous value.
+    NonFiniteIntegral {
+        /// Index of the first offending entry of ξ.
+        index: usize,
+    },
+    /// The input bounds given to an outer loop with integral action are not ordered
+    /// (u_min > u_max) or one of them is NaN.
+    InvalidInputBounds {
+        /// Index of the first offending input.
+        index: usize,
+    },
 }
 
 impl core::fmt::Display for FeedbackError {
@@ -87,6 +105,21 @@ impl core::fmt::Display for FeedbackError {
             }
             FeedbackError::NonFiniteVirtualInput { index } => {
                 write!(f, "the outer loop's virtual input v{index} is not finite")
+            }
+            FeedbackError::InvalidTimeStep { dt } => {
+                write!(
+                    f,
+                    "time step {dt} of the integral action is not finite and positive"
+                )
+            }
+            FeedbackError::NonFiniteIntegral { index } => {
+                write!(f, "the integrated tracking error ξ{index} is not finite")
+            }
+            FeedbackError::InvalidInputBounds { index } => {
+                write!(
+                    f,
+                    "the bounds of input {index} are NaN or not ordered (u_min > u_max)"
+                )
             }
         }
     }

@@ -3,6 +3,7 @@
 
 pub mod capi;
 pub mod fallback;
+mod integral;
 pub mod model;
 pub mod mpc;
 pub mod nonlinear_mpc;

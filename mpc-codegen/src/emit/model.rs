@@ -23,12 +23,12 @@ pub struct ModelEmit<'a> {
 }
 
 /// An unsuffixed `usize` literal (`2`, not `2usize`), for readable output.
-fn n(v: usize) -> proc_macro2::Literal {
+pub(super) fn n(v: usize) -> proc_macro2::Literal {
     proc_macro2::Literal::usize_unsuffixed(v)
 }
 
 /// An unsuffixed `f64` literal with round-trip digits (`6.0`, `1e-9`).
-fn fl(v: f64) -> TokenStream {
+pub(super) fn fl(v: f64) -> TokenStream {
     let t = format!("{v:?}");
     let t = if t.contains('.') || t.contains('e') || t.contains("inf") || t.contains("NaN") {
         t
@@ -58,17 +58,17 @@ pub fn hygienic(ts: TokenStream) -> TokenStream {
         .collect()
 }
 
-fn rt() -> TokenStream {
+pub(super) fn rt() -> TokenStream {
     quote!(::mpc::__private)
 }
 
-fn svector(len: usize) -> TokenStream {
+pub(super) fn svector(len: usize) -> TokenStream {
     let rt = rt();
     let len = n(len);
     quote!(#rt::nalgebra::SVector<T, #len>)
 }
 
-fn smatrix(r: usize, c: usize) -> TokenStream {
+pub(super) fn smatrix(r: usize, c: usize) -> TokenStream {
     let rt = rt();
     let (r, c) = (n(r), n(c));
     quote!(#rt::nalgebra::SMatrix<T, #r, #c>)
@@ -88,7 +88,7 @@ fn round6(v: f64) -> f64 {
     (v * 1e6).round() / 1e6
 }
 
-fn doc(lines: &[String]) -> TokenStream {
+pub(super) fn doc(lines: &[String]) -> TokenStream {
     let attrs = lines.iter().map(|l| {
         let l = format!(" {l}");
         quote!(#[doc = #l])
@@ -150,7 +150,7 @@ impl ModelEmit<'_> {
         (quote!(#(#binds)* #(#lets)*), em.roots)
     }
 
-    fn x_arg(&self) -> TokenStream {
+    pub(super) fn x_arg(&self) -> TokenStream {
         svector(self.decl.nx())
     }
 
@@ -197,7 +197,7 @@ impl ModelEmit<'_> {
         }
     }
 
-    fn param_checks(&self) -> TokenStream {
+    pub(super) fn param_checks(&self) -> TokenStream {
         let rt = rt();
         let checks = self.decl.params.iter().map(|p| {
             let name = p.to_string();
@@ -277,7 +277,10 @@ impl ModelEmit<'_> {
         } else {
             quote!()
         };
-        let items = hygienic(quote!(#model_fns #mech_fns #lie_fns #law_fn #outer_items));
+        let (integral_items, integral_type) =
+            (self.integral_items(), hygienic(self.integral_type()));
+        let items =
+            hygienic(quote!(#model_fns #mech_fns #lie_fns #law_fn #outer_items #integral_items));
         let rmax = r.iter().copied().max().unwrap_or(0);
         let capi = super::capi::law(decl, rmax, self.outer.is_some());
         quote! {
@@ -306,6 +309,7 @@ impl ModelEmit<'_> {
                 #items
             }
 
+            #integral_type
             #self_check
             #capi
         }
@@ -699,6 +703,18 @@ impl ModelEmit<'_> {
                     .into(),
                 format!("Closed-loop poles of the tracking error: {}.", pole_text.join("; ")),
             ]);
+            let gains_doc = if o.integral.is_some() {
+                let more = doc(&[
+                    String::new(),
+                    "With `integral = true` the poles are those of ξ = ∫e (r_i + 1 per output), the gain on ξ is \
+                     `INTEGRAL_GAINS`, and `outer_loop`/`control` here apply these gains with ξ = 0; the loop with \
+                     integral action is `control_integral` and the struct `…Integral`."
+                        .into(),
+                ]);
+                quote!(#gains_doc #more)
+            } else {
+                gains_doc
+            };
             quote! {
                 #gains_doc
                 pub const GAINS: [[f64; #rmaxl]; #nyl] = [#(#gains_rows),*];

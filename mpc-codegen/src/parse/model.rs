@@ -32,6 +32,7 @@ pub const KEYS: &[Symbol] = &[
     symbol::EXPECT_RELATIVE_DEGREE,
     symbol::POLES,
     symbol::GAINS,
+    symbol::INTEGRAL,
     symbol::PARAMETERS,
     symbol::ALLOW_NON_MINIMUM_PHASE,
     symbol::SINGULAR_TOLERANCE,
@@ -145,6 +146,9 @@ pub struct ModelDecl {
     pub expect_relative_degree: Option<Spanned<Vec<usize>>>,
     /// Outer loop.
     pub outer: OuterLoop,
+    /// `integral = true`: the outer loop has integral action (one more pole or gain per output,
+    /// k_I on ξ_i = ∫(y_i − y_ref,i) dt), the value's tokens kept for errors; `None` without it.
+    pub integral: Option<Expr>,
     /// Nominal parameter values for compile-time checks.
     pub nominal: Vec<(Ident, f64)>,
     /// Accept unstable zero dynamics.
@@ -313,6 +317,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     let expect_relative_degree = parse_expect(cx, &args, p);
 
     let outer = parse_outer(cx, &args);
+    let integral = parse_integral(cx, &args, &outer);
     let nominal = parse_nominal(cx, &args, &params);
 
     let flag = |key: Symbol, what: &str| {
@@ -352,6 +357,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         operating_input,
         expect_relative_degree,
         outer,
+        integral,
         nominal,
         allow_non_minimum_phase,
         singular_tolerance,
@@ -568,6 +574,28 @@ fn parse_outer(cx: &Ctxt, args: &Args) -> OuterLoop {
         },
         (None, None) => OuterLoop::None,
     }
+}
+
+/// `integral = true | false`: integral action needs an outer loop (`poles` or `gains`).
+fn parse_integral(cx: &Ctxt, args: &Args, outer: &OuterLoop) -> Option<Expr> {
+    let a = args.get(symbol::INTEGRAL)?;
+    if !cx.ok(attr::bool_lit(&a.value, "`integral`"))? {
+        return None;
+    }
+    let declared = args.get(symbol::POLES).is_some() || args.get(symbol::GAINS).is_some();
+    if !declared {
+        cx.error_spanned_by(
+            &a.key,
+            "`integral = true` adds integral action to the outer loop, but none is declared: give `poles = [...]` \
+             (r_i + 1 per output) or `gains = [k_I, k_0, …, k_(r−1)]`",
+        );
+        return None;
+    }
+    // A refused `poles`/`gains` has been reported already.
+    if matches!(outer, OuterLoop::None) {
+        return None;
+    }
+    Some(a.value.clone())
 }
 
 /// Nominal parameter values `parameters = [m = 1.0, …]`, each naming a field.

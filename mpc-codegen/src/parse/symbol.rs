@@ -53,6 +53,9 @@ pub const EXPECT_RELATIVE_DEGREE: Symbol = Symbol("expect_relative_degree");
 pub const POLES: Symbol = Symbol("poles");
 /// Outer-loop gains given directly.
 pub const GAINS: Symbol = Symbol("gains");
+/// `integral = true`: integral action in the outer loop, one extra pole (gain k_I) per output
+/// (synth/feedback.rs).
+pub const INTEGRAL: Symbol = Symbol("integral");
 
 // `#[linear_mpc(...)]`
 /// Discrete state matrix A (2.112).

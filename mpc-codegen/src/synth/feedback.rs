@@ -4,6 +4,12 @@
 //! error e_i then obeys e^(r) + k_(r−1) e^(r−1) + … + k_0 e = 0, so the gains are the
 //! coefficients of the monic polynomial with the desired poles as roots, computed here at
 //! compile time.
+//!
+//! With `integral = true` the loop also integrates the tracking error, ξ̇_i = e_i = y_i − y_ref,i,
+//! and v_i gains the term −k_I,i ξ_i. Then ξ obeys
+//! ξ^(r+1) + k_(r−1) ξ^(r) + … + k_0 ξ̇ + k_I ξ = 0: the r_i + 1 desired poles give the
+//! ascending coefficients [k_I, k_0, …, k_(r−1)] of Π(s − p), and a constant model error
+//! (a parameter off its declared value) no longer leaves a steady-state offset: at rest ξ̇ = e = 0.
 
 use crate::analyse::lie::Analysis;
 use crate::parse::model::{ModelDecl, OuterLoop, Pole};
@@ -15,8 +21,11 @@ use syn::spanned::Spanned;
 pub struct OuterGains {
     /// Per output, k_0 … k_(r_i−1).
     pub gains: Vec<Vec<f64>>,
-    /// Per output, the closed-loop poles (re, im) of the error dynamics.
+    /// Per output, the closed-loop poles (re, im) of the error dynamics (r_i + 1 of them with
+    /// integral action).
     pub poles: Vec<Vec<(f64, f64)>>,
+    /// With `integral = true`: per output, the gain k_I of the integrated error ξ_i.
+    pub integral: Option<Vec<f64>>,
 }
 
 /// Coefficients c_0 … c_(r−1) of Π (s − p) = s^r + c_(r−1) s^(r−1) + … + c_0 (real, since complex
@@ -65,6 +74,7 @@ pub fn roots_of_gains(k: &[f64]) -> Vec<(f64, f64)> {
 /// The outer loop from the declaration (`poles` or `gains`), checked against the relative
 /// degrees; `None` if none was declared.
 pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterGains>> {
+    let integral = decl.integral.is_some();
     let r = an.relative_degree();
     let p = r.len();
     let per_output = |n_lists: usize, span: proc_macro2::Span| -> syn::Result<Vec<usize>> {
@@ -90,7 +100,24 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
             for (i, &w) in which.iter().enumerate() {
                 let list = &lists.value[w];
                 let count: usize = list.iter().map(|q| q.count()).sum();
-                if count != r[i] {
+                if integral && count != r[i] + 1 {
+                    return Err(syn::Error::new_spanned(
+                        &lists.expr,
+                        format!(
+                            "{count} pole{} given, but output {} has relative degree {} and `integral = true`: \
+                             ξ = ∫e obeys ξ^({}) + k_{}·ξ^({}) + … + k_0·ξ' + k_I·ξ = 0, which has {} poles \
+                             (a pair `(re, im)` counts as two)",
+                            if count == 1 { "" } else { "s" },
+                            i + 1,
+                            r[i],
+                            r[i] + 1,
+                            r[i].saturating_sub(1),
+                            r[i],
+                            r[i] + 1
+                        ),
+                    ));
+                }
+                if !integral && count != r[i] {
                     return Err(syn::Error::new_spanned(
                         &lists.expr,
                         format!(
@@ -114,14 +141,14 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
                             "the poles of output {} give the gain k_{j} = {kj} (Π(s − p) overflows f64): the outer \
                              loop cannot be emitted; choose poles of moderate size (|p| well below 1e{})",
                             i + 1,
-                            308 / r[i].max(1)
+                            308 / k.len().max(1)
                         ),
                     ));
                 }
                 poles.push(roots_of_gains(&k));
                 gains.push(k);
             }
-            Ok(Some(OuterGains { gains, poles }))
+            Ok(Some(split_integral(gains, poles, integral)))
         }
         OuterLoop::Gains(lists) => {
             let which = per_output(lists.value.len(), lists.expr.span())?;
@@ -129,7 +156,22 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
             let mut poles = Vec::with_capacity(p);
             for (i, &w) in which.iter().enumerate() {
                 let k = lists.value[w].clone();
-                if k.len() != r[i] {
+                if integral && k.len() != r[i] + 1 {
+                    return Err(syn::Error::new_spanned(
+                        &lists.expr,
+                        format!(
+                            "{} gain{} given, but output {} has relative degree {} and `integral = true`: give \
+                             k_I, k_0 … k_{} ({} gains, k_I first)",
+                            k.len(),
+                            if k.len() == 1 { "" } else { "s" },
+                            i + 1,
+                            r[i],
+                            r[i].saturating_sub(1),
+                            r[i] + 1
+                        ),
+                    ));
+                }
+                if !integral && k.len() != r[i] {
                     return Err(syn::Error::new_spanned(
                         &lists.expr,
                         format!(
@@ -150,7 +192,7 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
                             "these gains leave output {} unstable: s^{} + … has the root {:.6}{}, and every root \
                              needs a negative real part; give `poles = [...]` to have the gains computed",
                             i + 1,
-                            r[i],
+                            k.len(),
                             re,
                             if im.abs() > 1e-12 {
                                 format!(" ± {:.6}i", im.abs())
@@ -163,8 +205,23 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
                 poles.push(roots);
                 gains.push(k);
             }
-            Ok(Some(OuterGains { gains, poles }))
+            Ok(Some(split_integral(gains, poles, integral)))
         }
+    }
+}
+
+/// With integral action the ascending coefficients [k_I, k_0, …, k_(r−1)] of each output are
+/// split into k_I and the gains of the derivatives; without, they are k_0 … k_(r−1) already.
+fn split_integral(
+    mut gains: Vec<Vec<f64>>,
+    poles: Vec<Vec<(f64, f64)>>,
+    integral: bool,
+) -> OuterGains {
+    let integral = integral.then(|| gains.iter_mut().map(|k| k.remove(0)).collect());
+    OuterGains {
+        gains,
+        poles,
+        integral,
     }
 }
 
