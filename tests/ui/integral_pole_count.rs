@@ -1,0 +1,9 @@
+// With `integral = true` an output of relative degree 2 needs three poles (ξ = ∫e adds one).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u], f = [x2, -x1.sin()], g = [0.0, 1.0], output = [x1],
+    poles = [-1.0, -2.0],
+    integral = true,
+)]
+pub struct Pendulum;
+
+fn main() {}
