@@ -370,4 +370,66 @@ mod tests {
             println!("{code}");
         }
     }
+
+    #[test]
+    fn integral_action_is_opt_in() {
+        let pendulum = |extra: TokenStream, poles: TokenStream| {
+            control_affine(
+                quote!(
+                    state = [x1, x2], input = [u], f = [x2, -(g / l) * x1.sin()],
+                    g = [0.0, 1.0 / (m * l.powi(2))], output = [x1], poles = #poles #extra
+                ),
+                quote!(
+                    pub struct Pendulum {
+                        pub m: f64,
+                        pub l: f64,
+                        pub g: f64,
+                    }
+                ),
+            )
+            .to_string()
+        };
+        // `integral = false` is the declaration without the key, token for token.
+        let plain = pendulum(quote!(), quote!([-2.0, -3.0]));
+        assert_eq!(
+            plain,
+            pendulum(quote!(, integral = false), quote!([-2.0, -3.0]))
+        );
+        assert!(!plain.contains("Integral") && !plain.contains("INTEGRAL_GAINS"));
+        let code = expand(
+            quote!(
+                state = [x1, x2],
+                input = [u],
+                f = [x2, -(g / l) * x1.sin()],
+                g = [0.0, 1.0 / (m * l.powi(2))],
+                output = [x1],
+                poles = [-2.0, -3.0, -4.0],
+                integral = true
+            ),
+            quote!(
+                pub struct Pendulum {
+                    pub m: f64,
+                    pub l: f64,
+                    pub g: f64,
+                }
+            ),
+        );
+        assert!(!code.contains("compile_error"), "{code}");
+        // (s + 2)(s + 3)(s + 4) = s³ + 9s² + 26s + 24.
+        assert!(
+            code.contains("pub const INTEGRAL_GAINS: [f64; 1] = [24.0];"),
+            "{code}"
+        );
+        assert!(
+            code.contains("pub const GAINS: [[f64; 2]; 1] = [[26.0, 9.0]];"),
+            "{code}"
+        );
+        for item in [
+            "pub struct PendulumIntegral<T = f64>",
+            "pub fn control_integral<",
+            "pub fn control_clamped",
+        ] {
+            assert!(code.contains(item), "missing {item}");
+        }
+    }
 }

@@ -308,8 +308,18 @@ fn analysis_notes(
     }
     if let Some(o) = outer {
         for (i, (k, ps)) in o.gains.iter().zip(&o.poles).enumerate() {
+            let ki = o
+                .integral
+                .as_ref()
+                .map(|ki| {
+                    format!(
+                        ", integral action k_I = {} on ξ = ∫(y − y_ref) dt",
+                        num(ki[i])
+                    )
+                })
+                .unwrap_or_default();
             notes.push(format!(
-                "outer loop of y{}: gains k = [{}], error poles {}",
+                "outer loop of y{}: gains k = [{}]{ki}, error poles {}",
                 i + 1,
                 k.iter().map(|v| num(*v)).collect::<Vec<_>>().join(", "),
                 ps.iter()

@@ -190,7 +190,7 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
                         &lists.expr,
                         format!(
                             "these gains leave output {} unstable: s^{} + … has the root {:.6}{}, and every root \
-                             needs a negative real part; give `poles = [...]` to have the gains computed",
+                             needs a negative real part; give `poles = [...]` to have the gains computed{}",
                             i + 1,
                             k.len(),
                             re,
@@ -198,6 +198,11 @@ pub fn outer_gains(decl: &ModelDecl, an: &Analysis) -> syn::Result<Option<OuterG
                                 format!(" ± {:.6}i", im.abs())
                             } else {
                                 String::new()
+                            },
+                            if integral {
+                                " (with `integral = true`: s^(r+1) + k_(r−1)·s^r + … + k_0·s + k_I for [k_I, k_0, …])"
+                            } else {
+                                ""
                             }
                         ),
                     ));
@@ -246,6 +251,13 @@ mod tests {
         let mut roots = roots_of_gains(&[6.0, 5.0]);
         roots.sort_by(|a, b| a.0.total_cmp(&b.0));
         assert!((roots[0].0 + 3.0).abs() < 1e-12 && (roots[1].0 + 2.0).abs() < 1e-12);
+        // With integral action the lowest coefficient is k_I: (s + 2)(s + 3)(s + 4).
+        let k = poly_from_poles(&[Pole::Real(-2.0), Pole::Real(-3.0), Pole::Real(-4.0)]);
+        let o = split_integral(vec![k], Vec::new(), true);
+        assert_eq!(
+            (o.integral, o.gains),
+            (Some(vec![24.0]), vec![vec![26.0, 9.0]])
+        );
         let roots = roots_of_gains(&[5.0, 2.0]);
         assert!(
             roots

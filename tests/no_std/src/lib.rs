@@ -137,3 +137,47 @@ pub fn nmpc_torque(c: &mut RtiPendulumNmpc<f32>, theta: f32, omega: f32) -> Opti
     let x = mpc::SVector::<f32, 2>::new(theta, omega);
     Some(c.feedback(&x).ok()?.u[0])
 }
+
+/// The pendulum (2.150) with integral action in the outer loop (`integral = true`): poles
+/// −2, −3, −4 of ξ = ∫(x1 − y_ref) dt.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -(g / l) * x1.sin()],
+    g = [0.0, 1.0 / (m * l.powi(2))],
+    output = [x1],
+    poles = [-2.0, -3.0, -4.0],
+    integral = true,
+    parameters = [m = 2.0, l = 0.5, g = 9.81],
+)]
+pub struct IntegralPendulum {
+    /// Mass.
+    pub m: f64,
+    /// Length.
+    pub l: f64,
+    /// Gravity.
+    pub g: f64,
+}
+
+/// `steps` samples of 1 ms of the integral loop in `f32` (declared mass 2.0) on a plant of mass
+/// `real_mass`, from rest at 0 towards 0.5 rad (explicit Euler); the final angle, or `None` on a
+/// fault.
+pub fn integral_pendulum(steps: usize, real_mass: f64) -> Option<f32> {
+    let ctl = IntegralPendulum {
+        m: 2.0,
+        l: 0.5,
+        g: 9.81,
+    };
+    let plant = IntegralPendulum {
+        m: real_mass,
+        ..ctl
+    };
+    let r = IntegralPendulum::constant_reference(&mpc::SVector::<f32, 1>::new(0.5));
+    let mut loop_i = IntegralPendulumIntegral::<f32>::new();
+    let mut x = mpc::SVector::<f32, 2>::zeros();
+    let dt = 1e-3f32;
+    for _ in 0..steps {
+        let u = loop_i.control(&ctl, &x, &r, dt).ok()?;
+        x += plant.dynamics(&x, &u) * dt;
+    }
+    Some(x[0])
+}

@@ -38,6 +38,9 @@ fn generated_controllers_compute_in_no_std_crate() {
         "regulated: ({th}, {om})"
     );
     assert_eq!(mpc_nostd_check::nmpc_torque(&mut c, f32::NAN, 0.0), None);
+    // Integral action (f32): a plant 20 % heavier than declared still reaches 0.5 rad.
+    let y = mpc_nostd_check::integral_pendulum(20_000, 2.4).expect("no fault");
+    assert!((y - 0.5).abs() < 1e-4, "final angle {y}");
 }
 
 #[test]
