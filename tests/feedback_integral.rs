@@ -234,7 +234,7 @@ fn conditional_integration_stops_windup_at_saturation() {
     let ctl = PendulumI { m, l, g };
     let plant = PendulumI { m: REAL_MASS, l, g };
     let r = PendulumI::constant_reference(&SVector::<f64, 1>::new(1.0));
-    let (u_min, u_max) = (SVector::<f64, 1>::new(-11.0), SVector::<f64, 1>::new(11.0));
+    let (u_min, u_max) = (SVector::<f64, 1>::new(-10.2), SVector::<f64, 1>::new(10.2));
     // Holding y = 1 needs u = m_r l² (g/l) sin 1 ≈ 9.9, the first steps ask for 13: saturated.
     // Clamped: ξ integrates only while u is inside the bounds; the loop still settles exactly.
     let mut li = PendulumIIntegral::new();
@@ -246,12 +246,12 @@ fn conditional_integration_stops_windup_at_saturation() {
         let u = li
             .control_clamped(&ctl, &x, &r, DT, &u_min, &u_max)
             .unwrap();
-        assert!(u[0] >= -11.0 && u[0] <= 11.0);
+        assert!(u[0] >= -10.2 && u[0] <= 10.2);
         x = rk4(&x, DT, &|x| plant.dynamics(x, &u));
         peak_xi = peak_xi.max(li.integral()[0].abs());
         // Integrating regardless, with the applied input clamped outside: windup.
         let uw = wound.control(&ctl, &xw, &r, DT).unwrap();
-        let uw = uw.map(|v| v.clamp(-11.0, 11.0));
+        let uw = uw.map(|v| v.clamp(-10.2, 10.2));
         xw = rk4(&xw, DT, &|x| plant.dynamics(x, &uw));
         peak_xi_wound = peak_xi_wound.max(wound.integral()[0].abs());
     }
