@@ -91,23 +91,10 @@ impl ModelEmit<'_> {
         }
     }
 
-    /// `<Struct>Integral<T>`: the integrator state ξ and the stateful law (empty without
-    /// integral action).
-    pub(super) fn integral_type(&self) -> TokenStream {
-        if self.outer.and_then(|o| o.integral.as_ref()).is_none() {
-            return quote!();
-        }
-        let rt = rt();
-        let item = &self.decl.item;
-        let (name, vis) = (&item.ident, &item.vis);
-        let tname = format_ident!("{}Integral", name, span = name.span());
-        let (ig, tg, wc) = item.generics.split_for_impl();
-        let (nu, ny) = (self.decl.nu(), self.decl.ny());
-        let (xs, us, ys) = (self.x_arg(), svector(nu), svector(ny));
-        let nrs = self.reference_type();
-        let fe = quote!(#rt::feedback::FeedbackError);
-        let (nul, nyl) = (n(nu), n(ny));
-        let head = doc(&[
+    /// The doc comment of `<Struct>Integral`: the law, the integration, windup.
+    fn integral_doc(&self) -> TokenStream {
+        let name = &self.decl.item.ident;
+        doc(&[
             format!(
                 "The outer loop of [`{name}`] with integral action (`integral = true`): holds the integrated tracking \
                  errors ξ_i = ∫(y_i − y_ref,i) dt, one per output, and applies"
@@ -127,7 +114,26 @@ impl ModelEmit<'_> {
              clamps u to given bounds and integrates only when no entry was clamped (conditional integration); \
              `control_conditional` lets the caller decide. On `Err` ξ is left unchanged. `reset` zeroes ξ."
                 .into(),
-        ]);
+        ])
+    }
+
+    /// `<Struct>Integral<T>`: the integrator state ξ and the stateful law (empty without
+    /// integral action).
+    pub(super) fn integral_type(&self) -> TokenStream {
+        if self.outer.and_then(|o| o.integral.as_ref()).is_none() {
+            return quote!();
+        }
+        let rt = rt();
+        let item = &self.decl.item;
+        let (name, vis) = (&item.ident, &item.vis);
+        let tname = format_ident!("{}Integral", name, span = name.span());
+        let (ig, tg, wc) = item.generics.split_for_impl();
+        let (nu, ny) = (self.decl.nu(), self.decl.ny());
+        let (xs, us, ys) = (self.x_arg(), svector(nu), svector(ny));
+        let nrs = self.reference_type();
+        let fe = quote!(#rt::feedback::FeedbackError);
+        let (nul, nyl) = (n(nu), n(ny));
+        let head = self.integral_doc();
         quote! {
             #head
             #[derive(Clone, Copy, Debug, PartialEq)]
