@@ -467,6 +467,58 @@ fn mpc_names_markdown(p: &MpcReport) -> String {
     s
 }
 
+/// The `## Condensed MPC` section.
+fn mpc_markdown(p: &MpcReport) -> String {
+    let mut s = String::new();
+    s += &format!(
+        "\n## Condensed MPC\n\n- horizon N = {}, n = {}, m = {}\n- (A, B): {}\n- cost: {}; terminal weight: {}\n- cond(H) = {:.6e}\n- constraints: {}\n",
+        p.horizon,
+        p.a.len(),
+        p.b.first().map_or(0, |r| r.len()),
+        p.source,
+        p.indexing,
+        p.terminal,
+        p.cond_h,
+        if p.constraints.is_empty() {
+            "none".to_string()
+        } else {
+            p.constraints.join(", ")
+        }
+    );
+    for n in &p.notes {
+        s += &format!("- {n}\n");
+    }
+    s += &mpc_names_markdown(p);
+    if let (Some(a_c), Some(b_c)) = (&p.a_c, &p.b_c) {
+        s += &format!(
+            "\nA_c =\n\n{}\nB_c =\n\n{}",
+            matrix_text(a_c),
+            matrix_text(b_c)
+        );
+    }
+    s += &format!(
+        "\nA =\n\n{}\nB =\n\n{}\nQ =\n\n{}\nR =\n\n{}",
+        matrix_text(&p.a),
+        matrix_text(&p.b),
+        matrix_text(&p.q),
+        matrix_text(&p.r)
+    );
+    if p.h.len() <= 12 {
+        s += &format!(
+            "\nH =\n\n{}\nF_x =\n\n{}",
+            matrix_text(&p.h),
+            matrix_text(&p.f_x)
+        );
+    } else {
+        s += &format!(
+            "\nH is {0}×{0} and F_x is {0}×{1} (see `--format json`).\n",
+            p.h.len(),
+            p.a.len()
+        );
+    }
+    s
+}
+
 fn item_markdown(it: &ItemReport) -> String {
     let mut s = format!("# {}\n\n", it.name);
     s += &format!("- states: {}\n", it.states.join(", "));
@@ -565,52 +617,7 @@ fn item_markdown(it: &ItemReport) -> String {
         }
     }
     if let Some(p) = &it.mpc {
-        s += &format!(
-            "\n## Condensed MPC\n\n- horizon N = {}, n = {}, m = {}\n- (A, B): {}\n- cost: {}; terminal weight: {}\n- cond(H) = {:.6e}\n- constraints: {}\n",
-            p.horizon,
-            p.a.len(),
-            p.b.first().map_or(0, |r| r.len()),
-            p.source,
-            p.indexing,
-            p.terminal,
-            p.cond_h,
-            if p.constraints.is_empty() {
-                "none".to_string()
-            } else {
-                p.constraints.join(", ")
-            }
-        );
-        for n in &p.notes {
-            s += &format!("- {n}\n");
-        }
-        s += &mpc_names_markdown(p);
-        if let (Some(a_c), Some(b_c)) = (&p.a_c, &p.b_c) {
-            s += &format!(
-                "\nA_c =\n\n{}\nB_c =\n\n{}",
-                matrix_text(a_c),
-                matrix_text(b_c)
-            );
-        }
-        s += &format!(
-            "\nA =\n\n{}\nB =\n\n{}\nQ =\n\n{}\nR =\n\n{}",
-            matrix_text(&p.a),
-            matrix_text(&p.b),
-            matrix_text(&p.q),
-            matrix_text(&p.r)
-        );
-        if p.h.len() <= 12 {
-            s += &format!(
-                "\nH =\n\n{}\nF_x =\n\n{}",
-                matrix_text(&p.h),
-                matrix_text(&p.f_x)
-            );
-        } else {
-            s += &format!(
-                "\nH is {0}×{0} and F_x is {0}×{1} (see `--format json`).\n",
-                p.h.len(),
-                p.a.len()
-            );
-        }
+        s += &mpc_markdown(p);
     }
     if let Some(p) = &it.nf_mpc {
         s += &nf_markdown(p);
