@@ -92,9 +92,9 @@ pub fn controller(
         konst(&p, "MISALIGNED"),
         konst(&p, "TOO_SMALL"),
     );
-    let (nx_l, nu_l) = (usz(nx), usz(nu));
     let rt = quote!(::mpc::__private);
     let ty = quote!(#ctrl<f64>);
+    let step_body = step_body(ctrl, (quote!(x), nx), nu, quote!(step));
     let size_doc =
         format!(" Bytes of storage a `{ctrl}` (f64) needs: give at least this to `{init}`.");
     let init_doc = format!(
@@ -148,27 +148,7 @@ pub fn controller(
         #[doc = #step_doc]
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #step(ctrl: *mut ::core::ffi::c_void, x: *const f64, u: *mut f64) -> ::core::ffi::c_int {
-            let __mpc_ctrl = ctrl.cast::<#ty>();
-            let __mpc_checked = #rt::capi::check_ptr(__mpc_ctrl.cast_const())
-                .and_then(|()| #rt::capi::check_ptr(u.cast_const()));
-            if let ::core::result::Result::Err(code) = __mpc_checked {
-                return code;
-            }
-            // SAFETY: `x` is checked by `read`, valid for NX reads (the contract).
-            let __mpc_x: [f64; #nx_l] = match unsafe { #rt::capi::read::<#nx_l>(x) } {
-                ::core::result::Result::Ok(v) => v,
-                ::core::result::Result::Err(code) => return code,
-            };
-            // SAFETY: non-null, aligned, initialised by `init`, not aliased (the contract).
-            let __mpc_ctrl = unsafe { &mut *__mpc_ctrl };
-            match __mpc_ctrl.step(&__mpc_x) {
-                ::core::result::Result::Ok(s) => {
-                    // SAFETY: `u` non-null, aligned (checked), valid for NU writes (the contract).
-                    unsafe { u.cast::<[f64; #nu_l]>().write(s.u) };
-                    #rt::capi::status_code(s.status)
-                }
-                ::core::result::Result::Err(e) => #rt::capi::error_code(&e),
-            }
+            #step_body
         }
 
         #step_output
@@ -187,6 +167,41 @@ pub fn controller(
     }
 }
 
+/// The body of a step entry point `(ctrl, input, u)`: checks the pointers, reads `len` doubles
+/// from `input`, calls `method` of the controller with them and writes u, or returns the code.
+fn step_body(
+    ctrl: &Ident,
+    (input, len): (TokenStream, usize),
+    nu: usize,
+    method: TokenStream,
+) -> TokenStream {
+    let (len_l, nu_l) = (usz(len), usz(nu));
+    let rt = quote!(::mpc::__private);
+    quote! {
+        let __mpc_ctrl = ctrl.cast::<#ctrl<f64>>();
+        let __mpc_checked = #rt::capi::check_ptr(__mpc_ctrl.cast_const())
+            .and_then(|()| #rt::capi::check_ptr(u.cast_const()));
+        if let ::core::result::Result::Err(code) = __mpc_checked {
+            return code;
+        }
+        // SAFETY: the input is checked by `read`, valid for that many reads (the contract).
+        let __mpc_in: [f64; #len_l] = match unsafe { #rt::capi::read::<#len_l>(#input) } {
+            ::core::result::Result::Ok(v) => v,
+            ::core::result::Result::Err(code) => return code,
+        };
+        // SAFETY: non-null, aligned, initialised by `init`, not aliased (the contract).
+        let __mpc_ctrl = unsafe { &mut *__mpc_ctrl };
+        match __mpc_ctrl.#method(&__mpc_in) {
+            ::core::result::Result::Ok(s) => {
+                // SAFETY: `u` non-null, aligned (checked), valid for NU writes (the contract).
+                unsafe { u.cast::<[f64; #nu_l]>().write(s.u) };
+                #rt::capi::status_code(s.status)
+            }
+            ::core::result::Result::Err(e) => #rt::capi::error_code(&e),
+        }
+    }
+}
+
 /// `step_output(ctrl, y, u)`: the Kalman filter's correction with the measurement `y`, the step
 /// from the estimate, the time update with the input applied (`step_output` of the Rust API).
 fn step_output(p: &str, ctrl: &Ident, ny: usize, nu: usize) -> TokenStream {
@@ -196,9 +211,7 @@ fn step_output(p: &str, ctrl: &Ident, ny: usize, nu: usize) -> TokenStream {
         sym(p, "step"),
         konst(p, "OK"),
     );
-    let (ny_l, nu_l) = (usz(ny), usz(nu));
-    let rt = quote!(::mpc::__private);
-    let ty = quote!(#ctrl<f64>);
+    let body = step_body(ctrl, (quote!(y), ny), nu, quote!(step_output));
     let doc = format!(
         " One output-feedback step: reads the measurement `y[{ny}]`, corrects the Kalman \
          filter's estimate, steps the MPC from it, predicts with the input and writes it to \
@@ -212,27 +225,7 @@ fn step_output(p: &str, ctrl: &Ident, ny: usize, nu: usize) -> TokenStream {
         #[doc = #doc]
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #name(ctrl: *mut ::core::ffi::c_void, y: *const f64, u: *mut f64) -> ::core::ffi::c_int {
-            let __mpc_ctrl = ctrl.cast::<#ty>();
-            let __mpc_checked = #rt::capi::check_ptr(__mpc_ctrl.cast_const())
-                .and_then(|()| #rt::capi::check_ptr(u.cast_const()));
-            if let ::core::result::Result::Err(code) = __mpc_checked {
-                return code;
-            }
-            // SAFETY: `y` is checked by `read`, valid for NY reads (the contract).
-            let __mpc_y: [f64; #ny_l] = match unsafe { #rt::capi::read::<#ny_l>(y) } {
-                ::core::result::Result::Ok(v) => v,
-                ::core::result::Result::Err(code) => return code,
-            };
-            // SAFETY: non-null, aligned, initialised by `init`, not aliased (the contract).
-            let __mpc_ctrl = unsafe { &mut *__mpc_ctrl };
-            match __mpc_ctrl.step_output(&__mpc_y) {
-                ::core::result::Result::Ok(s) => {
-                    // SAFETY: `u` non-null, aligned (checked), valid for NU writes (the contract).
-                    unsafe { u.cast::<[f64; #nu_l]>().write(s.u) };
-                    #rt::capi::status_code(s.status)
-                }
-                ::core::result::Result::Err(e) => #rt::capi::error_code(&e),
-            }
+            #body
         }
     }
 }
