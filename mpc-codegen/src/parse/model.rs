@@ -215,6 +215,17 @@ pub fn shape(attr: &TokenStream) -> Shape {
     Shape { nx, nu, ny }
 }
 
+/// The identifier list of `key` (none given: `None`); an empty list is an error.
+fn ident_arg(cx: &Ctxt, args: &Args, key: Symbol, what: &str) -> Option<Vec<Ident>> {
+    let arg = args.get(key)?;
+    let list = cx.ok(attr::ident_list(&arg.value, what))?;
+    if list.is_empty() {
+        cx.error_spanned_by(&arg.value, format!("the list of {what} is empty"));
+        return None;
+    }
+    Some(list)
+}
+
 /// Parses and validates a declaration. Every problem goes into `cx`; `None` when the
 /// declaration is too broken to analyse.
 pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDecl> {
@@ -233,15 +244,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         cx.error_spanned_by(&item.ident, why);
     }
 
-    let ids = |key: Symbol, what: &str| -> Option<Vec<Ident>> {
-        let arg = args.get(key)?;
-        let list = cx.ok(attr::ident_list(&arg.value, what))?;
-        if list.is_empty() {
-            cx.error_spanned_by(&arg.value, format!("the list of {what} is empty"));
-            return None;
-        }
-        Some(list)
-    };
+    let ids = |key: Symbol, what: &str| ident_arg(cx, &args, key, what);
 
     // Form: general (state, f, g) or mechanical (position, velocity, mass, coriolis, gravity).
     let mech_keys = [
