@@ -9,7 +9,7 @@
 //! against the full step along closed loops, with rows and with a reference changed midway.
 #![allow(clippy::needless_range_loop)]
 
-use mpc::controller::fixed::{self, Fixed, FixedState};
+use mpc::controller::fixed::{self, Fixed, FixedBounds, FixedState};
 use mpc::controller::{self, MpcData, MpcState, MpcStatus, Tables};
 use mpc::qp::{QpSettings, dense, screen};
 
@@ -292,6 +292,10 @@ macro_rules! fixed_loop {
         const NZ: usize = P::N_VAR;
         let d = <P as Tables<f64>>::DATA;
         let tab = <P as Fixed<f64, NX, NZ, { $mi }>>::FIXED;
+        let bounds = FixedBounds {
+            lb: &P::__MPC_LB0,
+            ub: &P::__MPC_UB0,
+        };
         let mut c = <$ctrl>::new();
         let (x_ref1, u_ref) = (c.reference().0.to_vec(), vec![0.0; P::NU]);
         let mut full = Ws::new(&d, false, &x_ref1);
@@ -318,7 +322,7 @@ macro_rules! fixed_loop {
             );
             let r0 = fx.radius;
             let mut z = [0.0; NZ];
-            if fixed::try_unconstrained(&tab, &mut fx, &x, &mut z) {
+            if fixed::try_unconstrained(&tab, bounds, &mut fx, &x, &mut z) {
                 accepted += 1;
                 if r0 > 0.0 && fx.radius == r0 {
                     in_ball += 1;
@@ -385,18 +389,29 @@ fn fixed_path_equals_full_steps_tracking_a_changed_reference() {
 fn fixed_path_refuses_what_it_cannot_certify() {
     let d = <HardDi as Tables<f64>>::DATA;
     let tab = <HardDi as Fixed<f64, 2, 20, 20>>::FIXED;
+    let b = FixedBounds {
+        lb: &HardDi::__MPC_LB0,
+        ub: &HardDi::__MPC_UB0,
+    };
     let mut fx = FixedState::<f64, 2, 20, 20>::new(&d, &tab, &[], &[]);
     let mut z = [0.0; 20];
-    assert!(fixed::try_unconstrained(&tab, &mut fx, &[0.1, 0.0], &mut z));
+    assert!(fixed::try_unconstrained(
+        &tab,
+        b,
+        &mut fx,
+        &[0.1, 0.0],
+        &mut z
+    ));
     for bad in [[f64::NAN, 0.0], [0.0, f64::INFINITY], [2e15, 0.0]] {
         assert!(
-            !fixed::try_unconstrained(&tab, &mut fx, &bad, &mut z),
+            !fixed::try_unconstrained(&tab, b, &mut fx, &bad, &mut z),
             "{bad:?}"
         );
     }
     // Far out: the input bound is met, so it is the QP's business.
     assert!(!fixed::try_unconstrained(
         &tab,
+        b,
         &mut fx,
         &[30.0, 0.0],
         &mut z
@@ -416,6 +431,14 @@ fn fixed_path_in_f32_follows_f64() {
     let tab = <HardDiRef as Fixed<f32, 2, 20, 20>>::FIXED;
     let d32 = <HardDiRef as Tables<f32>>::DATA;
     let mut fx = FixedState::<f32, 2, 20, 20>::new(&d32, &tab, &[0.0; 2], &[0.0]);
+    let (lb32, ub32) = (
+        HardDiRef::__MPC_LB0.map(|v| v as f32),
+        HardDiRef::__MPC_UB0.map(|v| v as f32),
+    );
+    let b32 = FixedBounds {
+        lb: &lb32,
+        ub: &ub32,
+    };
     let mut x = [3.0f64, 0.0];
     let mut accepted = 0;
     for k in 0..200 {
@@ -430,7 +453,7 @@ fn fixed_path_in_f32_follows_f64() {
             s64.u[0]
         );
         let mut z = [0.0f32; 20];
-        if fixed::try_unconstrained(&tab, &mut fx, &x32, &mut z) {
+        if fixed::try_unconstrained(&tab, b32, &mut fx, &x32, &mut z) {
             accepted += 1;
         }
         x = [x[0] + 0.1 * x[1] + 0.005 * s64.u[0], x[1] + 0.1 * s64.u[0]];

@@ -45,6 +45,9 @@ pub const SINGULAR_DECOUPLING: c_int = -8;
 pub const NON_FINITE_RESULT: c_int = -9;
 /// An internal error of the controller (a bug in the generated code).
 pub const INTERNAL: c_int = -10;
+/// A bound given at run time is invalid or was not declared (`MpcError::InvalidBound`,
+/// `MpcError::UndeclaredBound`); nothing changed.
+pub const INVALID_BOUND: c_int = -11;
 
 /// Every code with its name (without prefix) and meaning: what the header defines.
 pub const CODES: &[(&str, c_int, &str)] = &[
@@ -124,6 +127,11 @@ pub const CODES: &[(&str, c_int, &str)] = &[
         INTERNAL,
         "internal error of the generated code; nothing was written",
     ),
+    (
+        "INVALID_BOUND",
+        INVALID_BOUND,
+        "a bound is NaN, on the wrong side, below its lower one, or not declared; nothing changed",
+    ),
 ];
 
 /// The code of a step's outcome.
@@ -147,6 +155,7 @@ pub const fn error_code(e: &MpcError) -> c_int {
         MpcError::StateOutOfRange(_) => STATE_OUT_OF_RANGE,
         MpcError::NonFiniteReference(_) | MpcError::ReferenceOutOfRange(_) => NON_FINITE_REFERENCE,
         MpcError::Qp(_) | MpcError::Setup(_) => INTERNAL,
+        MpcError::InvalidBound(_) | MpcError::UndeclaredBound(_) => INVALID_BOUND,
     }
 }
 

@@ -98,6 +98,14 @@ pub fn linear_mpc(item: &ItemStruct) -> TokenStream {
             /// Stub after a declaration error.
             pub fn u_seq(&self) -> [T; 4096] { ::core::unreachable!() }
             /// Stub after a declaration error.
+            pub fn set_input_bounds<L, H>(&mut self, lo: L, hi: H) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn set_state_bounds<L, H>(&mut self, lo: L, hi: H) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn set_output_bounds<L, H>(&mut self, lo: L, hi: H) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
+            pub fn set_rate_bounds<L, H>(&mut self, lo: L, hi: H) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> { ::core::unreachable!() }
+            /// Stub after a declaration error.
             pub fn reset(&mut self) { ::core::unreachable!() }
         }
     }

@@ -23,6 +23,7 @@ use crate::parse::attr::Matrix;
 use crate::parse::ctxt::Ctxt;
 use crate::parse::mpc::{DeclModel, MpcDecl, Spanned, Terminal};
 use mpc_runtime::condense::{self, Indexing};
+use mpc_runtime::controller::limits::{LimitKind, LimitLayout};
 use mpc_runtime::qp::NO_BOUND;
 use mpc_runtime::riccati;
 use nalgebra::DMatrix;
@@ -108,6 +109,13 @@ pub struct MpcSynth {
     pub du_min: Vec<f64>,
     /// Upper rate bounds.
     pub du_max: Vec<f64>,
+    /// The limits vector b = [u_max; u_min; x_max; x_min; y_max; y_min; du_max; du_min] in
+    /// the controller's coordinates ([`mpc_runtime::controller::limits`]).
+    pub limits: Vec<f64>,
+    /// Its blocks.
+    pub limit_layout: LimitLayout,
+    /// For each row of W z ≤ v, the entry of `limits` its v0 is (v0 = ±b_i).
+    pub row_source: Vec<usize>,
     /// Observer gain (m×n), empty without offset-free tracking.
     pub l_obs: Vec<f64>,
     /// Target map ((n+m)×(m+ny)), empty without output tracking.
@@ -837,6 +845,9 @@ pub fn synthesize(
         u_max: cs.u_max,
         du_min: cs.du_min,
         du_max: cs.du_max,
+        limits: cs.limits,
+        limit_layout: cs.limit_layout,
+        row_source: cs.row_source,
         l_obs,
         m_target,
         layout,
@@ -1082,6 +1093,8 @@ struct Rows<'a> {
     w: Vec<Vec<f64>>,
     vp: Vec<Vec<f64>>,
     v0: Vec<f64>,
+    /// The entry of the limits vector each row's v0 comes from.
+    src: Vec<usize>,
     slack: Vec<Option<usize>>,
     prestab: bool,
     rate: bool,
@@ -1100,7 +1113,7 @@ impl Rows<'_> {
         v0: &[f64],
         vx: &DMatrix<f64>,
         vu: Option<&DMatrix<f64>>,
-        slack: &[Option<usize>],
+        (slack, src): (&[Option<usize>], &[usize]),
         in_u: bool,
     ) {
         let (wz, vxz) = if in_u && self.prestab {
@@ -1119,6 +1132,7 @@ impl Rows<'_> {
             }
             self.vp.push(vp);
             self.v0.push(v0[i]);
+            self.src.push(src[i]);
             self.slack.push(slack[i]);
         }
     }
@@ -1141,6 +1155,9 @@ struct Constraints {
     w: Vec<f64>,
     v_p: Vec<f64>,
     v0: Vec<f64>,
+    limits: Vec<f64>,
+    limit_layout: LimitLayout,
+    row_source: Vec<usize>,
 }
 
 fn constraints(
@@ -1163,12 +1180,21 @@ fn constraints(
         w: vec![],
         vp: vec![],
         v0: vec![],
+        src: vec![],
         slack: vec![],
         prestab,
         rate,
         m,
         tz: &cd.tz,
         tp: &cd.tp,
+    };
+    let xb = decl.x_min.is_some() || decl.x_max.is_some();
+    let yb = c.is_some() && (decl.y_min.is_some() || decl.y_max.is_some());
+    let limit_layout = LimitLayout {
+        nu: m,
+        nx: if xb { n } else { 0 },
+        ny: if yb { ny } else { 0 },
+        nr: if rate { m } else { 0 },
     };
     let input_bounded = u_min.iter().chain(&u_max).any(|v| bounded(*v));
     if input_bounded && prestab {
@@ -1186,14 +1212,32 @@ fn constraints(
         let lo = vec_or(&decl.x_min, n, -NO_BOUND);
         let hi = vec_or(&decl.x_max, n, NO_BOUND);
         let id = DMatrix::identity(n, n);
-        output_rows(&mut rows, (aug, cd), &id, (&lo, &hi), stages, soft, &mut ns);
+        let at = limit_layout.block(LimitKind::State).0;
+        output_rows(
+            &mut rows,
+            (aug, cd),
+            &id,
+            (&lo, &hi, at),
+            stages,
+            soft,
+            &mut ns,
+        );
     }
     if let Some(cm) = c
         && (decl.y_min.is_some() || decl.y_max.is_some())
     {
         let lo = vec_or(&decl.y_min, ny, -NO_BOUND);
         let hi = vec_or(&decl.y_max, ny, NO_BOUND);
-        output_rows(&mut rows, (aug, cd), cm, (&lo, &hi), stages, soft, &mut ns);
+        let at = limit_layout.block(LimitKind::Output).0;
+        output_rows(
+            &mut rows,
+            (aug, cd),
+            cm,
+            (&lo, &hi, at),
+            stages,
+            soft,
+            &mut ns,
+        );
     }
     let (du_min, du_max) = if rate {
         (
@@ -1204,7 +1248,8 @@ fn constraints(
         (vec![], vec![])
     };
     if rate {
-        rate_rows(&mut rows, &du_min, &du_max, nh, na);
+        let at = limit_layout.block(LimitKind::Rate).0;
+        rate_rows(&mut rows, (&du_min, &du_max, at), nh, na);
     }
     let nz = nm + ns;
     // Simple bounds on z: the inputs (without prestabilisation) and the slacks.
@@ -1232,6 +1277,14 @@ fn constraints(
         }
         v_p.extend(&rows.vp[i]);
     }
+    let limits = limits_vector(decl, &limit_layout, (&u_min, &u_max), (&du_min, &du_max));
+    debug_assert!(
+        rows.src
+            .iter()
+            .zip(&rows.v0)
+            .all(|(&i, v)| limit_layout.sign::<f64>(i) * limits[i] == *v),
+        "every row's v0 is ± one entry of the limits vector"
+    );
     Constraints {
         rate,
         np,
@@ -1248,7 +1301,34 @@ fn constraints(
         w,
         v_p,
         v0: rows.v0,
+        limits,
+        limit_layout,
+        row_source: rows.src,
     }
+}
+
+/// b = [u_max; u_min; x_max; x_min; y_max; y_min; du_max; du_min], the declared blocks only
+/// (±1e30 for an entry without a bound).
+fn limits_vector(
+    decl: &MpcDecl,
+    layout: &LimitLayout,
+    (u_min, u_max): (&[f64], &[f64]),
+    (du_min, du_max): (&[f64], &[f64]),
+) -> Vec<f64> {
+    let mut b = Vec::with_capacity(layout.len());
+    b.extend(u_max);
+    b.extend(u_min);
+    if layout.nx > 0 {
+        b.extend(vec_or(&decl.x_max, layout.nx, NO_BOUND));
+        b.extend(vec_or(&decl.x_min, layout.nx, -NO_BOUND));
+    }
+    if layout.ny > 0 {
+        b.extend(vec_or(&decl.y_max, layout.ny, NO_BOUND));
+        b.extend(vec_or(&decl.y_min, layout.ny, -NO_BOUND));
+    }
+    b.extend(du_max);
+    b.extend(du_min);
+    b
 }
 
 /// u_min ≤ u(k) ≤ u_max as rows in U (with prestabilisation, where z is v, not U).
@@ -1256,7 +1336,7 @@ fn input_rows(rows: &mut Rows<'_>, u_min: &[f64], u_max: &[f64], nh: usize, na: 
     let m = u_min.len();
     let nm = nh * m;
     let mut wu = Vec::new();
-    let mut v0 = Vec::new();
+    let (mut v0, mut src) = (Vec::new(), Vec::new());
     for k in 0..nh {
         for j in 0..m {
             for (upper, bnd) in [(true, u_max[j]), (false, u_min[j])] {
@@ -1265,13 +1345,15 @@ fn input_rows(rows: &mut Rows<'_>, u_min: &[f64], u_max: &[f64], nh: usize, na: 
                     row[k * m + j] = if upper { 1.0 } else { -1.0 };
                     wu.push(row);
                     v0.push(if upper { bnd } else { -bnd });
+                    src.push(if upper { j } else { m + j });
                 }
             }
         }
     }
     let wum = DMatrix::from_fn(wu.len(), nm, |i, j| wu[i][j]);
     let none = vec![None; wu.len()];
-    rows.push(&wum, &v0, &DMatrix::zeros(wu.len(), na), None, &none, true);
+    let vx = DMatrix::zeros(wu.len(), na);
+    rows.push(&wum, &v0, &vx, None, (&none, &src), true);
 }
 
 /// Bounds lo ≤ C x(k) ≤ hi over the stages, one slack per bounded channel when soft.
@@ -1279,7 +1361,7 @@ fn output_rows(
     rows: &mut Rows<'_>,
     (aug, cd): (&Augmented, &Condensed),
     cmat: &DMatrix<f64>,
-    (lo, hi): (&[f64], &[f64]),
+    (lo, hi, at): (&[f64], &[f64], usize),
     stages: usize,
     soft: bool,
     ns: &mut usize,
@@ -1314,23 +1396,30 @@ fn output_rows(
             }
         }
     }
-    let mut chan = Vec::with_capacity(count);
+    // ... and the entry of the limits vector (upper block at `at`, lower after it).
+    let (mut chan, mut src) = (Vec::with_capacity(count), Vec::with_capacity(count));
     for _ in 0..stages {
         for i in 0..ny {
-            for bnd in [hi[i], lo[i]] {
+            for (bnd, entry) in [(hi[i], at + i), (lo[i], at + ny + i)] {
                 if bounded(bnd) {
                     chan.push(ids[i]);
+                    src.push(entry);
                 }
             }
         }
     }
     let wm = DMatrix::from_row_slice(count, nm, &w);
     let vxm = DMatrix::from_row_slice(count, na, &vx);
-    rows.push(&wm, &v0, &vxm, None, &chan, false);
+    rows.push(&wm, &v0, &vxm, None, (&chan, &src), false);
 }
 
 /// Rate bounds du_min ≤ u(k) − u(k−1) ≤ du_max, u(−1) a parameter.
-fn rate_rows(rows: &mut Rows<'_>, du_min: &[f64], du_max: &[f64], nh: usize, na: usize) {
+fn rate_rows(
+    rows: &mut Rows<'_>,
+    (du_min, du_max, at): (&[f64], &[f64], usize),
+    nh: usize,
+    na: usize,
+) {
     let m = du_min.len();
     let nm = nh * m;
     let count = condense::count_rate_rows(du_min, du_max, nh);
@@ -1341,16 +1430,21 @@ fn rate_rows(rows: &mut Rows<'_>, du_min: &[f64], du_max: &[f64], nh: usize, na:
     );
     condense::rate_rows(du_min, du_max, m, nh, &mut w, &mut v0, &mut vu)
         .expect("sizes computed above");
+    // The entry of the limits vector of each row, in rate_rows' order.
+    let mut src = Vec::with_capacity(count);
+    for _ in 0..nh {
+        for i in 0..m {
+            for (bnd, entry) in [(du_max[i], at + i), (du_min[i], at + m + i)] {
+                if bounded(bnd) {
+                    src.push(entry);
+                }
+            }
+        }
+    }
     let wm = DMatrix::from_row_slice(count, nm, &w);
     let vum = DMatrix::from_row_slice(count, m, &vu);
-    rows.push(
-        &wm,
-        &v0,
-        &DMatrix::zeros(count, na),
-        Some(&vum),
-        &vec![None; count],
-        true,
-    );
+    let vx = DMatrix::zeros(count, na);
+    rows.push(&wm, &v0, &vx, Some(&vum), (&vec![None; count], &src), true);
 }
 
 /// The terminal equality x(N) = x_r (2.117) as G z = q_p p + q0.

@@ -69,11 +69,6 @@ pub struct FixedTables<'a, T, const NX: usize, const NZ: usize, const MI: usize>
     /// K_x by columns: `k_x[j][i]` = (K_p)_{i j}, the gain of x(0)_j in the unconstrained
     /// optimum (2.136).
     pub k_x: &'a [[T; NZ]; NX],
-    /// Lower simple bounds on z (2.119): the input bounds over the horizon (±1e30 where there
-    /// is none).
-    pub lb: &'a [T; NZ],
-    /// Upper simple bounds on z.
-    pub ub: &'a [T; NZ],
     /// D_x by columns, screened rows only: `d_x[j][k]` = (V_p − W K_p) at row `row[k]`, column j.
     pub d_x: &'a [[T; MI]; NX],
     /// 1/‖D_x W⁻¹‖ of row `row[k]` in the ball's scaled norm ([`INV_FREE`] for a row whose
@@ -89,6 +84,17 @@ pub struct FixedTables<'a, T, const NX: usize, const NZ: usize, const MI: usize>
     pub row: &'a [usize; MI],
     /// Its opposite row (D of that row = −D of `row[k]`), or [`NO_PAIR`].
     pub pair: &'a [usize; MI],
+}
+
+/// The simple bounds lb ≤ z ≤ ub (2.119) the fixed path tests: the input bounds over the
+/// horizon (±1e30 where there is none), kept by the controller (they change at run time,
+/// [`super::limits`]).
+#[derive(Debug, Clone, Copy)]
+pub struct FixedBounds<'a, T, const NZ: usize> {
+    /// Lower bounds.
+    pub lb: &'a [T; NZ],
+    /// Upper bounds.
+    pub ub: &'a [T; NZ],
 }
 
 /// The [`FixedTables`] of a generated controller for one float type.
@@ -193,8 +199,11 @@ impl<T: Real, const NX: usize, const NZ: usize, const MI: usize> FixedState<T, N
                 }
             };
             ok &= s.is_some() && c.is_some();
-            self.s_off[k] = s.unwrap_or(T::zero());
-            self.cap[k] = c.unwrap_or(T::zero());
+            // A slack above OFFSET_MAX (a bound lifted at run time, stored as 1e30) is kept
+            // at OFFSET_MAX: a smaller slack or cap only certifies less, never wrongly.
+            let lim = T::lit(OFFSET_MAX);
+            self.s_off[k] = s.unwrap_or(T::zero()).min(lim);
+            self.cap[k] = c.unwrap_or(T::zero()).min(lim);
         }
         let lim = T::lit(OFFSET_MAX);
         let small = |v: &T| v.abs() <= lim;
@@ -276,6 +285,7 @@ fn min_lanes<T: Real>(l: &[T; BLOCK]) -> T {
 #[inline(always)]
 pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: usize>(
     tables: &FixedTables<'_, T, NX, NZ, MI>,
+    bounds: FixedBounds<'_, T, NZ>,
     state: &mut FixedState<T, NX, NZ, MI>,
     x: &[T; NX],
     z: &mut [T; NZ],
@@ -303,7 +313,7 @@ pub fn try_unconstrained<T: Real, const NX: usize, const NZ: usize, const MI: us
     // minimum is the bounds' radius at x, positive iff every bound is met (all values are
     // finite here). One running minimum per block lane, so that the minima do not form one
     // serial chain.
-    let (lb, ub, inv_z) = (tables.lb, tables.ub, tables.inv_norm_z);
+    let (lb, ub, inv_z) = (bounds.lb, bounds.ub, tables.inv_norm_z);
     let mut lanes = [T::infinity(); BLOCK];
     blocks(tables.k_x, &state.z_off, x, |i, v| {
         lane_min(&mut lanes, i, v - lb[i], ub[i] - v, inv_z[i]);
@@ -394,8 +404,6 @@ mod tests {
     ) -> [f64; NZ] {
         let t = FixedTables {
             k_x: k,
-            lb,
-            ub,
             d_x: &[[]; NX],
             inv_norm: &[],
             inv_norm_z: &[1.0; NZ],
@@ -415,7 +423,7 @@ mod tests {
         };
         let x: [f64; NX] = core::array::from_fn(|j| 1.0 - 0.7 * j as f64);
         let mut z = [0.0; NZ];
-        let ok = try_unconstrained(&t, &mut st, &x, &mut z);
+        let ok = try_unconstrained(&t, FixedBounds { lb, ub }, &mut st, &x, &mut z);
         let mut want_ok = true;
         for i in 0..NZ {
             // Reference: row by row.
@@ -457,8 +465,6 @@ mod tests {
         let inv_norm = [1.0 / nrm];
         let t = FixedTables {
             k_x: &k_x,
-            lb: &[-1e30],
-            ub: &[1e30],
             d_x: &d_x,
             inv_norm: &inv_norm,
             inv_norm_z: &[1.0 / nrm],
@@ -476,6 +482,10 @@ mod tests {
             row_radius: -1.0,
             usable: true,
         };
+        let b = FixedBounds {
+            lb: &[-1e30],
+            ub: &[1e30],
+        };
         let mut seed = 11u64;
         let mut rnd = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
@@ -491,7 +501,7 @@ mod tests {
             }
             let before = st.radius;
             let mut z = [0.0];
-            let ok = try_unconstrained(&t, &mut st, &x, &mut z);
+            let ok = try_unconstrained(&t, b, &mut st, &x, &mut z);
             let zz = -x[0] + 0.5 * x[1];
             let exact = 1.0 - zz > 0.0 && 1.5 + zz > 0.0;
             if ok {
@@ -510,10 +520,10 @@ mod tests {
         st.forget_ball();
         assert!(st.radius < 0.0);
         let mut z = [0.0];
-        assert!(!try_unconstrained(&t, &mut st, &[f64::NAN, 0.0], &mut z));
-        assert!(!try_unconstrained(&t, &mut st, &[1e300, -1e300], &mut z));
+        assert!(!try_unconstrained(&t, b, &mut st, &[f64::NAN, 0.0], &mut z));
+        assert!(!try_unconstrained(&t, b, &mut st, &[1e300, -1e300], &mut z));
         st.usable = false;
-        assert!(!try_unconstrained(&t, &mut st, &[0.0, 0.0], &mut z));
+        assert!(!try_unconstrained(&t, b, &mut st, &[0.0, 0.0], &mut z));
     }
 
     #[test]

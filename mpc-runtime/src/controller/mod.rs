@@ -21,6 +21,7 @@
 
 pub mod fixed;
 pub mod kalman;
+pub mod limits;
 pub mod nonlinear;
 pub mod normal_form;
 pub mod place;
@@ -205,6 +206,14 @@ pub enum MpcError {
     /// An applied input given to the Kalman filter's prediction has a NaN or infinite entry
     /// (its index); the estimate did not change.
     NonFiniteInput(usize),
+    /// A bound given at run time is not valid (its index in [lower; upper]): NaN, a lower
+    /// bound of +∞ or an upper one of −∞, or a lower bound above its upper one. Nothing
+    /// changed.
+    InvalidBound(usize),
+    /// A finite bound given at run time where the declaration has none (its index in
+    /// [lower; upper]): the QP has no row for it, so it cannot be imposed without recompiling
+    /// (declare it, e.g. generously, to change it at run time). Nothing changed.
+    UndeclaredBound(usize),
 }
 
 impl core::fmt::Display for MpcError {
@@ -228,6 +237,14 @@ impl core::fmt::Display for MpcError {
             MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
             MpcError::NonFiniteOutput(i) => write!(f, "measured output entry {i} is not finite"),
             MpcError::NonFiniteInput(i) => write!(f, "applied input entry {i} is not finite"),
+            MpcError::InvalidBound(i) => write!(
+                f,
+                "bound entry {i} (of [lower; upper]) is NaN, an infinite bound on the wrong side, or a lower bound above its upper one"
+            ),
+            MpcError::UndeclaredBound(i) => write!(
+                f,
+                "bound entry {i} (of [lower; upper]) is finite but the declaration has no such bound: declare it to change it at run time"
+            ),
         }
     }
 }

@@ -33,6 +33,20 @@ pub unsafe fn fill<T: Copy, const N: usize>(dst: *mut [T; N], v: T) {
     }
 }
 
+/// Writes `f(i)` to element i of the array at `dst`, element by element (no temporary array).
+///
+/// # Safety
+///
+/// As [`fill`]: `dst` valid for writes and aligned for `[T; N]`.
+#[inline]
+pub unsafe fn fill_with<T, const N: usize>(dst: *mut [T; N], f: impl Fn(usize) -> T) {
+    let p = dst.cast::<T>();
+    for i in 0..N {
+        // SAFETY: i < N elements of a valid, aligned [T; N] (the caller's contract).
+        unsafe { p.add(i).write(f(i)) };
+    }
+}
+
 /// A controller that can be built in place.
 ///
 /// # Safety

@@ -46,6 +46,7 @@ fn struct_decl(p: &Plan<'_>) -> TokenStream {
     let (nx_l, nu_l, ny_l, nz_l, meq_l, nun_l, nd_l) =
         (&l.nx, &l.nu, &l.ny, &l.nz, &l.meq, &l.nun, &l.nd);
     let kf_fields = super::kalman::fields(p);
+    let limit_fields = super::limits::fields(p);
     quote! {
         #[doc = #doc_ctrl]
         #[derive(Debug, Clone)]
@@ -71,6 +72,7 @@ fn struct_decl(p: &Plan<'_>) -> TokenStream {
             __mpc_have_prev: bool,
             __mpc_output_tracking: bool,
             __mpc_settings: ::mpc::__private::qp::QpSettings<T>,
+            #limit_fields
             #kf_fields
         }
     }
@@ -152,6 +154,7 @@ fn in_place_parts<'a>(p: &'a Plan<'a>) -> InPlaceParts<'a> {
         out_track0: s.output_tracking0,
         after: quote!(#init_screen #z_off_default),
         kf_write: super::kalman::init_in_place(p),
+        limits_write: super::limits::init_in_place(p),
     }
 }
 
@@ -230,7 +233,8 @@ fn methods(p: &Plan<'_>) -> TokenStream {
     let (name, ctrl) = (p.name, &p.ctrl);
     let fixed_bound = fixed::bound(p);
     let sh = shifts(p);
-    let state = state_fn();
+    let state = state_fn(p);
+    let limits = super::limits::methods(p);
     let step = step_fns(p, &sh);
     let general = general_methods(p, &sh);
     let refs = reference_methods(p, &sh);
@@ -258,14 +262,31 @@ fn methods(p: &Plan<'_>) -> TokenStream {
             #step
             #general
             #refs
+            #limits
         }
     }
 }
 
 /// `__mpc_state()`: the controller's arrays as the runtime's `MpcState`.
-fn state_fn() -> TokenStream {
+fn state_fn(p: &Plan<'_>) -> TokenStream {
+    let state = state_expr();
+    let data = super::limits::data_expr(p, &quote!(self));
     quote! {
         fn __mpc_state(&mut self) -> ::mpc::__private::controller::MpcState<'_, T> {
+            #state
+        }
+
+        /// The step's data (the compile-time tables with the controller's limits) and its
+        /// state, borrowed from disjoint fields.
+        fn __mpc_parts(&mut self) -> (::mpc::__private::controller::MpcData<'_, T>, ::mpc::__private::controller::MpcState<'_, T>) {
+            (#data, #state)
+        }
+    }
+}
+
+/// The controller's arrays as an `MpcState` expression.
+fn state_expr() -> TokenStream {
+    quote! {
             ::mpc::__private::controller::MpcState {
                 work: &mut self.__mpc_work,
                 iwork: &mut self.__mpc_iwork,
@@ -287,7 +308,6 @@ fn state_fn() -> TokenStream {
                 output_tracking: &mut self.__mpc_output_tracking,
                 screen: &mut self.__mpc_screen,
             }
-        }
     }
 }
 
@@ -308,7 +328,7 @@ const STEP_DOC_FIXED: &str = "First the fixed-size unconstrained path (`mpc::con
 
 /// `step(x)` (fast path first when there is one) and the general `__mpc_step_qp`.
 fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
-    let (name, step_ty, nx_l, nu_l) = (p.name, &p.step_ty, &p.l.nx, &p.l.nu);
+    let (step_ty, nx_l, nu_l) = (&p.step_ty, &p.l.nx, &p.l.nu);
     let step_doc = String::from(STEP_DOC);
     let step_doc_fixed = p.fixed.then(|| {
         let d = String::from(STEP_DOC_FIXED);
@@ -343,9 +363,9 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
         #[inline(never)]
         fn __mpc_step_qp(&mut self, x: &[T; #nx_l], stop: ::core::option::Option<&mut dyn FnMut() -> bool>, preview: ::core::option::Option<::mpc::__private::controller::Preview<'_, T>>) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
             let settings = self.__mpc_settings;
-            let mut st = self.__mpc_state();
+            let (data, mut st) = self.__mpc_parts();
             let (status, iterations, max_slack) = ::mpc::__private::controller::step_preview(
-                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                &data,
                 &settings,
                 &mut st,
                 x,
@@ -464,6 +484,8 @@ pub(super) struct InPlaceParts<'a> {
     after: TokenStream,
     /// Writes the Kalman filter's fields through `p` (with `observer = kalman` only).
     kf_write: Option<TokenStream>,
+    /// Writes the limits, v0 and lb/ub through `p`.
+    limits_write: TokenStream,
 }
 
 /// `unsafe impl InPlace` of the controller (`controller::place`): every field written once
@@ -472,6 +494,7 @@ pub(super) struct InPlaceParts<'a> {
 fn init_in_place_tokens(ip: &InPlaceParts<'_>) -> TokenStream {
     let (name, ctrl, fixed_bound, max_iter) = (ip.name, ip.ctrl, &ip.fixed_bound, &ip.max_iter);
     let (z_off_write, after, kf_write) = (&ip.z_off_write, &ip.after, &ip.kf_write);
+    let limits_write = &ip.limits_write;
     let [x_ref0, u_ref0, y_ref0] = &ip.refs;
     let out_track0 = ip.out_track0;
     let zeroed = [
@@ -512,6 +535,7 @@ fn init_in_place_tokens(ip: &InPlaceParts<'_>) -> TokenStream {
                     ::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_iwork), 0usize);
                     #z_off_write
                     #kf_write
+                    #limits_write
                     ::core::ptr::addr_of_mut!((*p).__mpc_x_ref).write([#(#x_ref0),*]);
                     ::core::ptr::addr_of_mut!((*p).__mpc_u_ref).write([#(#u_ref0),*]);
                     ::core::ptr::addr_of_mut!((*p).__mpc_y_ref).write([#(#y_ref0),*]);
@@ -558,6 +582,13 @@ fn controller_bytes(s: &MpcSynth, fixed_rows: Option<usize>) -> usize {
         + 2 * m
         + s.ny
         + nd
+        + s.limits.len()
+        + s.m_in
+        + 2 * if s.bounds || fixed_rows.is_some() {
+            s.nz
+        } else {
+            0
+        }
         + 8;
     8 * words
 }

@@ -113,8 +113,6 @@ fn fixed_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
             const FIXED: ::mpc::__private::controller::fixed::FixedTables<'static, #ty, #nx_l, #nz_l, #mip_l> =
                 ::mpc::__private::controller::fixed::FixedTables {
                     k_x: &#cols_cast(&#name::__MPC_K_X),
-                    lb: &#cast(&#name::__MPC_LB_X),
-                    ub: &#cast(&#name::__MPC_UB_X),
                     d_x: &#cols_cast(&#name::__MPC_D_X),
                     inv_norm: &#cast(&#name::__MPC_INV_NORM_X),
                     inv_norm_z: &#cast(&#name::__MPC_INV_NORM_Z_X),
@@ -157,7 +155,6 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
         }
         None => quote!(::mpc::__private::controller::fixed::NO_PAIR),
     });
-    let (lb, ub) = (arr(&lb), arr(&ub));
     let (f64_impl, f32_impl) = (
         fixed_impl(p, quote!(f64), false),
         fixed_impl(p, quote!(f32), true),
@@ -170,10 +167,6 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
             /// z_unc,i of (2.136).
             #[doc(hidden)]
             pub const __MPC_K_X: [[f64; #nz_l]; #nx_l] = [#(#k_cols),*];
-            #[doc(hidden)]
-            pub const __MPC_LB_X: [f64; #nz_l] = #lb;
-            #[doc(hidden)]
-            pub const __MPC_UB_X: [f64; #nz_l] = #ub;
             /// D_x = (V_p − W K_p) restricted to x(0), by columns, one row per pair of
             /// opposite rows: the slacks of the rows (2.118) at the unconstrained optimum are
             /// D_x x(0) + s_off.
@@ -222,11 +215,12 @@ pub fn bound(p: &Plan<'_>) -> Option<TokenStream> {
 
 /// Recomputes z_off, s_off for the references of `this` (`__mpc_s` or `self`).
 pub fn set_references(p: &Plan<'_>, this: TokenStream) -> Option<TokenStream> {
-    let (name, tab) = (p.name, tables_ref(p));
+    let tab = tables_ref(p);
+    let data = super::limits::data_expr(p, &this);
     p.fixed.then(|| {
         quote! {
             #this.__mpc_fixed.set_references(
-                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                &#data,
                 #tab,
                 &#this.__mpc_x_ref,
                 &#this.__mpc_u_ref,
@@ -238,6 +232,7 @@ pub fn set_references(p: &Plan<'_>, this: TokenStream) -> Option<TokenStream> {
 /// The step's fast path: the unconstrained optimum when it is certified feasible.
 pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<TokenStream> {
     let tab = tables_ref(p);
+    let bounds = super::limits::fixed_bounds(&quote!(self));
     let nu_l = &p.l.nu;
     let tracking_off = (!p.s.m_target.is_empty()).then(|| quote!(&&!self.__mpc_output_tracking));
     p.fixed.then(|| {
@@ -250,6 +245,7 @@ pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<Token
                 #tracking_off
                 && ::mpc::__private::controller::fixed::try_unconstrained(
                     #tab,
+                    #bounds,
                     &mut self.__mpc_fixed,
                     x,
                     &mut self.__mpc_z_unc,

@@ -25,6 +25,7 @@ mod controller;
 pub mod doc;
 mod fixed;
 mod kalman;
+mod limits;
 mod parametric;
 mod plan;
 mod self_check;
@@ -303,6 +304,7 @@ pub fn emit_with(
     let data64 = tables::data_impl(&p, &t, quote!(f64), false);
     let data32 = tables::data_impl(&p, &t, quote!(f32), true);
     let fixed_tables = fixed::tables(&p);
+    let limit_tables = limits::tables(&p);
     let controller = controller::controller(&p);
     let self_check = decl.self_check.then(|| self_check::self_check(p.name, s));
     let fixed_bound = fixed::bound(&p);
@@ -324,6 +326,7 @@ pub fn emit_with(
         #data64
         #data32
         #fixed_tables
+        #limit_tables
 
         #controller
 
