@@ -140,10 +140,20 @@ fn expected() -> String {
     let mut ctrl = DoubleIntegratorMpc::new();
     let mut x = [5.0f64, 0.0];
     let (a, b) = (DoubleIntegrator::A, DoubleIntegrator::B);
+    let mut derated = 0;
     for k in 0..60 {
+        if k == 30 {
+            let bad = ctrl.set_input_bounds(&[0.5], &[0.4]).unwrap_err();
+            s += &format!("di set_bad {}\n", code::error_code(&bad));
+            s += &format!("di set_null {}\n", code::NULL_POINTER);
+            ctrl.set_input_bounds(&[-0.3], &[0.25])
+                .expect("valid bounds");
+            s += &format!("di set {}\n", code::OK);
+        }
         let st = ctrl.step(&x).expect("finite state");
         let status = code::status_code(st.status);
         let u = st.u[0];
+        derated += (k >= 30 && (u == 0.25 || u == -0.3)) as usize;
         s += &format!(
             "di {k} {status} {} {} {}\n",
             bits(u),
@@ -154,6 +164,10 @@ fn expected() -> String {
         let x1 = a[2] * x[0] + a[3] * x[1] + b[1] * u;
         x = [x0, x1];
     }
+    assert!(
+        derated > 3,
+        "the run-time input bound never bound ({derated})"
+    );
     let e = ctrl.step(&[f64::NAN, 0.0]).unwrap_err();
     s += &format!("di nan {}\n", code::error_code(&e));
     s += &format!("di null {}\n", code::NULL_POINTER);

@@ -24,6 +24,14 @@ static int mpc_loop(void) {
     printf("di init %d\n", di_init(mem, size));
     double x[DI_NX] = {5.0, 0.0}, u[DI_NU] = {0.0};
     for (int k = 0; k < 60; k++) {
+        if (k == 30) {
+            /* Derate the input at run time: a bad call changes nothing, a good one applies. */
+            const double lo_bad[DI_NU] = {0.5}, hi_bad[DI_NU] = {0.4};
+            const double lo[DI_NU] = {-0.3}, hi[DI_NU] = {0.25};
+            printf("di set_bad %d\n", di_set_input_bounds(mem, lo_bad, hi_bad));
+            printf("di set_null %d\n", di_set_input_bounds(mem, NULL, hi));
+            printf("di set %d\n", di_set_input_bounds(mem, lo, hi));
+        }
         int status = di_step(mem, x, u);
         printf("di %d %d %016llx %016llx %016llx\n", k, status, bits(u[0]), bits(x[0]), bits(x[1]));
         double x0 = 1.0 * x[0] + 0.1 * x[1] + 0.005 * u[0];

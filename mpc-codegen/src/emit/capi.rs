@@ -64,6 +64,7 @@ pub fn controller(
     ctrl: &Ident,
     (nx, nu, horizon): (usize, usize, usize),
     observer_ny: Option<usize>,
+    bounds: &[(&'static str, usize)],
 ) -> TokenStream {
     let Some(c_api) = c_api else {
         return TokenStream::new();
@@ -79,6 +80,9 @@ pub fn controller(
     }
     let consts = constants(&p, &sizes);
     let step_output = observer_ny.map(|ny| step_output(&p, ctrl, ny, nu));
+    let set_bounds = bounds
+        .iter()
+        .map(|(kind, len)| set_bounds(&p, ctrl, kind, *len));
     let (size, align, init, step, reset) = (
         sym(&p, "size"),
         sym(&p, "align"),
@@ -152,6 +156,7 @@ pub fn controller(
         }
 
         #step_output
+        #(#set_bounds)*
 
         #[doc = #reset_doc]
         #[unsafe(no_mangle)]
@@ -226,6 +231,53 @@ fn step_output(p: &str, ctrl: &Ident, ny: usize, nu: usize) -> TokenStream {
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #name(ctrl: *mut ::core::ffi::c_void, y: *const f64, u: *mut f64) -> ::core::ffi::c_int {
             #body
+        }
+    }
+}
+
+/// `set_<kind>_bounds(ctrl, lo, hi)`: the Rust API's `set_<kind>_bounds` with `len` doubles
+/// each.
+fn set_bounds(p: &str, ctrl: &Ident, kind: &str, len: usize) -> TokenStream {
+    let method = format_ident!("set_{}_bounds", kind);
+    let (name, init, step, ok) = (
+        sym(p, &format!("set_{kind}_bounds")),
+        sym(p, "init"),
+        sym(p, "step"),
+        konst(p, "OK"),
+    );
+    let invalid = konst(p, "INVALID_BOUND");
+    let len_l = usz(len);
+    let rt = quote!(::mpc::__private);
+    let doc = format!(
+        " Sets the {kind} bounds `lo[{len}] ≤ · ≤ hi[{len}]` from the next step on (±INFINITY \
+         lifts one). Returns `{ok}`, or `{invalid}` (NaN, lo > hi, an infinite bound on the wrong \
+         side, or a finite one the declaration lacks) and then changes nothing.\n\n# Safety\n\n\
+         As for `{step}`: `ctrl` null or initialised by `{init}`, not in use by another call; `lo` \
+         and `hi` null or valid for reading {len} doubles."
+    );
+    quote! {
+        #[doc = #doc]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #name(ctrl: *mut ::core::ffi::c_void, lo: *const f64, hi: *const f64) -> ::core::ffi::c_int {
+            let __mpc_ctrl = ctrl.cast::<#ctrl<f64>>();
+            if let ::core::result::Result::Err(code) = #rt::capi::check_ptr(__mpc_ctrl.cast_const()) {
+                return code;
+            }
+            // SAFETY: checked by `read`, valid for that many reads (the contract).
+            let __mpc_lo: [f64; #len_l] = match unsafe { #rt::capi::read::<#len_l>(lo) } {
+                ::core::result::Result::Ok(v) => v,
+                ::core::result::Result::Err(code) => return code,
+            };
+            // SAFETY: as for `lo`.
+            let __mpc_hi: [f64; #len_l] = match unsafe { #rt::capi::read::<#len_l>(hi) } {
+                ::core::result::Result::Ok(v) => v,
+                ::core::result::Result::Err(code) => return code,
+            };
+            // SAFETY: non-null, aligned, initialised by `init`, not aliased (the contract).
+            match unsafe { &mut *__mpc_ctrl }.#method(&__mpc_lo, &__mpc_hi) {
+                ::core::result::Result::Ok(()) => #ok,
+                ::core::result::Result::Err(e) => #rt::capi::error_code(&e),
+            }
         }
     }
 }

@@ -9,6 +9,7 @@ use super::plan::Plan;
 use super::{arr, fixed, usz};
 use crate::parse::attr::Matrix;
 use crate::synth::discretize::c_times;
+use crate::synth::mpc::MpcSynth;
 use mpc_runtime::controller::limits::LimitKind;
 use mpc_runtime::qp::NO_BOUND;
 use proc_macro2::{Literal, TokenStream};
@@ -240,6 +241,29 @@ fn kinds(p: &Plan<'_>) -> Vec<Kind> {
             offset,
         })
         .collect()
+}
+
+/// Whether the declaration has some bound of `kind` (then the controller has its setter).
+fn declared(s: &MpcSynth, kind: LimitKind) -> bool {
+    let (at, len) = s.limit_layout.block(kind);
+    s.limits[at..at + 2 * len]
+        .iter()
+        .any(|v| v.abs() < NO_BOUND)
+}
+
+/// The kinds of bound the controller can change (`"input"`, `"state"`, `"output"`, `"rate"`)
+/// and their lengths, for the C API.
+pub fn declared_kinds(s: &MpcSynth) -> Vec<(&'static str, usize)> {
+    [
+        (LimitKind::Input, "input"),
+        (LimitKind::State, "state"),
+        (LimitKind::Output, "output"),
+        (LimitKind::Rate, "rate"),
+    ]
+    .into_iter()
+    .filter(|(k, _)| declared(s, *k))
+    .map(|(k, name)| (name, s.limit_layout.block(k).1))
+    .collect()
 }
 
 /// `set_*_bounds` and `*_bounds` for each kind the declaration has, and the private setter

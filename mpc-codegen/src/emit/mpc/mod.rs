@@ -280,6 +280,7 @@ fn capi(decl: &MpcDecl, s: &MpcSynth, item: &syn::ItemStruct) -> TokenStream {
         &ctrl,
         (s.n, s.m, s.horizon),
         observer_ny,
+        &limits::declared_kinds(s),
     )
 }
 
