@@ -353,3 +353,130 @@ fn f32_integral_loop() {
     assert!(u[0].is_finite());
     assert!((li.integral()[0] + 0.5e-3).abs() < 1e-9);
 }
+
+/// Magnetic levitation (issue 15.4's case): a steel ball of mass m under an electromagnet,
+/// position y (down from the magnet), velocity v, coil current i driven by the voltage u:
+/// ẏ = v, v̇ = g − (k/m) i²/y², i̇ = (u − R i)/L. Output y, relative degree 3; held at
+/// y* = 1 cm (i* = y* √(m g/k) = 0.7 A).
+#[mpc::control_affine(
+    state = [y, v, i], input = [u],
+    f = [v, grav - (k / m) * i.powi(2) / y.powi(2), -(res / ind) * i],
+    g = [0.0, 0.0, 1.0 / ind],
+    output = [y],
+    operating_point = [0.01, 0.0, 0.7],
+    poles = [-20.0, -30.0, -40.0],
+    parameters = [m = 0.05, k = 1e-4, res = 1.0, ind = 0.01, grav = 9.81],
+)]
+pub struct Maglev {
+    pub m: f64,
+    pub k: f64,
+    pub res: f64,
+    pub ind: f64,
+    pub grav: f64,
+}
+
+/// The same with integral action: poles −20, −30, −40, −50.
+#[mpc::control_affine(
+    state = [y, v, i], input = [u],
+    f = [v, grav - (k / m) * i.powi(2) / y.powi(2), -(res / ind) * i],
+    g = [0.0, 0.0, 1.0 / ind],
+    output = [y],
+    operating_point = [0.01, 0.0, 0.7],
+    poles = [-20.0, -30.0, -40.0, -50.0],
+    integral = true,
+    parameters = [m = 0.05, k = 1e-4, res = 1.0, ind = 0.01, grav = 9.81],
+)]
+pub struct MaglevI {
+    pub m: f64,
+    pub k: f64,
+    pub res: f64,
+    pub ind: f64,
+    pub grav: f64,
+}
+
+const MAGLEV_DT: f64 = 1e-4;
+const MAGLEV_STEPS: usize = 30_000;
+
+/// The maglev loop with the real ball 20 % heavier than declared, from rest at y* with the
+/// declared ball's current, y_ref = 1 cm: |y − y_ref| after 3 s, the spread over the last
+/// 0.1 s, and the smallest gap seen.
+fn maglev_offset(integral: bool) -> (f64, f64, f64) {
+    let declared = (0.05, 1e-4, 1.0, 0.01, 9.81);
+    let (m, k, res, ind, grav) = declared;
+    let real_m = 1.2 * m;
+    let plain = (
+        Maglev {
+            m,
+            k,
+            res,
+            ind,
+            grav,
+        },
+        Maglev {
+            m: real_m,
+            k,
+            res,
+            ind,
+            grav,
+        },
+    );
+    let with_i = (
+        MaglevI {
+            m,
+            k,
+            res,
+            ind,
+            grav,
+        },
+        MaglevI {
+            m: real_m,
+            k,
+            res,
+            ind,
+            grav,
+        },
+    );
+    let r = Maglev::constant_reference(&SVector::<f64, 1>::new(0.01));
+    let ri = MaglevI::constant_reference(&SVector::<f64, 1>::new(0.01));
+    let mut loop_i = MaglevIIntegral::new();
+    let mut x = SVector::<f64, 3>::new(0.01, 0.0, 0.7);
+    let (mut late, mut min_gap) = (Vec::new(), f64::INFINITY);
+    for step in 0..MAGLEV_STEPS {
+        let u = if integral {
+            loop_i.control(&with_i.0, &x, &ri, MAGLEV_DT).unwrap()
+        } else {
+            plain.0.control(&x, &r).unwrap()
+        };
+        x = rk4(&x, MAGLEV_DT, &|x| plain.1.dynamics(x, &u));
+        min_gap = min_gap.min(x[0]);
+        if step >= MAGLEV_STEPS - 1000 {
+            late.push(x[0]);
+        }
+    }
+    let spread = late.iter().fold(0.0f64, |a, y| a.max((y - x[0]).abs()));
+    ((x[0] - 0.01).abs(), spread, min_gap)
+}
+
+#[test]
+fn maglev_integral_action_removes_the_offset_of_a_wrong_mass() {
+    let (without, s0, gap0) = maglev_offset(false);
+    let (with, s1, gap1) = maglev_offset(true);
+    println!(
+        "maglev, ball 20 % heavier than declared, y_ref = 10 mm, after 3 s: offset without \
+         integral action {:.3} mm (spread {s0:.1e} m, smallest gap {:.2} mm), with integral \
+         action {with:.2e} m (spread {s1:.1e} m, smallest gap {:.2} mm)",
+        without * 1e3,
+        gap0 * 1e3,
+        gap1 * 1e3
+    );
+    assert!(s0 < 1e-12 && s1 < 1e-12, "not settled: {s0:e} {s1:e}");
+    // The static balance of the plain loop: at rest the declared model's ÿ is g(1 − m_r/m)
+    // = −0.2 g, so v = −k_0 e − k_2 ÿ = 0 gives e = 0.2 g k_2 / k_0 (7.36 mm for poles −20,
+    // −30, −40: k_2 = 90, k_0 = 24000).
+    let (k0, k2) = (Maglev::GAINS[0][0], Maglev::GAINS[0][2]);
+    let balance = 0.2 * 9.81 * k2 / k0;
+    assert!((without - balance).abs() < 1e-9, "{without} vs {balance}");
+    assert!(without > 7e-3, "{without}");
+    assert!(with < 1e-9, "offset with integral action: {with:e}");
+    assert!(gap1 > 0.0 && gap0 > 0.0);
+}
