@@ -37,6 +37,7 @@ pub fn control_affine(item: &ItemStruct, shape: &Shape, err: syn::Error) -> Toke
     let stub = quote!(::core::unreachable!(
         "stub emitted after a compile error in #[control_affine]"
     ));
+    let integral = integral_stub(item, shape, &stub);
     quote! {
         #error
         #item
@@ -73,6 +74,52 @@ pub fn control_affine(item: &ItemStruct, shape: &Shape, err: syn::Error) -> Toke
                 -> ::core::result::Result<::mpc::__private::nalgebra::SVector<T, #nu>, ::mpc::__private::feedback::FeedbackError> { #stub }
             pub fn constant_reference<T: ::mpc::__private::Real>(y: &::mpc::__private::nalgebra::SVector<T, #ny>)
                 -> ::mpc::__private::nalgebra::SMatrix<T, #ny, #nr> { #stub }
+        }
+        #integral
+    }
+}
+
+/// With `integral = true`: `INTEGRAL_GAINS`, `outer_loop_integral`, `control_integral` and the
+/// `<Struct>Integral` type, as stubs.
+fn integral_stub(item: &ItemStruct, shape: &Shape, stub: &TokenStream) -> TokenStream {
+    if !shape.integral {
+        return TokenStream::new();
+    }
+    let (name, vis) = (&item.ident, &item.vis);
+    let (impl_g, ty_g, where_c) = item.generics.split_for_impl();
+    let ny = shape.ny.unwrap_or(shape.nu.unwrap_or(1));
+    let nu = shape.nu.unwrap_or(1);
+    let nx = shape.nx.unwrap_or(1);
+    let nr = nx + 1;
+    let tname = quote::format_ident!("{}Integral", name, span = name.span());
+    let fe = quote!(::mpc::__private::feedback::FeedbackError);
+    let na = quote!(::mpc::__private::nalgebra);
+    let ys = quote!(#na::SVector<T, #ny>);
+    let us = quote!(#na::SVector<T, #nu>);
+    let xs = quote!(#na::SVector<T, #nx>);
+    let zs = quote!(#na::SVector<T, #nx>);
+    let rs = quote!(#na::SMatrix<T, #ny, #nr>);
+    quote! {
+        #[allow(unused_variables, dead_code, missing_docs, clippy::all)]
+        impl #impl_g #name #ty_g #where_c {
+            pub const INTEGRAL_GAINS: [f64; #ny] = [0.0; #ny];
+            pub fn outer_loop_integral<T: ::mpc::__private::Real>(&self, z: &#zs, y_ref: &#rs, xi: &#ys) -> #ys { #stub }
+            pub fn control_integral<T: ::mpc::__private::Real>(&self, x: &#xs, y_ref: &#rs, xi: &#ys)
+                -> ::core::result::Result<(#us, #ys), #fe> { #stub }
+        }
+        #[doc(hidden)]
+        #vis struct #tname<T = f64>(::core::marker::PhantomData<T>);
+        #[allow(unused_variables, dead_code, missing_docs, clippy::all)]
+        impl<T: ::mpc::__private::Real> #tname<T> {
+            pub fn new() -> Self { #stub }
+            pub fn reset(&mut self) { #stub }
+            pub fn integral(&self) -> #ys { #stub }
+            pub fn set_integral(&mut self, xi: &#ys) -> ::core::result::Result<(), #fe> { #stub }
+            pub fn control<M>(&mut self, model: M, x: &#xs, y_ref: &#rs, dt: T) -> ::core::result::Result<#us, #fe> { #stub }
+            pub fn control_conditional<M>(&mut self, model: M, x: &#xs, y_ref: &#rs, dt: T, integrate: bool)
+                -> ::core::result::Result<#us, #fe> { #stub }
+            pub fn control_clamped<M>(&mut self, model: M, x: &#xs, y_ref: &#rs, dt: T, u_min: &#us, u_max: &#us)
+                -> ::core::result::Result<#us, #fe> { #stub }
         }
     }
 }
@@ -126,6 +173,7 @@ mod tests {
             nx: Some(2),
             nu: Some(1),
             ny: Some(1),
+            integral: true,
         };
         let ts = control_affine(
             &item,
@@ -138,5 +186,13 @@ mod tests {
         for m in METHODS {
             assert!(text.contains(&format!("fn {m} <")), "{m}");
         }
+        for m in [
+            "control_integral <",
+            "outer_loop_integral <",
+            "control_clamped <",
+        ] {
+            assert!(text.contains(&format!("fn {m}")), "{m}");
+        }
+        assert!(text.contains("struct PIntegral"));
     }
 }

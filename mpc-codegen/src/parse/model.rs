@@ -197,6 +197,8 @@ pub struct Shape {
     pub nu: Option<usize>,
     /// p, if known.
     pub ny: Option<usize>,
+    /// `integral = true` was given (the `<Struct>Integral` type is part of the API).
+    pub integral: bool,
 }
 
 /// Best-effort sizes from raw attribute tokens (never fails).
@@ -212,7 +214,15 @@ pub fn shape(attr: &TokenStream) -> Shape {
     let nx = len(symbol::STATE).or(nq.map(|n| 2 * n));
     let nu = len(symbol::INPUT);
     let ny = len(symbol::OUTPUT).or(nq);
-    Shape { nx, nu, ny }
+    let integral = args.get(symbol::INTEGRAL).is_some_and(
+        |a| matches!(&a.value, syn::Expr::Lit(l) if matches!(&l.lit, syn::Lit::Bool(b) if b.value)),
+    );
+    Shape {
+        nx,
+        nu,
+        ny,
+        integral,
+    }
 }
 
 /// The identifier list of `key` (none given: `None`); an empty list is an error.
