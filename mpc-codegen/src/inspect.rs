@@ -159,12 +159,26 @@ fn select<'m>(
     Ok(picked)
 }
 
-/// `mpc-codegen expand`: the code the macros emit for every annotated item (or only the one
-/// named `only`), pretty-printed.
+/// `mpc-codegen expand --full`: the code the macros emit for every annotated item (or only
+/// the one named `only`), pretty-printed, every table in full.
 pub fn expand_source(
     src: &str,
     macros: &[Macro],
     only: Option<&str>,
+) -> Result<String, Vec<Diagnostic>> {
+    expand_source_with(src, macros, only, None)
+}
+
+/// Tables of more literals than this are elided by `mpc-codegen expand` (without `--full`).
+pub const ELIDE_ABOVE: usize = 16;
+
+/// [`expand_source`], with every array literal of more than `elide` numbers (nested arrays
+/// counted through) printed as `[/* N numbers (--full prints them) */]`.
+pub fn expand_source_with(
+    src: &str,
+    macros: &[Macro],
+    only: Option<&str>,
+    elide: Option<usize>,
 ) -> Result<String, Vec<Diagnostic>> {
     let file = parse_source(src)?;
     let mut out = String::new();
@@ -176,13 +190,16 @@ pub fn expand_source(
             Ok(tokens) if !emitted_errors(&tokens).is_empty() => {
                 errors.extend(emitted_errors(&tokens))
             }
-            Ok(tokens) => match syn::parse2::<syn::File>(tokens) {
+            Ok(tokens) => match syn::parse2::<syn::File>(match elide {
+                Some(min) => elide_tables(tokens, min),
+                None => tokens,
+            }) {
                 Ok(f) => {
                     out += &format!(
                         "// ---- #[{}] {} ----\n{}\n",
                         found.mac.name,
                         found.name,
-                        prettyplease::unparse(&f)
+                        unmark(&prettyplease::unparse(&f))
                     );
                 }
                 Err(e) => errors.push(Diagnostic {
@@ -199,6 +216,70 @@ pub fn expand_source(
     } else {
         Err(errors)
     }
+}
+
+/// The marker an elided table is printed as before [`unmark`] turns it into a comment.
+const ELIDED: &str = "__mpc_elided_";
+
+/// Replaces every bracket group of literals (and `-`, `,`, nested such groups) holding more
+/// than `min` literals by the identifier `__mpc_elided_N` (N the count), recursively.
+fn elide_tables(tokens: TokenStream, min: usize) -> TokenStream {
+    use proc_macro2::{Delimiter, Group, Ident, Span, TokenTree};
+    tokens
+        .into_iter()
+        .map(|tt| match tt {
+            TokenTree::Group(g) => {
+                if g.delimiter() == Delimiter::Bracket
+                    && let Some(n) = literal_count(&g.stream())
+                    && n > min
+                {
+                    return TokenTree::Ident(Ident::new(
+                        &format!("{ELIDED}{n}"),
+                        Span::call_site(),
+                    ));
+                }
+                let mut out = Group::new(g.delimiter(), elide_tables(g.stream(), min));
+                out.set_span(g.span());
+                TokenTree::Group(out)
+            }
+            other => other,
+        })
+        .collect()
+}
+
+/// The number of literals of an array made of literals only (`None` otherwise).
+fn literal_count(tokens: &TokenStream) -> Option<usize> {
+    use proc_macro2::{Delimiter, TokenTree};
+    let mut n = 0;
+    for tt in tokens.clone() {
+        match tt {
+            TokenTree::Literal(_) => n += 1,
+            TokenTree::Punct(p) if p.as_char() == ',' || p.as_char() == '-' => {}
+            TokenTree::Group(g) if g.delimiter() == Delimiter::Bracket => {
+                n += literal_count(&g.stream())?
+            }
+            _ => return None,
+        }
+    }
+    (n > 0).then_some(n)
+}
+
+/// The printed markers of [`elide_tables`] as comments.
+fn unmark(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(at) = rest.find(ELIDED) {
+        out.push_str(&rest[..at]);
+        let tail = &rest[at + ELIDED.len()..];
+        let digits = tail.chars().take_while(|c| c.is_ascii_digit()).count();
+        out.push_str(&format!(
+            "[/* {} numbers (--full prints them) */]",
+            &tail[..digits]
+        ));
+        rest = &tail[digits..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// `mpc-codegen report`: the derivation of every annotated item (or only the one named

@@ -64,7 +64,7 @@ fn pretty(ts: TokenStream) -> String {
 #[test]
 fn expand_prints_what_the_compiler_builds() {
     let path = example("pendulum.rs");
-    let o = run(&["expand", path.to_str().unwrap()]);
+    let o = run(&["expand", "--full", path.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(
@@ -92,13 +92,37 @@ fn expand_prints_what_the_compiler_builds() {
 #[test]
 fn expand_linear_mpc_is_the_macros_output() {
     let path = example("double_integrator_mpc.rs");
-    let o = run(&["expand", path.to_str().unwrap()]);
+    let o = run(&["expand", "--full", path.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let src = std::fs::read_to_string(&path).unwrap();
     let (args, item) = declaration(&src, "linear_mpc");
     let direct = pretty(mpc_codegen::expand::linear_mpc(args, item));
     assert!(stdout(&o).contains(&direct), "{}", stdout(&o));
     assert!(stdout(&o).contains("pub const H: ["));
+    assert!(!stdout(&o).contains("--full prints them"));
+}
+
+#[test]
+fn expand_elides_long_tables_unless_full() {
+    // Issue 12: the double integrator's expansion under 1,500 lines with `--full` off.
+    let path = example("double_integrator_mpc.rs");
+    let (short, full) = (
+        stdout(&run(&["expand", path.to_str().unwrap()])),
+        stdout(&run(&["expand", "--full", path.to_str().unwrap()])),
+    );
+    let (ls, lf) = (short.lines().count(), full.lines().count());
+    println!("double_integrator_mpc expansion: {ls} lines, {lf} with --full");
+    assert!(ls < 1500, "{ls} lines");
+    assert!(lf > 3 * ls, "{lf} vs {ls}");
+    // A 50×2 table is elided, a short one is not.
+    assert!(
+        short.contains("pub const F_X: [f64; 100] = [/* 100 numbers (--full prints them) */];")
+    );
+    assert!(short.contains("pub const NX: usize = 2;"));
+    assert!(
+        short.contains("pub const A: [f64; 4] = [1f64, 0.1f64, 0f64, 1f64];"),
+        "{short}"
+    );
 }
 
 #[test]

@@ -1,18 +1,19 @@
 //! `mpc-codegen`: inspect what the mpc macros generate.
 //!
 //! ```text
-//! mpc-codegen expand FILE.rs [--item NAME]                             the emitted code, pretty-printed
+//! mpc-codegen expand FILE.rs [--full] [--item NAME]                    the emitted code, pretty-printed
 //! mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]     the derivation
 //! mpc-codegen header FILE.rs [-o OUT.h] [--item NAME]                   the C header of `c_api`
 //! ```
-//! `--item NAME` restricts the output to the annotated struct `NAME`.
+//! `--item NAME` restricts the output to the annotated struct `NAME`; `expand` prints tables of
+//! more than 16 numbers as `[/* N numbers (--full prints them) */]` unless `--full`.
 //! Errors in FILE are reported as the compiler reports them, with line and column; exit status 1.
 
 use mpc_codegen::emit::report::Format;
 use mpc_codegen::inspect;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: mpc-codegen expand FILE.rs [--item NAME]\n       mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]\n       mpc-codegen header FILE.rs [-o OUT.h] [--item NAME]";
+const USAGE: &str = "usage: mpc-codegen expand FILE.rs [--full] [--item NAME]\n       mpc-codegen report FILE.rs [--format md|latex|json] [--item NAME]\n       mpc-codegen header FILE.rs [-o OUT.h] [--item NAME]";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -34,6 +35,7 @@ fn run(args: &[String]) -> Result<String, String> {
     let mut format = Format::Markdown;
     let mut only = None;
     let mut output = None;
+    let mut full = false;
     let mut it = rest.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -42,6 +44,7 @@ fn run(args: &[String]) -> Result<String, String> {
                 format = Format::from_name(f)
                     .ok_or_else(|| format!("unknown format `{f}`: accepted are md, latex, json"))?;
             }
+            "--full" => full = true,
             "-o" => output = Some(it.next().ok_or("-o needs a file name")?.clone()),
             "--item" => only = Some(it.next().ok_or("--item needs a struct name")?.clone()),
             "-h" | "--help" => return Ok(format!("{USAGE}\n")),
@@ -53,7 +56,10 @@ fn run(args: &[String]) -> Result<String, String> {
     let src = std::fs::read_to_string(&path).map_err(|e| format!("{path}: {e}"))?;
     let macros = mpc_codegen::expand::MACROS;
     let result = match cmd.as_str() {
-        "expand" => inspect::expand_source(&src, macros, only.as_deref()),
+        "expand" => {
+            let elide = (!full).then_some(inspect::ELIDE_ABOVE);
+            inspect::expand_source_with(&src, macros, only.as_deref(), elide)
+        }
         "report" => inspect::report_source(&src, macros, format, only.as_deref()),
         "header" => {
             let stem = output
