@@ -396,6 +396,8 @@ impl<'a> TableSet<'a> {
             symmetric_upper(v)
         } else if id == "B_BAR" {
             self.toeplitz_column(v)
+        } else if id == "__MPC_LINV" {
+            lower_packed(v)
         } else {
             None
         };
@@ -436,6 +438,26 @@ impl<'a> TableSet<'a> {
             .collect();
         Some((format_ident!("block_toeplitz"), col, vec![n, m, nh]))
     }
+}
+
+/// A square table whose entries above the diagonal are exactly +0, from its lower triangle
+/// (row by row).
+fn lower_packed(v: &[f64]) -> Option<(Ident, Vec<f64>, Vec<usize>)> {
+    let k = (v.len() as f64).sqrt().round() as usize;
+    if k * k != v.len() {
+        return None;
+    }
+    let mut low = Vec::with_capacity(k * (k + 1) / 2);
+    for i in 0..k {
+        for j in 0..k {
+            if j <= i {
+                low.push(v[i * k + j]);
+            } else if v[i * k + j].to_bits() != 0 {
+                return None;
+            }
+        }
+    }
+    Some((format_ident!("lower_triangular"), low, vec![k]))
 }
 
 /// A square, exactly symmetric table from its upper triangle (row by row).
