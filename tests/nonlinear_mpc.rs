@@ -57,6 +57,65 @@ pub struct CartPole {
     pub g: f64,
 }
 
+/// The pendulum with the input rate limited to |u_k − u_{k−1}| ≤ 1 per sample.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -(g / l) * x1.sin()],
+    g = [0.0, 1.0 / (m * l.powi(2))],
+    output = [x1],
+    parameters = [m = 1.0, l = 1.0, g = 9.81],
+)]
+#[mpc::nonlinear_mpc(
+    sample_time = 0.05, horizon = 20, substeps = 2,
+    q = [10.0, 1.0], r = [0.1], x_ref = [3.141592653589793, 0.0],
+    u_min = [-5.0], u_max = [5.0], du_min = [-1.0], du_max = [1.0],
+    tolerance = 1e-11, sqp_iterations = 300,
+)]
+pub struct PendulumRate {
+    pub m: f64,
+    pub l: f64,
+    pub g: f64,
+}
+
+const PEND_RATE: PendulumRate = PendulumRate {
+    m: 1.0,
+    l: 1.0,
+    g: 9.81,
+};
+
+/// The cart-pole with the track bound soft (penalty 1000, slack weight 100).
+#[mpc::control_affine(
+    state = [p, th, v, om], input = [f_u],
+    f = [v, om,
+         (mp * th.sin() * (l * om.powi(2) + g * th.cos())) / (mc + mp * th.sin().powi(2)),
+         (-mp * l * om.powi(2) * th.cos() * th.sin() - (mc + mp) * g * th.sin()) / (l * (mc + mp * th.sin().powi(2)))],
+    g = [0.0, 0.0, 1.0 / (mc + mp * th.sin().powi(2)), -th.cos() / (l * (mc + mp * th.sin().powi(2)))],
+    output = [p],
+    operating_point = [0.0, 3.141592653589793, 0.0, 0.0],
+    allow_non_minimum_phase = true,
+    parameters = [mc = 1.0, mp = 0.2, l = 0.5, g = 9.81],
+)]
+#[mpc::nonlinear_mpc(
+    sample_time = 0.05, horizon = 25, substeps = 2,
+    q = [2.0, 10.0, 0.1, 0.1], r = [0.01],
+    u_min = [-8.0], u_max = [8.0], x_min = [-0.4, -f64::INFINITY, -f64::INFINITY, -f64::INFINITY],
+    x_max = [0.4, f64::INFINITY, f64::INFINITY, f64::INFINITY], soft_penalty = 1000.0, soft_weight = 100.0,
+    tolerance = 1e-11, sqp_iterations = 300,
+)]
+pub struct CartPoleSoft {
+    pub mc: f64,
+    pub mp: f64,
+    pub l: f64,
+    pub g: f64,
+}
+
+const CART_SOFT: CartPoleSoft = CartPoleSoft {
+    mc: 1.0,
+    mp: 0.2,
+    l: 0.5,
+    g: 9.81,
+};
+
 const CART: CartPole = CartPole {
     mc: 1.0,
     mp: 0.2,
@@ -211,10 +270,106 @@ fn cost_and_gradient<M: NmpcModel<f64>>(
     (c, grad, dx)
 }
 
+/// The rate rows active at U (gradients of c(U) ≤ 0), after checking that every rate limit
+/// holds (u_{−1} = `u_prev`; stage 0 is free without it).
+fn active_rates(
+    d: &nonlinear::NmpcData<'_, f64>,
+    u: &[f64],
+    u_prev: Option<&[f64]>,
+) -> Vec<Vec<f64>> {
+    let nu = d.dims.nu;
+    let mut active = Vec::new();
+    for (i, &ui) in u.iter().enumerate() {
+        let j = i % nu;
+        let prev = if i >= nu {
+            u[i - nu]
+        } else if let Some(p) = u_prev {
+            p[j]
+        } else {
+            continue;
+        };
+        let du = ui - prev;
+        assert!(
+            du <= d.du_max[j] + 1e-9 && du >= d.du_min[j] - 1e-9,
+            "rate {du} at {i} outside [{}, {}]",
+            d.du_min[j],
+            d.du_max[j]
+        );
+        for (s, b) in [(1.0, d.du_max[j]), (-1.0, -d.du_min[j])] {
+            if b < 1e30 && (s * du - b).abs() < 1e-9 {
+                let mut e = vec![0.0; u.len()];
+                e[i] = s;
+                if i >= nu {
+                    e[i - nu] = -s;
+                }
+                active.push(e);
+            }
+        }
+    }
+    active
+}
+
+/// min ‖Aμ − b‖ over μ ≥ 0 (Lawson–Hanson): the active gradients may be dependent (a rate
+/// chain ending on an input limit), so the multipliers need not be unique.
+fn nnls(
+    a: &mpc::__private::nalgebra::DMatrix<f64>,
+    b: &mpc::__private::nalgebra::DVector<f64>,
+) -> Vec<f64> {
+    use mpc::__private::nalgebra::{DMatrix, DVector};
+    let n = a.ncols();
+    let mut x = DVector::<f64>::zeros(n);
+    let mut passive = vec![false; n];
+    for _ in 0..3 * n + 10 {
+        let w = a.transpose() * (b - a * &x);
+        let Some((j, wj)) = (0..n)
+            .filter(|&j| !passive[j])
+            .map(|j| (j, w[j]))
+            .max_by(|p, q| p.1.total_cmp(&q.1))
+        else {
+            break;
+        };
+        if wj <= 1e-12 * (1.0 + b.norm()) {
+            break;
+        }
+        passive[j] = true;
+        loop {
+            let idx: Vec<usize> = (0..n).filter(|&j| passive[j]).collect();
+            let ap = DMatrix::from_fn(a.nrows(), idx.len(), |r, c| a[(r, idx[c])]);
+            let z = ap.clone().svd(true, true).solve(b, 1e-12).unwrap();
+            if z.iter().all(|v| *v > 0.0) {
+                for (c, &j) in idx.iter().enumerate() {
+                    x[j] = z[c];
+                }
+                break;
+            }
+            let mut alpha = 1.0f64;
+            for (c, &j) in idx.iter().enumerate() {
+                if z[c] <= 0.0 {
+                    alpha = alpha.min(x[j] / (x[j] - z[c]));
+                }
+            }
+            for (c, &j) in idx.iter().enumerate() {
+                x[j] += alpha * (z[c] - x[j]);
+                if x[j] <= 1e-15 {
+                    x[j] = 0.0;
+                    passive[j] = false;
+                }
+            }
+        }
+    }
+    x.iter().copied().collect()
+}
+
 /// The KKT conditions of U for the NLP, with the gradients by differences of the simulation:
-/// ∇J + Σ μ_i ∇c_i = 0 over the active input limits and state bounds, μ ≥ 0 (multipliers by
-/// least squares on the active set), every constraint met.
-fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f64], u: &[f64]) {
+/// ∇J + Σ μ_i ∇c_i = 0 over the active input limits, rate limits and state bounds, μ ≥ 0
+/// (multipliers by least squares on the active set), every constraint met.
+fn check_kkt<M: NmpcModel<f64>>(
+    m: &M,
+    d: &nonlinear::NmpcData<'_, f64>,
+    x0: &[f64],
+    u: &[f64],
+    u_prev: Option<&[f64]>,
+) {
     let (nx, nu, n) = (d.dims.nx, d.dims.nu, d.dims.horizon);
     let (_, grad, dx) = cost_and_gradient(m, d, x0, u);
     let mut xs = vec![0.0; (n + 1) * nx];
@@ -235,6 +390,7 @@ fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f
             active.push(e);
         }
     }
+    active.extend(active_rates(d, u, u_prev));
     for k in 1..=n {
         for (b, &i) in d.xb_index.iter().enumerate() {
             let s = d.xb_sign[b];
@@ -252,11 +408,7 @@ fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f
         use mpc::__private::nalgebra::{DMatrix, DVector};
         let a = DMatrix::from_fn(u.len(), na, |r, c| active[c][r]);
         let g = DVector::from_vec(grad.clone());
-        let sol = (a.transpose() * &a)
-            .lu()
-            .solve(&(-(a.transpose() * g)))
-            .expect("active gradients independent");
-        sol.iter().copied().collect()
+        nnls(&a, &(-g))
     };
     for (c, m) in mu.iter().enumerate() {
         assert!(*m >= -1e-5 * scale, "multiplier {c} = {m} < 0");
@@ -276,13 +428,13 @@ type Kkt = Box<dyn Fn(&[f64])>;
 fn compare_with_ipopt<M, F>(name: &str, model: &M, mut solve: F)
 where
     M: NmpcModel<f64>,
-    F: FnMut(&[f64]) -> (Vec<f64>, NmpcStatus, f64, Kkt),
+    F: FnMut(&[f64], &serde_json::Value) -> (Vec<f64>, NmpcStatus, f64, Kkt),
 {
     let p = problem(name);
     for case in p["cases"].as_array().unwrap() {
         let x0 = floats(&case["x0"]);
         let want = floats(&case["u"]);
-        let (got, status, cost, kkt) = solve(&x0);
+        let (got, status, cost, kkt) = solve(&x0, case);
         assert_eq!(status, NmpcStatus::Converged, "{name} at {x0:?}");
         let err = got
             .iter()
@@ -301,7 +453,7 @@ where
 
 #[test]
 fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_pendulum() {
-    compare_with_ipopt("pendulum", &PEND, |x0| {
+    compare_with_ipopt("pendulum", &PEND, |x0, _| {
         let mut c = PendulumNmpc::<f64>::new(PEND);
         let s = c.solve(&SVector::<f64, 2>::from_column_slice(x0)).unwrap();
         let u = c.u_seq().to_vec();
@@ -310,7 +462,7 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_pendulum() {
         let kkt: Kkt = Box::new(move |u| {
             let mut c = PendulumNmpc::<f64>::new(PEND);
             let v = c.view();
-            check_kkt(v.model, &v.data, &x0, u);
+            check_kkt(v.model, &v.data, &x0, u, None);
         });
         (u, s.info.status, cost, kkt)
     });
@@ -318,7 +470,7 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_pendulum() {
 
 #[test]
 fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_cart_pole() {
-    compare_with_ipopt("cart_pole", &CART, |x0| {
+    compare_with_ipopt("cart_pole", &CART, |x0, _| {
         let mut c = CartPoleNmpc::<f64>::new(CART);
         let s = c.solve(&SVector::<f64, 4>::from_column_slice(x0)).unwrap();
         let u = c.u_seq().to_vec();
@@ -327,7 +479,7 @@ fn nonlinear_converge_mode_matches_ipopt_and_satisfies_kkt_cart_pole() {
         let kkt: Kkt = Box::new(move |u| {
             let mut c = CartPoleNmpc::<f64>::new(CART);
             let v = c.view();
-            check_kkt(v.model, &v.data, &x0, u);
+            check_kkt(v.model, &v.data, &x0, u, None);
         });
         (u, s.info.status, cost, kkt)
     });
@@ -428,4 +580,137 @@ fn nonlinear_f32_controller_tracks_the_f64_one() {
         s32.u[0],
         s64.u[0]
     );
+}
+
+#[test]
+fn nonlinear_rate_bounds_converge_mode_matches_ipopt_and_satisfies_kkt() {
+    compare_with_ipopt("pendulum_rate", &PEND_RATE, |x0, case| {
+        let u_prev = floats(&case["u_prev"]);
+        let mut c = PendulumRateNmpc::<f64>::new(PEND_RATE);
+        c.set_previous_input(&SVector::<f64, 1>::from_column_slice(&u_prev))
+            .unwrap();
+        let s = c.solve(&SVector::<f64, 2>::from_column_slice(x0)).unwrap();
+        let u = c.u_seq().to_vec();
+        // The first input moves by at most du_max from u_{−1}.
+        assert!(
+            (s.u[0] - u_prev[0]).abs() <= 1.0 + 1e-9,
+            "{} from {u_prev:?}",
+            s.u[0]
+        );
+        let cost = s.info.cost.unwrap();
+        let x0 = x0.to_vec();
+        let kkt: Kkt = Box::new(move |u| {
+            let mut c = PendulumRateNmpc::<f64>::new(PEND_RATE);
+            let v = c.view();
+            check_kkt(v.model, &v.data, &x0, u, Some(&u_prev));
+        });
+        (u, s.info.status, cost, kkt)
+    });
+}
+
+/// Every answer of the RTI loop and of the converge mode meets |u_k − u_{k−1}| ≤ 1 over the
+/// whole planned sequence, the applied input included (u_{−1} = the input applied last).
+#[test]
+fn nonlinear_rate_bounds_hold_along_closed_loops() {
+    for converge in [false, true] {
+        let mut c = PendulumRateNmpc::<f64>::new(PEND_RATE);
+        let mut x = vec![PI - 0.45, 0.0];
+        let mut u_prev = 0.0;
+        c.set_previous_input(&SVector::<f64, 1>::new(u_prev))
+            .unwrap();
+        let mut worst_first = 0.0f64;
+        for _ in 0..200 {
+            let xs = SVector::<f64, 2>::from_column_slice(&x);
+            let s = if converge { c.solve(&xs) } else { c.step(&xs) }.unwrap();
+            let want = if converge {
+                NmpcStatus::Converged
+            } else {
+                NmpcStatus::Iterated
+            };
+            assert_eq!(s.info.status, want);
+            assert!(s.u[0].abs() <= 5.0);
+            worst_first = worst_first.max((s.u[0] - u_prev).abs());
+            let v = c.view();
+            let _ = active_rates(&v.data, v.u_seq(), Some(&[u_prev]));
+            u_prev = s.u[0];
+            x = plant(&PEND_RATE, &x, &s.u);
+        }
+        assert!(worst_first <= 1.0 + 1e-9, "first-input rate {worst_first}");
+        // The limit binds at the start (the unconstrained answer jumps to u_max).
+        assert!(
+            worst_first >= 1.0 - 1e-9,
+            "rate limit never active: {worst_first}"
+        );
+        assert!((x[0] - PI).abs() < 1e-3 && x[1].abs() < 1e-3, "{x:?}");
+    }
+    // Without the rate rows the same start jumps by more than 1.
+    let mut c = PendulumNmpc::<f64>::new(PEND);
+    let s = c.step(&SVector::<f64, 2>::new(PI - 0.45, 0.0)).unwrap();
+    assert!(s.u[0].abs() > 1.0, "{}", s.u[0]);
+}
+
+#[test]
+fn nonlinear_soft_state_bounds_converge_mode_matches_ipopt() {
+    compare_with_ipopt("cart_pole_soft", &CART_SOFT, |x0, case| {
+        let want_slack = floats(&case["slack"]);
+        let mut c = CartPoleSoftNmpc::<f64>::new(CART_SOFT);
+        let s = c.solve(&SVector::<f64, 4>::from_column_slice(x0)).unwrap();
+        let u = c.u_seq().to_vec();
+        let max_want = want_slack.iter().fold(0.0f64, |m, e| m.max(*e));
+        assert!(
+            (s.info.max_slack - max_want).abs() < 1e-6,
+            "max slack {} vs IPOPT {max_want}",
+            s.info.max_slack
+        );
+        let cost = s.info.cost.unwrap();
+        let kkt: Kkt = Box::new(|_| {});
+        (u, s.info.status, cost, kkt)
+    });
+}
+
+/// Where the hard track bound cannot be met, the hard controller fails (RTI: the QP is
+/// infeasible; converge mode: not `Converged`) and the soft one returns a solution with the
+/// slack it needed.
+#[test]
+fn nonlinear_soft_state_bounds_give_a_solution_where_hard_ones_are_infeasible() {
+    // Near the track's end moving out at 1 m/s: no force within 8 N keeps p_1 ≤ 0.4.
+    let x0 = SVector::<f64, 4>::new(0.35, PI + 0.1, 1.0, 0.0);
+    let mut hard = CartPoleNmpc::<f64>::new(CART);
+    let h = hard.step(&x0).unwrap();
+    assert!(
+        matches!(h.info.status, NmpcStatus::QpFailed(_)),
+        "{:?}",
+        h.info.status
+    );
+    let mut hard = CartPoleNmpc::<f64>::new(CART);
+    let h = hard.solve(&x0).unwrap();
+    assert_ne!(h.info.status, NmpcStatus::Converged);
+    let mut soft = CartPoleSoftNmpc::<f64>::new(CART_SOFT);
+    let r = soft.step(&x0).unwrap();
+    assert_eq!(r.info.status, NmpcStatus::Iterated);
+    assert!(r.info.max_slack > 1e-3, "{:?}", r.info);
+    let mut soft = CartPoleSoftNmpc::<f64>::new(CART_SOFT);
+    let s = soft.solve(&x0).unwrap();
+    assert_eq!(s.info.status, NmpcStatus::Converged);
+    assert!(
+        s.info.max_slack > 1e-3 && s.u[0].abs() <= 8.0,
+        "{:?}",
+        s.info
+    );
+    // A closed loop from there: every step solved, the violation shrinks to zero. (With this
+    // penalty, starts further out can stay outside: returning needs the non-minimum-phase
+    // move outward first, which the exact penalty prices above the stage cost of p.)
+    let mut x = x0.as_slice().to_vec();
+    let mut soft = CartPoleSoftNmpc::<f64>::new(CART_SOFT);
+    let mut last_slack = f64::INFINITY;
+    for k in 0..150 {
+        let r = soft
+            .step(&SVector::<f64, 4>::from_column_slice(&x))
+            .unwrap();
+        assert_eq!(r.info.status, NmpcStatus::Iterated, "step {k}");
+        last_slack = r.info.max_slack;
+        x = plant(&CART_SOFT, &x, &r.u);
+    }
+    assert!(last_slack < 1e-9, "slack {last_slack} at the end");
+    assert!((x[1] - PI).abs() < 1e-2 && x[0].abs() < 1e-2, "{x:?}");
 }

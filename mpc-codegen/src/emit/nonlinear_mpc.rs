@@ -8,6 +8,7 @@ use crate::emit::model::hygienic;
 use crate::expr::{EmitOptions, ExprId};
 use crate::parse::model::ModelDecl;
 use crate::synth::nonlinear_mpc::NmpcData;
+use mpc_runtime::qp::NO_BOUND;
 use proc_macro2::{Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 use std::collections::BTreeSet;
@@ -34,12 +35,23 @@ pub fn description(d: &NmpcData) -> Vec<String> {
         "```text".into(),
         "    min Σ_{k=0}^{N−1} [(x_k − x_r)ᵀQ(x_k − x_r) + (u_k − u_r)ᵀR(u_k − u_r)] + (x_N − x_r)ᵀP(x_N − x_r)".into(),
         "    s.t. x_0 = x(t), x_{k+1} = Φ(x_k, u_k) (explicit RK4 of ẋ = f(x) + g(x)u over the sample time with M".into(),
-        "    equal substeps, u held), u_min ≤ u_k ≤ u_max, x_min ≤ x_k ≤ x_max for k = 1..N.".into(),
+        "    equal substeps, u held), u_min ≤ u_k ≤ u_max, x_min ≤ x_k ≤ x_max for k = 1..N (soft optional),".into(),
+        "    du_min ≤ u_k − u_{k−1} ≤ du_max for k = 0..N−1 (u_{−1}: the input applied last; optional).".into(),
         "```".into(),
         String::new(),
+        "Soft state bounds add one slack ε_b ≥ 0 per bound row b, shared by the stages: \
+         s·x_k[i] − s·bound ≤ ε_b, and ρ ε_b + w ε_b² to the objective (an exact penalty when ρ \
+         exceeds the multipliers)."
+            .into(),
+        String::new(),
         format!(
-            "Here N = {}, T_s = {} s, M = {}, Q = diag{:?}, R = diag{:?}, P = {}, u ∈ [{:?}, {:?}], {} state-bound rows per stage.",
-            d.horizon, d.ts, d.substeps, d.q, d.r, d.p_source, d.u_min, d.u_max, d.xb.len()
+            "Here N = {}, T_s = {} s, M = {}, Q = diag{:?}, R = diag{:?}, P = {}, u ∈ [{:?}, {:?}], {} state-bound rows per stage ({}), u_k − u_{{k−1}} ∈ [{:?}, {:?}].",
+            d.horizon, d.ts, d.substeps, d.q, d.r, d.p_source, d.u_min, d.u_max, d.xb.len(),
+            match d.soft {
+                Some((rho, w)) => format!("soft, ρ = {rho}, w = {w}"),
+                None => "hard".into(),
+            },
+            d.du_min, d.du_max
         ),
         String::new(),
         "`step` is one real-time iteration (Diehl 2005): `prepare` (shift the previous solution, predict x̄_0, \
@@ -153,6 +165,18 @@ fn consts(d: &NmpcData) -> TokenStream {
     let xv = flat(&d.xb.iter().map(|b| b.2).collect::<Vec<_>>());
     let ts = Literal::f64_suffixed(d.ts);
     let (horizon, m) = (n(d.horizon), n(d.substeps));
+    let (du_min, du_max) = (flat(&d.du_min), flat(&d.du_max));
+    let nr = n(d
+        .du_min
+        .iter()
+        .chain(&d.du_max)
+        .filter(|v| v.abs() < NO_BOUND)
+        .count());
+    let soft = d.soft.is_some();
+    let soft_w = flat(&{
+        let (rho, w) = d.soft.unwrap_or((0.0, 0.0));
+        [rho, w]
+    });
     quote! {
         /// Nonlinear MPC: sample time T_s (s).
         pub const NMPC_SAMPLE_TIME: f64 = #ts;
@@ -161,7 +185,7 @@ fn consts(d: &NmpcData) -> TokenStream {
         /// Nonlinear MPC: RK4 substeps M per sample.
         pub const NMPC_SUBSTEPS: usize = #m;
         /// Nonlinear MPC: sizes.
-        pub const NMPC_DIMS: #rt::NmpcDims = #rt::NmpcDims { nx: #nx, nu: #nu, horizon: #horizon, nb: #nb };
+        pub const NMPC_DIMS: #rt::NmpcDims = #rt::NmpcDims { nx: #nx, nu: #nu, horizon: #horizon, nb: #nb, nr: #nr, soft: #soft };
         /// Nonlinear MPC: diag Q.
         pub const NMPC_Q: [f64; #nx] = #q;
         /// Nonlinear MPC: diag R.
@@ -182,6 +206,12 @@ fn consts(d: &NmpcData) -> TokenStream {
         pub const NMPC_XB_SIGN: [f64; #nb] = #xs;
         /// Nonlinear MPC: state-bound rows, the signed bound.
         pub const NMPC_XB_BOUND: [f64; #nb] = #xv;
+        /// Nonlinear MPC: input-rate limits on u_k − u_{k−1} (±1e30: none).
+        pub const NMPC_DU_MIN: [f64; #nu] = #du_min;
+        /// Nonlinear MPC: input-rate limits on u_k − u_{k−1} (±1e30: none).
+        pub const NMPC_DU_MAX: [f64; #nu] = #du_max;
+        /// Nonlinear MPC: soft state bounds, the slack penalty ρ and weight w (unused when hard).
+        pub const NMPC_SOFT: [f64; 2] = #soft_w;
     }
 }
 
@@ -226,6 +256,7 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
             model: #name,
             q: [T; #nx], r: [T; #nu], p: [T; #nxx], x_ref: [T; #nx], u_ref: [T; #nu],
             u_min: [T; #nu], u_max: [T; #nu], xb_sign: [T; #nb], xb_bound: [T; #nb],
+            du_min: [T; #nu], du_max: [T; #nu], soft: [T; 2],
             work: [T; #work], iwork: [usize; #iwork],
             mem: #rt::NmpcMem<T>,
             settings: #rt::NmpcSettings<T>,
@@ -247,6 +278,7 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
                     model,
                     q: [z; #nx], r: [z; #nu], p: [z; #nxx], x_ref: [z; #nx], u_ref: [z; #nu],
                     u_min: [z; #nu], u_max: [z; #nu], xb_sign: [z; #nb], xb_bound: [z; #nb],
+                    du_min: [z; #nu], du_max: [z; #nu], soft: [z; 2],
                     work: [z; #work], iwork: [0; #iwork],
                     mem: #rt::NmpcMem::default(),
                     settings,
@@ -260,6 +292,9 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
                 c(&#name::NMPC_U_MAX, &mut s.u_max);
                 c(&#name::NMPC_XB_SIGN, &mut s.xb_sign);
                 c(&#name::NMPC_XB_BOUND, &mut s.xb_bound);
+                c(&#name::NMPC_DU_MIN, &mut s.du_min);
+                c(&#name::NMPC_DU_MAX, &mut s.du_max);
+                c(&#name::NMPC_SOFT, &mut s.soft);
                 s.view().cold_start();
                 s
             }
@@ -275,6 +310,7 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
                         q: &self.q, r: &self.r, p: &self.p, x_ref: &self.x_ref, u_ref: &self.u_ref,
                         u_min: &self.u_min, u_max: &self.u_max,
                         xb_index: &#name::NMPC_XB_INDEX, xb_sign: &self.xb_sign, xb_bound: &self.xb_bound,
+                        du_min: &self.du_min, du_max: &self.du_max, soft: self.soft,
                         settings: self.settings,
                     },
                     work: &mut self.work,
@@ -346,9 +382,18 @@ fn methods(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
             ::core::result::Result::Ok(#rt::NmpcStep { u, info })
         }
 
-        /// Forgets the previous solution (the next step starts from u_r clamped).
+        /// Forgets the previous solution and the input applied last (the next step starts from
+        /// u_r clamped, stage 0 without rate bounds).
         pub fn reset(&mut self) {
-            self.view().cold_start();
+            self.view().reset();
+        }
+
+        /// Declares the input applied last, u_{−1} (clamped into the limits), to which the rate
+        /// bounds of stage 0 refer; otherwise it is the input the controller returned last.
+        pub fn set_previous_input(&mut self, u: &::mpc::__private::nalgebra::SVector<T, #nu>)
+            -> ::core::result::Result<(), #rt::NmpcError>
+        {
+            self.view().set_previous_input(u.as_slice())
         }
 
         /// The current input sequence U (N·m).

@@ -156,6 +156,12 @@ pub struct NmpcReport {
     pub u_max: Vec<f64>,
     /// State-bound rows of each stage: (state index, sign, signed bound): sign·x_i ≤ bound.
     pub state_bounds: Vec<(usize, f64, f64)>,
+    /// Input-rate limits on u_k − u_{k−1} (±1e30: none).
+    pub du_min: Vec<f64>,
+    /// See `du_min`.
+    pub du_max: Vec<f64>,
+    /// Soft state bounds: (penalty ρ, slack weight w).
+    pub soft: Option<(f64, f64)>,
     /// The description shared with the controller's rustdoc.
     pub description: Vec<String>,
 }
@@ -373,6 +379,9 @@ fn nmpc_json(p: &NmpcReport) -> Value {
         "u_min": lim(&p.u_min),
         "u_max": lim(&p.u_max),
         "state_bounds": rows,
+        "du_min": lim(&p.du_min),
+        "du_max": lim(&p.du_max),
+        "soft_bounds": p.soft.map(|(rho, w)| json!({"penalty": finite_json(rho), "weight": finite_json(w)})),
         "description": strings(&p.description),
     })
 }
@@ -643,6 +652,18 @@ fn nmpc_markdown(p: &NmpcReport) -> String {
             }
         };
         s += &format!("- input {}: min {}, max {}\n", j + 1, side(*lo), side(*hi));
+        let (dlo, dhi) = (
+            p.du_min.get(j).copied().unwrap_or(-1e30),
+            p.du_max.get(j).copied().unwrap_or(1e30),
+        );
+        if dlo.abs() < 1e30 || dhi.abs() < 1e30 {
+            s += &format!(
+                "- input {} rate u_k − u_(k−1): min {}, max {}\n",
+                j + 1,
+                side(dlo),
+                side(dhi)
+            );
+        }
     }
     for (i, sg, b) in &p.state_bounds {
         s += &format!(
@@ -650,6 +671,9 @@ fn nmpc_markdown(p: &NmpcReport) -> String {
             if *sg < 0.0 { "−" } else { "" },
             i + 1
         );
+    }
+    if let Some((rho, w)) = p.soft {
+        s += &format!("- state bounds soft: penalty ρ = {rho}, slack weight w = {w}\n");
     }
     s += "\n";
     for l in &p.description {

@@ -101,6 +101,9 @@ pub fn report(
         u_min: d.u_min.clone(),
         u_max: d.u_max.clone(),
         state_bounds: d.xb.clone(),
+        du_min: d.du_min.clone(),
+        du_max: d.du_max.clone(),
+        soft: d.soft,
         description: crate::emit::nonlinear_mpc::description(&d),
     }))
 }

@@ -213,7 +213,7 @@ fn flag(cx: &Ctxt, args: &Args, key: Symbol, what: &str) -> Option<Expr> {
 
 /// `soft_penalty = ρ` (with `soft_weight`, default 1): soft state/output bounds with an exact
 /// penalty. Errors go to `cx`.
-fn parse_soft(cx: &Ctxt, args: &Args) -> Option<Spanned<(f64, f64)>> {
+pub(crate) fn parse_soft(cx: &Ctxt, args: &Args) -> Option<Spanned<(f64, f64)>> {
     match args.get(symbol::SOFT_PENALTY) {
         Some(arg) => {
             let rho = cx.ok(attr::number(&arg.value).and_then(|v| {

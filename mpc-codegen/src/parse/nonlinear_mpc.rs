@@ -29,6 +29,10 @@ pub const KEYS: &[Symbol] = &[
     symbol::U_MAX,
     symbol::X_MIN,
     symbol::X_MAX,
+    symbol::DU_MIN,
+    symbol::DU_MAX,
+    symbol::SOFT_PENALTY,
+    symbol::SOFT_WEIGHT,
     symbol::X_REF,
     symbol::U_REF,
     SUBSTEPS,
@@ -73,6 +77,13 @@ pub struct NmpcDecl {
     pub x_min: Option<Valued<Vec<f64>>>,
     /// State bounds.
     pub x_max: Option<Valued<Vec<f64>>>,
+    /// Input-rate limits on u_k − u_{k−1} (u_{−1}: the input applied last).
+    pub du_min: Option<Valued<Vec<f64>>>,
+    /// See `du_min`.
+    pub du_max: Option<Valued<Vec<f64>>>,
+    /// Soft state bounds: (penalty ρ, slack weight w), as `linear_mpc`'s `soft_penalty`,
+    /// `soft_weight`.
+    pub soft: Option<super::Spanned<(f64, f64)>>,
     /// State reference (default: the operating point).
     pub x_ref: Option<Valued<Vec<f64>>>,
     /// Input reference (default: the operating input).
@@ -209,6 +220,21 @@ pub fn parse(cx: &Ctxt, args: &Args, span: Span) -> Option<NmpcDecl> {
         u_max: list(cx, args, symbol::U_MAX, "the upper input limits", true),
         x_min: list(cx, args, symbol::X_MIN, "the lower state bounds", true),
         x_max: list(cx, args, symbol::X_MAX, "the upper state bounds", true),
+        du_min: list(
+            cx,
+            args,
+            symbol::DU_MIN,
+            "the input-rate lower bounds",
+            true,
+        ),
+        du_max: list(
+            cx,
+            args,
+            symbol::DU_MAX,
+            "the input-rate upper bounds",
+            true,
+        ),
+        soft: super::mpc::parse_soft(cx, args),
         x_ref: list(cx, args, symbol::X_REF, "the state reference", false),
         u_ref: list(cx, args, symbol::U_REF, "the input reference", false),
         sqp_iterations,

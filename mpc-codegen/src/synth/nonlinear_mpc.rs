@@ -44,6 +44,12 @@ pub struct NmpcData {
     pub u_max: Vec<f64>,
     /// State-bound rows of one stage: (state index, sign, signed bound).
     pub xb: Vec<(usize, f64, f64)>,
+    /// Input-rate limits on u_k − u_{k−1} (±1e30: none).
+    pub du_min: Vec<f64>,
+    /// See `du_min`.
+    pub du_max: Vec<f64>,
+    /// Soft state bounds: (penalty ρ, slack weight w).
+    pub soft: Option<(f64, f64)>,
     /// Converge-mode settings and the QP's iteration limit.
     pub sqp_iterations: Option<u32>,
     /// See `sqp_iterations`.
@@ -113,6 +119,29 @@ fn bounds(
         }
     }
     Ok((lo_v, hi_v))
+}
+
+/// The input-rate limits: sized, ordered, and du_min ≤ 0 ≤ du_max (holding the input must be
+/// allowed: the shifted guess repeats its last input).
+fn rates(nm: &NmpcDecl, nu: usize) -> syn::Result<(Vec<f64>, Vec<f64>)> {
+    let (lo, hi) = bounds(&nm.du_min, &nm.du_max, nu, "input-rate limits")?;
+    for (v, vals, sign) in [(&nm.du_min, &lo, -1.0), (&nm.du_max, &hi, 1.0)] {
+        let Some(v) = v else { continue };
+        if let Some((j, x)) = vals.iter().enumerate().find(|(_, x)| sign * **x < 0.0) {
+            let (which, need) = if sign < 0.0 {
+                ("du_min", "≤ 0")
+            } else {
+                ("du_max", "≥ 0")
+            };
+            return Err(syn::Error::new_spanned(
+                &v.expr,
+                format!(
+                    "`{which}` of input {j} must be {need} (holding the input must stay allowed), got {x}"
+                ),
+            ));
+        }
+    }
+    Ok((lo, hi))
 }
 
 /// F, ∂F/∂x, ∂F/∂u in the model's graph (input variables named as the declared inputs).
@@ -273,6 +302,7 @@ pub fn synthesize(nm: &NmpcDecl, decl: &ModelDecl, an: &mut Analysis) -> syn::Re
     let r = weights(&nm.r, nu, "the input weights `r`", true)?;
     let (u_min, u_max) = bounds(&nm.u_min, &nm.u_max, nu, "input limits")?;
     let (x_min, x_max) = bounds(&nm.x_min, &nm.x_max, nx, "state bounds")?;
+    let (du_min, du_max) = rates(nm, nu)?;
     let x_op = an.x_op.clone();
     let u_op = decl
         .operating_input
@@ -306,6 +336,14 @@ pub fn synthesize(nm: &NmpcDecl, decl: &ModelDecl, an: &mut Analysis) -> syn::Re
             xb.push((i, -1.0, -x_min[i]));
         }
     }
+    if let Some(soft) = &nm.soft
+        && xb.is_empty()
+    {
+        return Err(syn::Error::new_spanned(
+            &soft.expr,
+            "`soft_penalty` softens the state bounds, but no finite `x_min`/`x_max` is given",
+        ));
+    }
     let (rhs, jx, ju) = symbolic(an);
     let mut d = NmpcData {
         ts: nm.ts,
@@ -322,6 +360,9 @@ pub fn synthesize(nm: &NmpcDecl, decl: &ModelDecl, an: &mut Analysis) -> syn::Re
         u_min,
         u_max,
         xb,
+        du_min,
+        du_max,
+        soft: nm.soft.as_ref().map(|s| s.value),
         sqp_iterations: nm.sqp_iterations,
         tolerance: nm.tolerance,
         max_iterations: nm.max_iterations,

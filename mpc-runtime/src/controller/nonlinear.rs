@@ -5,8 +5,14 @@
 //! ```text
 //! min Σ_{k=0}^{N−1} [(x_k − x_r)ᵀQ(x_k − x_r) + (u_k − u_r)ᵀR(u_k − u_r)] + (x_N − x_r)ᵀP(x_N − x_r)
 //! s.t. x_0 = x(t), x_{k+1} = Φ(x_k, u_k)   (explicit RK4 of ẋ = f(x) + g(x)u over T_s, M substeps, u held)
-//!      u_min ≤ u_k ≤ u_max,  x_min ≤ x_k ≤ x_max for k = 1..N
+//!      u_min ≤ u_k ≤ u_max,  x_min ≤ x_k ≤ x_max for k = 1..N (soft optional),
+//!      du_min ≤ u_k − u_{k−1} ≤ du_max for k = 0..N−1 (u_{−1}: the input applied last; optional)
 //! ```
+//!
+//! Soft state bounds ([`NmpcDims::soft`]) give each bound row b one slack ε_b ≥ 0 shared by the
+//! stages, s·x_k[i] − s·bound ≤ ε_b, and add Σ_b (ρ ε_b + w ε_b²) to the objective: an exact
+//! penalty (the hard optimum whenever it exists and ρ exceeds its multipliers), and a solution
+//! at every x(t).
 //!
 //! Single shooting: the decision vector is U = (u_0, …, u_{N−1}); the states are the simulation
 //! x_k(U, x_0). One SQP iteration with the Gauss–Newton Hessian linearises around the current
@@ -17,7 +23,13 @@
 //! ```text
 //! min ½ ΔUᵀHΔU + (F_0 + F_x Δx_0)ᵀΔU,   H = Σ_k G_kᵀQ_kG_k + diag(R),  Q_N = P
 //! s.t. u_min − Ū ≤ ΔU ≤ u_max − Ū,  s·(x̄_k + G_kΔU + E_kΔx_0)_i ≤ s·b   (one row per finite state bound)
+//!      s·(ΔU_k − ΔU_{k−1})_j ≤ s·b − s·(Ū_k − Ū_{k−1})_j                  (one row per finite rate limit)
 //! ```
+//!
+//! (with soft bounds the slacks join ΔU in the QP: −ε_b on the left of each state row, ε ≥ 0,
+//! ½wε² + ½ρε in the objective; rate rows of stage 0 refer to u_{−1} and are absent while it is
+//! unknown). The guess Ū is made rate-feasible before each linearisation, so every returned
+//! input — also after a failed QP — meets the rate limits.
 //!
 //! is the dense QP solved by the embedded dual active-set solver (its factorisation H = LLᵀ
 //! now runs on line, in the preparation phase).
@@ -56,6 +68,10 @@ pub struct NmpcDims {
     pub horizon: usize,
     /// Finite state bounds per stage (rows of W per stage).
     pub nb: usize,
+    /// Finite input-rate bounds per stage (rows of W per stage, after the state-bound rows).
+    pub nr: usize,
+    /// Soft state bounds: one slack per state-bound row (shared by the N stages).
+    pub soft: bool,
 }
 
 impl NmpcDims {
@@ -63,13 +79,21 @@ impl NmpcDims {
     pub const fn nv(&self) -> usize {
         self.horizon * self.nu
     }
-    /// Inequality rows N·nb.
-    pub const fn m_in(&self) -> usize {
-        self.horizon * self.nb
+    /// Slacks ns: nb with soft state bounds, else 0.
+    pub const fn ns(&self) -> usize {
+        if self.soft { self.nb } else { 0 }
     }
-    /// The condensed QP's sizes: nv variables, simple bounds, N·nb rows.
+    /// The QP's variables nz = nv + ns (ΔU, then the slacks).
+    pub const fn nz(&self) -> usize {
+        self.nv() + self.ns()
+    }
+    /// Inequality rows N·(nb + nr).
+    pub const fn m_in(&self) -> usize {
+        self.horizon * (self.nb + self.nr)
+    }
+    /// The condensed QP's sizes: nz variables, simple bounds, N·(nb + nr) rows.
     pub const fn qp(&self) -> QpDims {
-        QpDims::new(self.nv()).with_ineq(self.m_in()).with_bounds()
+        QpDims::new(self.nz()).with_ineq(self.m_in()).with_bounds()
     }
 }
 
@@ -82,6 +106,7 @@ pub const fn phi_work_len(nx: usize, nu: usize) -> usize {
 /// The parts of the `T` workspace, in order, with their lengths.
 const fn part_lens(d: NmpcDims) -> [usize; 19] {
     let (nx, nu, n, nv, mi) = (d.nx, d.nu, d.horizon, d.nv(), d.m_in());
+    let nz = d.nz();
     [
         nv,                      // 0 Ū
         (n + 1) * nx,            // 1 x̄_0..x̄_N
@@ -89,14 +114,14 @@ const fn part_lens(d: NmpcDims) -> [usize; 19] {
         n * nx * nu,             // 3 B_k
         n * nx * nv,             // 4 G_k (row (k−1)nx + i)
         n * nx * nx,             // 5 E_k
-        nv * nv,                 // 6 H
-        nv * nv,                 // 7 L⁻¹
-        nv,                      // 8 F_0
-        nv * nx,                 // 9 F_x
-        mi * nv,                 // 10 W
+        nz * nz,                 // 6 H
+        nz * nz,                 // 7 L⁻¹
+        nz,                      // 8 F_0
+        nz * nx,                 // 9 F_x
+        mi * nz,                 // 10 W
         mi,                      // 11 v_0
         mi * nx,                 // 12 v_x
-        4 * nv + mi,             // 13 F, lb, ub, ΔU, v
+        4 * nz + mi,             // 13 F, lb, ub, (ΔU, ε), v
         nv + (n + 1) * nx,       // 14 line search: U trial, x trial
         phi_work_len(nx, nu),    // 15 RK4 scratch
         dense::work_len(d.qp()), // 16 QP workspace
@@ -179,6 +204,14 @@ pub struct NmpcData<'a, T> {
     pub xb_sign: &'a [T],
     /// State-bound rows: s·bound (row s·x_i ≤ s·bound).
     pub xb_bound: &'a [T],
+    /// Input-rate limits on u_k − u_{k−1} (nu; ≤ −1e30: none; u_{−1} is the input applied
+    /// last). One row per finite entry of `du_max`, then of `du_min`, per input, per stage.
+    pub du_min: &'a [T],
+    /// See `du_min` (nu; ≥ 1e30: none).
+    pub du_max: &'a [T],
+    /// Soft state bounds ([`NmpcDims::soft`]): the penalty ρ and the weight w of each slack ε
+    /// in the objective J + Σ_b (ρ ε_b + w ε_b²).
+    pub soft: [T; 2],
     /// Settings.
     pub settings: NmpcSettings<T>,
 }
@@ -258,6 +291,9 @@ pub struct NmpcInfo<T> {
     /// The NLP cost J of the returned sequence from x(t) ([`Nmpc::solve`] only; the real-time
     /// feedback phase does not spend a simulation on it: [`Nmpc::cost`]).
     pub cost: Option<T>,
+    /// Soft state bounds: the largest slack ε_b (the QP's in the real-time iteration, that of
+    /// the simulated trajectory in [`Nmpc::solve`]); 0 without soft bounds.
+    pub max_slack: T,
 }
 
 /// What the emitted controller's step returns.
@@ -276,6 +312,8 @@ pub struct NmpcMem<T> {
     pub prepared: bool,
     /// Ū and the applied input hold a previous solution (for the shift).
     pub have_guess: bool,
+    /// The input applied last u_{−1} is known (the rate bounds of stage 0 apply).
+    pub have_prev: bool,
     /// The ℓ1 penalty of the merit function.
     pub rho: T,
     /// [`Nmpc::solve`] below the merit's rounding floor: the damping of the Gauss–Newton step
@@ -490,6 +528,9 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         bad("xb_index", d.xb_index.len(), d.dims.nb)?;
         bad("xb_sign", d.xb_sign.len(), d.dims.nb)?;
         bad("xb_bound", d.xb_bound.len(), d.dims.nb)?;
+        bad("du_min", d.du_min.len(), nu)?;
+        bad("du_max", d.du_max.len(), nu)?;
+        bad("rate rows", rate_rows(d).count(), d.dims.nr)?;
         bad("work", self.work.len(), work_len(d.dims))?;
         bad("iwork", self.iwork.len(), iwork_len(d.dims))?;
         if d.xb_index.iter().any(|&i| i >= nx) {
@@ -523,6 +564,65 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         self.mem.prepared = false;
     }
 
+    /// A cold start that also forgets the input applied last (stage 0's rate bounds are then
+    /// absent until an input is applied or [`Nmpc::set_previous_input`] is called).
+    pub fn reset(&mut self) {
+        self.cold_start();
+        self.mem.have_prev = false;
+    }
+
+    /// Declares u_{−1}, the input applied last (clamped into the input limits), to which the
+    /// rate bounds of stage 0 refer; the next step re-linearises.
+    pub fn set_previous_input(&mut self, u_prev: &[T]) -> Result<(), NmpcError> {
+        let d = self.data;
+        crate::qp::check_len("u_prev", u_prev.len(), d.dims.nu).map_err(NmpcError::Qp)?;
+        if let Some(i) = u_prev.iter().position(|v| !v.is_finite()) {
+            return Err(NmpcError::NonFiniteReference(i));
+        }
+        let p = split(d.dims, self.work);
+        for j in 0..d.dims.nu {
+            p.u_last[j] = clamp(u_prev[j], d.u_min[j], d.u_max[j]);
+        }
+        self.mem.have_prev = true;
+        self.mem.prepared = false;
+        Ok(())
+    }
+
+    /// Makes Ū meet the rate bounds (from u_{−1} when known) by clamping stage after stage
+    /// into [u_{k−1} + du_min, u_{k−1} + du_max] ∩ [u_min, u_max] (never empty: u_{k−1} is
+    /// within the limits and du_min ≤ 0 ≤ du_max). A feasible Ū is left as it is.
+    fn project_rates(&mut self) {
+        let dat = self.data;
+        let d = dat.dims;
+        if d.nr == 0 {
+            return;
+        }
+        let nu = d.nu;
+        let have_prev = self.mem.have_prev;
+        let p = split(d, self.work);
+        for i in 0..d.nv() {
+            let j = i % nu;
+            let prev = if i >= nu {
+                p.u[i - nu]
+            } else if have_prev {
+                p.u_last[j]
+            } else {
+                continue;
+            };
+            let lo = if crate::qp::no_lower(dat.du_min[j]) {
+                dat.du_min[j]
+            } else {
+                prev + dat.du_min[j]
+            };
+            let hi = if crate::qp::no_upper(dat.du_max[j]) {
+                dat.du_max[j]
+            } else {
+                prev + dat.du_max[j]
+            };
+            p.u[i] = clamp(clamp(p.u[i], lo, hi), dat.u_min[j], dat.u_max[j]);
+        }
+    }
+
     /// Preparation phase of a real-time iteration, before x(t) is known: shift the previous
     /// solution by one stage (the last input repeated), predict x̄_0 = x̄_1 of the previous
     /// trajectory (Φ of the last measurement under the input applied), then linearise,
@@ -553,9 +653,11 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         Ok(())
     }
 
-    /// Simulates from x̄_0 under Ū, the sensitivities, then condenses into H (factored), F_0,
-    /// F_x, W, v_0, v_x.
+    /// Simulates from x̄_0 under Ū (made rate-feasible first), the sensitivities, then
+    /// condenses into H (factored), F_0, F_x, W, v_0, v_x.
     fn linearize(&mut self) -> Result<(), NmpcError> {
+        self.project_rates();
+        let have_prev = self.mem.have_prev;
         let dat = self.data;
         let d = dat.dims;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
@@ -582,10 +684,13 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         }
         condense(&dat, &p.a[..], &p.b[..], p.g, p.e);
         hessian(&dat, p.g, p.e, &p.x[..], &p.u[..], p.h, p.f0, p.fx);
-        symmetrize(p.h, d.nv());
+        symmetrize(p.h, d.nz());
+        p.w.fill(T::zero());
         state_rows(&dat, p.g, p.e, &p.x[..], p.w, p.v0, p.vx);
+        let prev = if have_prev { Some(&p.u_last[..]) } else { None };
+        rate_rows_fill(&dat, &p.u[..], prev, p.w, p.v0, p.vx);
         p.linv.fill(T::zero());
-        dense::inverse_factor(p.h, d.nv(), p.linv).map_err(NmpcError::Hessian)?;
+        dense::inverse_factor(p.h, d.nz(), p.linv).map_err(NmpcError::Hessian)?;
         // New H: the solver's kept active set and factors belong to the old one.
         self.iwork.fill(0);
         Ok(())
@@ -612,8 +717,11 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         self.mem.prepared = false;
         let (status, qp_iterations) = self.qp_step(x0)?;
         let p = split(d, self.work);
+        let mut max_slack = T::zero();
         if let NmpcStatus::Iterated = status {
-            let (dz, _) = p.step[3 * d.nv()..].split_at_mut(d.nv());
+            let z = &p.step[3 * d.nz()..4 * d.nz()];
+            let (dz, eps) = z.split_at(d.nv());
+            max_slack = eps.iter().fold(T::zero(), |m, e| m.max(*e));
             for i in 0..d.nv() {
                 p.u[i] = clamp(
                     p.u[i] + dz[i],
@@ -627,11 +735,13 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         // The next preparation predicts x̄_0 = Φ(x(t), u_0) from these.
         p.x[..d.nx].copy_from_slice(x0);
         self.mem.have_guess = true;
+        self.mem.have_prev = true;
         Ok(NmpcInfo {
             status,
             sqp_iterations: 1,
             qp_iterations,
             cost: None,
+            max_slack,
         })
     }
 
@@ -639,14 +749,14 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
     fn qp_step(&mut self, x0: &[T]) -> Result<(NmpcStatus, u32), NmpcError> {
         let dat = self.data;
         let d = dat.dims;
-        let (nx, nu, nv, mi) = (d.nx, d.nu, d.nv(), d.m_in());
+        let (nx, nu, nv, nz, mi) = (d.nx, d.nu, d.nv(), d.nz(), d.m_in());
         let p = split(d, self.work);
         let mut dx = [T::zero(); 16];
         let big = nx > dx.len();
-        let (f, rest) = p.step.split_at_mut(nv);
-        let (lb, rest) = rest.split_at_mut(nv);
-        let (ub, rest) = rest.split_at_mut(nv);
-        let (dz, v) = rest.split_at_mut(nv);
+        let (f, rest) = p.step.split_at_mut(nz);
+        let (lb, rest) = rest.split_at_mut(nz);
+        let (ub, rest) = rest.split_at_mut(nz);
+        let (dz, v) = rest.split_at_mut(nz);
         // Δx_0 = x(t) − x̄_0 (kept in the trial part when n > 16).
         let dxs: &mut [T] = if big {
             &mut p.trial[..nx]
@@ -656,14 +766,21 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         for i in 0..nx {
             dxs[i] = x0[i] - p.x[i];
         }
-        for i in 0..nv {
+        for i in 0..nz {
             let mut s = p.f0[i];
             for j in 0..nx {
                 s += p.fx[i * nx + j] * dxs[j];
             }
             f[i] = s;
-            lb[i] = lower(dat.u_min[i % nu], p.u[i]);
-            ub[i] = upper(dat.u_max[i % nu], p.u[i]);
+            // The slacks ε ≥ 0 are absolute, not steps.
+            (lb[i], ub[i]) = if i < nv {
+                (
+                    lower(dat.u_min[i % nu], p.u[i]),
+                    upper(dat.u_max[i % nu], p.u[i]),
+                )
+            } else {
+                (T::zero(), T::lit(crate::qp::NO_BOUND))
+            };
         }
         for r in 0..mi {
             let mut s = p.v0[r];
@@ -751,13 +868,21 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         u.copy_from_slice(&p.u[..d.nu]);
         p.u_last.copy_from_slice(u);
         self.mem.have_guess = true;
+        self.mem.have_prev = true;
         self.mem.prepared = false;
-        let cost = Some(self.cost(x0));
+        let (ut, xt) = p.trial.split_at_mut(d.nv());
+        ut.copy_from_slice(p.u);
+        let (cost, worst) = nlp_cost(self.model, &self.data, x0, ut, xt, p.rk);
         Ok(NmpcInfo {
             status,
             sqp_iterations: it,
             qp_iterations: qp_it,
-            cost,
+            cost: Some(cost),
+            max_slack: if d.soft {
+                worst.max(T::zero())
+            } else {
+                T::zero()
+            },
         })
     }
 
@@ -766,22 +891,22 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
     fn line_search(&mut self, x0: &[T]) -> Option<bool> {
         let dat = self.data;
         let d = dat.dims;
-        let nv = d.nv();
+        let (nv, nz) = (d.nv(), d.nz());
         let rho = self.mem.rho;
         let p = split(d, self.work);
-        let dz = &p.step[3 * nv..4 * nv];
+        let dz = &p.step[3 * nz..3 * nz + nv];
         let mut norm_dz = T::zero();
         let mut norm_u = T::zero();
         for i in 0..nv {
             norm_dz = norm_dz.max(dz[i].abs());
             norm_u = norm_u.max(p.u[i].abs());
         }
-        // Decrease predicted by the QP model: ΔUᵀHΔU.
+        // Decrease predicted by the QP model: ΔUᵀHΔU (H's block of U).
         let mut dhd = T::zero();
         for i in 0..nv {
             let mut s = T::zero();
             for j in 0..nv {
-                s += p.h[i * nv + j] * dz[j];
+                s += p.h[i * nz + j] * dz[j];
             }
             dhd += dz[i] * s;
         }
@@ -833,10 +958,13 @@ impl<T: Real, M: NmpcModel<T> + ?Sized> Nmpc<'_, T, M> {
         None
     }
 
-    /// Converged: every state bound met to `tol_feas`, else `Infeasible`.
+    /// Converged: every state bound met to `tol_feas` (soft bounds: always), else `Infeasible`.
     fn final_status(&mut self, x0: &[T]) -> NmpcStatus {
         let dat = self.data;
         let d = dat.dims;
+        if d.soft {
+            return NmpcStatus::Converged;
+        }
         let p = split(d, self.work);
         let (ut, xt) = p.trial.split_at_mut(d.nv());
         ut.copy_from_slice(p.u);
@@ -866,7 +994,9 @@ fn upper<T: Real>(bound: T, u: T) -> T {
 }
 
 /// Simulates `u` from `x0` into `x` ((N+1)·n) and returns (J, Σ state-bound violations);
-/// (∞, ∞) when the simulation is not finite.
+/// (∞, ∞) when the simulation is not finite. With soft state bounds J includes the penalty
+/// Σ_b (ρ ε_b + w ε_b²) of the smallest slacks ε_b = max(0, max_k violation of row b), and
+/// the violation sum is 0.
 fn merit<T: Real, M: NmpcModel<T> + ?Sized>(
     model: &M,
     d: &NmpcData<'_, T>,
@@ -894,8 +1024,10 @@ fn merit<T: Real, M: NmpcModel<T> + ?Sized>(
             let e = uk[j] - d.u_ref[j];
             cost += d.r[j] * e * e;
         }
-        for (b, &i) in d.xb_index.iter().enumerate() {
-            viol += (d.xb_sign[b] * xn[i] - d.xb_bound[b]).max(T::zero());
+        if !d.dims.soft {
+            for (b, &i) in d.xb_index.iter().enumerate() {
+                viol += (d.xb_sign[b] * xn[i] - d.xb_bound[b]).max(T::zero());
+            }
         }
     }
     let xn = &x[n * nx..(n + 1) * nx];
@@ -904,10 +1036,71 @@ fn merit<T: Real, M: NmpcModel<T> + ?Sized>(
             cost += (xn[i] - d.x_ref[i]) * d.p[i * nx + j] * (xn[j] - d.x_ref[j]);
         }
     }
+    if d.dims.soft {
+        for b in 0..d.dims.nb {
+            let eps = row_violation(d, x, b).max(T::zero());
+            cost += d.soft[0] * eps + d.soft[1] * eps * eps;
+        }
+    }
     (cost, viol)
 }
 
-/// The NLP cost J(U) from `x0` and the largest state-bound violation of its trajectory, for
+/// max_{k = 1..N} (s·x_k[i] − s·bound) of state-bound row `b` along the trajectory `x`.
+fn row_violation<T: Real>(d: &NmpcData<'_, T>, x: &[T], b: usize) -> T {
+    let (nx, i) = (d.dims.nx, d.xb_index[b]);
+    let mut worst = -T::infinity();
+    for k in 1..=d.dims.horizon {
+        worst = worst.max(d.xb_sign[b] * x[k * nx + i] - d.xb_bound[b]);
+    }
+    worst
+}
+
+/// The rate rows of one stage, in order: (input j, sign s, s·bound) of the row
+/// s·(u_k − u_{k−1})_j ≤ s·bound, upper before lower, absent limits skipped.
+fn rate_rows<'a, T: Real>(d: &'a NmpcData<'_, T>) -> impl Iterator<Item = (usize, T, T)> + 'a {
+    (0..d.dims.nu).flat_map(move |j| {
+        let up = (!crate::qp::no_upper(d.du_max[j])).then(|| (j, T::one(), d.du_max[j]));
+        let lo = (!crate::qp::no_lower(d.du_min[j])).then(|| (j, -T::one(), -d.du_min[j]));
+        up.into_iter().chain(lo)
+    })
+}
+
+/// Rows of the rate bounds (after the N·nb state-bound rows): W = s·(e_{k,j} − e_{k−1,j}),
+/// v_0 = s·b − s·(Ū_{k,j} − Ū_{k−1,j}) with Ū_{−1} = u_{−1} (`prev`; stage 0's rows are
+/// absent without it), v_x = 0. W must be zero on entry.
+fn rate_rows_fill<T: Real>(
+    dat: &NmpcData<'_, T>,
+    u: &[T],
+    prev: Option<&[T]>,
+    w: &mut [T],
+    v0: &mut [T],
+    vx: &mut [T],
+) {
+    let d = dat.dims;
+    let (nx, nu, nz) = (d.nx, d.nu, d.nz());
+    let first = d.horizon * d.nb;
+    for k in 0..d.horizon {
+        for (c, (j, s, b)) in rate_rows(dat).enumerate() {
+            let r = first + k * d.nr + c;
+            let i = k * nu + j;
+            w[r * nz + i] = s;
+            let before = if k > 0 {
+                w[r * nz + i - nu] = -s;
+                Some(u[i - nu])
+            } else {
+                prev.map(|p| p[j])
+            };
+            v0[r] = match before {
+                Some(ub) => b - s * (u[i] - ub),
+                None => T::lit(crate::qp::NO_BOUND),
+            };
+            vx[r * nx..(r + 1) * nx].fill(T::zero());
+        }
+    }
+}
+
+/// The NLP cost J(U) from `x0` (with soft bounds: plus the slack penalty) and the largest
+/// state-bound violation of its trajectory (with soft bounds: the largest slack), for
 /// tests and examples (`x` (N+1)·n and `rk` [`phi_work_len`] are scratch).
 pub fn nlp_cost<T: Real, M: NmpcModel<T> + ?Sized>(
     model: &M,
@@ -918,12 +1111,9 @@ pub fn nlp_cost<T: Real, M: NmpcModel<T> + ?Sized>(
     rk: &mut [T],
 ) -> (T, T) {
     let (c, _) = merit(model, d, x0, u, x, rk, T::zero());
-    let nx = d.dims.nx;
     let mut worst = T::zero();
-    for k in 1..=d.dims.horizon {
-        for (b, &i) in d.xb_index.iter().enumerate() {
-            worst = worst.max(d.xb_sign[b] * x[k * nx + i] - d.xb_bound[b]);
-        }
+    for b in 0..d.dims.nb {
+        worst = worst.max(row_violation(d, x, b));
     }
     (c, worst)
 }
@@ -981,13 +1171,18 @@ fn hessian<T: Real>(
     fx: &mut [T],
 ) {
     let d = dat.dims;
-    let (nx, nu, n, nv) = (d.nx, d.nu, d.horizon, d.nv());
+    let (nx, nu, n, nv, nz) = (d.nx, d.nu, d.horizon, d.nv(), d.nz());
     let gn = nx * nv;
     h.fill(T::zero());
     fx.fill(T::zero());
     for i in 0..nv {
-        h[i * nv + i] = dat.r[i % nu];
+        h[i * nz + i] = dat.r[i % nu];
         f0[i] = dat.r[i % nu] * (u[i] - dat.u_ref[i % nu]);
+    }
+    // The slacks: ½ of ρ ε + w ε² (the QP is that of ½J).
+    for i in nv..nz {
+        h[i * nz + i] = dat.soft[1];
+        f0[i] = T::lit(0.5) * dat.soft[0];
     }
     let q_of = |k: usize, i: usize, j: usize| {
         if k == n {
@@ -1018,7 +1213,7 @@ fn hessian<T: Real>(
                     if w == T::zero() {
                         continue;
                     }
-                    let row = &mut h[a * nv..a * nv + cols];
+                    let row = &mut h[a * nz..a * nz + cols];
                     for (hb, gb) in row.iter_mut().zip(gl) {
                         *hb += w * *gb;
                     }
@@ -1044,7 +1239,8 @@ fn symmetrize<T: Real>(h: &mut [T], nv: usize) {
     }
 }
 
-/// Rows of the state bounds: W = s·G_k[i], v_0 = s·b − s·x̄_k[i], v_x = s·E_k[i].
+/// Rows of the state bounds: W = s·G_k[i] (soft: −1 on the row's slack), v_0 = s·b − s·x̄_k[i],
+/// v_x = s·E_k[i]. W must be zero on entry.
 #[allow(clippy::too_many_arguments)]
 fn state_rows<T: Real>(
     dat: &NmpcData<'_, T>,
@@ -1056,14 +1252,17 @@ fn state_rows<T: Real>(
     vx: &mut [T],
 ) {
     let d = dat.dims;
-    let (nx, n, nv, nb) = (d.nx, d.horizon, d.nv(), d.nb);
+    let (nx, n, nv, nz, nb) = (d.nx, d.horizon, d.nv(), d.nz(), d.nb);
     for k in 1..=n {
         for (b, &i) in dat.xb_index.iter().enumerate() {
             let r = (k - 1) * nb + b;
             let s = dat.xb_sign[b];
             let grow = &g[(k - 1) * nx * nv + i * nv..(k - 1) * nx * nv + (i + 1) * nv];
-            for (wv, gv) in w[r * nv..(r + 1) * nv].iter_mut().zip(grow) {
+            for (wv, gv) in w[r * nz..r * nz + nv].iter_mut().zip(grow) {
                 *wv = s * *gv;
+            }
+            if d.soft {
+                w[r * nz + nv + b] = -T::one();
             }
             v0[r] = dat.xb_bound[b] - s * x[k * nx + i];
             for j in 0..nx {
@@ -1156,6 +1355,8 @@ mod solve_tests {
             nu: 1,
             horizon: 20,
             nb: 0,
+            nr: 0,
+            soft: false,
         };
         let mut work = [0.0; work_len(D)];
         let mut iwork = [0; iwork_len(D)];
@@ -1174,6 +1375,9 @@ mod solve_tests {
             xb_index: &[],
             xb_sign: &[],
             xb_bound: &[],
+            du_min: &[-1e30],
+            du_max: &[1e30],
+            soft: [0.0, 0.0],
             settings: NmpcSettings {
                 tolerance: 1e-11,
                 ..NmpcSettings::default()
