@@ -85,3 +85,47 @@ fn items_without_it_have_none() {
     .unwrap();
     assert!(r.nmpc.is_none());
 }
+
+#[test]
+fn rate_limits_and_soft_bounds_are_reported() {
+    let r = report::control_affine(
+        quote!(
+            state = [x1, x2],
+            input = [u],
+            f = [x2, -9.81 * x1.sin()],
+            g = [0.0, 1.0],
+            output = [x1],
+            poles = [-1.0, -1.5]
+        ),
+        quote!(
+            #[mpc::nonlinear_mpc(
+                sample_time = 0.05, horizon = 10, q = [10.0, 1.0], r = [0.05],
+                du_min = [-0.5], du_max = [0.25], x_max = [1.0, 4.0],
+                soft_penalty = 500.0, soft_weight = 2.0
+            )]
+            pub struct P;
+        ),
+    )
+    .unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&render(std::slice::from_ref(&r), Format::Json)).unwrap();
+    let n = &v["items"][0]["nonlinear_mpc"];
+    assert_eq!(n["du_min"], serde_json::json!([-0.5]));
+    assert_eq!(n["du_max"], serde_json::json!([0.25]));
+    assert_eq!(n["soft_bounds"]["penalty"], 500.0);
+    assert_eq!(n["soft_bounds"]["weight"], 2.0);
+    let md = render(&[r], Format::Markdown);
+    assert!(
+        md.contains("input 1 rate u_k − u_(k−1): min -0.5, max 0.25"),
+        "{md}"
+    );
+    assert!(
+        md.contains("state bounds soft: penalty ρ = 500, slack weight w = 2"),
+        "{md}"
+    );
+    assert!(md.contains("du_min ≤ u_k − u_{k−1} ≤ du_max"), "{md}");
+    // Without them: no rate line, hard bounds, `soft_bounds` null.
+    let md = render(&[pendulum()], Format::Markdown);
+    assert!(!md.contains(" rate u_k"), "{md}");
+    assert!(md.contains("(hard)"), "{md}");
+}

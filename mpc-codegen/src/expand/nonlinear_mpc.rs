@@ -219,6 +219,38 @@ mod tests {
                 ),
                 "substeps",
             ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    du_max = [-0.5]
+                ),
+                "must be ≥ 0",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    x_max = [1.0, 1.0],
+                    soft_penalty = -1.0
+                ),
+                "must be positive",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    x_max = [1.0, 1.0],
+                    soft_weight = 2.0
+                ),
+                "needs `soft_penalty",
+            ),
         ] {
             let text = expand(nm);
             assert!(text.contains("compile_error"), "{text}");
