@@ -714,3 +714,96 @@ fn nonlinear_soft_state_bounds_give_a_solution_where_hard_ones_are_infeasible() 
     assert!(last_slack < 1e-9, "slack {last_slack} at the end");
     assert!((x[1] - PI).abs() < 1e-2 && x[0].abs() < 1e-2, "{x:?}");
 }
+
+/// The swing-up of examples/nmpc_cart_pole.rs: N = 40, Riccati terminal weight, track ±0.5 m.
+macro_rules! swing_up_cart_pole {
+    ($name:ident $(, $key:ident = $val:expr)*) => {
+        #[mpc::control_affine(
+            state = [p, th, v, om], input = [f_u],
+            f = [v, om,
+                 (0.2 * th.sin() * (0.5 * om.powi(2) + 9.81 * th.cos())) / (1.0 + 0.2 * th.sin().powi(2)),
+                 (-0.2 * 0.5 * om.powi(2) * th.cos() * th.sin() - 1.2 * 9.81 * th.sin()) / (0.5 * (1.0 + 0.2 * th.sin().powi(2)))],
+            g = [0.0, 0.0, 1.0 / (1.0 + 0.2 * th.sin().powi(2)), -th.cos() / (0.5 * (1.0 + 0.2 * th.sin().powi(2)))],
+            output = [p],
+            operating_point = [0.0, 3.141592653589793, 0.0, 0.0],
+            allow_non_minimum_phase = true,
+        )]
+        #[mpc::nonlinear_mpc(
+            sample_time = 0.05, horizon = 40, substeps = 2,
+            q = [5.0, 10.0, 0.1, 0.1], r = [0.01], terminal = riccati,
+            u_min = [-8.0], u_max = [8.0],
+            x_min = [-0.5, -f64::INFINITY, -f64::INFINITY, -f64::INFINITY],
+            x_max = [0.5, f64::INFINITY, f64::INFINITY, f64::INFINITY]
+            $(, $key = $val)*
+        )]
+        pub struct $name;
+    };
+}
+swing_up_cart_pole!(SwingHard);
+swing_up_cart_pole!(SwingSoft, soft_penalty = 1e4, soft_weight = 1e4);
+
+/// RK4 of the swing-up model with `m` substeps per sample.
+fn swing_plant<M: NmpcModel<f64>>(model: &M, x: &[f64], u: &[f64], m: usize) -> Vec<f64> {
+    let mut rk = vec![0.0; nonlinear::phi_work_len(4, 1)];
+    let mut xn = vec![0.0; 4];
+    assert!(nonlinear::phi(model, x, u, 0.05, m, &mut xn, None, &mut rk));
+    xn
+}
+
+/// 200 RTI steps from hanging at rest: (steps not solved, largest slack, max track excess, x_N).
+fn swing_up(
+    mut step: impl FnMut(&[f64]) -> nonlinear::NmpcStep<f64, 1>,
+    plant_substeps: usize,
+) -> (usize, f64, f64, Vec<f64>) {
+    let mut x = vec![0.0; 4];
+    let (mut failed, mut slack, mut excess) = (0, 0.0f64, 0.0f64);
+    for _ in 0..200 {
+        let s = step(&x);
+        match s.info.status {
+            NmpcStatus::Iterated => {}
+            NmpcStatus::QpFailed(mpc::qp::QpStatus::PrimalInfeasible) => failed += 1,
+            other => panic!("{other:?}"),
+        }
+        assert!(s.u[0].abs() <= 8.0);
+        slack = slack.max(s.info.max_slack);
+        x = swing_plant(&SwingHard, &x, &s.u, plant_substeps);
+        excess = excess.max(x[0].abs() - 0.5);
+    }
+    (failed, slack, excess, x)
+}
+
+/// The cause of the hard-bound example's failed steps: the plant/prediction mismatch (plant 10
+/// RK4 substeps, prediction 2) while the plan rides the track bound under full braking makes the
+/// linearised bound infeasible (none fails with the plant equal to the prediction); the soft
+/// bound solves every step with a slack of that mismatch's size, and the same swing-up.
+#[test]
+fn nonlinear_cart_pole_swing_up_failed_qps_are_the_model_mismatch_and_soft_bounds_remove_them() {
+    let mut hard = SwingHardNmpc::<f64>::new(SwingHard);
+    let (failed, _, excess, x) = swing_up(
+        |x| hard.step(&SVector::<f64, 4>::from_column_slice(x)).unwrap(),
+        10,
+    );
+    assert!((1..=20).contains(&failed), "{failed} steps failed");
+    assert!(excess < 1e-5, "{excess}");
+    assert!((x[1] - PI).abs() < 1e-2 && x[0].abs() < 1e-2, "{x:?}");
+    let mut matched = SwingHardNmpc::<f64>::new(SwingHard);
+    let (failed, _, excess, _) = swing_up(
+        |x| {
+            matched
+                .step(&SVector::<f64, 4>::from_column_slice(x))
+                .unwrap()
+        },
+        2,
+    );
+    assert_eq!(failed, 0);
+    assert!(excess < 1e-9, "{excess}");
+    let mut soft = SwingSoftNmpc::<f64>::new(SwingSoft);
+    let (failed, slack, excess, x) = swing_up(
+        |x| soft.step(&SVector::<f64, 4>::from_column_slice(x)).unwrap(),
+        10,
+    );
+    assert_eq!(failed, 0);
+    assert!(slack > 0.0 && slack < 1e-5, "largest slack {slack}");
+    assert!(excess < 1e-5, "{excess}");
+    assert!((x[1] - PI).abs() < 1e-2 && x[0].abs() < 1e-2, "{x:?}");
+}
