@@ -552,6 +552,10 @@ fn nonlinear_non_finite_data_is_an_error_not_a_number() {
         )
         .unwrap_err();
     assert_eq!(e, nonlinear::NmpcError::NonFiniteReference(0));
+    let e = c
+        .set_previous_input(&SVector::<f64, 1>::new(f64::NAN))
+        .unwrap_err();
+    assert_eq!(e, nonlinear::NmpcError::NonFiniteReference(0));
     // A parameter that makes the model blow up: an error at the stage, never a NaN input.
     let mut bad = PendulumNmpc::<f64>::new(Pendulum {
         m: 0.0,
@@ -806,4 +810,49 @@ fn nonlinear_cart_pole_swing_up_failed_qps_are_the_model_mismatch_and_soft_bound
     assert!(slack > 0.0 && slack < 1e-5, "largest slack {slack}");
     assert!(excess < 1e-5, "{excess}");
     assert!((x[1] - PI).abs() < 1e-2 && x[0].abs() < 1e-2, "{x:?}");
+}
+
+/// The rate rows and the slacks in f32: the same answers as f64 to f32 accuracy.
+#[test]
+fn nonlinear_f32_rate_and_soft_bounds_track_f64() {
+    let mut c32 = PendulumRateNmpc::<f32>::new(PEND_RATE);
+    let mut c64 = PendulumRateNmpc::<f64>::new(PEND_RATE);
+    let (mut x, mut prev) = (vec![PI - 0.45, 0.0], 0.0f32);
+    c32.set_previous_input(&SVector::<f32, 1>::new(0.0))
+        .unwrap();
+    c64.set_previous_input(&SVector::<f64, 1>::new(0.0))
+        .unwrap();
+    for _ in 0..40 {
+        let s32 = c32
+            .step(&SVector::<f32, 2>::new(x[0] as f32, x[1] as f32))
+            .unwrap();
+        let s64 = c64.step(&SVector::<f64, 2>::from_column_slice(&x)).unwrap();
+        assert_eq!(s32.info.status, NmpcStatus::Iterated);
+        assert!(
+            (s32.u[0] - prev).abs() <= 1.0 + 1e-5,
+            "{} from {prev}",
+            s32.u[0]
+        );
+        assert!((s32.u[0] as f64 - s64.u[0]).abs() < 1e-3);
+        prev = s32.u[0];
+        x = plant(&PEND_RATE, &x, &s64.u);
+    }
+    let x0 = [0.35, PI + 0.1, 1.0, 0.0];
+    let mut s32 = CartPoleSoftNmpc::<f32>::new(CART_SOFT);
+    let mut s64 = CartPoleSoftNmpc::<f64>::new(CART_SOFT);
+    let a = s32
+        .step(&SVector::<f32, 4>::from_iterator(
+            x0.iter().map(|v| *v as f32),
+        ))
+        .unwrap();
+    let b = s64
+        .step(&SVector::<f64, 4>::from_column_slice(&x0))
+        .unwrap();
+    assert_eq!(a.info.status, NmpcStatus::Iterated);
+    assert!(
+        (a.info.max_slack as f64 - b.info.max_slack).abs() < 1e-3 * (1.0 + b.info.max_slack),
+        "{} vs {}",
+        a.info.max_slack,
+        b.info.max_slack
+    );
 }

@@ -148,3 +148,46 @@ fn emitted_steps_do_not_allocate() {
     );
     assert_eq!(a, 0, "AFTI-16: {a} allocations in step");
 }
+
+/// The pendulum under the nonlinear MPC with every constraint kind: input limits, rate limits
+/// and a soft state bound.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u], f = [x2, -9.81 * x1.sin()], g = [0.0, 1.0], output = [x1],
+)]
+#[mpc::nonlinear_mpc(
+    sample_time = 0.05, horizon = 20, substeps = 2, q = [10.0, 1.0], r = [0.1],
+    x_ref = [3.141592653589793, 0.0], u_min = [-5.0], u_max = [5.0], du_min = [-1.0],
+    du_max = [1.0], x_min = [-10.0, -2.0], x_max = [10.0, 2.0], soft_penalty = 100.0,
+)]
+pub struct RatePendulum;
+
+/// `prepare`, `feedback`, `step` and `solve` of `#[nonlinear_mpc]` allocate nothing, with the
+/// rate rows and the slacks in the QP, also from a state violating the soft bound.
+#[test]
+fn nonlinear_mpc_steps_do_not_allocate() {
+    use mpc::__private::nalgebra::SVector;
+    let mut c = RatePendulumNmpc::<f64>::new(RatePendulum);
+    let mut x = [0.3, 2.5];
+    let (n, ok) = allocations(|| {
+        let mut ok = true;
+        c.set_previous_input(&SVector::<f64, 1>::new(0.0)).unwrap();
+        for k in 0..60 {
+            let xs = SVector::<f64, 2>::from_column_slice(&x);
+            let s = if k % 10 == 9 {
+                c.solve(&xs)
+            } else {
+                c.prepare().and_then(|_| c.feedback(&xs))
+            }
+            .unwrap();
+            ok &= s.u[0].abs() <= 5.0;
+            // A crude Euler plant (no allocation either).
+            x = [
+                x[0] + 0.05 * x[1],
+                x[1] + 0.05 * (-9.81 * x[0].sin() + s.u[0]),
+            ];
+        }
+        ok
+    });
+    assert!(ok);
+    assert_eq!(n, 0, "{n} allocations in the nonlinear MPC's steps");
+}
