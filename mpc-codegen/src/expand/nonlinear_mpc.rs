@@ -101,6 +101,9 @@ pub fn report(
         u_min: d.u_min.clone(),
         u_max: d.u_max.clone(),
         state_bounds: d.xb.clone(),
+        du_min: d.du_min.clone(),
+        du_max: d.du_max.clone(),
+        soft: d.soft,
         description: crate::emit::nonlinear_mpc::description(&d),
     }))
 }
@@ -215,6 +218,38 @@ mod tests {
                     substep = 2
                 ),
                 "substeps",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    du_max = [-0.5]
+                ),
+                "must be ≥ 0",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    x_max = [1.0, 1.0],
+                    soft_penalty = -1.0
+                ),
+                "must be positive",
+            ),
+            (
+                quote!(
+                    sample_time = 0.1,
+                    horizon = 10,
+                    q = [1.0, 1.0],
+                    r = [0.1],
+                    x_max = [1.0, 1.0],
+                    soft_weight = 2.0
+                ),
+                "needs `soft_penalty",
             ),
         ] {
             let text = expand(nm);
