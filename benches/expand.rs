@@ -3,6 +3,9 @@
 //! model discretised by the macro) at horizons N = 10, 30, 100 — parsing, ZOH, condensing,
 //! synthesis of every table and emission of the tokens, i.e. the macro's whole work in a build.
 //!
+//! The nonlinear MPC of the pendulum at N = 20, 40, 80 (issue 14): its expansion does not grow
+//! with N (the horizon only sizes arrays; condensing runs on line).
+//!
 //! Run: `cargo bench --bench expand` (full builds: `scripts/build_time.sh`).
 
 use std::hint::black_box;
@@ -79,5 +82,50 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// The nonlinear MPC of the pendulum (2.150), as `bench_nmpc` declares it, at horizon `n`:
+/// `control_affine` with the stacked `nonlinear_mpc` (Lie derivatives, F = f + gu and its exact
+/// Jacobians as straight-line code, the terminal Riccati weight, the controller type).
+fn nmpc_item(n: usize) -> TokenStream {
+    format!(
+        "#[mpc::nonlinear_mpc(sample_time = 0.05, horizon = {n}, substeps = 2, q = [10.0, 1.0], \
+         r = [0.05], terminal = riccati, u_min = [-5.0], u_max = [5.0])] pub struct P;"
+    )
+    .parse()
+    .unwrap()
+}
+
+fn bench_nmpc(c: &mut Criterion) {
+    let mut g = c.benchmark_group("expand_nonlinear_mpc_pendulum");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(5));
+    let attr: TokenStream = "state = [x1, x2], input = [u], f = [x2, -9.81 * x1.sin()], \
+                             g = [0.0, 1.0], output = [x1], operating_point = [3.141592653589793, 0.0]"
+        .parse()
+        .unwrap();
+    for n in [20usize, 40, 80] {
+        let item = nmpc_item(n);
+        let out = mpc_codegen::expand::control_affine(attr.clone(), item.clone()).to_string();
+        assert!(
+            !out.contains("compile_error"),
+            "{}",
+            &out[..out.len().min(400)]
+        );
+        assert!(out.contains("PNmpc"), "the stacked controller is emitted");
+        println!(
+            "nonlinear N = {n}: expansion is {} bytes of tokens",
+            out.len()
+        );
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| {
+            bch.iter(|| {
+                mpc_codegen::expand::control_affine(
+                    black_box(attr.clone()),
+                    black_box(item.clone()),
+                )
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_nmpc);
 criterion_main!(benches);
