@@ -272,6 +272,8 @@ pub fn step<T: Real>(
         }
         return Ok(QpInfo::new(crate::qp::QpStatus::Solved, 0, 0));
     }
+    // The QP's linear term, needed only now.
+    linear_term(t, st, z0, zr0, vr);
     // Only the stage-k block of an input row is non-zero (the rest stays zero from init_rows).
     for k in 0..t.horizon {
         let mk = &minv[k * m * m..(k + 1) * m * m];
@@ -293,8 +295,8 @@ pub fn step<T: Real>(
     solver.solve_from_unconstrained_rows(&step, st.z_unc, st.wz, st.z)
 }
 
-/// F = F_e e0 − H_v v_r (+ ρ on a slack) and V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is
-/// block diagonal in V and the slacks), e0 = z(0) − z_r(0).
+/// V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is block diagonal in V and the slacks),
+/// e0 = z(0) − z_r(0).
 fn unconstrained<T: Real>(
     t: &NfTables<'_, T>,
     st: &mut NfState<'_, T>,
@@ -304,20 +306,34 @@ fn unconstrained<T: Real>(
 ) {
     let (nz, m, nv) = (t.nz, t.m, t.nv());
     for i in 0..t.nd() {
-        let slack = i >= nv;
-        let mut f = if slack { t.soft[0] } else { T::zero() };
-        let mut k = if slack {
+        let mut k = if i >= nv {
             -t.soft[0] / t.soft[1]
         } else {
             vr[i % m]
         };
         for j in 0..nz {
-            let e = z0[j] - zr0[j];
-            f += t.f_e[i * nz + j] * e;
-            k += t.k_e[i * nz + j] * e;
+            k += t.k_e[i * nz + j] * (z0[j] - zr0[j]);
+        }
+        st.z_unc[i] = k;
+    }
+}
+
+/// The QP's linear term F = F_e e0 − H_v v_r (+ ρ on a slack), needed only when the
+/// unconstrained optimum is not the answer.
+fn linear_term<T: Real>(
+    t: &NfTables<'_, T>,
+    st: &mut NfState<'_, T>,
+    z0: &[T],
+    zr0: &[T],
+    vr: &[T],
+) {
+    let (nz, m, nv) = (t.nz, t.m, t.nv());
+    for i in 0..t.nd() {
+        let mut f = if i >= nv { t.soft[0] } else { T::zero() };
+        for j in 0..nz {
+            f += t.f_e[i * nz + j] * (z0[j] - zr0[j]);
         }
         st.f[i] = f - dot(&t.h_v[i * m..(i + 1) * m], &vr[..m]);
-        st.z_unc[i] = k;
     }
 }
 
@@ -363,12 +379,22 @@ fn bound_or_none<T: Real>(bound: T, mb: T, upper: bool) -> T {
     }
 }
 
-/// The predicted z(1..N) = S_x z0 + S_u V (N·nz) of a solution V.
+/// The predicted z(1..N) = S_x z0 + S_u V (N·nz) of a solution V, by the recursion
+/// z(k+1) = A z(k) + B v(k) with A, B the first blocks of S_x and S_u (the chain is time
+/// invariant): O(N·nz·(nz + m)) instead of the dense O(N·nz·N·m).
 pub fn predict<T: Real>(t: &NfTables<'_, T>, z0: &[T], v: &[T], out: &mut [T]) {
-    let (nz, nv) = (t.nz, t.nv());
-    for (i, o) in out[..t.horizon * nz].iter_mut().enumerate() {
-        *o = dot(&t.sx[i * nz..(i + 1) * nz], &z0[..nz])
-            + dot(&t.su[i * nv..(i + 1) * nv], &v[..nv]);
+    let (nz, nv, m) = (t.nz, t.nv(), t.m);
+    for k in 0..t.horizon {
+        let (done, rest) = out.split_at_mut(k * nz);
+        let prev: &[T] = if k == 0 {
+            &z0[..nz]
+        } else {
+            &done[(k - 1) * nz..]
+        };
+        let vk = &v[k * m..(k + 1) * m];
+        for (i, o) in rest[..nz].iter_mut().enumerate() {
+            *o = dot(&t.sx[i * nz..(i + 1) * nz], prev) + dot(&t.su[i * nv..i * nv + m], vk);
+        }
     }
 }
 
