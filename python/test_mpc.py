@@ -31,6 +31,18 @@ def double_integrator():
         assert "finite" in str(e), e
     else:
         raise AssertionError("a NaN state was accepted")
+    # Run-time bounds: a derated input from now on; bad bounds raise and change nothing.
+    c = m.DoubleIntegratorMpc()
+    for bad in (([0.5], [0.4]), ([float("nan")], [1.0])):
+        try:
+            c.set_input_bounds(*bad)
+        except ValueError:
+            pass
+        else:
+            raise AssertionError(f"bad bounds {bad} were accepted")
+    c.set_input_bounds([-0.3], [0.3])
+    u, status, _ = c.step([5.0, 0.0])
+    assert status == "Solved" and u[0] == -0.3, (u, status)
     print(f"python double_integrator steps=120 final=[{x[0]:.2e}, {x[1]:.2e}] identical_to_rust=yes")
 
 

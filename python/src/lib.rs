@@ -67,6 +67,14 @@ impl PyDoubleIntegratorMpc {
         Ok((s.u.to_vec(), status_name(s.status), s.iterations))
     }
 
+    /// New input bounds `lo ≤ u ≤ hi` from the next step on (`float("inf")` lifts one).
+    /// Raises `ValueError` (and changes nothing) for NaN, `lo > hi`, or a bound not declared.
+    fn set_input_bounds(&mut self, lo: [f64; 1], hi: [f64; 1]) -> PyResult<()> {
+        self.inner
+            .set_input_bounds(&lo, &hi)
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
     /// The input sequence U of the last step.
     fn u_seq(&self) -> Vec<f64> {
         self.inner.u_seq().to_vec()
