@@ -7,8 +7,8 @@
 //!
 //!     cargo run --release -p mpc-examples --example bench_nmpc
 
+use mpc::__private::controller::nonlinear::{self, NmpcModel};
 use mpc::SVector;
-use mpc::controller::nonlinear::{self, NmpcModel};
 use std::hint::black_box;
 use std::time::Instant;
 

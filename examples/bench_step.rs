@@ -56,9 +56,10 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use bench_models::{Afti16, DoubleIntegrator, Masses, Quadrotor, Quadrotor20};
-use mpc::controller::{MpcData, MpcStatus, Tables};
+use mpc::__private::controller::{MpcData, Tables};
+use mpc::__private::qp::screen;
+use mpc::controller::MpcStatus;
 use mpc::qp::clarabel::ClarabelQp;
-use mpc::qp::screen;
 use mpc::qp::{QpDims, QpSettings, QpSolver, QpStatus, QpStep};
 use qp_support::{Benchmark, benchmarks, matvec, sparse};
 
@@ -616,7 +617,9 @@ struct HorizonData {
 }
 
 fn horizon_data(p: &serde_json::Value, nh: usize) -> HorizonData {
-    use mpc::controller::{PlainSpec, PlainTables, PlainTerminal, build_plain, plain_rows};
+    use mpc::__private::controller::{
+        PlainSpec, PlainTables, PlainTerminal, build_plain, plain_rows,
+    };
     let flat = |v: &serde_json::Value| -> Vec<f64> {
         let a = v.as_array().unwrap();
         if a.first().is_some_and(|r| r.is_array()) {
@@ -666,7 +669,7 @@ fn horizon_data(p: &serde_json::Value, nh: usize) -> HorizonData {
         (z(n * n), z(n * m), z(n * n), z(nz * nz), z(nz * nz));
     let (mut f_p, mut k_p, mut w, mut wk_p) = (z(nz * n), z(nz * n), z(m_in * nz), z(m_in * n));
     let (mut v_p, mut v0, mut lb, mut ub) = (z(m_in * n), z(m_in), z(nz), z(nz));
-    let mut work = z(mpc::controller::plain_work_len(n, m, nh));
+    let mut work = z(mpc::__private::controller::plain_work_len(n, m, nh));
     let mut out = PlainTables {
         a: &mut a,
         b: &mut b,

@@ -14,7 +14,7 @@
 //! (2.171) and the law u = −2x1(x1² + x2) − x1 + v; `poles` places the outer loop (2.145).
 //!
 //! ```
-//! use mpc::__private::nalgebra::SVector;
+//! use mpc::SVector;
 //!
 //! #[mpc::control_affine(
 //!     state = [x1, x2], input = [u],
@@ -81,7 +81,31 @@
 //! The `mpc-codegen` binary (crate `mpc-codegen`) prints the emitted code
 //! (`mpc-codegen expand FILE.rs`) and the derivation (`mpc-codegen report FILE.rs --format
 //! md|latex|json`). The crates: `mpc-macros` (the proc-macros, re-exported here), `mpc-codegen`
-//! (the compiler as a library), `mpc-runtime` (the `no_std` numerics, re-exported here).
+//! (the compiler as a library), `mpc-runtime` (the `no_std` numerics the generated code calls;
+//! its user-facing types are re-exported here).
+//!
+//! # The public API
+//!
+//! - The macros: [`control_affine`] (feedback linearisation), [`linear_mpc`] (condensed linear
+//!   MPC), [`normal_form_mpc`] (MPC on the normal form), [`nonlinear_mpc`] (nonlinear MPC).
+//! - [`Real`], the float types (`f64`, `f32`) the generated items are generic over, and
+//!   [`nalgebra`] with [`SVector`] and [`SMatrix`], the vector and matrix types of the
+//!   `control_affine` API.
+//! - [`controller`]: what an MPC step returns and how it fails ([`controller::Step`],
+//!   [`controller::MpcStatus`] with [`controller::Unfinished`] and [`controller::Candidate`],
+//!   [`controller::MpcError`], [`controller::state_limit`]), building a large controller in
+//!   place ([`controller::place`]), and the results of the normal-form and nonlinear
+//!   controllers ([`controller::normal_form`], [`controller::nonlinear`]).
+//! - [`feedback::FeedbackError`]: the faults of the feedback-linearising law.
+//! - [`qp`]: the QP interface the controllers solve through — [`qp::QpSettings`] (a
+//!   controller's `settings_mut()`), [`qp::QpStatus`], [`qp::QpError`] — and the solvers to call
+//!   directly: the embedded dense solver [`qp::dense`] and, with feature `clarabel`, the
+//!   Clarabel backend `qp::clarabel`.
+//! - `plot` (feature `plot`): SVG plots of closed-loop runs.
+//!
+//! Everything else the generated code needs (its tables' types, the step kernels, the
+//! condensing, ZOH and Riccati code) is reached through a hidden module and is not part of
+//! the API.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
@@ -89,7 +113,8 @@
 pub mod plot;
 
 pub use mpc_macros::*;
-pub use mpc_runtime::*;
+/// The float types the generated controllers are generic over (`f64`, `f32`).
+pub use mpc_runtime::Real;
 /// The linear-algebra crate of the generated API: `control_affine` methods take and return
 /// its statically sized vectors and matrices.
 pub use nalgebra;
@@ -97,6 +122,70 @@ pub use nalgebra;
 pub use nalgebra::SMatrix;
 /// Statically sized column vectors (`SVector<f64, 2>`), as in the generated API's signatures.
 pub use nalgebra::SVector;
+
+pub mod controller {
+    //! What the generated MPC controllers return and take: statuses, errors, the step's result,
+    //! and building a large controller in place.
+    //!
+    //! A `#[linear_mpc]` controller's `step` returns `Result<Step<T, NU>, MpcError>` (the emitted
+    //! `<Struct>Step<T>` is an alias of [`Step`]); [`MpcStatus`] says whether the QP was solved and,
+    //! when it was not, why and which input was applied ([`Unfinished`], [`Candidate`]).
+    //! [`Indexing`] is the type of the struct's `INDEXING` constant (how its prediction
+    //! matrices are indexed).
+
+    pub use mpc_runtime::condense::Indexing;
+    pub use mpc_runtime::controller::{
+        Candidate, MpcError, MpcStatus, Step, Unfinished, state_limit,
+    };
+
+    pub mod place {
+        //! Building a generated controller where it will live — a `static`, a `Box`, or caller
+        //! storage — without first building it on the stack.
+        //!
+        //! Every controller `#[linear_mpc]` emits implements [`InPlace`]: `init_in_place` writes its
+        //! fields one by one into a `MaybeUninit` slot, and [`InPlace::new_boxed`] (feature `std`)
+        //! does so into a fresh heap allocation. A controller larger than [`LARGE_BYTES`] draws a
+        //! compile-time warning (its `new()` builds it on the stack).
+
+        pub use mpc_runtime::controller::place::{InPlace, LARGE_BYTES};
+    }
+
+    pub mod normal_form {
+        //! The results of a `#[normal_form_mpc]` controller (MPC on the feedback-linearised
+        //! normal form).
+
+        pub use mpc_runtime::controller::normal_form::{LaterStages, NfMpcError, NfStep};
+    }
+
+    pub mod nonlinear {
+        //! The results and settings of a `#[nonlinear_mpc]` controller (real-time SQP iterations),
+        //! and its runtime view ([`Nmpc`], returned by the controller's `view()`).
+
+        pub use mpc_runtime::controller::nonlinear::{
+            Nmpc, NmpcDims, NmpcError, NmpcInfo, NmpcModel, NmpcSettings, NmpcStatus, NmpcStep,
+        };
+    }
+}
+
+pub mod feedback {
+    //! The errors of the feedback-linearising law of `#[control_affine]`.
+
+    pub use mpc_runtime::feedback::FeedbackError;
+}
+
+pub mod qp {
+    //! Quadratic programs in the form (2.116)–(2.119) and the solvers behind one interface
+    //! ([`QpSolver`]): the embedded dense dual active-set solver ([`dense`], the one the MPC
+    //! controllers run) and, with feature `clarabel`, the Clarabel interior-point backend
+    //! (`clarabel::ClarabelQp`). A controller's `settings_mut()` gives its [`QpSettings`].
+
+    #[cfg(feature = "clarabel")]
+    pub use mpc_runtime::qp::clarabel;
+    pub use mpc_runtime::qp::dense;
+    pub use mpc_runtime::qp::{
+        NO_BOUND, QpDims, QpError, QpInfo, QpSettings, QpSolver, QpStatus, QpStep,
+    };
+}
 
 /// Items the emitted code refers to. Not a stable API: use the re-exports at the crate root.
 #[doc(hidden)]

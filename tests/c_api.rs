@@ -13,7 +13,7 @@ mod decl;
 
 use decl::{DoubleIntegrator, DoubleIntegratorMpc, MeasuredMpc, Pendulum};
 use mpc::__private::capi as code;
-use mpc::__private::nalgebra::{SMatrix, SVector};
+use mpc::{SMatrix, SVector};
 
 const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/c_api");
 

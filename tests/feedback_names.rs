@@ -7,8 +7,8 @@
 //! normal form or outer loop overflows) and the relative singularity rule.
 #![deny(warnings)]
 
-use mpc::__private::nalgebra::{SMatrix, SVector};
 use mpc::feedback::FeedbackError;
+use mpc::{SMatrix, SVector};
 
 #[mpc::control_affine(
     state = [x1, x2, x3], input = [u1, u2],

@@ -212,7 +212,9 @@ fn emitted_qp_data_solved_by_clarabel_match_the_fixture() {
 /// synthesis on the oscillating masses: every table equal.
 #[test]
 fn run_time_synthesis_equals_compile_time_synthesis() {
-    use mpc::controller::{PlainSpec, PlainTables, PlainTerminal, build_plain, plain_work_len};
+    use mpc::__private::controller::{
+        PlainSpec, PlainTables, PlainTerminal, build_plain, plain_work_len,
+    };
     type P = Masses;
     let p = problem("oscillating_masses");
     let flat = |v: &Value| {

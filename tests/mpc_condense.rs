@@ -1,8 +1,8 @@
 //! Compile-time numerics against the independent references in `tests/fixtures/`: condensed
 //! matrices (2.130)–(2.136) in both indexings, and zero-order hold against SciPy's expm.
 
-use mpc::condense::{self, Indexing};
-use mpc::zoh;
+use mpc::__private::condense::{self, Indexing};
+use mpc::__private::zoh;
 use serde_json::Value;
 
 fn fixture(name: &str) -> Value {

@@ -9,9 +9,11 @@
 //! against the full step along closed loops, with rows and with a reference changed midway.
 #![allow(clippy::needless_range_loop)]
 
-use mpc::controller::fixed::{self, Fixed, FixedBounds, FixedState};
-use mpc::controller::{self, MpcData, MpcState, MpcStatus, Tables};
-use mpc::qp::{QpSettings, dense, screen};
+use mpc::__private::controller::fixed::{self, Fixed, FixedBounds, FixedState};
+use mpc::__private::controller::{self, MpcData, MpcState, Tables};
+use mpc::__private::qp::screen;
+use mpc::controller::MpcStatus;
+use mpc::qp::{QpSettings, dense};
 
 /// Double integrator with a hard velocity bound.
 #[mpc::linear_mpc(

@@ -2,8 +2,8 @@
 //! iterations and the converge mode. References: tests/fixtures/nmpc/nmpc_fixtures.json, the
 //! optima of the same NLP (same RK4, same M) from CasADi + IPOPT (tests/fixtures/nmpc/gen_nmpc.py).
 
-use mpc::__private::nalgebra::SVector;
-use mpc::controller::nonlinear::{self, NmpcModel, NmpcStatus};
+use mpc::__private::controller::nonlinear::{self, NmpcModel, NmpcStatus};
+use mpc::SVector;
 
 const PI: f64 = core::f64::consts::PI;
 
@@ -249,7 +249,7 @@ fn check_kkt<M: NmpcModel<f64>>(m: &M, d: &nonlinear::NmpcData<'_, f64>, x0: &[f
     let mu = if na == 0 {
         Vec::new()
     } else {
-        use mpc::__private::nalgebra::{DMatrix, DVector};
+        use mpc::nalgebra::{DMatrix, DVector};
         let a = DMatrix::from_fn(u.len(), na, |r, c| active[c][r]);
         let g = DVector::from_vec(grad.clone());
         let sol = (a.transpose() * &a)

@@ -1,9 +1,9 @@
 //! `#[normal_form_mpc]`: the MPC on the exactly linear normal form (2.171) of a
 //! `#[control_affine]` model, with the physical input limits mapped onto the virtual input.
 
-use mpc::__private::nalgebra::{SMatrix, SVector};
 use mpc::controller::MpcStatus;
 use mpc::controller::normal_form::LaterStages;
+use mpc::{SMatrix, SVector};
 
 /// The pendulum (2.150) with |u| ≤ 8 N·m, below mgl = 9.81. The law's outer loop has the gentle
 /// poles (−1, −1.5): unconstrained it swings up smoothly, but clipped to |u| ≤ 8 it cannot hold

@@ -3,9 +3,10 @@
 //! only by the benchmark; not maintained (fixes go to the runtime's solver).
 #![allow(dead_code, clippy::all)]
 
+use mpc::__private::linalg::dot;
+use mpc::__private::qp::{no_lower, no_upper};
 use mpc::Real;
-use mpc::linalg::dot;
-use mpc::qp::{QpDims, QpError, QpInfo, QpSettings, QpStatus, QpStep, no_lower, no_upper};
+use mpc::qp::{QpDims, QpError, QpInfo, QpSettings, QpStatus, QpStep};
 
 fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), QpError> {
     if got == expected {
@@ -99,9 +100,9 @@ pub fn inverse_factor<T: Real>(h: &[T], n: usize, linv: &mut [T]) -> Result<(), 
     // Cholesky H = LLᵀ into linv (lower triangle), with a relative pivot guard on top.
     let l = linv;
     l.copy_from_slice(h);
-    mpc::linalg::cholesky_in_place(l, n).map_err(|e| match e {
-        mpc::linalg::LinalgError::NonFinite => QpError::NonFiniteData,
-        mpc::linalg::LinalgError::Dimension => QpError::Dimension {
+    mpc::__private::linalg::cholesky_in_place(l, n).map_err(|e| match e {
+        mpc::__private::linalg::LinalgError::NonFinite => QpError::NonFiniteData,
+        mpc::__private::linalg::LinalgError::Dimension => QpError::Dimension {
             what: "h",
             expected: n * n,
             got: h.len(),

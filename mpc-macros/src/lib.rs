@@ -1,7 +1,7 @@
 //! Procedural macros of the `mpc` controller compiler: thin shells over `mpc_codegen::expand`
 //! (every line of the compiler lives in the `mpc-codegen` library, where it is unit-tested).
-//! Use them through the `mpc` crate, which re-exports them and the runtime the generated code
-//! calls (`::mpc::__private`).
+//! Use them through the `mpc` crate, which re-exports them with the user-facing types of the
+//! runtime; the generated code calls the runtime through the hidden `::mpc::__private`.
 //!
 //! - `#[control_affine(state = […], input = […], f = […], g = […], output = […], …)]` on a struct
 //!   whose fields are the model's parameters: the Lie-derivative analysis and the
@@ -20,7 +20,7 @@
 //! pub struct Pendulum { pub m: f64, pub l: f64, pub g: f64 }
 //!
 //! let p = Pendulum { m: 2.0, l: 0.5, g: 9.81 };
-//! let x = mpc::__private::nalgebra::SVector::<f64, 2>::new(0.3, 0.0);
+//! let x = mpc::SVector::<f64, 2>::new(0.3, 0.0);
 //! // (2.152): u = m l² (v + (g/l) sin x1); with v = 0 it holds the pendulum where it is.
 //! let u = p.linearizing_control(&x, &[0.0].into()).unwrap();
 //! assert!((u[0] - 2.0 * 0.25 * (9.81 / 0.5) * 0.3f64.sin()).abs() < 1e-12);

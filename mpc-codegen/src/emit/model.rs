@@ -594,7 +594,7 @@ impl ModelEmit<'_> {
                 /// The feedback-linearising law u = A(x)⁻¹(v − b(x)) ((2.152), (2.173) are special cases): with
                 /// it every output obeys y_i^(r_i) = v_i. Errors (never NaN, never a panic) where det A(x),
                 /// relative to the magnitudes of the entries of each row of A(x), is below
-                /// `SINGULAR_TOLERANCE` (the rule of `mpc::feedback::solve_decoupling`, also applied at the
+                /// `SINGULAR_TOLERANCE` (the rule of `mpc_runtime::feedback::solve_decoupling`, also applied at the
                 /// operating point at compile time), or the state, `v`, a parameter or the result is not finite.
                 pub fn linearizing_control<T: ::mpc::__private::Real>(&self, x: &#xs, v: &#ys)
                     -> ::core::result::Result<#us, #rt::feedback::FeedbackError> {

@@ -44,7 +44,7 @@ pub struct SwingPendulum;
 /// One step of the normal-form MPC in `f32` from (θ, ω): the torque, or `None` on a fault.
 pub fn nf_mpc_torque(theta: f32, omega: f32) -> Option<f32> {
     let mut ctrl = SwingPendulumNfMpc::<f32>::new();
-    let x = mpc::__private::nalgebra::SVector::<f32, 2>::new(theta, omega);
+    let x = mpc::SVector::<f32, 2>::new(theta, omega);
     ctrl.step(&SwingPendulum, &x).ok().map(|s| s.u[0])
 }
 
@@ -70,9 +70,9 @@ pub fn pendulum_torque(theta: f32, omega: f32) -> Option<f32> {
         l: 0.5,
         g: 9.81,
     };
-    let x = mpc::__private::nalgebra::SVector::<f32, 2>::new(theta, omega);
+    let x = mpc::SVector::<f32, 2>::new(theta, omega);
     // The reference and its derivatives up to the relative degree: (y_ref, ẏ_ref, ÿ_ref) = 0.
-    let y_ref = mpc::__private::nalgebra::SMatrix::<f32, 1, 3>::zeros();
+    let y_ref = mpc::SMatrix::<f32, 1, 3>::zeros();
     p.control(&x, &y_ref).ok().map(|u| u[0])
 }
 

@@ -318,7 +318,7 @@ const STEP_DOC: &str = "One receding-horizon step (2.113)–(2.114) from the mea
      `Infeasible`, `MaxIterations`, `NumericalError`), `u` is the fallback: the \
      unconstrained optimum clipped to the input (and rate) bounds.";
 
-const STEP_DOC_FIXED: &str = "First the fixed-size unconstrained path (`mpc::controller::fixed`): the \
+const STEP_DOC_FIXED: &str = "First the fixed-size unconstrained path (`mpc_runtime::controller::fixed`): the \
      unconstrained optimum z = K_x x(0) + z_off (2.136) — z_off the reference part, \
      kept from `set_reference` — is the QP's answer when it meets the input bounds and \
      every row W z ≤ v (2.118); both are certified by a ball around the last state \

@@ -22,7 +22,7 @@ correct: ξ̂(k|k)   = ξ̂(k|k−1) + M (y(k) − C_e ξ̂(k|k−1))           
 predict: ξ̂(k+1|k) = A_e ξ̂(k|k) + B_e u(k)                                  (predict)
 ```
 
-The DARE is the LQR one of the dual pair (A_eᵀ, C_eᵀ) with weights (W_e, V), solved by `mpc::riccati::dare`.";
+The DARE is the LQR one of the dual pair (A_eᵀ, C_eᵀ) with weights (W_e, V), solved by `mpc_runtime::riccati::dare`.";
 
 /// The filter of the plan's synthesis, if declared.
 fn filter<'a>(p: &Plan<'a>) -> Option<&'a KalmanSynth> {
