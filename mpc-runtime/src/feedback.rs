@@ -211,7 +211,7 @@ pub fn solve_decoupling<T: Real>(
         }
         w[i] /= norm;
     }
-    let ratio = match crate::linalg::solve_in_place(a, m, w) {
+    let ratio = match crate::linalg::solve_in_place(a, m, w, 1) {
         Ok(det) => det.to_f64_lossless(),
         Err(crate::linalg::LinalgError::Singular) => 0.0,
         Err(_) => return Err(FeedbackError::NonFiniteResult),

@@ -54,30 +54,57 @@ pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     s
 }
 
-/// Solves `A x = b` in place by Gaussian elimination with partial pivoting.
+/// `out = a·b` for row-major `a` (r×k) and `b` (k×c); `out` is r×c (overwritten). Terms with a
+/// zero entry of `a` are skipped (exactly, as they contribute nothing).
+pub fn matmul<T: Real>(a: &[T], b: &[T], r: usize, k: usize, c: usize, out: &mut [T]) {
+    for i in 0..r {
+        let row = &mut out[i * c..(i + 1) * c];
+        for x in row.iter_mut() {
+            *x = T::zero();
+        }
+        for l in 0..k {
+            let ail = a[i * k + l];
+            if ail == T::zero() {
+                continue;
+            }
+            let brow = &b[l * c..(l + 1) * c];
+            for (o, bv) in row.iter_mut().zip(brow) {
+                *o += ail * *bv;
+            }
+        }
+    }
+}
+
+/// Solves `A X = B` in place by Gaussian elimination with partial pivoting, for `k`
+/// right-hand sides (`k = 1`: a vector).
 ///
-/// `a` is `n × n` (destroyed: it holds the eliminated factor afterwards); `b` is the right-hand
-/// side of length `n`, overwritten by `x`. Returns `det(A)`, so the
-/// caller can refuse a nearly singular system with its own tolerance (for example the decoupling
+/// `a` is `n × n` (destroyed: it holds the eliminated factor afterwards, the multipliers below
+/// the diagonal); `b` is `n × k` row-major, overwritten by X. Returns `det(A)`, so the caller
+/// can refuse a nearly singular system with its own tolerance (for example the decoupling
 /// matrix of a feedback-linearising law).
-pub fn solve_in_place<T: Real>(a: &mut [T], n: usize, b: &mut [T]) -> Result<T, LinalgError> {
-    if a.len() < n * n || b.len() < n {
+pub fn solve_in_place<T: Real>(
+    a: &mut [T],
+    n: usize,
+    b: &mut [T],
+    k: usize,
+) -> Result<T, LinalgError> {
+    if a.len() < n * n || b.len() < n * k {
         return Err(LinalgError::Dimension);
     }
     if a[..n * n]
         .iter()
-        .chain(b[..n].iter())
+        .chain(b[..n * k].iter())
         .any(|v| !v.is_finite())
     {
         return Err(LinalgError::NonFinite);
     }
     let mut det = T::one();
-    for k in 0..n {
-        // Partial pivoting: the largest entry of column k at or below the diagonal.
-        let mut p = k;
-        let mut best = a[k * n + k].abs();
-        for i in k + 1..n {
-            let v = a[i * n + k].abs();
+    for c in 0..n {
+        // Partial pivoting: the largest entry of column c at or below the diagonal.
+        let mut p = c;
+        let mut best = a[c * n + c].abs();
+        for i in c + 1..n {
+            let v = a[i * n + c].abs();
             if v > best {
                 best = v;
                 p = i;
@@ -86,35 +113,42 @@ pub fn solve_in_place<T: Real>(a: &mut [T], n: usize, b: &mut [T]) -> Result<T, 
         if best == T::zero() {
             return Err(LinalgError::Singular);
         }
-        if p != k {
+        if p != c {
             for j in 0..n {
-                a.swap(k * n + j, p * n + j);
+                a.swap(c * n + j, p * n + j);
             }
-            b.swap(k, p);
+            for j in 0..k {
+                b.swap(c * k + j, p * k + j);
+            }
             det = -det;
         }
-        let pivot = a[k * n + k];
+        let pivot = a[c * n + c];
         det *= pivot;
-        for i in k + 1..n {
-            let l = a[i * n + k] / pivot;
-            a[i * n + k] = l;
-            for j in k + 1..n {
-                let akj = a[k * n + j];
-                a[i * n + j] -= l * akj;
+        for i in c + 1..n {
+            let l = a[i * n + c] / pivot;
+            a[i * n + c] = l;
+            for j in c + 1..n {
+                let v = a[c * n + j];
+                a[i * n + j] -= l * v;
             }
-            let bk = b[k];
-            b[i] -= l * bk;
+            for j in 0..k {
+                let v = b[c * k + j];
+                b[i * k + j] -= l * v;
+            }
         }
     }
     // Back substitution.
-    for k in (0..n).rev() {
-        let mut s = b[k];
-        for j in k + 1..n {
-            s -= a[k * n + j] * b[j];
+    for c in (0..n).rev() {
+        let d = a[c * n + c];
+        for j in 0..k {
+            let mut s = b[c * k + j];
+            for l in c + 1..n {
+                s -= a[c * n + l] * b[l * k + j];
+            }
+            b[c * k + j] = s / d;
         }
-        b[k] = s / a[k * n + k];
     }
-    if b[..n].iter().any(|v| !v.is_finite()) {
+    if b[..n * k].iter().any(|v| !v.is_finite()) {
         return Err(LinalgError::NonFinite);
     }
     Ok(det)
@@ -185,7 +219,7 @@ mod tests {
         let mut a: [f64; 9] = [0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 2.0, 0.0, 3.0];
         let x: [f64; 3] = [1.0, -2.0, 0.5];
         let mut b = [2.0 * x[1] + x[2], x[0] + x[1], 2.0 * x[0] + 3.0 * x[2]];
-        let det = solve_in_place(&mut a, 3, &mut b).unwrap();
+        let det = solve_in_place(&mut a, 3, &mut b, 1).unwrap();
         for i in 0..3 {
             assert!((b[i] - x[i]).abs() < 1e-14, "{b:?}");
         }
@@ -194,21 +228,44 @@ mod tests {
     }
 
     #[test]
+    fn several_right_hand_sides_are_the_single_solves() {
+        // X of A X = B column by column, bit for bit, and the same determinant.
+        let a0: [f64; 9] = [0.0, 2.0, 1.0, 1.0, 1.0e-3, 0.0, 2.0, 0.3, 3.0];
+        let b0: [f64; 6] = [1.0, -0.5, 0.25, 2.0, -3.0, 0.125];
+        let (mut a, mut b) = (a0, b0);
+        let det = solve_in_place(&mut a, 3, &mut b, 2).unwrap();
+        for j in 0..2 {
+            let mut a1 = a0;
+            let mut b1 = [b0[j], b0[2 + j], b0[4 + j]];
+            let det1 = solve_in_place(&mut a1, 3, &mut b1, 1).unwrap();
+            assert_eq!(det1.to_bits(), det.to_bits());
+            for i in 0..3 {
+                assert_eq!(b1[i].to_bits(), b[i * 2 + j].to_bits());
+            }
+        }
+        let mut out = [0.0; 6];
+        matmul(&a0, &b, 3, 3, 2, &mut out);
+        for (o, e) in out.iter().zip(&b0) {
+            assert!((o - e).abs() < 1e-12, "{out:?}");
+        }
+    }
+
+    #[test]
     fn singular_and_short_and_nan_are_errors() {
         let mut a = [1.0, 2.0, 2.0, 4.0];
         let mut b = [1.0, 2.0];
         assert_eq!(
-            solve_in_place(&mut a, 2, &mut b),
+            solve_in_place(&mut a, 2, &mut b, 1),
             Err(LinalgError::Singular)
         );
         let mut a = [1.0, 2.0, 2.0];
         assert_eq!(
-            solve_in_place(&mut a, 2, &mut b),
+            solve_in_place(&mut a, 2, &mut b, 1),
             Err(LinalgError::Dimension)
         );
         let mut a = [1.0, f64::NAN, 2.0, 4.0];
         assert_eq!(
-            solve_in_place(&mut a, 2, &mut b),
+            solve_in_place(&mut a, 2, &mut b, 1),
             Err(LinalgError::NonFinite)
         );
     }

@@ -23,7 +23,7 @@
 //! never a wrong P.
 
 use crate::Real;
-use crate::zoh::{matmul, solve_multi};
+use crate::linalg::{matmul, solve_in_place};
 
 /// Length of the workspace [`dare`] needs for `n` states and `m` inputs.
 pub const fn dare_work_len(n: usize, m: usize) -> usize {
@@ -134,7 +134,7 @@ pub fn dare<T: Real>(
     transpose(b, n, m, bt);
     rinv_bt.copy_from_slice(&bt[..nm]);
     rc.copy_from_slice(&r[..mm]);
-    solve_multi(rc, m, rinv_bt, n).map_err(|_| RiccatiError::Singular)?;
+    solve_in_place(rc, m, rinv_bt, n).map_err(|_| RiccatiError::Singular)?;
     matmul(b, rinv_bt, n, m, n, gk);
     symmetrize(gk, n);
     ak.copy_from_slice(&a[..nn]);
@@ -152,9 +152,9 @@ pub fn dare<T: Real>(
         // x1 = W⁻¹ A, x2 = W⁻¹ G (both solved with the same W; it is destroyed, so twice).
         x1.copy_from_slice(ak);
         t1.copy_from_slice(wm);
-        solve_multi(t1, n, x1, n).map_err(|_| RiccatiError::NoConvergence)?;
+        solve_in_place(t1, n, x1, n).map_err(|_| RiccatiError::NoConvergence)?;
         x2.copy_from_slice(gk);
-        solve_multi(wm, n, x2, n).map_err(|_| RiccatiError::NoConvergence)?;
+        solve_in_place(wm, n, x2, n).map_err(|_| RiccatiError::NoConvergence)?;
         transpose(ak, n, n, at);
         // H += Aᵀ H W⁻¹A.
         matmul(hk, x1, n, n, n, t1);
@@ -204,7 +204,7 @@ pub fn dare<T: Real>(
     // BᵀPA = (PB)ᵀ A  (m×n) into k, then solve.
     transpose(pb, n, m, bt);
     matmul(bt, a, m, n, n, k);
-    solve_multi(rc, m, k, n).map_err(|_| RiccatiError::Singular)?;
+    solve_in_place(rc, m, k, n).map_err(|_| RiccatiError::Singular)?;
     // Residual check: ‖AᵀPA − AᵀPB K + Q − P‖ small relative to ‖P‖.
     transpose(a, n, n, at);
     matmul(p, a, n, n, n, t1); // PA

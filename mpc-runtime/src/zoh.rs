@@ -10,7 +10,7 @@
 //! Row-major slices, caller-provided workspace, no heap, generic over [`Real`].
 
 use crate::Real;
-use crate::linalg::LinalgError;
+use crate::linalg::{LinalgError, matmul, solve_in_place};
 
 /// Length of the workspace [`zoh`] needs for `n` states and `m` inputs.
 pub const fn zoh_work_len(n: usize, m: usize) -> usize {
@@ -55,97 +55,6 @@ impl From<LinalgError> for ZohError {
             _ => ZohError::Singular,
         }
     }
-}
-
-/// `c = a·b` for row-major `a` (r×k) and `b` (k×c).
-pub fn matmul<T: Real>(a: &[T], b: &[T], r: usize, k: usize, c: usize, out: &mut [T]) {
-    for i in 0..r {
-        let row = &mut out[i * c..(i + 1) * c];
-        for x in row.iter_mut() {
-            *x = T::zero();
-        }
-        for l in 0..k {
-            let ail = a[i * k + l];
-            if ail == T::zero() {
-                continue;
-            }
-            let brow = &b[l * c..(l + 1) * c];
-            for (o, bv) in row.iter_mut().zip(brow) {
-                *o += ail * *bv;
-            }
-        }
-    }
-}
-
-/// Solves `A X = B` in place for `k` right-hand sides: `a` is `n×n` (destroyed), `b` is `n×k`
-/// row-major, overwritten by X. Gaussian elimination with partial pivoting.
-pub fn solve_multi<T: Real>(
-    a: &mut [T],
-    n: usize,
-    b: &mut [T],
-    k: usize,
-) -> Result<(), LinalgError> {
-    if a.len() < n * n || b.len() < n * k {
-        return Err(LinalgError::Dimension);
-    }
-    if a[..n * n]
-        .iter()
-        .chain(b[..n * k].iter())
-        .any(|v| !v.is_finite())
-    {
-        return Err(LinalgError::NonFinite);
-    }
-    for c in 0..n {
-        let mut p = c;
-        let mut best = a[c * n + c].abs();
-        for i in c + 1..n {
-            let v = a[i * n + c].abs();
-            if v > best {
-                best = v;
-                p = i;
-            }
-        }
-        if best == T::zero() {
-            return Err(LinalgError::Singular);
-        }
-        if p != c {
-            for j in 0..n {
-                a.swap(c * n + j, p * n + j);
-            }
-            for j in 0..k {
-                b.swap(c * k + j, p * k + j);
-            }
-        }
-        let pivot = a[c * n + c];
-        for i in c + 1..n {
-            let l = a[i * n + c] / pivot;
-            if l == T::zero() {
-                continue;
-            }
-            for j in c + 1..n {
-                let v = a[c * n + j];
-                a[i * n + j] -= l * v;
-            }
-            for j in 0..k {
-                let v = b[c * k + j];
-                b[i * k + j] -= l * v;
-            }
-        }
-    }
-    for c in (0..n).rev() {
-        let d = a[c * n + c];
-        for j in 0..k {
-            let mut s = b[c * k + j];
-            for l in c + 1..n {
-                s -= a[c * n + l] * b[l * k + j];
-            }
-            b[c * k + j] = s / d;
-        }
-    }
-    if b[..n * k].iter().any(|v| !v.is_finite()) {
-        return Err(LinalgError::NonFinite);
-    }
-    Ok(())
 }
 
 /// The matrix exponential `out = exp(a)` of an `s×s` row-major matrix, by scaling and squaring
@@ -211,7 +120,7 @@ pub fn expm<T: Real>(a: &[T], s: usize, out: &mut [T], work: &mut [T]) -> Result
         }
     }
     // r = den⁻¹ num.
-    solve_multi(den, s, num, s)?;
+    solve_in_place(den, s, num, s)?;
     // Square j times.
     let (r, tmp) = (num, pw);
     for _ in 0..j {

@@ -399,7 +399,8 @@ pub fn apply<T: Real>(t: &NfTables<'_, T>, minv0: &[T], v0: &[T], b0: &[T], u: &
 /// the step is not finite.
 pub fn newton_update<T: Real>(x: &mut [T], jac: &mut [T], res: &mut [T]) -> bool {
     let n = x.len();
-    if crate::linalg::solve_in_place(jac, n, res).is_err() || res.iter().any(|r| !r.is_finite()) {
+    if crate::linalg::solve_in_place(jac, n, res, 1).is_err() || res.iter().any(|r| !r.is_finite())
+    {
         return false;
     }
     for (xi, ri) in x.iter_mut().zip(res.iter()) {
