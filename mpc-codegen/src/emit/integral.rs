@@ -141,7 +141,7 @@ impl ModelEmit<'_> {
                 xi: [T; #nyl],
             }
 
-            #[allow(clippy::all, unused_parens, non_snake_case)]
+            #[allow(unused_parens, non_snake_case, clippy::possible_missing_comma)]
             impl<T: ::mpc::__private::Real> #tname<T> {
                 /// ξ = 0.
                 pub fn new() -> Self {

@@ -288,7 +288,7 @@ impl ModelEmit<'_> {
 
             #head
             // States and parameters are bound under the user's own names, in any case.
-            #[allow(clippy::all, unused_parens, non_snake_case)]
+            #[allow(unused_parens, non_snake_case, clippy::possible_missing_comma)]
             impl #ig #name #tg #wc {
                 /// Number of states n.
                 pub const NX: usize = #nxl;
