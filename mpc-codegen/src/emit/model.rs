@@ -794,7 +794,7 @@ impl ModelEmit<'_> {
         };
         quote! {
             #[cfg(test)]
-            #[allow(clippy::all, non_snake_case, unused_imports, dead_code)]
+            #[allow(non_snake_case, unused_imports, dead_code, clippy::needless_range_loop)]
             mod #modname {
                 use ::mpc::__private::nalgebra::SVector;
 

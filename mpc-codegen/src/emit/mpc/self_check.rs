@@ -40,7 +40,7 @@ pub fn self_check(name: &Ident, s: &MpcSynth) -> TokenStream {
     });
     quote_spanned! {sp=>
         #[cfg(test)]
-        #[allow(non_snake_case, unused_imports, dead_code, clippy::all)]
+        #[allow(non_snake_case, unused_imports, dead_code, clippy::needless_range_loop)]
         mod #modname {
             use super::*;
 
