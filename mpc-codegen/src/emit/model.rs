@@ -288,7 +288,7 @@ impl ModelEmit<'_> {
 
             #head
             // States and parameters are bound under the user's own names, in any case.
-            #[allow(clippy::all, unused_parens, non_snake_case)]
+            #[allow(unused_parens, non_snake_case, clippy::possible_missing_comma)]
             impl #ig #name #tg #wc {
                 /// Number of states n.
                 pub const NX: usize = #nxl;
@@ -594,7 +594,7 @@ impl ModelEmit<'_> {
                 /// The feedback-linearising law u = A(x)⁻¹(v − b(x)) ((2.152), (2.173) are special cases): with
                 /// it every output obeys y_i^(r_i) = v_i. Errors (never NaN, never a panic) where det A(x),
                 /// relative to the magnitudes of the entries of each row of A(x), is below
-                /// `SINGULAR_TOLERANCE` (the rule of `mpc::feedback::solve_decoupling`, also applied at the
+                /// `SINGULAR_TOLERANCE` (the rule of `mpc_runtime::feedback::solve_decoupling`, also applied at the
                 /// operating point at compile time), or the state, `v`, a parameter or the result is not finite.
                 pub fn linearizing_control<T: ::mpc::__private::Real>(&self, x: &#xs, v: &#ys)
                     -> ::core::result::Result<#us, #rt::feedback::FeedbackError> {
@@ -794,7 +794,7 @@ impl ModelEmit<'_> {
         };
         quote! {
             #[cfg(test)]
-            #[allow(clippy::all, non_snake_case, unused_imports, dead_code)]
+            #[allow(non_snake_case, unused_imports, dead_code, clippy::needless_range_loop)]
             mod #modname {
                 use ::mpc::__private::nalgebra::SVector;
 
