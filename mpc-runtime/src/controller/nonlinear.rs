@@ -10,7 +10,7 @@
 //! ```
 //!
 //! Soft state bounds ([`NmpcDims::soft`]) give each bound row b one slack ε_b ≥ 0 shared by the
-//! stages, s·x_k[i] − s·bound ≤ ε_b, and add Σ_b (ρ ε_b + w ε_b²) to the objective: an exact
+//! stages, `s·x_k,i − s·bound ≤ ε_b`, and add Σ_b (ρ ε_b + w ε_b²) to the objective: an exact
 //! penalty (the hard optimum whenever it exists and ρ exceeds its multipliers), and a solution
 //! at every x(t).
 //!
