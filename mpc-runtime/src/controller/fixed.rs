@@ -188,24 +188,24 @@ impl<T: Real, const NX: usize, const NZ: usize, const MI: usize> FixedState<T, N
             );
             Some((at(data.v0, i) - at(data.wk0, i)) + (tail(vr) - tail(wr)))
         };
+        // A slack or cap above OFFSET_MAX (a bound lifted at run time, stored as 1e30) is kept
+        // at OFFSET_MAX: a smaller slack or cap only certifies less, never wrongly. (A row with
+        // no pair keeps its infinite cap.)
+        let lim = T::lit(OFFSET_MAX);
         for k in 0..MI {
             let s = slack_off(tables.row[k]);
             let c = if tables.pair[k] == NO_PAIR {
                 Some(T::infinity())
             } else {
                 match (s, slack_off(tables.pair[k])) {
-                    (Some(a), Some(b)) => Some(a + b),
+                    (Some(a), Some(b)) => Some((a + b).min(lim)),
                     _ => None,
                 }
             };
             ok &= s.is_some() && c.is_some();
-            // A slack above OFFSET_MAX (a bound lifted at run time, stored as 1e30) is kept
-            // at OFFSET_MAX: a smaller slack or cap only certifies less, never wrongly.
-            let lim = T::lit(OFFSET_MAX);
             self.s_off[k] = s.unwrap_or(T::zero()).min(lim);
-            self.cap[k] = c.unwrap_or(T::zero()).min(lim);
+            self.cap[k] = c.unwrap_or(T::zero());
         }
-        let lim = T::lit(OFFSET_MAX);
         let small = |v: &T| v.abs() <= lim;
         self.usable = ok
             && self.z_off.iter().all(small)

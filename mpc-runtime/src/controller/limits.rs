@@ -114,6 +114,15 @@ pub struct LimitTables<'a> {
     pub simple_inputs: bool,
 }
 
+/// Misuse of the interface (sizes that do not match the tables): a bug in the generated code.
+fn dimension(what: &'static str, expected: usize, got: usize) -> MpcError {
+    MpcError::Qp(crate::qp::QpError::Dimension {
+        what,
+        expected,
+        got,
+    })
+}
+
 fn bounded<T: Real>(v: T) -> bool {
     v.abs() < T::lit(NO_BOUND)
 }
@@ -135,7 +144,7 @@ pub fn check_limits<T: Real>(
 ) -> Result<(), MpcError> {
     let (at, len) = t.layout.block(kind);
     if lo.len() != len || hi.len() != len || t.declared.len() != t.layout.len() {
-        return Err(MpcError::InvalidBound(0));
+        return Err(dimension("bounds", len, lo.len().max(hi.len())));
     }
     let no = T::lit(NO_BOUND);
     for i in 0..len {
@@ -190,7 +199,7 @@ pub fn set_limits<T: Real>(
         || t.row_source.iter().any(|&i| i >= b.len())
         || (t.simple_inputs && (lb.len() < n_in || ub.len() < n_in))
     {
-        return Err(MpcError::InvalidBound(0));
+        return Err(dimension("limits", t.layout.len(), b.len()));
     }
     let (at, len) = t.layout.block(kind);
     for i in 0..len {

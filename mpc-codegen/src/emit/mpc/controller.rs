@@ -4,9 +4,7 @@
 
 use super::plan::Plan;
 use super::{arr, fixed, lit_t};
-use crate::parse::attr::Matrix;
 use crate::parse::mpc::MpcDecl;
-use crate::synth::discretize::c_times;
 use crate::synth::mpc::MpcSynth;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote, quote_spanned};
@@ -170,21 +168,11 @@ struct Shifts {
 }
 
 fn shifts(p: &Plan<'_>) -> Shifts {
-    let (name, s, l) = (p.name, p.s, &p.l);
+    let (name, l) = (p.name, &p.l);
     if p.op.is_none() {
         return Shifts::default();
     }
-    let y_op = if s.ny > 0 {
-        let c = Matrix {
-            rows: s.ny,
-            cols: s.n,
-            data: s.c.clone(),
-        };
-        c_times(&c, &p.x_op)
-    } else {
-        Vec::new()
-    };
-    let y_op_arr = arr(&y_op);
+    let y_op_arr = arr(&p.y_op);
     let (nu_l, ny_l) = (&l.nu, &l.ny);
     Shifts {
         x: quote! {

@@ -6,8 +6,6 @@
 
 use super::plan::Plan;
 use super::{arr, usz};
-use crate::parse::attr::Matrix;
-use crate::synth::discretize::c_times;
 use crate::synth::kalman::KalmanSynth;
 use proc_macro2::TokenStream;
 use quote::quote;
@@ -168,19 +166,14 @@ const PREDICT_DOC: &str = "The Kalman filter's time update with the input `u` ap
 /// `impl PlantMpc<T> { observe, predict, step_output, state_estimate, set_state_estimate }`.
 pub fn methods(p: &Plan<'_>, bounds: Option<TokenStream>) -> Option<TokenStream> {
     let k = filter(p)?;
-    let (name, ctrl, step_ty, s) = (p.name, &p.ctrl, &p.step_ty, p.s);
-    let (nx_l, nu_l, ny_l, n) = (&p.l.nx, &p.l.nu, &p.l.ny, s.n);
+    let (name, ctrl, step_ty) = (p.name, &p.ctrl, &p.step_ty);
+    let (nx_l, nu_l, ny_l) = (&p.l.nx, &p.l.nu, &p.l.ny);
     let set_d = k
         .offset_free
         .then(|| quote!(self.__mpc_d_hat.copy_from_slice(&self.__mpc_kf_post[#nx_l..]);));
     let (shift_y, shift_u, add_x, sub_x) = match p.op {
-        Some((x_op, _)) => {
-            let c = Matrix {
-                rows: s.ny,
-                cols: n,
-                data: s.c.clone(),
-            };
-            let y_op = arr(&c_times(&c, x_op));
+        Some(_) => {
+            let y_op = arr(&p.y_op);
             (
                 quote! {
                     let __mpc_y_op: [f64; #ny_l] = #y_op;

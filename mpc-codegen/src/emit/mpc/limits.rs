@@ -7,8 +7,6 @@
 
 use super::plan::Plan;
 use super::{arr, fixed, usz};
-use crate::parse::attr::Matrix;
-use crate::synth::discretize::c_times;
 use crate::synth::mpc::MpcSynth;
 use mpc_runtime::controller::limits::LimitKind;
 use mpc_runtime::qp::NO_BOUND;
@@ -108,10 +106,7 @@ pub fn init_in_place(p: &Plan<'_>) -> TokenStream {
         #b
         ::mpc::__private::controller::place::fill_with(
             ::core::ptr::addr_of_mut!((*p).__mpc_v0),
-            |i| {
-                let src = #name::__MPC_ROW_SOURCE[i];
-                #name::__MPC_LIMIT_TABLES.layout.sign::<T>(src) * T::lit(#name::__MPC_LIMITS[src])
-            },
+            |i| T::lit(#name::__MPC_V0[i]),
         );
         #lb
         #ub
@@ -156,89 +151,67 @@ pub fn fixed_bounds(this: &TokenStream) -> TokenStream {
     }
 }
 
-/// One kind of bound as the API shows it: its name, the method names, the length, and the
-/// operating-point offset of its entries (absolute API, deviations inside).
+/// The kinds of bound, by the name their methods carry (`set_<name>_bounds`, `<name>_bounds`),
+/// their keys and the constraint they set.
+const KINDS: [(LimitKind, &str, &str, &str, &str); 4] = [
+    (
+        LimitKind::Input,
+        "input",
+        "u_min",
+        "u_max",
+        "u_min ≤ u(k) ≤ u_max (2.115), k = 0..N−1",
+    ),
+    (
+        LimitKind::State,
+        "state",
+        "x_min",
+        "x_max",
+        "x_min ≤ x(k) ≤ x_max over the predicted states",
+    ),
+    (
+        LimitKind::Output,
+        "output",
+        "y_min",
+        "y_max",
+        "y_min ≤ C x(k) ≤ y_max over the predicted outputs",
+    ),
+    (
+        LimitKind::Rate,
+        "rate",
+        "du_min",
+        "du_max",
+        "du_min ≤ u(k) − u(k−1) ≤ du_max, u(−1) the input applied last",
+    ),
+];
+
+/// One kind of bound as the API shows it (a row of [`KINDS`]) and the operating-point offset
+/// of its entries (absolute API, deviations inside).
 struct Kind {
     kind: LimitKind,
     what: &'static str,
-    set: &'static str,
-    get: &'static str,
     lo: &'static str,
     hi: &'static str,
     eq: &'static str,
     offset: Vec<f64>,
 }
 
+/// The kinds the declaration has, with their offsets.
 fn kinds(p: &Plan<'_>) -> Vec<Kind> {
-    let s = p.s;
-    let y_op = if s.ny > 0 && p.op.is_some() {
-        let c = Matrix {
-            rows: s.ny,
-            cols: s.n,
-            data: s.c.clone(),
-        };
-        c_times(&c, &p.x_op)
-    } else {
-        vec![0.0; s.ny]
-    };
-    let lay = &s.limit_layout;
-    let all = [
-        (
-            LimitKind::Input,
-            "input",
-            "u_min",
-            "u_max",
-            "u_min ≤ u(k) ≤ u_max (2.115), k = 0..N−1",
-            p.u_op.clone(),
-        ),
-        (
-            LimitKind::State,
-            "state",
-            "x_min",
-            "x_max",
-            "x_min ≤ x(k) ≤ x_max over the predicted states",
-            p.x_op.clone(),
-        ),
-        (
-            LimitKind::Output,
-            "output",
-            "y_min",
-            "y_max",
-            "y_min ≤ C x(k) ≤ y_max over the predicted outputs",
-            y_op,
-        ),
-        (
-            LimitKind::Rate,
-            "rate",
-            "du_min",
-            "du_max",
-            "du_min ≤ u(k) − u(k−1) ≤ du_max, u(−1) the input applied last",
-            vec![0.0; lay.nr],
-        ),
-    ];
-    let names = [
-        ("set_input_bounds", "input_bounds"),
-        ("set_state_bounds", "state_bounds"),
-        ("set_output_bounds", "output_bounds"),
-        ("set_rate_bounds", "rate_bounds"),
-    ];
-    all.into_iter()
-        .zip(names)
-        .filter(|((kind, ..), _)| {
-            let (at, len) = lay.block(*kind);
-            s.limits[at..at + 2 * len]
-                .iter()
-                .any(|v| v.abs() < NO_BOUND)
-        })
-        .map(|((kind, what, lo, hi, eq, offset), (set, get))| Kind {
+    KINDS
+        .into_iter()
+        .filter(|k| declared(p.s, k.0))
+        .map(|(kind, what, lo, hi, eq)| Kind {
             kind,
             what,
-            set,
-            get,
             lo,
             hi,
             eq,
-            offset,
+            offset: match kind {
+                LimitKind::Input => p.u_op.clone(),
+                LimitKind::State => p.x_op.clone(),
+                LimitKind::Output => p.y_op.clone(),
+                LimitKind::Rate => vec![0.0; p.s.limit_layout.nr],
+            },
         })
         .collect()
 }
@@ -254,16 +227,11 @@ fn declared(s: &MpcSynth, kind: LimitKind) -> bool {
 /// The kinds of bound the controller can change (`"input"`, `"state"`, `"output"`, `"rate"`)
 /// and their lengths, for the C API.
 pub fn declared_kinds(s: &MpcSynth) -> Vec<(&'static str, usize)> {
-    [
-        (LimitKind::Input, "input"),
-        (LimitKind::State, "state"),
-        (LimitKind::Output, "output"),
-        (LimitKind::Rate, "rate"),
-    ]
-    .into_iter()
-    .filter(|(k, _)| declared(s, *k))
-    .map(|(k, name)| (name, s.limit_layout.block(k).1))
-    .collect()
+    KINDS
+        .into_iter()
+        .filter(|k| declared(s, k.0))
+        .map(|(k, name, ..)| (name, s.limit_layout.block(k).1))
+        .collect()
 }
 
 /// `set_*_bounds` and `*_bounds` for each kind the declaration has, and the private setter
@@ -313,7 +281,10 @@ fn kind_methods(p: &Plan<'_>, k: &Kind) -> TokenStream {
     let (at, len) = s.limit_layout.block(k.kind);
     let len_l = usz(len);
     let (at_l, at2_l) = (usz(at), usz(at + len));
-    let (set, get) = (format_ident!("{}", k.set), format_ident!("{}", k.get));
+    let (set, get) = (
+        format_ident!("set_{}_bounds", k.what),
+        format_ident!("{}_bounds", k.what),
+    );
     let (lo, hi) = (format_ident!("{}", k.lo), format_ident!("{}", k.hi));
     let kind = format_ident!("{}", format!("{:?}", k.kind));
     let shifted = k.offset.iter().any(|v| *v != 0.0);

@@ -5,7 +5,9 @@
 use super::controller_ident;
 use super::fixed::FixedRows;
 use super::usz;
+use crate::parse::attr::Matrix;
 use crate::parse::mpc::MpcDecl;
+use crate::synth::discretize::c_times;
 use crate::synth::mpc::MpcSynth;
 use mpc_runtime::condense::Indexing;
 use proc_macro2::{Ident, Literal};
@@ -47,6 +49,8 @@ pub struct Plan<'a> {
     pub x_op: Vec<f64>,
     /// u*, zeros without an operating point.
     pub u_op: Vec<f64>,
+    /// y* = C x* (ny entries), zeros without an operating point.
+    pub y_op: Vec<f64>,
     /// The seed's indexing X = x(0..N−1).
     pub seed: bool,
     /// Offset-free tracking (an observer of d).
@@ -97,6 +101,7 @@ impl<'a> Plan<'a> {
             op,
             x_op: op.map_or(vec![0.0; n], |o| o.0.to_vec()),
             u_op: op.map_or(vec![0.0; m], |o| o.1.to_vec()),
+            y_op: op.map_or(vec![0.0; s.ny], |o| c_times(&c_matrix(s), o.0)),
             seed: s.indexing == Some(Indexing::Seed),
             observer,
             tracking: s.layout[0].is_some(),
@@ -104,6 +109,15 @@ impl<'a> Plan<'a> {
             fixed_rows,
             l,
         }
+    }
+}
+
+/// C (ny×n) of the synthesised controller.
+fn c_matrix(s: &MpcSynth) -> Matrix {
+    Matrix {
+        rows: s.ny,
+        cols: s.n,
+        data: s.c.clone(),
     }
 }
 
