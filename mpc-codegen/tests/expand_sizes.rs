@@ -45,7 +45,7 @@ fn expand(attr: &str) -> TokenStream {
 #[test]
 #[ignore = "prints sizes"]
 fn chain_sizes() {
-    for r in 2..=8 {
+    for r in 2..=12 {
         let t = Instant::now();
         let out = expand(&chain(r)).to_string();
         let docs: usize = out

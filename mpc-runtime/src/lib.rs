@@ -9,7 +9,7 @@
 //! [`riccati`] (discrete Riccati equation, LQR), [`condense`] (the prediction matrices and the
 //! QP data (2.128)–(2.136)), [`qp`] (the QP (2.116)–(2.119): embedded dense dual active-set
 //! solver; Clarabel behind feature `clarabel`), [`controller`] (the MPC step), [`feedback`]
-//! (helpers of the feedback-linearising law).
+//! (helpers of the feedback-linearising law), [`taylor`] (Taylor-mode Lie derivatives along the flow of f).
 //!
 //! # Example: a QP solve
 //!
@@ -51,6 +51,7 @@ pub mod linalg;
 pub mod qp;
 mod real;
 pub mod riccati;
+pub mod taylor;
 pub mod zoh;
 
 pub use real::Real;

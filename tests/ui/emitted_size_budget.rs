@@ -1,9 +1,9 @@
-// A relative-degree-10 chain of nested functions is refused with the budget named, on the
-// output, instead of emitting code rustc cannot build.
+// A relative-degree-11 chain of nested functions is refused with the budget of the compile-time
+// derivation named, on the output (degree 10 builds: Taylor mode, tests/feedback_deep_chain.rs).
 #[mpc::control_affine(
-    state = [x1, x2, x3, x4, x5, x6, x7, x8, x9, x10], input = [u],
-    f = [x2 + 0.1 * (x1.sin() * 0.0.exp()).tanh(), x3 + 0.1 * (x2.sin() * x1.exp()).tanh(), x4 + 0.1 * (x3.sin() * x2.exp()).tanh(), x5 + 0.1 * (x4.sin() * x3.exp()).tanh(), x6 + 0.1 * (x5.sin() * x4.exp()).tanh(), x7 + 0.1 * (x6.sin() * x5.exp()).tanh(), x8 + 0.1 * (x7.sin() * x6.exp()).tanh(), x9 + 0.1 * (x8.sin() * x7.exp()).tanh(), x10 + 0.1 * (x9.sin() * x8.exp()).tanh(), 0.1 * (x10.sin() * x9.exp()).tanh()],
-    g = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    state = [x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11], input = [u],
+    f = [x2 + 0.1 * (x1.sin() * 0.0.exp()).tanh(), x3 + 0.1 * (x2.sin() * x1.exp()).tanh(), x4 + 0.1 * (x3.sin() * x2.exp()).tanh(), x5 + 0.1 * (x4.sin() * x3.exp()).tanh(), x6 + 0.1 * (x5.sin() * x4.exp()).tanh(), x7 + 0.1 * (x6.sin() * x5.exp()).tanh(), x8 + 0.1 * (x7.sin() * x6.exp()).tanh(), x9 + 0.1 * (x8.sin() * x7.exp()).tanh(), x10 + 0.1 * (x9.sin() * x8.exp()).tanh(), x11 + 0.1 * (x10.sin() * x9.exp()).tanh(), 0.1 * (x11.sin() * x10.exp()).tanh()],
+    g = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     output = [x1]
 )]
 pub struct DeepChain;

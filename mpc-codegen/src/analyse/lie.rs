@@ -6,9 +6,10 @@
 //! point, unstable zero dynamics unless allowed). For one input, also the test for exact state
 //! linearisability (rank and involutivity of the distributions of ad_f^k g).
 
+use crate::expr::jet::JetProgram;
 use crate::expr::{ExprId, Graph};
 use crate::parse::ctxt::Ctxt;
-use crate::parse::model::{Form, ModelDecl};
+use crate::parse::model::{Derivatives, Form, ModelDecl};
 use nalgebra::DMatrix;
 use quote::ToTokens;
 use syn::Expr;
@@ -85,6 +86,10 @@ pub struct Analysis {
     pub linearizability: Option<Linearizability>,
     /// The operating point used for the checks (declared, or the origin).
     pub x_op: Vec<f64>,
+    /// The Taylor-mode program of the flow of f and the outputs, when z = Φ(x) and b(x) are
+    /// emitted in Taylor mode (`derivatives = taylor`, or `auto` above [`TAYLOR_ABOVE`]
+    /// operations); `None`: they are emitted as symbolic expressions.
+    pub jet: Option<JetProgram>,
 }
 
 impl Analysis {
@@ -222,11 +227,25 @@ pub fn inverse(graph: &mut Graph, m: &[Vec<ExprId>]) -> (Vec<Vec<ExprId>>, ExprI
     (inv, d)
 }
 
-/// Budget of the emitted code of one output's derivative chain (L_f^k h for k ≤ r and
-/// L_g L_f^(r−1) h), in operations with every shared subterm counted once. Beyond it the model is
-/// refused with an error on the output, before rustc is handed code it cannot compile in
-/// reasonable time.
+/// Budget of the code emitted symbolically for one output: the decoupling row L_g L_f^(r−1) h
+/// always, and L_f^k h for k ≤ r with `derivatives = symbolic`, in operations with every shared
+/// subterm counted once. Beyond it the model is refused with an error on the output, before rustc
+/// is handed code it cannot compile in reasonable time.
 pub const MAX_EMITTED_OPS: usize = 50_000;
+
+/// With `derivatives = auto` (the default), z = Φ(x) and b(x) are emitted symbolically up to this
+/// many operations (shared subterms once) and in Taylor mode (`mpc_codegen::expr::jet`) above:
+/// symbolic derivatives of nested functions grow by a constant factor per order (about 3× for
+/// the chain of `tests/feedback_deep_chain.rs`), the Taylor program's code does not grow with
+/// the order at all (O(size of f and h)) and runs in O(size · r²).
+pub const TAYLOR_ABOVE: usize = 2_000;
+
+/// Budget of the compile-time symbolic derivation of one output (L_f^k h for k ≤ r and the
+/// decoupling row, shared subterms once), whatever is emitted: the relative degree, the
+/// decoupling matrix and the checks at the operating point are derived symbolically. Beyond it
+/// the model is refused with an error on the output (a relative-degree-10 chain of nested
+/// functions takes 163,000; 11 would take 771,000 and several seconds).
+pub const MAX_DERIVED_OPS: usize = 400_000;
 
 /// Maximum number of joints of the mechanical form (M(q)⁻¹ is formed by cofactors for the
 /// analysis; the emitted law (2.158) never inverts M).
@@ -459,6 +478,7 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
     let m = model.inputs.len();
     let chains = output_chains(cx, decl, &mut model)?;
     let (det, magnitude) = check_decoupling(cx, decl, &mut model, &chains)?;
+    let jet = taylor_program(decl, &model, &chains);
     let x_op = decl
         .operating_point
         .as_ref()
@@ -496,11 +516,12 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
         zero_dynamics_eigenvalues,
         linearizability,
         x_op,
+        jet,
     })
 }
 
 /// Relative degree: differentiate each output along f until an input appears (2.166)–(2.170),
-/// within the budget [`MAX_EMITTED_OPS`], checked against `expect_relative_degree`; the zero
+/// within the budgets [`MAX_DERIVED_OPS`] and [`MAX_EMITTED_OPS`], checked against `expect_relative_degree`; the zero
 /// tests sample around the operating point and the nominal parameters too.
 fn output_chains(cx: &Ctxt, decl: &ModelDecl, model: &mut Model) -> Option<Vec<OutputChain>> {
     let n = model.states.len();
@@ -541,21 +562,7 @@ fn output_chains(cx: &Ctxt, decl: &ModelDecl, model: &mut Model) -> Option<Vec<O
                 .collect();
             let next = gr.lie_derivative(phi, &model.f, &model.states);
             lie.push(next);
-            let roots: Vec<ExprId> = lie.iter().chain(&row).copied().collect();
-            let ops = gr.count_dag_ops(&roots);
-            if ops > MAX_EMITTED_OPS {
-                cx.error_spanned_by(
-                    output_token(decl, i),
-                    format!(
-                        "the derivatives of output {} (y = {}) are too large to emit: up to L_f^{} h they take {ops} \
-                         operations, beyond the budget of {MAX_EMITTED_OPS} operations per output \
-                         (`mpc_codegen::analyse::lie::MAX_EMITTED_OPS`); each derivative of nested functions \
-                         multiplies the size, so choose an output of lower relative degree or simpler dynamics",
-                        i + 1,
-                        gr.to_math_within(hi, 60),
-                        k + 1
-                    ),
-                );
+            if !chain_within_budget(cx, decl, gr, i, &lie, &row, hi) {
                 return None;
             }
             if nonzero {
@@ -616,6 +623,64 @@ fn output_chains(cx: &Ctxt, decl: &ModelDecl, model: &mut Model) -> Option<Vec<O
         );
     }
     Some(chains)
+}
+
+/// The budgets of one output's chain up to L_f^(k+1) h (`lie`) with the decoupling row `row`:
+/// [`MAX_DERIVED_OPS`] for the derivation, [`MAX_EMITTED_OPS`] for what is emitted
+/// symbolically. Reports the first exceeded into `cx`.
+fn chain_within_budget(
+    cx: &Ctxt,
+    decl: &ModelDecl,
+    gr: &Graph,
+    i: usize,
+    lie: &[ExprId],
+    row: &[ExprId],
+    hi: ExprId,
+) -> bool {
+    let k = lie.len() - 1;
+    let roots: Vec<ExprId> = lie.iter().chain(row).copied().collect();
+    let ops = gr.count_dag_ops(&roots);
+    let row_ops = gr.count_dag_ops(row);
+    let symbolic = decl.derivatives == Derivatives::Symbolic;
+    let y = format!("output {} (y = {})", i + 1, gr.to_math_within(hi, 60));
+    let msg = if ops > MAX_DERIVED_OPS {
+        format!(
+            "the derivatives of {y} are too large to derive: up to L_f^{k} h they take {ops} operations, beyond \
+             the budget of {MAX_DERIVED_OPS} operations per output (`mpc_codegen::analyse::lie::MAX_DERIVED_OPS`); \
+             each derivative of nested functions multiplies their size, so choose an output of lower relative \
+             degree or simpler dynamics"
+        )
+    } else if row_ops > MAX_EMITTED_OPS {
+        format!(
+            "the decoupling row of {y} (L_g L_f^{} h) is too large to emit: {row_ops} operations, beyond the \
+             budget of {MAX_EMITTED_OPS} operations per output (`mpc_codegen::analyse::lie::MAX_EMITTED_OPS`); \
+             choose an output of lower relative degree or simpler input vector fields",
+            k - 1
+        )
+    } else if symbolic && ops > MAX_EMITTED_OPS {
+        format!(
+            "the derivatives of {y} are too large to emit symbolically: up to L_f^{k} h they take {ops} operations, \
+             beyond the budget of {MAX_EMITTED_OPS} operations per output \
+             (`mpc_codegen::analyse::lie::MAX_EMITTED_OPS`); `derivatives = taylor` (or `auto`, the default) \
+             evaluates them in Taylor mode, whose code does not grow with the order"
+        )
+    } else {
+        return true;
+    };
+    cx.error_spanned_by(output_token(decl, i), msg);
+    false
+}
+
+/// Whether z = Φ(x) and b(x) are emitted in Taylor mode, and its program: `derivatives = taylor`,
+/// or `auto` with the symbolic expressions above [`TAYLOR_ABOVE`] operations.
+fn taylor_program(decl: &ModelDecl, model: &Model, chains: &[OutputChain]) -> Option<JetProgram> {
+    let roots: Vec<ExprId> = chains.iter().flat_map(|c| c.lie.iter().copied()).collect();
+    let taylor = match decl.derivatives {
+        Derivatives::Symbolic => false,
+        Derivatives::Taylor => true,
+        Derivatives::Auto => model.graph.count_dag_ops(&roots) > TAYLOR_ABOVE,
+    };
+    taylor.then(|| JetProgram::lower(&model.graph, &model.states, &model.f, &model.h))
 }
 
 /// The span to blame for the decoupling matrix: the outputs, or the struct.

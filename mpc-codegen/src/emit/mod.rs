@@ -4,6 +4,7 @@
 pub mod capi;
 pub mod fallback;
 mod integral;
+mod jet;
 pub mod model;
 pub mod mpc;
 pub mod nonlinear_mpc;

@@ -106,7 +106,7 @@ impl ModelEmit<'_> {
     }
 
     /// The user's identifier for a state or parameter name (keeps the user's span).
-    fn ident_of(&self, name: &str) -> Ident {
+    pub(super) fn ident_of(&self, name: &str) -> Ident {
         self.decl
             .states
             .iter()
@@ -161,6 +161,34 @@ impl ModelEmit<'_> {
         let x = self.x_arg();
         let ret = svector(n);
         let d = doc(docs);
+        quote! {
+            #d
+            #[inline]
+            pub fn #name<T: ::mpc::__private::Real>(&self, x: &#x) -> #ret {
+                let __mpc_x = x;
+                #body
+                <#ret>::from([#(#out),*])
+            }
+        }
+    }
+
+    /// A vector of Lie derivatives L_f^k h_i, `(i, k)` each: symbolic expressions, or read from
+    /// the Taylor series (emit/jet.rs).
+    fn lie_vector_fn(&self, name: &str, docs: &[String], which: &[(usize, usize)]) -> TokenStream {
+        if self.an.jet.is_none() {
+            let roots: Vec<ExprId> = which.iter().map(|&(i, k)| self.an.chains[i].lie[k]).collect();
+            return self.vector_fn(name, docs, &roots);
+        }
+        let name = format_ident!("{}", name);
+        let (body, out) = self.series_values(which);
+        let mut docs = docs.to_vec();
+        docs.push(
+            "Evaluated in Taylor mode (`derivatives = taylor`, or `auto` above \
+             `mpc_codegen::analyse::lie::TAYLOR_ABOVE` operations): L_f^k h_i = k!·c_(i,k), the Taylor \
+             coefficients of y_i along the flow of f (`mpc_runtime::taylor`)."
+                .into(),
+        );
+        let (x, ret, d) = (self.x_arg(), svector(which.len()), doc(&docs));
         quote! {
             #d
             #[inline]
@@ -488,27 +516,29 @@ impl ModelEmit<'_> {
     /// The normal form z, b(x) and A(x).
     fn lie_fns(&self) -> TokenStream {
         let an = self.an;
-        // Lie derivatives.
-        let z_roots: Vec<ExprId> = an
+        // Lie derivatives: (output, order) of z, then of b.
+        let z_idx: Vec<(usize, usize)> = an
             .chains
             .iter()
-            .flat_map(|c| c.lie[..c.r].iter().copied())
+            .enumerate()
+            .flat_map(|(i, c)| (0..c.r).map(move |k| (i, k)))
             .collect();
-        let nf_fn = self.vector_fn(
+        let b_idx: Vec<(usize, usize)> = an.chains.iter().enumerate().map(|(i, c)| (i, c.r)).collect();
+        let nf_fn = self.lie_vector_fn(
             "normal_form",
             &[
                 "Normal-form coordinates (2.171): z = (h_1, L_f h_1, …, L_f^(r_1−1) h_1, h_2, …), i.e. each output \
                  and its derivatives up to order r_i − 1."
                     .into(),
             ],
-            &z_roots,
+            &z_idx,
         );
-        let b_roots: Vec<ExprId> = an.chains.iter().map(|c| c.lie[c.r]).collect();
-        let b_fn = self.vector_fn(
+        let b_fn = self.lie_vector_fn(
             "lie_f_r",
             &["b(x) = (L_f^(r_i) h_i): the part of y_i^(r_i) the inputs do not multiply.".into()],
-            &b_roots,
+            &b_idx,
         );
+        let series = an.jet.as_ref().map(|j| self.series_fn(j));
         let a_rows: Vec<Vec<ExprId>> = an.chains.iter().map(|c| c.decoupling_row.clone()).collect();
         let a_fn = self.matrix_fn(
             "decoupling_matrix",
@@ -516,7 +546,7 @@ impl ModelEmit<'_> {
             &a_rows,
         );
 
-        quote!(#nf_fn #b_fn #a_fn)
+        quote!(#series #nf_fn #b_fn #a_fn)
     }
 
     /// `linearizing_control`: (2.158) in mechanical form, u = A(x)⁻¹(v − b(x)) otherwise.
@@ -579,9 +609,20 @@ impl ModelEmit<'_> {
             }
         } else {
             let mut roots: Vec<ExprId> = a_rows.iter().flatten().copied().collect();
-            roots.extend(b_roots.iter().copied());
+            if an.jet.is_none() {
+                roots.extend(b_roots.iter().copied());
+            }
             roots.extend(an.magnitude.iter().flatten().copied());
-            let (body, out) = self.body(&roots);
+            let (mut body, mut out) = self.body(&roots);
+            if an.jet.is_some() {
+                let b_idx: Vec<(usize, usize)> =
+                    an.chains.iter().enumerate().map(|(i, c)| (i, c.r)).collect();
+                let (sb, so) = self.series_values(&b_idx);
+                body.extend(sb);
+                let tail = out.split_off(nu * ny);
+                out.extend(so);
+                out.extend(tail);
+            }
             let (ao, rest) = out.split_at(nu * ny);
             let (bo, so) = rest.split_at(ny);
             let w = bo.iter().enumerate().map(|(i, b)| {

@@ -46,6 +46,7 @@
 mod diff;
 mod emit;
 mod eval;
+pub mod jet;
 mod parse;
 mod print;
 mod simplify;

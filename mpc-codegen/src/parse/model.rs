@@ -37,6 +37,7 @@ pub const KEYS: &[Symbol] = &[
     symbol::ALLOW_NON_MINIMUM_PHASE,
     symbol::SINGULAR_TOLERANCE,
     symbol::SELF_CHECK,
+    symbol::DERIVATIVES,
     symbol::C_API,
 ];
 
@@ -45,6 +46,25 @@ pub const KEYS: &[Symbol] = &[
 pub const DEFAULT_SINGULAR_TOLERANCE: f64 = 1e-9;
 
 pub use super::Spanned;
+
+/// How the emitted code evaluates the Lie derivatives z = Φ(x) and b(x) (`derivatives = …`).
+/// The decoupling matrix A(x) is always emitted symbolically (within
+/// `mpc_codegen::analyse::lie::MAX_EMITTED_OPS`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Derivatives {
+    /// Symbolic expressions while they are small (at most
+    /// `mpc_codegen::analyse::lie::TAYLOR_ABOVE` operations), Taylor mode above (default).
+    #[default]
+    Auto,
+    /// Always the symbolic expressions (refused above `MAX_EMITTED_OPS`).
+    Symbolic,
+    /// Always Taylor mode: a program of O(size of f and h) operations run for each order
+    /// (`mpc_runtime::taylor`), whose code does not grow with the relative degree.
+    Taylor,
+}
+
+/// The keywords of `derivatives = …`.
+pub const DERIVATIVES_KEYWORDS: [&str; 3] = ["auto", "symbolic", "taylor"];
 
 /// How the dynamics are declared.
 #[derive(Clone)]
@@ -157,6 +177,8 @@ pub struct ModelDecl {
     pub singular_tolerance: f64,
     /// Emit the `#[cfg(test)]` self-check module.
     pub self_check: bool,
+    /// How z = Φ(x) and b(x) are evaluated (`derivatives = …`).
+    pub derivatives: Derivatives,
     /// A stacked `#[linear_mpc(...)]` found among the item's attributes (passed on to the MPC
     /// emitter with the model linearised at its operating point).
     pub stacked_mpc: Option<Attribute>,
@@ -341,6 +363,20 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     let allow_non_minimum_phase =
         flag(symbol::ALLOW_NON_MINIMUM_PHASE, "`allow_non_minimum_phase`");
     let self_check = flag(symbol::SELF_CHECK, "`self_check`");
+    let derivatives = args
+        .get(symbol::DERIVATIVES)
+        .and_then(|a| {
+            cx.ok(attr::keyword(
+                &a.value,
+                "`derivatives` mode",
+                &DERIVATIVES_KEYWORDS,
+            ))
+        })
+        .map_or(Derivatives::Auto, |id| match id.to_string().as_str() {
+            "symbolic" => Derivatives::Symbolic,
+            "taylor" => Derivatives::Taylor,
+            _ => Derivatives::Auto,
+        });
     let singular_tolerance = match args.get(symbol::SINGULAR_TOLERANCE) {
         Some(a) => match cx.ok(attr::number(&a.value)) {
             Some(t) if t > 0.0 => t,
@@ -375,6 +411,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         allow_non_minimum_phase,
         singular_tolerance,
         self_check,
+        derivatives,
         stacked_mpc,
         c_api,
         stacked_nf_mpc,

@@ -142,6 +142,9 @@ pub const ALLOW_NON_MINIMUM_PHASE: Symbol = Symbol("allow_non_minimum_phase");
 pub const SINGULAR_TOLERANCE: Symbol = Symbol("singular_tolerance");
 /// Emit a `#[cfg(test)]` self-check module into the user's crate.
 pub const SELF_CHECK: Symbol = Symbol("self_check");
+/// `derivatives = auto | symbolic | taylor`: how the emitted code evaluates z = Φ(x) and b(x)
+/// (`mpc_codegen::parse::model::Derivatives`).
+pub const DERIVATIVES: Symbol = Symbol("derivatives");
 /// `allow_large = true`: no compile-time warning for a controller above
 /// `mpc_runtime::controller::place::LARGE_BYTES`.
 pub const ALLOW_LARGE: Symbol = Symbol("allow_large");
