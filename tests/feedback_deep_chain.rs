@@ -85,11 +85,81 @@ fn the_relative_degree_10_chain_builds_and_its_derivatives_are_consistent() {
         let zm = Chain10.normal_form(&(x - f * h));
         for k in 0..9 {
             let d = (zp[k] - zm[k]) / (2.0 * h);
-            assert!((d - z[k + 1]).abs() < 1e-6 * (1.0 + z[k + 1].abs()), "k = {k}: {d} vs {}", z[k + 1]);
+            assert!(
+                (d - z[k + 1]).abs() < 1e-6 * (1.0 + z[k + 1].abs()),
+                "k = {k}: {d} vs {}",
+                z[k + 1]
+            );
         }
         let d = (zp[9] - zm[9]) / (2.0 * h);
-        assert!((d - b[0]).abs() < 1e-6 * (1.0 + b[0].abs()), "b: {d} vs {}", b[0]);
-        let u = Chain10.linearizing_control(&x, &mpc::SVector::<f64, 1>::new(0.1)).unwrap();
+        assert!(
+            (d - b[0]).abs() < 1e-6 * (1.0 + b[0].abs()),
+            "b: {d} vs {}",
+            b[0]
+        );
+        let u = Chain10
+            .linearizing_control(&x, &mpc::SVector::<f64, 1>::new(0.1))
+            .unwrap();
         assert!(u[0].is_finite());
     }
+}
+
+/// Every function of the engine and parameters, Taylor mode against symbolic, on a model of
+/// relative degree 3 (both forced by `derivatives`).
+#[mpc::control_affine(
+    state = [x1, x2, x3], input = [u],
+    f = [x2 + a * x1.sin(), x3 + 0.1 * (x2 * x2 + 2.0).ln() + (x1 * x1 + 1.0).sqrt() - 0.1 * (x1 + 3.0).abs(), -b * x3 + x2.atan2(2.0 + x1.cos()) + (1.0 + x1 * x1).powf(1.5) / (3.0 + x2.tanh()) + (0.3 * x2).tan()],
+    g = [0.0, 0.0, 1.0 + 0.1 * x1 * x1],
+    output = [x1 + 0.2 * x1.exp()],
+    parameters = [a = 0.5, b = 2.0],
+    derivatives = taylor
+)]
+pub struct EveryFunction {
+    pub a: f64,
+    pub b: f64,
+}
+
+#[mpc::control_affine(
+    state = [x1, x2, x3], input = [u],
+    f = [x2 + a * x1.sin(), x3 + 0.1 * (x2 * x2 + 2.0).ln() + (x1 * x1 + 1.0).sqrt() - 0.1 * (x1 + 3.0).abs(), -b * x3 + x2.atan2(2.0 + x1.cos()) + (1.0 + x1 * x1).powf(1.5) / (3.0 + x2.tanh()) + (0.3 * x2).tan()],
+    g = [0.0, 0.0, 1.0 + 0.1 * x1 * x1],
+    output = [x1 + 0.2 * x1.exp()],
+    parameters = [a = 0.5, b = 2.0],
+    derivatives = symbolic
+)]
+pub struct EveryFunctionSymbolic {
+    pub a: f64,
+    pub b: f64,
+}
+
+#[test]
+fn taylor_mode_with_parameters_and_every_function() {
+    assert_eq!(EveryFunction::RELATIVE_DEGREE, [3]);
+    let (t, s) = (
+        EveryFunction { a: 0.7, b: 1.3 },
+        EveryFunctionSymbolic { a: 0.7, b: 1.3 },
+    );
+    let mut worst = 0.0f64;
+    let mut worst32 = 0.0f64;
+    for seed in 0..200 {
+        let x = state::<3>(seed);
+        let v = mpc::SVector::<f64, 1>::new(0.2);
+        let pairs = [(t.normal_form(&x), s.normal_form(&x))];
+        for (a, b) in pairs.iter().flat_map(|(a, b)| a.iter().zip(b.iter())) {
+            worst = worst.max((a - b).abs() / (1.0 + b.abs()));
+        }
+        let (bt, bs) = (t.lie_f_r(&x)[0], s.lie_f_r(&x)[0]);
+        worst = worst.max((bt - bs).abs() / (1.0 + bs.abs()));
+        let (ut, us) = (t.linearizing_control(&x, &v), s.linearizing_control(&x, &v));
+        match (ut, us) {
+            (Ok(ut), Ok(us)) => worst = worst.max((ut[0] - us[0]).abs() / (1.0 + us[0].abs())),
+            (ut, us) => assert_eq!(ut.is_ok(), us.is_ok(), "{ut:?} vs {us:?}"),
+        }
+        // f32: the same program in single precision.
+        let b32 = t.lie_f_r(&x.cast::<f32>())[0] as f64;
+        worst32 = worst32.max((b32 - bs).abs() / (1.0 + bs.abs()));
+    }
+    eprintln!("Taylor vs symbolic: {worst:.2e} (f64), {worst32:.2e} (f32)");
+    assert!(worst < 1e-12, "{worst}");
+    assert!(worst32 < 1e-4, "{worst32}");
 }

@@ -184,7 +184,7 @@ fn check(s: &Size, budget_s: f64) -> Result<(), String> {
         && !(out.contains("nested more than")
             || out.contains("beyond the budget")
             || out.contains("nested more than")
-            || matches!(s, Size::Degree(r) if *r >= 9))
+            || matches!(s, Size::Degree(r) if *r >= 11))
     {
         return Err(format!("{s:?}: refused: {}", &out[..out.len().min(600)]));
     }
@@ -240,15 +240,47 @@ fn documented_limits() {
 
 #[test]
 fn relative_degree_budget() {
-    // r = 8 is emitted; r = 10 is refused with the budget named, on the output, quickly.
-    let out = expand(&chain(8)).to_string();
-    assert!(!out.contains("compile_error"));
+    // r = 7 … 10 are emitted (z and b in Taylor mode above TAYLOR_ABOVE operations), and the
+    // expansion grows by about a kilobyte per order (the symbolic one grew about 3× per order:
+    // 188 kB at r = 7, 601 kB at r = 8, and r = 10 was refused); r = 11 is refused with the
+    // derivation's budget named, on the output, quickly.
+    let sizes: Vec<usize> = (7..=10)
+        .map(|r| {
+            let out = expand(&chain(r)).to_string();
+            assert!(!out.contains("compile_error"), "r = {r}");
+            assert!(
+                out.contains("__mpc_lie_series"),
+                "r = {r}: not in Taylor mode"
+            );
+            out.len()
+        })
+        .collect();
+    eprintln!("expansion bytes at r = 7 … 10: {sizes:?}");
+    for w in sizes.windows(2) {
+        assert!(w[1] < w[0] + 2_000, "{sizes:?}");
+    }
     let t = Instant::now();
-    let out = expand(&chain(10)).to_string();
+    let out = expand(&chain(11)).to_string();
     assert!(
-        out.contains("beyond the budget of 50000 operations"),
+        out.contains("beyond the budget of 400000 operations"),
         "{}",
         &out[..out.len().min(500)]
     );
     assert!(t.elapsed().as_secs_f64() < 30.0);
+}
+
+#[test]
+fn symbolic_mode_keeps_its_budget() {
+    // With `derivatives = symbolic` the degree-10 chain is refused with the emission budget and
+    // the way out named.
+    let out = expand(&format!("{}, derivatives = symbolic", chain(10))).to_string();
+    assert!(
+        out.contains("beyond the budget of 50000 operations")
+            && out.contains("derivatives = taylor"),
+        "{}",
+        &out[..out.len().min(500)]
+    );
+    // Below TAYLOR_ABOVE the default emits the symbolic expressions.
+    let out = expand(&chain(4)).to_string();
+    assert!(!out.contains("__mpc_lie_series"));
 }

@@ -73,7 +73,10 @@ impl ModelEmit<'_> {
 
     /// `let __mpc_j = self.__mpc_lie_series(__mpc_x);` and the tokens of L_f^k h_i for each
     /// `(i, k)` of `which`.
-    pub(super) fn series_values(&self, which: &[(usize, usize)]) -> (TokenStream, Vec<TokenStream>) {
+    pub(super) fn series_values(
+        &self,
+        which: &[(usize, usize)],
+    ) -> (TokenStream, Vec<TokenStream>) {
         let outs = which
             .iter()
             .map(|&(i, k)| {

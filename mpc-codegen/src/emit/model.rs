@@ -176,7 +176,10 @@ impl ModelEmit<'_> {
     /// the Taylor series (emit/jet.rs).
     fn lie_vector_fn(&self, name: &str, docs: &[String], which: &[(usize, usize)]) -> TokenStream {
         if self.an.jet.is_none() {
-            let roots: Vec<ExprId> = which.iter().map(|&(i, k)| self.an.chains[i].lie[k]).collect();
+            let roots: Vec<ExprId> = which
+                .iter()
+                .map(|&(i, k)| self.an.chains[i].lie[k])
+                .collect();
             return self.vector_fn(name, docs, &roots);
         }
         let name = format_ident!("{}", name);
@@ -523,7 +526,12 @@ impl ModelEmit<'_> {
             .enumerate()
             .flat_map(|(i, c)| (0..c.r).map(move |k| (i, k)))
             .collect();
-        let b_idx: Vec<(usize, usize)> = an.chains.iter().enumerate().map(|(i, c)| (i, c.r)).collect();
+        let b_idx: Vec<(usize, usize)> = an
+            .chains
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (i, c.r))
+            .collect();
         let nf_fn = self.lie_vector_fn(
             "normal_form",
             &[
@@ -615,8 +623,12 @@ impl ModelEmit<'_> {
             roots.extend(an.magnitude.iter().flatten().copied());
             let (mut body, mut out) = self.body(&roots);
             if an.jet.is_some() {
-                let b_idx: Vec<(usize, usize)> =
-                    an.chains.iter().enumerate().map(|(i, c)| (i, c.r)).collect();
+                let b_idx: Vec<(usize, usize)> = an
+                    .chains
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| (i, c.r))
+                    .collect();
                 let (sb, so) = self.series_values(&b_idx);
                 body.extend(sb);
                 let tail = out.split_off(nu * ny);

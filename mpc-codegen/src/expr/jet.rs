@@ -9,7 +9,7 @@
 //! `k!·s[outputs[i]][k]`. [`JetProgram::eval`] runs it at compile time through the run-time
 //! functions themselves, one implementation for both.
 
-use super::{ExprId, FxMap, Func, Graph, Node};
+use super::{ExprId, Func, FxMap, Graph, Node};
 
 /// Most coefficients a program is evaluated with at compile time (relative degree + 1).
 pub const MAX_JET_ORDER: usize = 64;
@@ -32,7 +32,11 @@ pub enum JetOp {
     /// State `x` from the flow: x_k = f_{k−1}/k, `f` the slot of ẋ.
     Integrate { x: usize, f: usize },
     /// `c + Σ wᵢ·aᵢ`.
-    Lin { dst: usize, c: f64, terms: Vec<(usize, f64)> },
+    Lin {
+        dst: usize,
+        c: f64,
+        terms: Vec<(usize, f64)>,
+    },
     /// `a·b`.
     Mul { dst: usize, a: usize, b: usize },
     /// `a / b`.
@@ -42,7 +46,12 @@ pub enum JetOp {
     /// `sin a` and `cos a`.
     SinCos { sin: usize, cos: usize, a: usize },
     /// `tanh a` (`sign = −1`) or `tan a` (`sign = 1`), with `w = 1 + sign·dst²`.
-    TanhTan { dst: usize, w: usize, a: usize, sign: f64 },
+    TanhTan {
+        dst: usize,
+        w: usize,
+        a: usize,
+        sign: f64,
+    },
     /// `ln a`.
     Ln { dst: usize, a: usize },
     /// `√a`.
@@ -52,7 +61,12 @@ pub enum JetOp {
     /// `a^p`, p constant.
     Powf { dst: usize, a: usize, p: f64 },
     /// `atan2(y, x)` with `q = x² + y²`.
-    Atan2 { dst: usize, y: usize, x: usize, q: usize },
+    Atan2 {
+        dst: usize,
+        y: usize,
+        x: usize,
+        q: usize,
+    },
 }
 
 /// The Taylor-mode program of the flow of f and the outputs h.
@@ -111,7 +125,11 @@ impl Lower<'_> {
             return b;
         }
         let half = self.pow_int(b, n / 2);
-        let sq = self.op(|dst| JetOp::Mul { dst, a: half, b: half });
+        let sq = self.op(|dst| JetOp::Mul {
+            dst,
+            a: half,
+            b: half,
+        });
         if n % 2 == 1 {
             self.op(|dst| JetOp::Mul { dst, a: sq, b })
         } else {
@@ -202,7 +220,12 @@ impl Lower<'_> {
                     c: 0.0,
                     terms: vec![(xx, 1.0), (yy, 1.0)],
                 });
-                self.op(|dst| JetOp::Atan2 { dst, y: sy, x: sx, q })
+                self.op(|dst| JetOp::Atan2 {
+                    dst,
+                    y: sy,
+                    x: sx,
+                    q,
+                })
             }
         }
     }
@@ -255,12 +278,7 @@ impl JetProgram {
     /// The Lie derivatives `L_f^k h_i(x)`, k = 0 … `order` − 1, for each output, at the state `x`
     /// with the parameters `param`, run through `mpc_runtime::taylor` in `f64`. `order` is at
     /// most [`MAX_JET_ORDER`].
-    pub fn eval(
-        &self,
-        x: &[f64],
-        param: &dyn Fn(&str) -> f64,
-        order: usize,
-    ) -> Vec<Vec<f64>> {
+    pub fn eval(&self, x: &[f64], param: &dyn Fn(&str) -> f64, order: usize) -> Vec<Vec<f64>> {
         assert!(order <= MAX_JET_ORDER, "order {order} above MAX_JET_ORDER");
         let mut s = vec![[0.0f64; MAX_JET_ORDER]; self.slots];
         for (i, v) in x.iter().enumerate() {
@@ -323,8 +341,22 @@ mod tests {
     fn jets_equal_symbolic_lie_derivatives() {
         let states: Vec<String> = ["x1", "x2", "x3"].iter().map(|s| s.to_string()).collect();
         let cases = [
-            (["x2 + 0.1 * (x1.sin() * x3.exp()).tanh()", "x3 - x1 * x2 / (1.0 + x3 * x3)", "-x1 + (x2.cos()).powi(3) + a * x3.atan2(1.0 + x1 * x1)"], "x1 + x2.sqrt()"),
-            (["(x2 + 2.0).ln() + x3.tan()", "x1.abs() + x3.powf(1.5) + x2.powf(x1)", "(x1 * x2).sin() / (2.0 + x3.cos())"], "x1 * x3 + a * x2.powi(-2)"),
+            (
+                [
+                    "x2 + 0.1 * (x1.sin() * x3.exp()).tanh()",
+                    "x3 - x1 * x2 / (1.0 + x3 * x3)",
+                    "-x1 + (x2.cos()).powi(3) + a * x3.atan2(1.0 + x1 * x1)",
+                ],
+                "x1 + x2.sqrt()",
+            ),
+            (
+                [
+                    "(x2 + 2.0).ln() + x3.tan()",
+                    "x1.abs() + x3.powf(1.5) + x2.powf(x1)",
+                    "(x1 * x2).sin() / (2.0 + x3.cos())",
+                ],
+                "x1 * x3 + a * x2.powi(-2)",
+            ),
         ];
         for (f, h) in cases {
             let mut g = Graph::new();
@@ -342,9 +374,8 @@ mod tests {
             };
             let jets = prog.eval(&x, &|_| 1.3, 5);
             let mut phi = h;
-            for k in 0..5 {
+            for (k, &jet) in jets[0].iter().enumerate() {
                 let sym = g.eval(phi, &env).unwrap();
-                let jet = jets[0][k];
                 assert!(
                     (sym - jet).abs() <= 1e-11 * (1.0 + sym.abs()),
                     "L_f^{k} h: symbolic {sym}, Taylor {jet}"
