@@ -28,6 +28,9 @@ const WORDS: &[&str] = &[
     "allow_non_minimum_phase",
     "self_check",
     "singular_tolerance",
+    "derivatives",
+    "taylor",
+    "symbolic",
     "x1",
     "x2",
     "u",
@@ -117,12 +120,13 @@ fn run_random_models(cases: u32) {
     });
     runner
         .run(
-            &(expr(), expr(), expr(), expr(), prop::bool::ANY, prop::bool::ANY),
-            |(f1, f2, g2, h, op, nmp)| {
+            &(expr(), expr(), expr(), expr(), prop::bool::ANY, prop::bool::ANY, 0..3usize),
+            |(f1, f2, g2, h, op, nmp, mode)| {
                 let op = if op { ", operating_point = [0.0, 0.0]" } else { "" };
+                let mode = ["auto", "symbolic", "taylor"][mode];
                 let attr = format!(
                     "state = [x1, x2], input = [u], f = [{f1}, {f2}], g = [0.0, {g2}], output = [{h}], parameters = [m = 1.5], \
-                     allow_non_minimum_phase = {nmp}{op}"
+                     allow_non_minimum_phase = {nmp}, derivatives = {mode}{op}"
                 );
                 let attr = TokenStream::from_str(&attr).unwrap();
                 let out = mpc_codegen::expand::control_affine(attr, item());

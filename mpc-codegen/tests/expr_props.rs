@@ -271,6 +271,41 @@ proptest! {
         prop_assert!(close(got, want.eps), "d/dx {} = {}: {got} vs dual {}", g.to_math(id), g.to_math(d), want.eps);
     }
 
+    /// The Taylor-mode program (expr::jet, run through mpc_runtime::taylor) gives the symbolic
+    /// Lie derivatives L_f^k h, k ≤ 3, of random f (three states) and h, where those are finite
+    /// and moderate at the point (265 of the 400 cases reach k = 3).
+    #[test]
+    fn taylor_mode_matches_symbolic_lie_derivatives(f0 in arb(), f1 in arb(), f2 in arb(), h in arb()) {
+        use mpc_codegen::expr::jet::JetProgram;
+        let mut g = Graph::new();
+        let f: Vec<ExprId> = [&f0, &f1, &f2].iter().map(|e| { let id = build(&mut g, e); g.simplify(id) }).collect();
+        let h = { let id = build(&mut g, &h); g.simplify(id) };
+        let states: Vec<String> = VARS.iter().map(|v| v.to_string()).collect();
+        // A model is refused unless f is finite at the operating point (and Taylor mode, unlike
+        // the symbolic derivatives, does not cancel a non-finite subterm of f exactly).
+        for &fi in &f {
+            match g.eval(fi, &env) {
+                Ok(v) if v.is_finite() && v.abs() < 1e6 => {}
+                _ => return Ok(()),
+            }
+        }
+        let prog = JetProgram::lower(&g, &states, &f, &[h]);
+        let jets = prog.eval(&POINT, &|_| 0.0, 4);
+        let mut phi = h;
+        for (k, &jet) in jets[0].iter().enumerate() {
+            let Ok(sym) = g.eval(phi, &env) else { break };
+            if !sym.is_finite() || sym.abs() > 1e6 {
+                break;
+            }
+            prop_assert!(
+                (sym - jet).abs() <= 1e-7 * (1.0 + sym.abs()),
+                "L_f^{k} h: symbolic {sym}, Taylor {jet} (h = {}, f = [{}, {}, {}])",
+                g.to_math(h), g.to_math(f[0]), g.to_math(f[1]), g.to_math(f[2])
+            );
+            phi = g.lie_derivative(phi, &f, &states);
+        }
+    }
+
     #[test]
     fn cse_preserves_values(a in arb(), b in arb()) {
         let (Some(_), Some(_)) = (dual(&a), dual(&b)) else { return Ok(()) };

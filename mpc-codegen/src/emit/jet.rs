@@ -41,7 +41,8 @@ impl ModelEmit<'_> {
             };
             quote!(__mpc_s[#s][0] = #v;)
         });
-        let ops = jet.ops.iter().map(|op| op_tokens(&rt, op));
+        let init = jet.init.iter().map(|op| op_tokens(&rt, op, quote!(0)));
+        let ops = jet.ops.iter().map(|op| op_tokens(&rt, op, quote!(__mpc_k)));
         let outs = jet.outputs.iter().map(|o| {
             let o = n(*o);
             quote!(__mpc_s[#o])
@@ -63,6 +64,7 @@ impl ModelEmit<'_> {
                 let mut __mpc_s = [[T::lit(0.0); #k]; #slots];
                 #(#states)*
                 #(#consts)*
+                #(#init)*
                 for __mpc_k in 0..#k {
                     #(#ops)*
                 }
@@ -94,11 +96,10 @@ impl ModelEmit<'_> {
     }
 }
 
-/// The call computing coefficient `__mpc_k` of one operation.
-fn op_tokens(rt: &TokenStream, op: &JetOp) -> TokenStream {
+/// The call computing coefficient `k` of one operation.
+fn op_tokens(rt: &TokenStream, op: &JetOp, k: TokenStream) -> TokenStream {
     let t = quote!(#rt::taylor);
     let s = quote!(&mut __mpc_s);
-    let k = quote!(__mpc_k);
     match *op {
         JetOp::Integrate { x, f } => {
             let (x, f) = (n(x), n(f));

@@ -78,6 +78,9 @@ pub struct JetProgram {
     pub states: usize,
     /// Constant slots and their values.
     pub consts: Vec<(usize, JetConst)>,
+    /// The operations on constants and parameters only, run once for coefficient 0 (their
+    /// higher coefficients are exactly 0: they do not move along the flow).
+    pub init: Vec<JetOp>,
     /// The operations, run in order for each coefficient.
     pub ops: Vec<JetOp>,
     /// Slot of each output h_i.
@@ -246,33 +249,48 @@ impl JetProgram {
             nums: Vec::new(),
         };
         let roots: Vec<ExprId> = f.iter().chain(h).copied().collect();
+        let mut moving: FxMap<ExprId, bool> = FxMap::default();
+        let (mut init, mut ops) = (Vec::new(), Vec::new());
         for e in g.reachable(&roots) {
+            let node = g.node(e);
+            let m = match node {
+                Node::Var(v) => states.iter().any(|s| **s == **v),
+                _ => {
+                    let mut m = false;
+                    node.for_each_child(|c| m |= moving[&c]);
+                    m
+                }
+            };
+            moving.insert(e, m);
             let s = l.node(e);
             l.slot.insert(e, s);
+            // Operations on constants and parameters run once, for coefficient 0.
+            if m { &mut ops } else { &mut init }.append(&mut l.ops);
         }
-        let mut ops: Vec<JetOp> = f
+        let mut all: Vec<JetOp> = f
             .iter()
             .enumerate()
             .map(|(x, fi)| JetOp::Integrate { x, f: l.slot[fi] })
             .collect();
-        ops.append(&mut l.ops);
+        all.append(&mut ops);
         JetProgram {
             slots: l.next,
             states: states.len(),
             consts: l.consts,
-            ops,
+            init,
+            ops: all,
             outputs: h.iter().map(|e| l.slot[e]).collect(),
         }
     }
 
     /// Number of operations (for the size budget and the report).
     pub fn len(&self) -> usize {
-        self.ops.len()
+        self.init.len() + self.ops.len()
     }
 
     /// Whether the program has no operations.
     pub fn is_empty(&self) -> bool {
-        self.ops.is_empty()
+        self.len() == 0
     }
 
     /// The Lie derivatives `L_f^k h_i(x)`, k = 0 … `order` − 1, for each output, at the state `x`
@@ -289,6 +307,9 @@ impl JetProgram {
                 JetConst::Num(v) => *v,
                 JetConst::Param(p) => param(p),
             };
+        }
+        for op in &self.init {
+            op.run(&mut s, 0);
         }
         for k in 0..order {
             for op in &self.ops {
