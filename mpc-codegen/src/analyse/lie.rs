@@ -6,7 +6,7 @@
 //! point, unstable zero dynamics unless allowed). For one input, also the test for exact state
 //! linearisability (rank and involutivity of the distributions of ad_f^k g).
 
-use crate::expr::jet::JetProgram;
+use crate::expr::jet::{JetProgram, MAX_JET_ORDER};
 use crate::expr::{ExprId, Graph};
 use crate::parse::ctxt::Ctxt;
 use crate::parse::model::{Derivatives, Form, ModelDecl};
@@ -478,7 +478,6 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
     let m = model.inputs.len();
     let chains = output_chains(cx, decl, &mut model)?;
     let (det, magnitude) = check_decoupling(cx, decl, &mut model, &chains)?;
-    let jet = taylor_program(decl, &model, &chains);
     let x_op = decl
         .operating_point
         .as_ref()
@@ -492,6 +491,7 @@ fn analyse_in(cx: &Ctxt, decl: &ModelDecl) -> Option<Analysis> {
         .map(|(k, v)| (k.to_string(), *v))
         .chain(model.states.iter().cloned().zip(x_op.iter().copied()))
         .collect();
+    let jet = taylor_program(cx, decl, &model, &chains, &x_op)?;
     let zero_dynamics_eigenvalues = if zero_dynamics > 0 && !decl.allow_non_minimum_phase {
         Some(check_zero_dynamics(
             cx, decl, &mut model, &chains, &env_names, nz,
@@ -672,15 +672,81 @@ fn chain_within_budget(
 }
 
 /// Whether z = Φ(x) and b(x) are emitted in Taylor mode, and its program: `derivatives = taylor`,
-/// or `auto` with the symbolic expressions above [`TAYLOR_ABOVE`] operations.
-fn taylor_program(decl: &ModelDecl, model: &Model, chains: &[OutputChain]) -> Option<JetProgram> {
+/// or `auto` with the symbolic expressions above [`TAYLOR_ABOVE`] operations. The program is
+/// checked against the symbolic derivatives at the operating point and three points around it
+/// (an internal consistency check: a disagreement is reported, never emitted).
+fn taylor_program(
+    cx: &Ctxt,
+    decl: &ModelDecl,
+    model: &Model,
+    chains: &[OutputChain],
+    x_op: &[f64],
+) -> Option<Option<JetProgram>> {
     let roots: Vec<ExprId> = chains.iter().flat_map(|c| c.lie.iter().copied()).collect();
-    let taylor = match decl.derivatives {
-        Derivatives::Symbolic => false,
-        Derivatives::Taylor => true,
-        Derivatives::Auto => model.graph.count_dag_ops(&roots) > TAYLOR_ABOVE,
+    let order = chains.iter().map(|c| c.r).max().unwrap_or(0) + 1;
+    let taylor = order <= MAX_JET_ORDER
+        && match decl.derivatives {
+            Derivatives::Symbolic => false,
+            Derivatives::Taylor => true,
+            Derivatives::Auto => model.graph.count_dag_ops(&roots) > TAYLOR_ABOVE,
+        };
+    if !taylor {
+        return Some(None);
+    }
+    let jet = JetProgram::lower(&model.graph, &model.states, &model.f, &model.h);
+    let param = |p: &str| {
+        decl.nominal
+            .iter()
+            .find(|(k, _)| *k == p)
+            .map_or(1.0, |(_, v)| *v)
     };
-    taylor.then(|| JetProgram::lower(&model.graph, &model.states, &model.f, &model.h))
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    for trial in 0..4 {
+        let x: Vec<f64> = x_op
+            .iter()
+            .map(|v| {
+                if trial == 0 {
+                    *v
+                } else {
+                    v + 0.1 * unit(&mut seed)
+                }
+            })
+            .collect();
+        let env: Vec<(String, f64)> = with_states(
+            &model
+                .params
+                .iter()
+                .map(|p| (p.clone(), param(p)))
+                .collect::<Vec<_>>(),
+            &model.states,
+            &x,
+        );
+        let series = jet.eval(&x, &param, order);
+        for (i, c) in chains.iter().enumerate() {
+            for (k, &e) in c.lie.iter().enumerate() {
+                let Ok(sym) = eval_all(&model.graph, &[e], &env).map(|v| v[0]) else {
+                    continue;
+                };
+                let tay = series[i][k];
+                if sym.is_finite()
+                    && sym.abs() < 1e12
+                    && !((tay - sym).abs() <= 1e-6 * (1.0 + sym.abs()))
+                {
+                    cx.error_spanned_by(
+                        output_token(decl, i),
+                        format!(
+                            "internal check failed: the Taylor-mode L_f^{k} h_{} is {tay} at x = {x:?}, the symbolic \
+                             derivative {sym}; please report it — `derivatives = symbolic` emits the symbolic \
+                             expressions instead",
+                            i + 1
+                        ),
+                    );
+                    return None;
+                }
+            }
+        }
+    }
+    Some(Some(jet))
 }
 
 /// The span to blame for the decoupling matrix: the outputs, or the struct.
