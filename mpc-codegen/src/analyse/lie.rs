@@ -730,7 +730,7 @@ fn taylor_program(
                 let tay = series[i][k];
                 if sym.is_finite()
                     && sym.abs() < 1e12
-                    && !((tay - sym).abs() <= 1e-6 * (1.0 + sym.abs()))
+                    && ((tay - sym).abs() > 1e-6 * (1.0 + sym.abs()) || tay.is_nan())
                 {
                     cx.error_spanned_by(
                         output_token(decl, i),
