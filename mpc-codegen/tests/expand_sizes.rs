@@ -284,3 +284,23 @@ fn symbolic_mode_keeps_its_budget() {
     let out = expand(&chain(4)).to_string();
     assert!(!out.contains("__mpc_lie_series"));
 }
+
+#[test]
+fn the_report_of_a_deep_chain_names_the_size_of_what_it_cannot_print() {
+    // L_f^10 h of the degree-10 chain is 7·10⁸ operations as a tree: the report (and the CLI,
+    // which ran out of memory on it) names the size instead of printing it.
+    let t = Instant::now();
+    let rep = mpc_codegen::expand::report::control_affine(
+        TokenStream::from_str(&chain(10)).unwrap(),
+        TokenStream::from_str("pub struct S;").unwrap(),
+    )
+    .unwrap();
+    let model = rep.model.as_ref().unwrap();
+    let b = &model.outputs[0].lie_f_r.math;
+    assert!(
+        b.starts_with('…') && b.contains("operations as a tree"),
+        "{b}"
+    );
+    assert!(model.notes.iter().any(|n| n.contains("Taylor mode")));
+    assert!(t.elapsed().as_secs_f64() < 30.0);
+}

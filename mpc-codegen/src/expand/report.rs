@@ -21,7 +21,23 @@ use crate::synth::mpc::MpcSynth;
 use mpc_runtime::condense::Indexing;
 use proc_macro2::{Span, TokenStream};
 
+/// Largest formula the report prints, in operations as a tree (every use of a shared subterm
+/// counted): about a megabyte of text. Deep derivative chains exceed it by far (L_f^10 h of the
+/// chain in `tests/feedback_deep_chain.rs`: 7·10⁸), and are named with their size instead.
+pub const MAX_REPORT_OPS: usize = 100_000;
+
 fn formula(gr: &Graph, e: ExprId) -> Formula {
+    let ops = gr.count_ops(e);
+    if ops > MAX_REPORT_OPS {
+        let s = format!(
+            "… ({ops} operations as a tree, {} with shared subterms once: beyond the report's {MAX_REPORT_OPS})",
+            gr.count_dag_ops(&[e])
+        );
+        return Formula {
+            math: s.clone(),
+            latex: format!("\\text{{{s}}}"),
+        };
+    }
     Formula {
         math: gr.to_math(e),
         latex: gr.to_latex(e),
@@ -259,9 +275,12 @@ fn control_law(an: &mut Analysis, vs: &[String], notes: &mut Vec<String>) -> Vec
     } else {
         law_parts
             .iter()
-            .map(|(fb, fv)| Formula {
-                math: join_sum(&gr.to_math(*fb), &gr.to_math(*fv)),
-                latex: join_sum(&gr.to_latex(*fb), &gr.to_latex(*fv)),
+            .map(|(fb, fv)| {
+                let (b, v) = (formula(gr, *fb), formula(gr, *fv));
+                Formula {
+                    math: join_sum(&b.math, &v.math),
+                    latex: join_sum(&b.latex, &v.latex),
+                }
             })
             .collect()
     }
@@ -274,6 +293,23 @@ fn analysis_notes(
     outer: Option<&OuterGains>,
     notes: &mut Vec<String>,
 ) {
+    if let Some(jet) = &an.jet {
+        let roots: Vec<_> = an
+            .chains
+            .iter()
+            .flat_map(|c| c.lie.iter().copied())
+            .collect();
+        notes.push(format!(
+            "z = Φ(x) and b(x) are emitted in Taylor mode (`derivatives = taylor`, or `auto` above {} operations): \
+             a program of {} operations on {} slots run once per order k = 0 … {}, where the symbolic derivatives \
+             take {} operations",
+            crate::analyse::lie::TAYLOR_ABOVE,
+            jet.len(),
+            jet.slots,
+            an.chains.iter().map(|c| c.r).max().unwrap_or(0),
+            an.model.graph.count_dag_ops(&roots)
+        ));
+    }
     notes.push(format!(
         "checks at the operating point x* = {:?} (declared: {})",
         an.x_op,

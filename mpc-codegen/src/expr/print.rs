@@ -301,7 +301,9 @@ impl Graph {
     pub fn to_math_within(&self, e: ExprId, max_ops: usize) -> String {
         let ops = self.count_ops(e);
         if ops > max_ops {
-            format!("… ({ops} operations as a tree; `mpc-codegen report` prints it in full)")
+            format!(
+                "… ({ops} operations as a tree; `mpc-codegen report` prints it in full up to 100,000)"
+            )
         } else {
             self.to_math(e)
         }
