@@ -112,7 +112,8 @@ fn the_relative_degree_10_chain_builds_and_its_derivatives_are_consistent() {
     g = [0.0, 0.0, 1.0 + 0.1 * x1 * x1],
     output = [x1 + 0.2 * x1.exp()],
     parameters = [a = 0.5, b = 2.0],
-    derivatives = taylor
+    derivatives = taylor,
+    self_check = true
 )]
 pub struct EveryFunction {
     pub a: f64,
