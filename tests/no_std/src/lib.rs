@@ -76,6 +76,37 @@ pub fn pendulum_torque(theta: f32, omega: f32) -> Option<f32> {
     p.control(&x, &y_ref).ok().map(|u| u[0])
 }
 
+/// The same pendulum with z = Φ(x) and b(x) in Taylor mode (`mpc_runtime::taylor` in `no_std`).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -(g / l) * x1.sin()],
+    g = [0.0, 1.0 / (m * l.powi(2))],
+    output = [x1],
+    poles = [-2.0, -3.0],
+    parameters = [m = 2.0, l = 0.5, g = 9.81],
+    derivatives = taylor
+)]
+pub struct TaylorPendulum {
+    /// Mass.
+    pub m: f64,
+    /// Length.
+    pub l: f64,
+    /// Gravity.
+    pub g: f64,
+}
+
+/// [`pendulum_torque`] computed with the Taylor-mode law (f32).
+pub fn taylor_pendulum_torque(theta: f32, omega: f32) -> Option<f32> {
+    let p = TaylorPendulum {
+        m: 2.0,
+        l: 0.5,
+        g: 9.81,
+    };
+    let x = mpc::SVector::<f32, 2>::new(theta, omega);
+    let y_ref = mpc::SMatrix::<f32, 1, 3>::zeros();
+    p.control(&x, &y_ref).ok().map(|u| u[0])
+}
+
 /// One MPC step from `x`: the first input, or `None` when the step is not solved.
 pub fn mpc_input(x: [f64; 2]) -> Option<f64> {
     let mut ctrl = DoubleIntegratorMpc::<f64>::new();

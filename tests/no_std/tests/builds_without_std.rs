@@ -9,6 +9,11 @@ fn generated_controllers_compute_in_no_std_crate() {
     // (2.153): u = m g l sin(x1) + m l² (−p0 x1 − p1 x2) with poles −2, −3: p0 = 6, p1 = 5.
     let expected = 2.0 * 9.81 * 0.5 * 0.3f32.sin() + 2.0 * 0.25 * (-6.0 * 0.3);
     assert!((u - expected).abs() < 1e-4, "{u} vs {expected}");
+    let ut = mpc_nostd_check::taylor_pendulum_torque(0.3, 0.0).expect("law defined");
+    assert!(
+        (ut - expected).abs() < 1e-4,
+        "Taylor mode: {ut} vs {expected}"
+    );
     let u = mpc_nostd_check::mpc_input([5.0, 0.0]).expect("solved");
     assert!((u + 1.0).abs() < 1e-9, "saturates at the lower bound: {u}");
     // From hanging towards upright the normal-form MPC saturates at its upper limit exactly.
