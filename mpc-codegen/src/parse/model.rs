@@ -363,20 +363,7 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
     let allow_non_minimum_phase =
         flag(symbol::ALLOW_NON_MINIMUM_PHASE, "`allow_non_minimum_phase`");
     let self_check = flag(symbol::SELF_CHECK, "`self_check`");
-    let derivatives = args
-        .get(symbol::DERIVATIVES)
-        .and_then(|a| {
-            cx.ok(attr::keyword(
-                &a.value,
-                "`derivatives` mode",
-                &DERIVATIVES_KEYWORDS,
-            ))
-        })
-        .map_or(Derivatives::Auto, |id| match id.to_string().as_str() {
-            "symbolic" => Derivatives::Symbolic,
-            "taylor" => Derivatives::Taylor,
-            _ => Derivatives::Auto,
-        });
+    let derivatives = parse_derivatives(cx, &args);
     let singular_tolerance = match args.get(symbol::SINGULAR_TOLERANCE) {
         Some(a) => match cx.ok(attr::number(&a.value)) {
             Some(t) if t > 0.0 => t,
@@ -417,6 +404,23 @@ pub fn parse(cx: &Ctxt, attr: TokenStream, item: &ItemStruct) -> Option<ModelDec
         stacked_nf_mpc,
         stacked_nmpc,
     })
+}
+
+/// `derivatives = auto | symbolic | taylor` (default `auto`).
+fn parse_derivatives(cx: &Ctxt, args: &Args) -> Derivatives {
+    args.get(symbol::DERIVATIVES)
+        .and_then(|a| {
+            cx.ok(attr::keyword(
+                &a.value,
+                "`derivatives` mode",
+                &DERIVATIVES_KEYWORDS,
+            ))
+        })
+        .map_or(Derivatives::Auto, |id| match id.to_string().as_str() {
+            "symbolic" => Derivatives::Symbolic,
+            "taylor" => Derivatives::Taylor,
+            _ => Derivatives::Auto,
+        })
 }
 
 /// Takes the first attribute named `name` (last path segment) off the item.
