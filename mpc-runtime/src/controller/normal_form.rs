@@ -16,7 +16,7 @@
 //! are exact (linear in z) and constant rows. Everything runs on caller-provided slices: no heap.
 
 use crate::Real;
-use crate::feedback::{FeedbackError, solve_decoupling};
+use crate::feedback::FeedbackError;
 use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
 use crate::qp::{QpDims, QpError, QpInfo, QpSettings, QpStep};
@@ -199,7 +199,12 @@ pub fn init_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T]) {
     }
 }
 
-/// M = A⁻¹ of an m×m decoupling matrix `a` (row-major), with the law's singularity test; `col` is scratch of m² entries.
+/// M = A⁻¹ of an m×m decoupling matrix `a` (row-major), with the law's singularity rule
+/// ([`solve_decoupling`](crate::feedback::solve_decoupling) with no term magnitudes): the rows of A are scaled by their norms
+/// ‖A_i‖₂, and A is refused when the determinant ρ of the scaled matrix has |ρ| < `tolerance`.
+/// One factorisation with the m columns of the scaled identity as right-hand sides (the same
+/// operations, column by column, as m calls of `solve_decoupling`, so the same numbers);
+/// `col` is scratch of at least m² entries.
 pub fn invert_decoupling<T: Real>(
     a: &[T],
     m: usize,
@@ -207,22 +212,67 @@ pub fn invert_decoupling<T: Real>(
     col: &mut [T],
     tolerance: f64,
 ) -> Result<(), FeedbackError> {
-    for j in 0..m {
-        let (scratch, w) = col.split_at_mut(m * m);
-        scratch[..m * m].copy_from_slice(&a[..m * m]);
-        for (i, wi) in w[..m].iter_mut().enumerate() {
-            *wi = if i == j { T::one() } else { T::zero() };
+    let mm = m * m;
+    if a.len() < mm || inv.len() < mm || col.len() < mm || a[..mm].iter().any(|v| !v.is_finite())
+    {
+        return Err(FeedbackError::NonFiniteResult);
+    }
+    let scaled = &mut col[..mm];
+    scaled.copy_from_slice(&a[..mm]);
+    for e in inv[..mm].iter_mut() {
+        *e = T::zero();
+    }
+    for i in 0..m {
+        let norm = row_norm(&a[i * m..(i + 1) * m]);
+        if norm == T::zero() {
+            return Err(FeedbackError::SingularDecoupling {
+                det: 0.0,
+                ratio: 0.0,
+                tolerance,
+            });
         }
-        // The scale-relative form of the law's singularity rule (no term magnitudes here).
-        solve_decoupling(scratch, &[], m, w, tolerance)?;
-        for i in 0..m {
-            inv[i * m + j] = w[i];
+        for e in scaled[i * m..(i + 1) * m].iter_mut() {
+            *e /= norm;
         }
+        inv[i * m + i] = T::one() / norm;
+    }
+    let ratio = match crate::linalg::solve_in_place(scaled, m, &mut inv[..mm], m) {
+        Ok(det) => det.to_f64_lossless(),
+        Err(crate::linalg::LinalgError::Singular) => 0.0,
+        Err(_) => return Err(FeedbackError::NonFiniteResult),
+    };
+    // A NaN ratio compares false: refused too.
+    if !(ratio.abs() >= tolerance) {
+        // Π‖A_i‖ only for the report of the refusal (as the law's det).
+        let log_scale: f64 = (0..m)
+            .map(|i| num_traits::Float::ln(row_norm(&a[i * m..(i + 1) * m]).to_f64_lossless()))
+            .sum();
+        return Err(FeedbackError::SingularDecoupling {
+            det: ratio * num_traits::Float::exp(log_scale),
+            ratio,
+            tolerance,
+        });
     }
     Ok(())
 }
 
-/// Length of the scratch [`invert_decoupling`] needs.
+/// ‖r‖₂ computed on r / max|r_j| (no overflow, no underflow), as `solve_decoupling` does; 0
+/// for a zero row.
+fn row_norm<T: Real>(r: &[T]) -> T {
+    let big = r.iter().fold(T::zero(), |b, x| if x.abs() > b { x.abs() } else { b });
+    if big == T::zero() {
+        return big;
+    }
+    let mut sum = T::zero();
+    for x in r {
+        let s = x.abs() / big;
+        sum += s * s;
+    }
+    big * sum.sqrt()
+}
+
+/// Length of the scratch [`invert_decoupling`] needs (m² suffice; m² + m kept for callers
+/// sized by the earlier column-by-column form).
 pub const fn invert_scratch_len(m: usize) -> usize {
     m * m + m
 }
