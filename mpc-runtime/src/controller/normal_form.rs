@@ -280,8 +280,10 @@ pub const fn invert_scratch_len(m: usize) -> usize {
 /// One step: from z(0), the reference z_r(0) and v_r, and per stage k the inverse decoupling
 /// matrix M_k (N blocks of m×m) and b(x_k) (N blocks of m), forms the unconstrained optimum and
 /// the rows' right-hand sides; if the optimum satisfies every row it is the QP's solution (the
-/// screen: 0 iterations, no solver), else writes the rows of the input limits, solves the QP
-/// (cold: its rows changed) and leaves V in `st.z`.
+/// screen: 0 iterations, no solver), else writes the rows of the input limits and solves the
+/// QP, warm-started from the active set of the last constrained step (its factor kept when
+/// the rows' values did not change, rebuilt from the ids when they did), and leaves V in
+/// `st.z`.
 #[allow(clippy::too_many_arguments)]
 pub fn step<T: Real>(
     t: &NfTables<'_, T>,
@@ -320,29 +322,62 @@ pub fn step<T: Real>(
         for e in st.z[nv..nd].iter_mut() {
             *e = T::zero();
         }
+        // As a solve ending at the unconstrained optimum: no active set to warm-start from.
+        DenseSolver::<T>::clear_active_set(st.iwork);
         return Ok(QpInfo::new(crate::qp::QpStatus::Solved, 0, 0));
     }
     // The QP's linear term, needed only now.
     linear_term(t, st, z0, zr0, vr);
-    // Only the stage-k block of an input row is non-zero (the rest stays zero from init_rows).
-    for k in 0..t.horizon {
-        let mk = &minv[k * m * m..(k + 1) * m * m];
-        for j in 0..m {
-            let (ru, rl) = (2 * (k * m + j), 2 * (k * m + j) + 1);
-            for (c, &mc) in mk[j * m..(j + 1) * m].iter().enumerate() {
-                st.w[ru * nd + k * m + c] = mc;
-                st.w[rl * nd + k * m + c] = -mc;
-            }
-        }
+    if write_input_rows(t, st.w, minv) {
+        // New values in rows of the same structure: the solver rebuilds its row tables and
+        // the factor of its kept active set (the warm start) from the ids.
+        DenseSolver::<T>::rows_changed(st.iwork);
     }
-    for r in 0..t.m_in() {
+    input_rows_times(t, minv, st.z_unc, st.wz);
+    for r in 2 * nv..t.m_in() {
         st.wz[r] = dot(&st.w[r * nd..(r + 1) * nd], &st.z_unc[..nd]);
     }
     let qp = DenseQp::from_validated(t.dims(), t.linv, &[], st.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, t.settings)?;
-    solver.reset();
     let step = QpStep::new(st.f).ineq(st.v);
     solver.solve_from_unconstrained_rows(&step, st.z_unc, st.wz, st.z)
+}
+
+/// Writes the input rows of W (only the stage-k block of a stage-k row is non-zero; the rest
+/// stays zero from [`init_rows`]): row 2(km + j) is row j of M_k, row 2(km + j) + 1 its
+/// negation. Returns whether any entry changed.
+fn write_input_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T], minv: &[T]) -> bool {
+    let (m, nd) = (t.m, t.nd());
+    let mut changed = false;
+    for k in 0..t.horizon {
+        let mk = &minv[k * m * m..(k + 1) * m * m];
+        for j in 0..m {
+            let (ru, rl) = (2 * (k * m + j), 2 * (k * m + j) + 1);
+            let row = &mk[j * m..(j + 1) * m];
+            let upper = &mut w[ru * nd + k * m..ru * nd + (k + 1) * m];
+            // Bitwise: a NaN entry never compares equal, so it is always "changed".
+            changed |= upper.iter().zip(row).any(|(a, b)| a != b);
+            upper.copy_from_slice(row);
+            for (dst, &mc) in w[rl * nd + k * m..rl * nd + (k + 1) * m].iter_mut().zip(row) {
+                *dst = -mc;
+            }
+        }
+    }
+    changed
+}
+
+/// W z_unc on the input rows, from their stage blocks alone.
+fn input_rows_times<T: Real>(t: &NfTables<'_, T>, minv: &[T], z_unc: &[T], wz: &mut [T]) {
+    let m = t.m;
+    for k in 0..t.horizon {
+        let mk = &minv[k * m * m..(k + 1) * m * m];
+        let vk = &z_unc[k * m..(k + 1) * m];
+        for j in 0..m {
+            let s = dot(&mk[j * m..(j + 1) * m], vk);
+            wz[2 * (k * m + j)] = s;
+            wz[2 * (k * m + j) + 1] = -s;
+        }
+    }
 }
 
 /// V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is block diagonal in V and the slacks),

@@ -269,6 +269,18 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         }
     }
 
+    /// Says, in an `iwork` of [`iwork_len`], that the values of rows of W changed since the
+    /// last solve while their structure did not: the next solve recomputes the row tables
+    /// (norms, pairs, lengths) and rebuilds the factor of the kept active set from its ids,
+    /// so the active set still warm-starts the solve (for a caller whose rows depend on the
+    /// step's data, e.g. the input limits of the normal-form MPC).
+    pub fn rows_changed(iwork: &mut [usize]) {
+        if iwork.len() >= HDR {
+            iwork[1] = 0;
+            iwork[3] = 0;
+        }
+    }
+
     /// The settings in use.
     pub fn settings(&self) -> &QpSettings<T> {
         &self.settings
