@@ -147,14 +147,22 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
     };
     let full = d.nz == nx;
     let name = &decl.item.ident;
+    let states = an.model.states.clone();
+    // A(x) without the state: M_k = M_0 at every stage (no inversion per stage).
+    let a_const = an.chains.iter().all(|c| {
+        c.decoupling_row
+            .iter()
+            .all(|&e| states.iter().all(|x| !an.model.graph.depends_on(e, x)))
+    });
+    let mut phi_inv = None;
     let jac = if full {
         let z_roots: Vec<_> = an
             .chains
             .iter()
             .flat_map(|c| c.lie[..c.r].iter().copied())
             .collect();
-        let states = an.model.states.clone();
         let j = an.model.graph.jacobian(&z_roots, &states);
+        phi_inv = affine_inverse(&an.model.graph, &j);
         let me = ModelEmit {
             decl,
             an,
@@ -169,16 +177,63 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
         quote!()
     };
     let tables = tables(d, &s);
-    let ctrl = controller(decl, d, &s, full);
+    let inv_const = phi_inv.as_ref().map(|v| {
+        let (len, v) = (n(v.len()), flat(v));
+        quote! {
+            /// Normal-form MPC: (∂Φ/∂x)⁻¹ (n × n, row-major), constant because Φ is affine in x:
+            /// x is recovered from z by one exact Newton step.
+            pub const NF_PHI_JACOBIAN_INVERSE: [f64; #len] = #v;
+        }
+    });
+    let shape = Shape {
+        full,
+        phi_affine: phi_inv.is_some(),
+        a_const,
+    };
+    let ctrl = controller(decl, d, &s, shape);
     quote! {
         // The tables are numbers computed at compile time; one may happen to be close to π or e.
         #[allow(clippy::approx_constant)]
         impl #name {
             #tables
             #jac
+            #inv_const
         }
         #ctrl
     }
+}
+
+/// What the model's form lets the step skip.
+#[derive(Clone, Copy)]
+struct Shape {
+    /// Σr = n: x is recovered from z (`later_stages = predicted` available).
+    full: bool,
+    /// Φ is affine in x (∂Φ/∂x constant and invertible): x from z by one step.
+    phi_affine: bool,
+    /// A(x) does not depend on x: M_k = M_0 at every stage.
+    a_const: bool,
+}
+
+/// (∂Φ/∂x)⁻¹, row-major, when every entry of the square Jacobian `j` is a constant and the
+/// matrix is well conditioned (then Φ is affine and one Newton step from any x is exact).
+fn affine_inverse(g: &crate::expr::Graph, j: &[Vec<crate::expr::ExprId>]) -> Option<Vec<f64>> {
+    let n = j.len();
+    let mut v = Vec::with_capacity(n * n);
+    for row in j {
+        if row.len() != n {
+            return None;
+        }
+        for &e in row {
+            v.push(g.is_constant(e)?);
+        }
+    }
+    let jm = nalgebra::DMatrix::from_row_slice(n, n, &v);
+    let inv = jm.clone().try_inverse()?;
+    let cond = jm.norm() * inv.norm();
+    if !(cond.is_finite() && cond < 1e8) {
+        return None;
+    }
+    Some((0..n).flat_map(|i| (0..n).map(move |k| (i, k))).map(|(i, k)| inv[(i, k)]).collect())
 }
 
 fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
@@ -260,7 +315,8 @@ fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
     }
 }
 
-fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenStream {
+fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> TokenStream {
+    let full = shape.full;
     let name = &decl.item.ident;
     let ctrl = format_ident!("{}NfMpc", name);
     let rt = q!(::mpc::__private::controller::normal_form);
@@ -282,7 +338,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
     };
     let max_iter = d.max_iterations.map(|k| q!(settings.max_iter = #k;));
     let docs = doc(&description(d, full));
-    let step = step_fn(decl, s, full);
+    let step = step_fn(decl, s, shape);
     let nr = n(s.rmax + 1);
     let rs = d.r.iter().map(|r| n(*r));
     let setter = if full {
@@ -410,59 +466,45 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
     }
 }
 
-fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
+fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
     let name = &decl.item.ident;
     let rt = q!(::mpc::__private::controller::normal_form);
     let (m, nz, nx) = (n(s.m), n(s.nz), n(s.nx));
     let mm = n(s.m * s.m);
     let inv_s = n(s.m * s.m + s.m);
     let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
-    let predicted = if full {
+    let predicted = if shape.full {
+        let recover = recover_fn(decl, s, shape.phi_affine);
+        let stage_minv = if shape.a_const {
+            // A does not depend on x: M_k = M_0.
+            q! {
+                let (head, tail) = self.minv.split_at_mut(#mm);
+                tail[(k - 1) * #mm..k * #mm].copy_from_slice(head);
+                true
+            }
+        } else {
+            q! {
+                let ak = model.decoupling_matrix(&xk);
+                let mut af = [T::zero(); #mm];
+                for i in 0..#m {
+                    for j in 0..#m {
+                        af[i * #m + j] = ak[(i, j)];
+                    }
+                }
+                let dst = &mut self.minv[k * #mm..(k + 1) * #mm];
+                #rt::invert_decoupling(&af, #m, dst, &mut scratch, #name::SINGULAR_TOLERANCE).is_ok()
+            }
+        };
         q! {
             if self.later == #rt::LaterStages::Predicted && self.have_pred {
                 // Stage k's state is the previous prediction's z(k) (row k of z(1..N) shifted by one).
                 let target = &self.z_pred[k * #nz..(k + 1) * #nz];
                 let mut xk = x_prev;
-                let mut converged = false;
-                for _ in 0..4 {
-                    let phi = model.normal_form(&xk);
-                    let mut res = [T::zero(); #nz];
-                    let mut norm = T::zero();
-                    let mut scale = T::one();
-                    for i in 0..#nz {
-                        res[i] = phi[i] - target[i];
-                        norm = norm.max(res[i].abs());
-                        scale = scale.max(target[i].abs());
-                    }
-                    if !(norm <= T::epsilon().sqrt() * scale) {
-                        let jm = model.normal_form_jacobian(&xk);
-                        let mut jac = [T::zero(); #nz * #nx];
-                        for i in 0..#nz {
-                            for j in 0..#nx {
-                                jac[i * #nx + j] = jm[(i, j)];
-                            }
-                        }
-                        if !#rt::newton_update(xk.as_mut_slice(), &mut jac, &mut res) {
-                            break;
-                        }
-                    } else {
-                        converged = true;
-                        break;
-                    }
-                }
+                #recover
                 if converged {
-                    let ak = model.decoupling_matrix(&xk);
                     let bk = model.lie_f_r(&xk);
-                    let mut af = [T::zero(); #mm];
-                    for i in 0..#m {
-                        for j in 0..#m {
-                            af[i * #m + j] = ak[(i, j)];
-                        }
-                    }
-                    let dst = &mut self.minv[k * #mm..(k + 1) * #mm];
-                    if #rt::invert_decoupling(&af, #m, dst, &mut scratch, #name::SINGULAR_TOLERANCE).is_ok()
-                        && bk.iter().all(|v| v.is_finite())
-                    {
+                    let inverted = { #stage_minv };
+                    if inverted && bk.iter().all(|v| v.is_finite()) {
                         for i in 0..#m {
                             self.b[k * #m + i] = bk[i];
                         }
@@ -548,6 +590,60 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
                 return ::core::result::Result::Err(FeedbackError::NonFiniteResult.into());
             }
             ::core::result::Result::Ok(#rt::NfStep { u, v, status, iterations: info.iterations })
+        }
+    }
+}
+
+/// Recovers x from z = `target` into `xk` (started at the previous stage's x) and sets
+/// `converged`: one exact step with the constant (∂Φ/∂x)⁻¹ when Φ is affine, else up to four
+/// Newton steps with the emitted Jacobian.
+fn recover_fn(decl: &ModelDecl, s: &Sizes, affine: bool) -> TokenStream {
+    let name = &decl.item.ident;
+    let rt = q!(::mpc::__private::controller::normal_form);
+    let (nz, nx) = (n(s.nz), n(s.nx));
+    if affine {
+        return q! {
+            let phi = model.normal_form(&xk);
+            let mut converged = true;
+            let mut dx = [T::zero(); #nx];
+            for (i, d) in dx.iter_mut().enumerate() {
+                for j in 0..#nz {
+                    *d += T::lit(#name::NF_PHI_JACOBIAN_INVERSE[i * #nz + j]) * (phi[j] - target[j]);
+                }
+            }
+            for i in 0..#nx {
+                xk[i] -= dx[i];
+                converged &= xk[i].is_finite();
+            }
+        };
+    }
+    q! {
+        let mut converged = false;
+        for _ in 0..4 {
+            let phi = model.normal_form(&xk);
+            let mut res = [T::zero(); #nz];
+            let mut norm = T::zero();
+            let mut scale = T::one();
+            for i in 0..#nz {
+                res[i] = phi[i] - target[i];
+                norm = norm.max(res[i].abs());
+                scale = scale.max(target[i].abs());
+            }
+            if !(norm <= T::epsilon().sqrt() * scale) {
+                let jm = model.normal_form_jacobian(&xk);
+                let mut jac = [T::zero(); #nz * #nx];
+                for i in 0..#nz {
+                    for j in 0..#nx {
+                        jac[i * #nx + j] = jm[(i, j)];
+                    }
+                }
+                if !#rt::newton_update(xk.as_mut_slice(), &mut jac, &mut res) {
+                    break;
+                }
+            } else {
+                converged = true;
+                break;
+            }
         }
     }
 }

@@ -217,6 +217,9 @@ pub fn invert_decoupling<T: Real>(
     {
         return Err(FeedbackError::NonFiniteResult);
     }
+    if m == 2 {
+        return invert_2x2(a, inv, tolerance);
+    }
     let scaled = &mut col[..mm];
     scaled.copy_from_slice(&a[..mm]);
     for e in inv[..mm].iter_mut() {
@@ -252,6 +255,40 @@ pub fn invert_decoupling<T: Real>(
             ratio,
             tolerance,
         });
+    }
+    Ok(())
+}
+
+/// [`invert_decoupling`] for m = 2 in closed form: ρ = det A / (‖A_0‖‖A_1‖), and A⁻¹ the
+/// adjugate over det A (the same rule; the numbers differ from the factorisation's only by
+/// rounding).
+fn invert_2x2<T: Real>(a: &[T], inv: &mut [T], tolerance: f64) -> Result<(), FeedbackError> {
+    let (n0, n1) = (row_norm(&a[..2]), row_norm(&a[2..4]));
+    if n0 == T::zero() || n1 == T::zero() {
+        return Err(FeedbackError::SingularDecoupling {
+            det: 0.0,
+            ratio: 0.0,
+            tolerance,
+        });
+    }
+    // The determinant of the row-scaled matrix (scaled first: no overflow of det A itself).
+    let (s00, s01, s10, s11) = (a[0] / n0, a[1] / n0, a[2] / n1, a[3] / n1);
+    let rho = s00 * s11 - s01 * s10;
+    let ratio = rho.to_f64_lossless();
+    if !(ratio.abs() >= tolerance) {
+        return Err(FeedbackError::SingularDecoupling {
+            det: ratio * n0.to_f64_lossless() * n1.to_f64_lossless(),
+            ratio,
+            tolerance,
+        });
+    }
+    // A⁻¹ = S⁻¹ D⁻¹ with S = D⁻¹A, D = diag(n0, n1).
+    inv[0] = s11 / (rho * n0);
+    inv[1] = -s01 / (rho * n1);
+    inv[2] = -s10 / (rho * n0);
+    inv[3] = s00 / (rho * n1);
+    if inv[..4].iter().any(|v| !v.is_finite()) {
+        return Err(FeedbackError::NonFiniteResult);
     }
     Ok(())
 }
