@@ -331,3 +331,166 @@ fn unconstrained_optimum_is_accepted_when_every_row_holds() {
     let s = c.step(&P, &SVector::<f64, 2>::new(0.0, 0.0)).unwrap();
     assert!(s.iterations > 0 && (s.u[0] - 8.0).abs() < 1e-9, "{s:?}");
 }
+
+/// Two inputs with a state-dependent decoupling matrix, so the rows of the input limits change
+/// at every step (the warm start rebuilds its factor from the kept ids), and a bound on the
+/// first output.
+#[mpc::control_affine(
+    state = [q1, q2, w1, w2], input = [t1, t2],
+    f = [w1, w2, -2.0 * q1.sin() + 0.3 * w1 * w2, -q2.sin() - 0.2 * w1 * w1],
+    g = [[0.0, 0.0], [0.0, 0.0], [1.0 + 0.3 * q2.cos(), 0.4 * q2.cos()], [0.2 * q1.sin(), 1.0]],
+    output = [q1, q2],
+    poles = [-2.0, -3.0],
+)]
+#[mpc::normal_form_mpc(
+    sample_time = 0.05, horizon = 12,
+    q = [10.0, 1.0, 10.0, 1.0], r = [0.01, 0.01],
+    u_min = [-3.0, -1.5], u_max = [3.0, 1.5],
+    y_max = [1.1, 10.0], y_ref = [1.0, -0.5],
+)]
+pub struct TwoInput;
+
+/// One input, Φ not affine in x (z₂ = (1 + 0.6 x₁²) x₂: x from z by Newton) and A(x) depending
+/// on x₁ (the rows change at every step).
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -x1.sin()], g = [0.0, 1.0], output = [x1 + 0.2 * x1.powi(3)],
+    poles = [-2.0, -3.0],
+)]
+#[mpc::normal_form_mpc(
+    sample_time = 0.05, horizon = 15, q = [10.0, 1.0], r = [0.01],
+    u_min = [-2.0], u_max = [2.0], y_ref = [1.5],
+)]
+pub struct CurvedOutput;
+
+/// u = A(x)⁻¹(v − b(x)) unclamped, for two inputs.
+fn unclamped_two(x: &SVector<f64, 4>, v: &[f64]) -> [f64; 2] {
+    let a = TwoInput.decoupling_matrix(x);
+    let b = TwoInput.lie_f_r(x);
+    let u = a.try_inverse().unwrap() * SVector::<f64, 2>::new(v[0] - b[0], v[1] - b[1]);
+    [u[0], u[1]]
+}
+
+#[test]
+fn warm_started_steps_respect_every_row_and_equal_cold_solves() {
+    // Along closed loops from random starts: the applied u always within its bounds; every
+    // Solved answer meets every row (the input rows of all stages with A, b frozen at x(0),
+    // the output rows on the predicted z) and, with frozen later stages, equals the answer of a
+    // fresh (cold) controller at the same state: the warm start changes the path, not the
+    // answer.
+    // Φ is affine here (z = (q1, w1, q2, w2)): x from z by the compile-time inverse.
+    assert_eq!(
+        TwoInput::NF_PHI_JACOBIAN_INVERSE,
+        [
+            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0
+        ]
+    );
+    let (lo, hi) = ([-3.0, -1.5], [3.0, 1.5]);
+    let mut seed = 11u64;
+    let (mut warm_constrained, mut compared) = (0, 0);
+    for start in 0..120 {
+        let later = if start % 3 == 2 {
+            LaterStages::Predicted
+        } else {
+            LaterStages::Frozen
+        };
+        let mut c = TwoInputNfMpc::<f64>::new();
+        c.set_later_stages(later);
+        let mut x =
+            SVector::<f64, 4>::from_fn(|i, _| (next(&mut seed) - 0.5) * [2.0, 2.0, 6.0, 6.0][i]);
+        for _ in 0..25 {
+            let s = c.step(&TwoInput, &x).unwrap();
+            for j in 0..2 {
+                assert!(
+                    s.u[j] >= lo[j] && s.u[j] <= hi[j],
+                    "start {start}: u = {:?}",
+                    s.u
+                );
+            }
+            if s.status == MpcStatus::Solved {
+                let v = c.v_seq().to_vec();
+                let stages = if later == LaterStages::Frozen { 12 } else { 1 };
+                for k in 0..stages {
+                    let u = unclamped_two(&x, &v[2 * k..2 * k + 2]);
+                    for j in 0..2 {
+                        let tol = 1e-6 * (1.0 + hi[j]);
+                        assert!(
+                            u[j] >= lo[j] - tol && u[j] <= hi[j] + tol,
+                            "start {start} stage {k}: {u:?}"
+                        );
+                    }
+                }
+                for k in 0..12 {
+                    assert!(
+                        c.z_pred()[4 * k] <= 1.1 + 1e-6,
+                        "start {start}: y = {}",
+                        c.z_pred()[4 * k]
+                    );
+                }
+                if s.iterations > 0 {
+                    warm_constrained += 1;
+                }
+                if later == LaterStages::Frozen {
+                    let mut cold = TwoInputNfMpc::<f64>::new();
+                    let sc = cold.step(&TwoInput, &x).unwrap();
+                    assert_eq!(sc.status, MpcStatus::Solved);
+                    for (a, b) in v.iter().zip(cold.v_seq()) {
+                        assert!(
+                            (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                            "start {start}: {a} vs {b}"
+                        );
+                    }
+                    compared += 1;
+                }
+            }
+            x = rk4_two(&x, &s.u);
+        }
+    }
+    assert!(
+        warm_constrained > 200 && compared > 1000,
+        "{warm_constrained} constrained, {compared} compared"
+    );
+}
+
+fn rk4_two(x: &SVector<f64, 4>, u: &[f64; 2]) -> SVector<f64, 4> {
+    let u = SVector::<f64, 2>::new(u[0], u[1]);
+    let h = 0.005;
+    let mut x = *x;
+    for _ in 0..10 {
+        let k1 = TwoInput.dynamics(&x, &u);
+        let k2 = TwoInput.dynamics(&(x + k1 * (h / 2.0)), &u);
+        let k3 = TwoInput.dynamics(&(x + k2 * (h / 2.0)), &u);
+        let k4 = TwoInput.dynamics(&(x + k3 * h), &u);
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+    x
+}
+
+#[test]
+fn newton_recovery_of_a_curved_normal_form() {
+    // Φ is not affine (no compile-time inverse): the predicted later stages recover x by
+    // Newton; the loop stays within the limits, its Solved stage-0 rows hold unclamped, and it
+    // reaches the reference with both approximations.
+    for later in [LaterStages::Frozen, LaterStages::Predicted] {
+        let mut c = CurvedOutputNfMpc::<f64>::new();
+        c.set_later_stages(later);
+        let mut x = SVector::<f64, 2>::new(-0.5, 0.0);
+        let mut constrained = 0;
+        for _ in 0..150 {
+            let s = c.step(&CurvedOutput, &x).unwrap();
+            assert!(s.u[0].abs() <= 2.0, "u = {}", s.u[0]);
+            if s.status == MpcStatus::Solved {
+                let u = (s.v[0] - CurvedOutput.lie_f_r(&x)[0])
+                    / CurvedOutput.decoupling_matrix(&x)[(0, 0)];
+                assert!(u.abs() <= 2.0 + 1e-6, "unclamped u = {u}");
+            }
+            if s.iterations > 0 {
+                constrained += 1;
+            }
+            x = rk4_unit(&x, s.u[0], |x, u| CurvedOutput.dynamics(x, u));
+        }
+        let y = CurvedOutput.normal_form(&x)[0];
+        assert!(constrained > 0, "the limits must bind");
+        assert!((y - 1.5).abs() < 1e-4, "{later:?}: y = {y}");
+    }
+}

@@ -233,7 +233,12 @@ fn affine_inverse(g: &crate::expr::Graph, j: &[Vec<crate::expr::ExprId>]) -> Opt
     if !(cond.is_finite() && cond < 1e8) {
         return None;
     }
-    Some((0..n).flat_map(|i| (0..n).map(move |k| (i, k))).map(|(i, k)| inv[(i, k)]).collect())
+    Some(
+        (0..n)
+            .flat_map(|i| (0..n).map(move |k| (i, k)))
+            .map(|(i, k)| inv[(i, k)])
+            .collect(),
+    )
 }
 
 fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {

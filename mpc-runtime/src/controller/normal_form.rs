@@ -213,8 +213,7 @@ pub fn invert_decoupling<T: Real>(
     tolerance: f64,
 ) -> Result<(), FeedbackError> {
     let mm = m * m;
-    if a.len() < mm || inv.len() < mm || col.len() < mm || a[..mm].iter().any(|v| !v.is_finite())
-    {
+    if a.len() < mm || inv.len() < mm || col.len() < mm || a[..mm].iter().any(|v| !v.is_finite()) {
         return Err(FeedbackError::NonFiniteResult);
     }
     if m == 2 {
@@ -296,7 +295,9 @@ fn invert_2x2<T: Real>(a: &[T], inv: &mut [T], tolerance: f64) -> Result<(), Fee
 /// ‖r‖₂ computed on r / max|r_j| (no overflow, no underflow), as `solve_decoupling` does; 0
 /// for a zero row.
 fn row_norm<T: Real>(r: &[T]) -> T {
-    let big = r.iter().fold(T::zero(), |b, x| if x.abs() > b { x.abs() } else { b });
+    let big = r
+        .iter()
+        .fold(T::zero(), |b, x| if x.abs() > b { x.abs() } else { b });
     if big == T::zero() {
         return big;
     }
@@ -395,7 +396,10 @@ fn write_input_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T], minv: &[T]) -> bo
             // Bitwise: a NaN entry never compares equal, so it is always "changed".
             changed |= upper.iter().zip(row).any(|(a, b)| a != b);
             upper.copy_from_slice(row);
-            for (dst, &mc) in w[rl * nd + k * m..rl * nd + (k + 1) * m].iter_mut().zip(row) {
+            for (dst, &mc) in w[rl * nd + k * m..rl * nd + (k + 1) * m]
+                .iter_mut()
+                .zip(row)
+            {
                 *dst = -mc;
             }
         }
@@ -560,6 +564,7 @@ pub fn newton_update<T: Real>(x: &mut [T], jac: &mut [T], res: &mut [T]) -> bool
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::feedback::solve_decoupling;
 
     #[test]
     fn inverse_of_decoupling_and_clamped_input() {
@@ -576,6 +581,71 @@ mod tests {
         }
         let singular = [1.0_f64, 2.0, 2.0, 4.0];
         assert!(invert_decoupling(&singular, 2, &mut inv, &mut col, 1e-9).is_err());
+    }
+
+    #[test]
+    fn closed_form_2x2_inverse_matches_the_law_solve() {
+        // The closed form against m solves of the law's rule (the factorisation), and the same
+        // refusals: scale-free ratio, a zero row, non-finite entries.
+        let mut seed = 3u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+        };
+        for case in 0..2000 {
+            let scale = [1e-8, 1.0, 1e8][case % 3];
+            let a = [next() * scale, next(), next() * scale, next()];
+            let mut inv = [0.0; 4];
+            let mut col = [0.0; 6];
+            let got = invert_decoupling(&a, 2, &mut inv, &mut col, 1e-9);
+            let mut want = [0.0; 4];
+            let mut refused = false;
+            for j in 0..2 {
+                let mut s = a;
+                let mut w = [0.0, 0.0];
+                w[j] = 1.0;
+                match solve_decoupling(&mut s, &[], 2, &mut w, 1e-9) {
+                    Ok(()) => (want[j], want[2 + j]) = (w[0], w[1]),
+                    Err(_) => refused = true,
+                }
+            }
+            assert_eq!(got.is_err(), refused, "case {case}: {a:?}");
+            if !refused {
+                for (g, w) in inv.iter().zip(&want) {
+                    assert!(
+                        (g - w).abs() <= 1e-9 * w.abs().max(1.0 / scale),
+                        "{inv:?} vs {want:?}"
+                    );
+                }
+            }
+        }
+        let mut inv = [0.0; 4];
+        let mut col = [0.0; 6];
+        assert!(matches!(
+            invert_decoupling(&[0.0, 0.0, 1.0, 2.0], 2, &mut inv, &mut col, 1e-9),
+            Err(FeedbackError::SingularDecoupling { .. })
+        ));
+        assert!(matches!(
+            invert_decoupling(&[1e-12, 1.0, 1.0, 1e12], 2, &mut inv, &mut col, 1e-9),
+            Err(FeedbackError::SingularDecoupling { .. })
+        ));
+        assert_eq!(
+            invert_decoupling(&[f64::NAN, 0.0, 0.0, 1.0], 2, &mut inv, &mut col, 1e-9),
+            Err(FeedbackError::NonFiniteResult)
+        );
+        // m = 3 keeps the factorisation: A · A⁻¹ = I.
+        let a = [2.0_f64, 1.0, 0.0, 1.0, 3.0, 1.0, 0.0, 1.0, 4.0];
+        let mut inv = [0.0; 9];
+        let mut col = [0.0; 12];
+        invert_decoupling(&a, 3, &mut inv, &mut col, 1e-9).unwrap();
+        for i in 0..3 {
+            for j in 0..3 {
+                let s: f64 = (0..3).map(|k| a[i * 3 + k] * inv[k * 3 + j]).sum();
+                assert!((s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
     }
 
     #[test]
