@@ -141,7 +141,8 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
         nv: d.horizon * d.m,
         nd: d.nd(),
         n_out: d.out_rows.len(),
-        m_in: 2 * d.horizon * d.m + d.out_rows.len() + d.ns,
+        // m = 1: the input limits are bounds on v, not rows of W.
+        m_in: if d.m == 1 { 0 } else { 2 * d.horizon * d.m } + d.out_rows.len() + d.ns,
         horizon: d.horizon,
         rmax: d.r.iter().copied().max().unwrap_or(0),
     };
@@ -334,7 +335,11 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
     let nmm = n(s.horizon * s.m * s.m);
     let nbm = n(s.horizon * s.m);
     let npz = n(s.horizon * s.nz);
-    let dims = q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min));
+    let dims = if s.m == 1 {
+        q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min).with_bounds())
+    } else {
+        q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min))
+    };
     let work = q!(::mpc::__private::qp::dense::work_len(#dims));
     let iwork = q!(::mpc::__private::qp::dense::iwork_len(#dims));
     let later = match d.later {
@@ -343,6 +348,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
     };
     let max_iter = d.max_iterations.map(|k| q!(settings.max_iter = #k;));
     let docs = doc(&description(d, full));
+    let input_bounds = s.m == 1;
     let step = step_fn(decl, s, shape);
     let nr = n(s.rmax + 1);
     let rs = d.r.iter().map(|r| n(*r));
@@ -364,7 +370,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
             sx: [T; #nzz], su: [T; #nzv],
             out_sign: [T; #n_out], out_bound: [T; #n_out], u_min: [T; #m], u_max: [T; #m], soft: [T; 2],
             w: [T; #min * #nv], v: [T; #min], wz: [T; #min], f: [T; #nv], z_unc: [T; #nv], z: [T; #nv],
-            work: [T; #work], iwork: [usize; #iwork],
+            lb: [T; #nv], ub: [T; #nv], work: [T; #work], iwork: [usize; #iwork],
             minv: [T; #nmm], b: [T; #nbm], z_pred: [T; #npz], have_pred: bool,
             z_ref: [T; #nz], v_ref: [T; #m], later: #rt::LaterStages,
             settings: ::mpc::__private::qp::QpSettings<T>,
@@ -394,7 +400,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
                     sx: [z; #nzz], su: [z; #nzv],
                     out_sign: [z; #n_out], out_bound: [z; #n_out], u_min: [z; #m], u_max: [z; #m], soft: [z; 2],
                     w: [z; #min * #nv], v: [z; #min], wz: [z; #min], f: [z; #nv], z_unc: [z; #nv], z: [z; #nv],
-                    work: [z; #work], iwork: [0; #iwork],
+                    lb: [z; #nv], ub: [z; #nv], work: [z; #work], iwork: [0; #iwork],
                     minv: [z; #nmm], b: [z; #nbm], z_pred: [z; #npz], have_pred: false,
                     z_ref: [z; #nz], v_ref: [z; #m], later: #later, settings,
                 };
@@ -430,6 +436,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
                     ns: #name::NF_SLACKS, out_slack: &#name::NF_OUT_SLACK, soft: self.soft,
                     u_min: &self.u_min, u_max: &self.u_max,
                     singular_tolerance: #name::SINGULAR_TOLERANCE,
+                    input_bounds: #input_bounds,
                     settings: self.settings,
                 }
             }
@@ -477,6 +484,7 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
     let (m, nz, nx) = (n(s.m), n(s.nz), n(s.nx));
     let mm = n(s.m * s.m);
     let inv_s = n(s.m * s.m + s.m);
+    let input_bounds = s.m == 1;
     let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
     let predicted = if shape.full {
         let recover = recover_fn(decl, s, shape.phi_affine);
@@ -573,11 +581,13 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
                 ns: #name::NF_SLACKS, out_slack: &#name::NF_OUT_SLACK, soft: self.soft,
                 u_min: &self.u_min, u_max: &self.u_max,
                 singular_tolerance: #name::SINGULAR_TOLERANCE,
+                input_bounds: #input_bounds,
                 settings: self.settings,
             };
             let mut st = #rt::NfState {
                 w: &mut self.w, v: &mut self.v, wz: &mut self.wz, f: &mut self.f,
-                z_unc: &mut self.z_unc, z: &mut self.z, work: &mut self.work, iwork: &mut self.iwork,
+                z_unc: &mut self.z_unc, z: &mut self.z, lb: &mut self.lb, ub: &mut self.ub,
+                work: &mut self.work, iwork: &mut self.iwork,
             };
             let info = #rt::step(&t, &mut st, z0.as_slice(), &self.z_ref, &self.v_ref, &self.minv, &self.b)?;
             let status = #rt::status_of(info.status);

@@ -10,7 +10,8 @@
 //!
 //! The physical limits u_min ≤ u ≤ u_max with u = A(x)⁻¹(v − b(x)) become, at stage k with the
 //! state estimate x_k, the rows  M_k v_k ≤ u_max + M_k b_k  and  −M_k v_k ≤ −u_min − M_k b_k,
-//! M_k = A(x_k)⁻¹: exact at stage 0 (x_0 is the measurement), an approximation later (the caller
+//! M_k = A(x_k)⁻¹ (for m = 1 the interval of v_k between b_k + u_min/M_k and b_k + u_max/M_k,
+//! passed to the solver as simple bounds): exact at stage 0 (x_0 is the measurement), an approximation later (the caller
 //! chooses x_k: frozen at x_0, or along the previous predicted trajectory). Only these rows of
 //! W change from step to step; H and its factor stay the compile-time constants. Output bounds
 //! are exact (linear in z) and constant rows. Everything runs on caller-provided slices: no heap.
@@ -131,6 +132,10 @@ pub struct NfTables<'a, T> {
     pub u_max: &'a [T],
     /// Tolerance on the decoupling matrix (as the law's `SINGULAR_TOLERANCE`).
     pub singular_tolerance: f64,
+    /// The input limits as simple bounds on v (only for m = 1, where M_k is a scalar and the
+    /// two rows of stage k are the interval between b_k + u_min/M_k and b_k + u_max/M_k): no
+    /// input rows in W, which then does not change from step to step.
+    pub input_bounds: bool,
     /// QP settings.
     pub settings: QpSettings<T>,
 }
@@ -144,14 +149,22 @@ impl<T: Real> NfTables<'_, T> {
     pub const fn nd(&self) -> usize {
         self.nv() + self.ns
     }
-    /// Number of inequality rows: 2m per stage for the input limits, the output rows, then
-    /// ε ≥ 0 for each slack.
-    pub fn m_in(&self) -> usize {
-        2 * self.nv() + self.out_index.len() + self.ns
+    /// Number of input rows of W: 2m per stage, none with [`NfTables::input_bounds`].
+    pub fn input_rows(&self) -> usize {
+        if self.input_bounds { 0 } else { 2 * self.nv() }
     }
-    /// The QP's dimensions.
+    /// Number of inequality rows: the input rows, the output rows, then ε ≥ 0 for each slack.
+    pub fn m_in(&self) -> usize {
+        self.input_rows() + self.out_index.len() + self.ns
+    }
+    /// The QP's dimensions (with simple bounds when the input limits are bounds).
     pub fn dims(&self) -> QpDims {
-        QpDims::new(self.nd()).with_ineq(self.m_in())
+        let d = QpDims::new(self.nd()).with_ineq(self.m_in());
+        if self.input_bounds {
+            d.with_bounds()
+        } else {
+            d
+        }
     }
 }
 
@@ -170,21 +183,26 @@ pub struct NfState<'a, T> {
     pub z_unc: &'a mut [T],
     /// Solution V (nv).
     pub z: &'a mut [T],
+    /// Lower and upper bounds on V and the slacks (nd each; used with
+    /// [`NfTables::input_bounds`], else untouched).
+    pub lb: &'a mut [T],
+    /// See `lb`.
+    pub ub: &'a mut [T],
     /// Dense solver workspace.
     pub work: &'a mut [T],
     /// Dense solver integer workspace.
     pub iwork: &'a mut [usize],
 }
 
-/// Writes the constant rows of W (m_in × nd): output row 2nv + i is s_i · (row out_index_i of
-/// S_u), minus its slack when soft; then −ε_s ≤ 0 per slack.
+/// Writes the constant rows of W (m_in × nd): output row r0 + i (r0 = the input rows) is
+/// s_i · (row out_index_i of S_u), minus its slack when soft; then −ε_s ≤ 0 per slack.
 pub fn init_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T]) {
-    let (nv, nd) = (t.nv(), t.nd());
+    let (nv, nd, r0) = (t.nv(), t.nd(), t.input_rows());
     for v in w.iter_mut() {
         *v = T::zero();
     }
     for (i, (&idx, &s)) in t.out_index.iter().zip(t.out_sign).enumerate() {
-        let r = 2 * nv + i;
+        let r = r0 + i;
         let row = &mut w[r * nd..(r + 1) * nd];
         for (dst, src) in row.iter_mut().zip(&t.su[idx * nv..(idx + 1) * nv]) {
             *dst = s * *src;
@@ -194,7 +212,7 @@ pub fn init_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T]) {
         }
     }
     for c in 0..t.ns {
-        let r = 2 * nv + t.out_index.len() + c;
+        let r = r0 + t.out_index.len() + c;
         w[r * nd + nv + c] = -T::one();
     }
 }
@@ -318,8 +336,8 @@ pub const fn invert_scratch_len(m: usize) -> usize {
 /// One step: from z(0), the reference z_r(0) and v_r, and per stage k the inverse decoupling
 /// matrix M_k (N blocks of m×m) and b(x_k) (N blocks of m), forms the unconstrained optimum and
 /// the rows' right-hand sides; if the optimum satisfies every row it is the QP's solution (the
-/// screen: 0 iterations, no solver), else writes the rows of the input limits and solves the
-/// QP, warm-started from the active set of the last constrained step (its factor kept when
+/// screen: 0 iterations, no solver), else writes the rows of the input limits (for m = 1 they
+/// are simple bounds on v, see [`NfTables::input_bounds`]) and solves the QP, warm-started from the active set of the last constrained step (its factor kept when
 /// the rows' values did not change, rebuilt from the ids when they did), and leaves V in
 /// `st.z`.
 #[allow(clippy::too_many_arguments)]
@@ -332,28 +350,22 @@ pub fn step<T: Real>(
     minv: &[T],
     b: &[T],
 ) -> Result<QpInfo, QpError> {
-    let (nz, nv, nd) = (t.nz, t.nv(), t.nd());
+    let (nz, nv, nd, r0) = (t.nz, t.nv(), t.nd(), t.input_rows());
     unconstrained(t, st, z0, zr0, vr);
-    // Right-hand sides. Input rows, stage k, input j: 2(k m + j) upper, 2(k m + j) + 1 lower.
-    let m = t.m;
-    for k in 0..t.horizon {
-        let mk = &minv[k * m * m..(k + 1) * m * m];
-        let bk = &b[k * m..(k + 1) * m];
-        for j in 0..m {
-            let mb = dot(&mk[j * m..(j + 1) * m], bk);
-            st.v[2 * (k * m + j)] = bound_or_none(t.u_max[j], mb, true);
-            st.v[2 * (k * m + j) + 1] = bound_or_none(t.u_min[j], mb, false);
-        }
+    if t.input_bounds {
+        input_bounds(t, st, minv, b);
+    } else {
+        input_rhs(t, st.v, minv, b);
     }
     // Output rows: s·z_idx = s·(S_x z0 + S_u V) ≤ s·bound; slack rows −ε ≤ 0.
     for (i, &idx) in t.out_index.iter().enumerate() {
-        let r = 2 * nv + i;
-        st.v[r] = t.out_bound[i] - t.out_sign[i] * dot(&t.sx[idx * nz..(idx + 1) * nz], &z0[..nz]);
+        st.v[r0 + i] =
+            t.out_bound[i] - t.out_sign[i] * dot(&t.sx[idx * nz..(idx + 1) * nz], &z0[..nz]);
     }
     for c in 0..t.ns {
-        st.v[2 * nv + t.out_index.len() + c] = T::zero();
+        st.v[r0 + t.out_index.len() + c] = T::zero();
     }
-    if screen(t, st.z_unc, st.v, minv) {
+    if screen(t, st, minv) {
         // The unconstrained V (with every slack 0, which then is optimal: H is block diagonal
         // and ε ≥ 0 is the only row a slack's gradient ρ > 0 presses on) satisfies every row.
         st.z[..nv].copy_from_slice(&st.z_unc[..nv]);
@@ -366,19 +378,65 @@ pub fn step<T: Real>(
     }
     // The QP's linear term, needed only now.
     linear_term(t, st, z0, zr0, vr);
-    if write_input_rows(t, st.w, minv) {
-        // New values in rows of the same structure: the solver rebuilds its row tables and
-        // the factor of its kept active set (the warm start) from the ids.
-        DenseSolver::<T>::rows_changed(st.iwork);
+    if !t.input_bounds {
+        if write_input_rows(t, st.w, minv) {
+            // New values in rows of the same structure: the solver rebuilds its row tables and
+            // the factor of its kept active set (the warm start) from the ids.
+            DenseSolver::<T>::rows_changed(st.iwork);
+        }
+        input_rows_times(t, minv, st.z_unc, st.wz);
     }
-    input_rows_times(t, minv, st.z_unc, st.wz);
-    for r in 2 * nv..t.m_in() {
+    for r in r0..t.m_in() {
         st.wz[r] = dot(&st.w[r * nd..(r + 1) * nd], &st.z_unc[..nd]);
     }
     let qp = DenseQp::from_validated(t.dims(), t.linv, &[], st.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, t.settings)?;
-    let step = QpStep::new(st.f).ineq(st.v);
+    let step = QpStep::new(st.f).ineq(&st.v[..t.m_in()]);
+    let step = if t.input_bounds {
+        step.bounds(st.lb, st.ub)
+    } else {
+        step
+    };
     solver.solve_from_unconstrained_rows(&step, st.z_unc, st.wz, st.z)
+}
+
+/// Right-hand sides of the input rows: stage k, input j: row 2(k m + j) upper, 2(k m + j) + 1
+/// lower.
+fn input_rhs<T: Real>(t: &NfTables<'_, T>, v: &mut [T], minv: &[T], b: &[T]) {
+    let m = t.m;
+    for k in 0..t.horizon {
+        let mk = &minv[k * m * m..(k + 1) * m * m];
+        let bk = &b[k * m..(k + 1) * m];
+        for j in 0..m {
+            let mb = dot(&mk[j * m..(j + 1) * m], bk);
+            v[2 * (k * m + j)] = bound_or_none(t.u_max[j], mb, true);
+            v[2 * (k * m + j) + 1] = bound_or_none(t.u_min[j], mb, false);
+        }
+    }
+}
+
+/// m = 1: the limits of stage k as the interval of v_k, u_min ≤ μ_k(v_k − b_k) ≤ u_max with
+/// μ_k = M_k, i.e. v_k between b_k + u_min/μ_k and b_k + u_max/μ_k (ordered by the sign of
+/// μ_k); an absent limit stays "none", and so do the slacks' bounds (their rows are in W).
+fn input_bounds<T: Real>(t: &NfTables<'_, T>, st: &mut NfState<'_, T>, minv: &[T], b: &[T]) {
+    let none = T::lit(crate::qp::NO_BOUND);
+    let (lo, hi) = (t.u_min[0], t.u_max[0]);
+    for k in 0..t.horizon {
+        let (mu, bk) = (minv[k], b[k]);
+        let from_max = (!crate::qp::no_upper(hi)).then(|| bk + hi / mu);
+        let from_min = (!crate::qp::no_lower(lo)).then(|| bk + lo / mu);
+        let (l, u) = if mu > T::zero() {
+            (from_min, from_max)
+        } else {
+            (from_max, from_min)
+        };
+        st.lb[k] = l.unwrap_or(-none);
+        st.ub[k] = u.unwrap_or(none);
+    }
+    for k in t.nv()..t.nd() {
+        st.lb[k] = -none;
+        st.ub[k] = none;
+    }
 }
 
 /// Writes the input rows of W (only the stage-k block of a stage-k row is non-zero; the rest
@@ -463,24 +521,34 @@ fn linear_term<T: Real>(
     }
 }
 
-/// Whether the unconstrained V (slacks 0) satisfies every input and output row (`v` holds the
-/// right-hand sides). A non-finite entry fails the test (the solver then reports it).
-fn screen<T: Real>(t: &NfTables<'_, T>, z_unc: &[T], v: &[T], minv: &[T]) -> bool {
-    let (m, nv) = (t.m, t.nv());
-    for k in 0..t.horizon {
-        let mk = &minv[k * m * m..(k + 1) * m * m];
-        let vk = &z_unc[k * m..(k + 1) * m];
-        for j in 0..m {
-            let s = dot(&mk[j * m..(j + 1) * m], vk);
-            if !(s <= v[2 * (k * m + j)] && -s <= v[2 * (k * m + j) + 1]) {
+/// Whether the unconstrained V (slacks 0) satisfies every input and output row (`st.v` holds
+/// the right-hand sides, `st.lb`/`st.ub` the bounds when the limits are bounds). A non-finite
+/// entry fails the test (the solver then reports it).
+fn screen<T: Real>(t: &NfTables<'_, T>, st: &NfState<'_, T>, minv: &[T]) -> bool {
+    let (m, nv, r0) = (t.m, t.nv(), t.input_rows());
+    let (z_unc, v) = (&*st.z_unc, &*st.v);
+    if t.input_bounds {
+        for k in 0..nv {
+            if !(z_unc[k] >= st.lb[k] && z_unc[k] <= st.ub[k]) {
                 return false;
+            }
+        }
+    } else {
+        for k in 0..t.horizon {
+            let mk = &minv[k * m * m..(k + 1) * m * m];
+            let vk = &z_unc[k * m..(k + 1) * m];
+            for j in 0..m {
+                let s = dot(&mk[j * m..(j + 1) * m], vk);
+                if !(s <= v[2 * (k * m + j)] && -s <= v[2 * (k * m + j) + 1]) {
+                    return false;
+                }
             }
         }
     }
     for (i, (&idx, &sign)) in t.out_index.iter().zip(t.out_sign).enumerate() {
         let y = sign * dot(&t.su[idx * nv..(idx + 1) * nv], &z_unc[..nv]);
         // NaN fails: `holds` is false then.
-        let holds = y <= v[2 * nv + i];
+        let holds = y <= v[r0 + i];
         if !holds {
             return false;
         }
