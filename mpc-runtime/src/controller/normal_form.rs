@@ -280,7 +280,32 @@ pub fn invert_decoupling<T: Real>(
 /// adjugate over det A (the same rule; the numbers differ from the factorisation's only by
 /// rounding).
 fn invert_2x2<T: Real>(a: &[T], inv: &mut [T], tolerance: f64) -> Result<(), FeedbackError> {
-    let (n0, n1) = (row_norm(&a[..2]), row_norm(&a[2..4]));
+    // Divisions and square roots dominate this (it runs once per stage). In f64, with row
+    // norms where nothing below can overflow or underflow, the rule |ρ| ≥ tol is tested as
+    // det² ≥ tol²‖A_0‖²‖A_1‖² (no square root, no division) and A⁻¹ costs one division; a
+    // refusal (or any other data) takes the scaled path, which also reports ρ.
+    if T::epsilon() < T::lit(1e-10) {
+        let n0s = a[0] * a[0] + a[1] * a[1];
+        let n1s = a[2] * a[2] + a[3] * a[3];
+        let (lo, hi) = (T::lit(1e-120), T::lit(1e120));
+        let det = a[0] * a[3] - a[1] * a[2];
+        if n0s >= lo
+            && n0s <= hi
+            && n1s >= lo
+            && n1s <= hi
+            && det * det >= T::lit(tolerance * tolerance) * (n0s * n1s)
+        {
+            let q = T::one() / det;
+            inv[0] = a[3] * q;
+            inv[1] = -a[1] * q;
+            inv[2] = -a[2] * q;
+            inv[3] = a[0] * q;
+            if inv[..4].iter().all(|v| v.is_finite()) {
+                return Ok(());
+            }
+        }
+    }
+    let ((n0, r0), (n1, r1)) = (norm_and_inverse(a[0], a[1]), norm_and_inverse(a[2], a[3]));
     if n0 == T::zero() || n1 == T::zero() {
         return Err(FeedbackError::SingularDecoupling {
             det: 0.0,
@@ -289,7 +314,7 @@ fn invert_2x2<T: Real>(a: &[T], inv: &mut [T], tolerance: f64) -> Result<(), Fee
         });
     }
     // The determinant of the row-scaled matrix (scaled first: no overflow of det A itself).
-    let (s00, s01, s10, s11) = (a[0] / n0, a[1] / n0, a[2] / n1, a[3] / n1);
+    let (s00, s01, s10, s11) = (a[0] * r0, a[1] * r0, a[2] * r1, a[3] * r1);
     let rho = s00 * s11 - s01 * s10;
     let ratio = rho.to_f64_lossless();
     if !(ratio.abs() >= tolerance) {
@@ -300,14 +325,28 @@ fn invert_2x2<T: Real>(a: &[T], inv: &mut [T], tolerance: f64) -> Result<(), Fee
         });
     }
     // A⁻¹ = S⁻¹ D⁻¹ with S = D⁻¹A, D = diag(n0, n1).
-    inv[0] = s11 / (rho * n0);
-    inv[1] = -s01 / (rho * n1);
-    inv[2] = -s10 / (rho * n0);
-    inv[3] = s00 / (rho * n1);
+    let q = T::one() / rho;
+    inv[0] = s11 * q * r0;
+    inv[1] = -s01 * q * r1;
+    inv[2] = -s10 * q * r0;
+    inv[3] = s00 * q * r1;
     if inv[..4].iter().any(|v| !v.is_finite()) {
         return Err(FeedbackError::NonFiniteResult);
     }
     Ok(())
+}
+
+/// ‖(x, y)‖₂ and its reciprocal, computed on (x, y)/max(|x|, |y|) (no overflow, no underflow);
+/// (0, 0) for a zero row.
+fn norm_and_inverse<T: Real>(x: T, y: T) -> (T, T) {
+    let big = if x.abs() > y.abs() { x.abs() } else { y.abs() };
+    if big == T::zero() || !big.is_finite() {
+        return (big, T::zero());
+    }
+    let r = T::one() / big;
+    let (sx, sy) = (x * r, y * r);
+    let s = (sx * sx + sy * sy).sqrt();
+    (big * s, r / s)
 }
 
 /// ‖r‖₂ computed on r / max|r_j| (no overflow, no underflow), as `solve_decoupling` does; 0

@@ -277,7 +277,12 @@ impl<'a, T: Real> DenseSolver<'a, T> {
     pub fn rows_changed(iwork: &mut [usize]) {
         if iwork.len() >= HDR {
             iwork[1] = 0;
-            iwork[3] = 0;
+            if iwork[3] == NORMS_VALID {
+                iwork[3] = 0;
+            } else {
+                // The least-distance tables: recomputed, its rows of H⁻¹ (from L⁻¹ alone) kept.
+                super::ldp::rows_changed(iwork);
+            }
         }
     }
 

@@ -41,6 +41,9 @@ const HDR: usize = 4;
 const FACTOR_VALID: usize = 0x1d9a_7c03;
 /// Tag in iwork[3]: the row norms, pairs and row lengths in the workspaces are valid.
 const TABLES_VALID: usize = 0x52e4_b8a1;
+/// Tag in iwork[3]: only the values of rows of W changed since the tables were computed (the
+/// caller said so, [`rows_changed`]): the row tables are recomputed, the rows of H⁻¹ kept.
+const ROWS_STALE: usize = 0x2b71_e90d;
 /// Rebuild the factor from its ids after this many solves reusing it (bounds rounding drift).
 const REFRESH_EVERY: usize = 256;
 const NONE: usize = 0;
@@ -63,9 +66,25 @@ pub(crate) const fn lam_offset(n: usize) -> usize {
 }
 
 /// Length of the `usize` workspace: header, active set, scratch, one flag per constraint, one
-/// table entry per row of W and one "row of H⁻¹ computed" flag per variable.
+/// table entry per row of W, one "row of H⁻¹ computed" flag per variable and the first
+/// nonzero of each row of W.
 pub(crate) const fn iwork_len(dims: QpDims) -> usize {
-    rows_offset(dims.n, dims.m_in) + dims.m_in + dims.n
+    rows_offset(dims.n, dims.m_in) + 2 * dims.m_in + dims.n
+}
+
+/// Marks, in an `iwork` of [`iwork_len`], the values of W's rows as changed (structure kept):
+/// the next solve recomputes the row tables but keeps the computed rows of H⁻¹, which depend on
+/// L⁻¹ alone. With the factor of the active set invalidated by the caller, the kept ids then
+/// warm-start that solve.
+pub(crate) fn rows_changed(iw: &mut [usize]) {
+    if iw[3] == TABLES_VALID {
+        iw[3] = ROWS_STALE;
+    }
+}
+
+/// Offset of the first-nonzero table in the `usize` workspace.
+const fn starts_offset(n: usize, m: usize) -> usize {
+    rows_offset(n, m) + m + n
 }
 
 /// Offset of the row table in the `usize` workspace: after the header, the active set, its
@@ -122,8 +141,8 @@ struct Ldp<'s, T> {
     iters: u32,
 }
 
-/// Computes the row tables (norms, pairs, lengths) once per workspace.
-fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize]) {
+/// Computes the row tables (norms, pairs, lengths, first nonzeros) once per workspace.
+fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize], starts: &mut [usize]) {
     let (n, m) = (fx.dims.n, fx.dims.m_in);
     let w = fx.w;
     let mut i = 0;
@@ -134,6 +153,14 @@ fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize]) {
             .iter()
             .rposition(|x| *x != T::zero())
             .map_or(0, |p| p + 1);
+        let start = row[..len]
+            .iter()
+            .position(|x| *x != T::zero())
+            .unwrap_or(len);
+        starts[i] = start;
+        if i + 1 < m {
+            starts[i + 1] = start;
+        }
         let paired = i + 1 < m
             && row
                 .iter()
@@ -186,9 +213,14 @@ pub(crate) fn solve<T: Real>(
         *x = T::zero();
     }
     if iw[3] != TABLES_VALID {
-        init_tables(fx, wn, &mut iw[rows0..rows0 + m]);
-        for fl in &mut iw[rows0 + m..rows0 + m + n] {
-            *fl = NONE;
+        let keep_hinv = iw[3] == ROWS_STALE;
+        let (rows, rest) = iw[rows0..].split_at_mut(m);
+        let (hinv_flags, rest) = rest.split_at_mut(n);
+        init_tables(fx, wn, rows, &mut rest[..m]);
+        if !keep_hinv {
+            for fl in hinv_flags {
+                *fl = NONE;
+            }
         }
         iw[3] = TABLES_VALID;
     }
@@ -347,6 +379,27 @@ impl<T: Real> Ldp<'_, T> {
         match self.con(id) {
             Con::Row(i) => {
                 let len = self.row_len(i);
+                let start = self.iw[starts_offset(n, self.m) + i];
+                if 4 * (len - start) <= n {
+                    // Few nonzeros (e.g. one stage's block): H⁻¹a as the combination of the
+                    // rows of H⁻¹ they select, which are computed once and kept.
+                    for c in start..len {
+                        if self.w[i * n + c] != T::zero() {
+                            self.hinv_row(c);
+                        }
+                    }
+                    let out = &mut self.g[k * n..(k + 1) * n];
+                    for o in out.iter_mut() {
+                        *o = T::zero();
+                    }
+                    for c in start..len {
+                        let a = self.w[i * n + c];
+                        if a != T::zero() {
+                            super::dense::axpy(a, &self.hinv[c * n..(c + 1) * n], out);
+                        }
+                    }
+                    return;
+                }
                 let w = &self.w[i * n..i * n + len];
                 for r in 0..n {
                     let l = len.min(r + 1);
