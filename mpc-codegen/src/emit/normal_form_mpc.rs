@@ -372,6 +372,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
             w: [T; #min * #nv], v: [T; #min], wz: [T; #min], f: [T; #nv], z_unc: [T; #nv], z: [T; #nv],
             lb: [T; #nv], ub: [T; #nv], work: [T; #work], iwork: [usize; #iwork],
             minv: [T; #nmm], b: [T; #nbm], z_pred: [T; #npz], have_pred: bool,
+            chain_a: [[T; #nz]; #nz], chain_b: [[T; #m]; #nz],
             z_ref: [T; #nz], v_ref: [T; #m], later: #rt::LaterStages,
             settings: ::mpc::__private::qp::QpSettings<T>,
         }
@@ -402,9 +403,14 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
                     w: [z; #min * #nv], v: [z; #min], wz: [z; #min], f: [z; #nv], z_unc: [z; #nv], z: [z; #nv],
                     lb: [z; #nv], ub: [z; #nv], work: [z; #work], iwork: [0; #iwork],
                     minv: [z; #nmm], b: [z; #nbm], z_pred: [z; #npz], have_pred: false,
+                    chain_a: [[z; #nz]; #nz], chain_b: [[z; #m]; #nz],
                     z_ref: [z; #nz], v_ref: [z; #m], later: #later, settings,
                 };
                 c(&#name::NF_LINV, &mut s.linv);
+                for i in 0..#nz {
+                    c(&#name::NF_A[i * #nz..(i + 1) * #nz], &mut s.chain_a[i]);
+                    c(&#name::NF_B[i * #m..(i + 1) * #m], &mut s.chain_b[i]);
+                }
                 c(&#name::NF_F_E, &mut s.f_e);
                 c(&#name::NF_H_V, &mut s.h_v);
                 c(&#name::NF_K_E, &mut s.k_e);
@@ -485,6 +491,7 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
     let mm = n(s.m * s.m);
     let inv_s = n(s.m * s.m + s.m);
     let input_bounds = s.m == 1;
+    let nv_only = n(s.nv);
     let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
     let predicted = if shape.full {
         let recover = recover_fn(decl, s, shape.phi_affine);
@@ -594,7 +601,7 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
             if !status.is_solved() {
                 self.z = self.z_unc;
             }
-            #rt::predict(&t, z0.as_slice(), &self.z, &mut self.z_pred);
+            #rt::predict_fixed(&self.chain_a, &self.chain_b, z0.as_slice(), &self.z[..#nv_only], &mut self.z_pred);
             self.have_pred = status.is_solved();
             let mut u = [T::zero(); #m];
             let mut v = [T::zero(); #m];

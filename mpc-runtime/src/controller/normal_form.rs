@@ -529,15 +529,14 @@ fn unconstrained<T: Real>(
 ) {
     let (nz, m, nv) = (t.nz, t.m, t.nv());
     for i in 0..t.nd() {
-        let mut k = if i >= nv {
+        let k = if i >= nv {
             -t.soft[0] / t.soft[1]
         } else {
             vr[i % m]
         };
-        for j in 0..nz {
-            k += t.k_e[i * nz + j] * (z0[j] - zr0[j]);
-        }
-        st.z_unc[i] = k;
+        // K_e z0 − K_e z_r0: two independent products instead of one dependent chain.
+        let row = &t.k_e[i * nz..(i + 1) * nz];
+        st.z_unc[i] = k + (dot(row, &z0[..nz]) - dot(row, &zr0[..nz]));
     }
 }
 
@@ -553,9 +552,8 @@ fn linear_term<T: Real>(
     let (nz, m, nv) = (t.nz, t.m, t.nv());
     for i in 0..t.nd() {
         let mut f = if i >= nv { t.soft[0] } else { T::zero() };
-        for j in 0..nz {
-            f += t.f_e[i * nz + j] * (z0[j] - zr0[j]);
-        }
+        let row = &t.f_e[i * nz..(i + 1) * nz];
+        f += dot(row, &z0[..nz]) - dot(row, &zr0[..nz]);
         st.f[i] = f - dot(&t.h_v[i * m..(i + 1) * m], &vr[..m]);
     }
 }
@@ -628,6 +626,35 @@ pub fn predict<T: Real>(t: &NfTables<'_, T>, z0: &[T], v: &[T], out: &mut [T]) {
         for (i, o) in rest[..nz].iter_mut().enumerate() {
             *o = dot(&t.sx[i * nz..(i + 1) * nz], prev) + dot(&t.su[i * nv..i * nv + m], vk);
         }
+    }
+}
+
+/// [`predict`] with the sizes as constants (the emitted controller's path): z(k+1) = A z(k) +
+/// B v(k) with A (NZ × NZ) and B (NZ × M) as arrays, so the short products are unrolled
+/// instead of run as loops of unknown length. `v` holds N·M entries, `out` N·NZ.
+pub fn predict_fixed<T: Real, const NZ: usize, const M: usize>(
+    a: &[[T; NZ]; NZ],
+    b: &[[T; M]; NZ],
+    z0: &[T],
+    v: &[T],
+    out: &mut [T],
+) {
+    let mut prev = [T::zero(); NZ];
+    prev.copy_from_slice(&z0[..NZ]);
+    for (vk, ok) in v.chunks_exact(M).zip(out.chunks_exact_mut(NZ)) {
+        let mut next = [T::zero(); NZ];
+        for i in 0..NZ {
+            let mut s = T::zero();
+            for j in 0..NZ {
+                s += a[i][j] * prev[j];
+            }
+            for j in 0..M {
+                s += b[i][j] * vk[j];
+            }
+            next[i] = s;
+        }
+        ok.copy_from_slice(&next);
+        prev = next;
     }
 }
 
