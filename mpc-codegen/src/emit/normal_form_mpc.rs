@@ -596,7 +596,7 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
                 z_unc: &mut self.z_unc, z: &mut self.z, lb: &mut self.lb, ub: &mut self.ub,
                 work: &mut self.work, iwork: &mut self.iwork,
             };
-            let info = #rt::step(&t, &mut st, z0.as_slice(), &self.z_ref, &self.v_ref, &self.minv, &self.b)?;
+            let info = #rt::step::<T, #nz, #m>(&t, &mut st, z0.as_slice(), &self.z_ref, &self.v_ref, &self.minv, &self.b)?;
             let status = #rt::status_of(info.status);
             if !status.is_solved() {
                 self.z = self.z_unc;

@@ -380,7 +380,7 @@ pub const fn invert_scratch_len(m: usize) -> usize {
 /// the rows' values did not change, rebuilt from the ids when they did), and leaves V in
 /// `st.z`.
 #[allow(clippy::too_many_arguments)]
-pub fn step<T: Real>(
+pub fn step<T: Real, const NZ: usize, const M: usize>(
     t: &NfTables<'_, T>,
     st: &mut NfState<'_, T>,
     z0: &[T],
@@ -390,11 +390,23 @@ pub fn step<T: Real>(
     b: &[T],
 ) -> Result<QpInfo, QpError> {
     let (nz, nv, nd, r0) = (t.nz, t.nv(), t.nd(), t.input_rows());
-    unconstrained(t, st, z0, zr0, vr);
+    if (nz, t.m) != (NZ, M) {
+        return Err(QpError::Dimension {
+            what: "nz, m",
+            expected: NZ * M,
+            got: nz * t.m,
+        });
+    }
+    // e0 = z(0) − z_r(0), with the sizes as constants from here on (short products unrolled).
+    let mut e0 = [T::zero(); NZ];
+    for (e, (a, r)) in e0.iter_mut().zip(z0.iter().zip(zr0)) {
+        *e = *a - *r;
+    }
+    unconstrained::<T, NZ, M>(t, st, &e0, vr);
     if t.input_bounds {
         input_bounds(t, st, minv, b);
     } else {
-        input_rhs(t, st.v, minv, b);
+        input_rhs::<T, M>(t, st.v, minv, b);
     }
     // Output rows: s·z_idx = s·(S_x z0 + S_u V) ≤ s·bound; slack rows −ε ≤ 0.
     for (i, &idx) in t.out_index.iter().enumerate() {
@@ -404,7 +416,7 @@ pub fn step<T: Real>(
     for c in 0..t.ns {
         st.v[r0 + t.out_index.len() + c] = T::zero();
     }
-    if screen(t, st, minv) {
+    if screen::<T, M>(t, st, minv) {
         // The unconstrained V (with every slack 0, which then is optimal: H is block diagonal
         // and ε ≥ 0 is the only row a slack's gradient ρ > 0 presses on) satisfies every row.
         st.z[..nv].copy_from_slice(&st.z_unc[..nv]);
@@ -416,14 +428,14 @@ pub fn step<T: Real>(
         return Ok(QpInfo::new(crate::qp::QpStatus::Solved, 0, 0));
     }
     // The QP's linear term, needed only now.
-    linear_term(t, st, z0, zr0, vr);
+    linear_term::<T, NZ, M>(t, st, &e0, vr);
     if !t.input_bounds {
         if write_input_rows(t, st.w, minv) {
             // New values in rows of the same structure: the solver rebuilds its row tables and
             // the factor of its kept active set (the warm start) from the ids.
             DenseSolver::<T>::rows_changed(st.iwork);
         }
-        input_rows_times(t, minv, st.z_unc, st.wz);
+        input_rows_times::<T, M>(t, minv, st.z_unc, st.wz);
     }
     for r in r0..t.m_in() {
         st.wz[r] = dot(&st.w[r * nd..(r + 1) * nd], &st.z_unc[..nd]);
@@ -441,13 +453,13 @@ pub fn step<T: Real>(
 
 /// Right-hand sides of the input rows: stage k, input j: row 2(k m + j) upper, 2(k m + j) + 1
 /// lower.
-fn input_rhs<T: Real>(t: &NfTables<'_, T>, v: &mut [T], minv: &[T], b: &[T]) {
-    let m = t.m;
+fn input_rhs<T: Real, const M: usize>(t: &NfTables<'_, T>, v: &mut [T], minv: &[T], b: &[T]) {
+    let m = M;
     for k in 0..t.horizon {
         let mk = &minv[k * m * m..(k + 1) * m * m];
         let bk = &b[k * m..(k + 1) * m];
         for j in 0..m {
-            let mb = dot(&mk[j * m..(j + 1) * m], bk);
+            let mb = dotn::<T, M>(&mk[j * m..(j + 1) * m], bk);
             v[2 * (k * m + j)] = bound_or_none(t.u_max[j], mb, true);
             v[2 * (k * m + j) + 1] = bound_or_none(t.u_min[j], mb, false);
         }
@@ -505,13 +517,18 @@ fn write_input_rows<T: Real>(t: &NfTables<'_, T>, w: &mut [T], minv: &[T]) -> bo
 }
 
 /// W z_unc on the input rows, from their stage blocks alone.
-fn input_rows_times<T: Real>(t: &NfTables<'_, T>, minv: &[T], z_unc: &[T], wz: &mut [T]) {
-    let m = t.m;
+fn input_rows_times<T: Real, const M: usize>(
+    t: &NfTables<'_, T>,
+    minv: &[T],
+    z_unc: &[T],
+    wz: &mut [T],
+) {
+    let m = M;
     for k in 0..t.horizon {
         let mk = &minv[k * m * m..(k + 1) * m * m];
         let vk = &z_unc[k * m..(k + 1) * m];
         for j in 0..m {
-            let s = dot(&mk[j * m..(j + 1) * m], vk);
+            let s = dotn::<T, M>(&mk[j * m..(j + 1) * m], vk);
             wz[2 * (k * m + j)] = s;
             wz[2 * (k * m + j) + 1] = -s;
         }
@@ -520,49 +537,55 @@ fn input_rows_times<T: Real>(t: &NfTables<'_, T>, minv: &[T], z_unc: &[T], wz: &
 
 /// V_unc = 1 ⊗ v_r + K_e e0 (−ρ/w on a slack: H is block diagonal in V and the slacks),
 /// e0 = z(0) − z_r(0).
-fn unconstrained<T: Real>(
+fn unconstrained<T: Real, const NZ: usize, const M: usize>(
     t: &NfTables<'_, T>,
     st: &mut NfState<'_, T>,
-    z0: &[T],
-    zr0: &[T],
+    e0: &[T; NZ],
     vr: &[T],
 ) {
-    let (nz, m, nv) = (t.nz, t.m, t.nv());
+    let nv = t.nv();
     for i in 0..t.nd() {
         let k = if i >= nv {
             -t.soft[0] / t.soft[1]
         } else {
-            vr[i % m]
+            vr[i % M]
         };
-        // K_e z0 − K_e z_r0: two independent products instead of one dependent chain.
-        let row = &t.k_e[i * nz..(i + 1) * nz];
-        st.z_unc[i] = k + (dot(row, &z0[..nz]) - dot(row, &zr0[..nz]));
+        st.z_unc[i] = k + dotn::<T, NZ>(&t.k_e[i * NZ..(i + 1) * NZ], e0);
     }
 }
 
 /// The QP's linear term F = F_e e0 − H_v v_r (+ ρ on a slack), needed only when the
 /// unconstrained optimum is not the answer.
-fn linear_term<T: Real>(
+fn linear_term<T: Real, const NZ: usize, const M: usize>(
     t: &NfTables<'_, T>,
     st: &mut NfState<'_, T>,
-    z0: &[T],
-    zr0: &[T],
+    e0: &[T; NZ],
     vr: &[T],
 ) {
-    let (nz, m, nv) = (t.nz, t.m, t.nv());
+    let nv = t.nv();
     for i in 0..t.nd() {
-        let mut f = if i >= nv { t.soft[0] } else { T::zero() };
-        let row = &t.f_e[i * nz..(i + 1) * nz];
-        f += dot(row, &z0[..nz]) - dot(row, &zr0[..nz]);
-        st.f[i] = f - dot(&t.h_v[i * m..(i + 1) * m], &vr[..m]);
+        let f = if i >= nv { t.soft[0] } else { T::zero() };
+        st.f[i] = f + dotn::<T, NZ>(&t.f_e[i * NZ..(i + 1) * NZ], e0)
+            - dotn::<T, M>(&t.h_v[i * M..(i + 1) * M], vr);
     }
+}
+
+/// The dot product of the first N entries (N a constant: the loop is unrolled).
+#[inline(always)]
+fn dotn<T: Real, const N: usize>(a: &[T], b: &[T]) -> T {
+    let (a, b) = (&a[..N], &b[..N]);
+    let mut s = T::zero();
+    for j in 0..N {
+        s += a[j] * b[j];
+    }
+    s
 }
 
 /// Whether the unconstrained V (slacks 0) satisfies every input and output row (`st.v` holds
 /// the right-hand sides, `st.lb`/`st.ub` the bounds when the limits are bounds). A non-finite
 /// entry fails the test (the solver then reports it).
-fn screen<T: Real>(t: &NfTables<'_, T>, st: &NfState<'_, T>, minv: &[T]) -> bool {
-    let (m, nv, r0) = (t.m, t.nv(), t.input_rows());
+fn screen<T: Real, const M: usize>(t: &NfTables<'_, T>, st: &NfState<'_, T>, minv: &[T]) -> bool {
+    let (m, nv, r0) = (M, t.nv(), t.input_rows());
     let (z_unc, v) = (&*st.z_unc, &*st.v);
     if t.input_bounds {
         for k in 0..nv {
@@ -575,7 +598,7 @@ fn screen<T: Real>(t: &NfTables<'_, T>, st: &NfState<'_, T>, minv: &[T]) -> bool
             let mk = &minv[k * m * m..(k + 1) * m * m];
             let vk = &z_unc[k * m..(k + 1) * m];
             for j in 0..m {
-                let s = dot(&mk[j * m..(j + 1) * m], vk);
+                let s = dotn::<T, M>(&mk[j * m..(j + 1) * m], vk);
                 if !(s <= v[2 * (k * m + j)] && -s <= v[2 * (k * m + j) + 1]) {
                     return false;
                 }
