@@ -331,7 +331,6 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
     let (m, nz, n_out, min) = (n(s.m), n(s.nz), n(s.n_out), n(s.m_in));
     // Every array the QP touches has nd = nv + slacks entries per row.
     let nv = n(s.nd);
-    let nv_only = n(s.nv);
     let nmm = n(s.horizon * s.m * s.m);
     let nbm = n(s.horizon * s.m);
     let npz = n(s.horizon * s.nz);
@@ -350,19 +349,8 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
     let docs = doc(&description(d, full));
     let input_bounds = s.m == 1;
     let step = step_fn(decl, s, shape);
-    let nr = n(s.rmax + 1);
     let rs = d.r.iter().map(|r| n(*r));
-    let setter = if full {
-        q! {
-            /// Chooses how the input limits of stages 1..N−1 are evaluated (stage 0 is always exact).
-            pub fn set_later_stages(&mut self, later: #rt::LaterStages) {
-                self.later = later;
-                self.have_pred = false;
-            }
-        }
-    } else {
-        q!()
-    };
+    let accessors = accessors(s, full);
     q! {
         #docs
         pub struct #ctrl<T: ::mpc::__private::Real = f64> {
@@ -447,6 +435,29 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
                 }
             }
 
+            #accessors
+
+            #step
+        }
+    }
+}
+
+/// `set_reference`, `set_later_stages` (when Σr = n), `v_seq`, `z_pred`.
+fn accessors(s: &Sizes, full: bool) -> TokenStream {
+    let rt = q!(::mpc::__private::controller::normal_form);
+    let (m, nr, nv_only) = (n(s.m), n(s.rmax + 1), n(s.nv));
+    let setter = if full {
+        q! {
+            /// Chooses how the input limits of stages 1..N−1 are evaluated (stage 0 is always exact).
+            pub fn set_later_stages(&mut self, later: #rt::LaterStages) {
+                self.later = later;
+                self.have_pred = false;
+            }
+        }
+    } else {
+        q!()
+    };
+    q! {
             /// Sets the reference: row i holds y_ref,i and its derivatives (entry r_i is v_r,i, the
             /// held r_i-th derivative; entries past it are ignored). Non-finite entries are refused.
             pub fn set_reference(
@@ -478,9 +489,6 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
             pub fn z_pred(&self) -> &[T] {
                 &self.z_pred
             }
-
-            #step
-        }
     }
 }
 
