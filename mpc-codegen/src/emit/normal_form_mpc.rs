@@ -95,10 +95,17 @@ pub fn description(d: &NfMpcData, later_available: bool) -> Vec<String> {
         String::new(),
         format!(
             "Input limits u_min = {:?} ≤ u ≤ u_max = {:?} on the physical input u = A(x)⁻¹(v − b(x)): at stage k the \
-             rows u_min ≤ A(x_k)⁻¹(v_k − b(x_k)) ≤ u_max, linear in v_k. Stage 0 uses the measured x(0): exact, \
+             rows u_min ≤ A(x_k)⁻¹(v_k − b(x_k)) ≤ u_max, linear in v_k{}. Stage 0 uses the measured x(0): exact, \
              so the applied u always respects the limits (the result is clamped into them to remove the solver's \
              rounding; when the QP is not solved, the unconstrained optimum's u clamped is the fallback).",
-            d.u_min, d.u_max
+            d.u_min,
+            d.u_max,
+            if d.m == 1 {
+                " (one input: an interval of v_k, passed to the solver as simple bounds)"
+            } else {
+                " (the QP is warm-started from the last constrained step's active set, its factor \
+                 rebuilt when these rows change)"
+            }
         ),
         String::new(),
         format!(
