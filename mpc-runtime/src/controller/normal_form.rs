@@ -262,7 +262,8 @@ pub fn invert_decoupling<T: Real>(
         Err(_) => return Err(FeedbackError::NonFiniteResult),
     };
     // A NaN ratio compares false: refused too.
-    if !(ratio.abs() >= tolerance) {
+    let accepted = ratio.abs() >= tolerance;
+    if !accepted {
         // Π‖A_i‖ only for the report of the refusal (as the law's det).
         let log_scale: f64 = (0..m)
             .map(|i| num_traits::Float::ln(row_norm(&a[i * m..(i + 1) * m]).to_f64_lossless()))
@@ -317,7 +318,8 @@ fn invert_2x2<T: Real>(a: &[T], inv: &mut [T], tolerance: f64) -> Result<(), Fee
     let (s00, s01, s10, s11) = (a[0] * r0, a[1] * r0, a[2] * r1, a[3] * r1);
     let rho = s00 * s11 - s01 * s10;
     let ratio = rho.to_f64_lossless();
-    if !(ratio.abs() >= tolerance) {
+    let accepted = ratio.abs() >= tolerance;
+    if !accepted {
         return Err(FeedbackError::SingularDecoupling {
             det: ratio * n0.to_f64_lossless() * n1.to_f64_lossless(),
             ratio,
@@ -588,8 +590,10 @@ fn screen<T: Real, const M: usize>(t: &NfTables<'_, T>, st: &NfState<'_, T>, min
     let (m, nv, r0) = (M, t.nv(), t.input_rows());
     let (z_unc, v) = (&*st.z_unc, &*st.v);
     if t.input_bounds {
-        for k in 0..nv {
-            if !(z_unc[k] >= st.lb[k] && z_unc[k] <= st.ub[k]) {
+        for ((z, l), u) in z_unc[..nv].iter().zip(&*st.lb).zip(&*st.ub) {
+            // NaN fails: `inside` is false then.
+            let inside = z >= l && z <= u;
+            if !inside {
                 return false;
             }
         }
