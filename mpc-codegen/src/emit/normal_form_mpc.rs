@@ -201,7 +201,9 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
     let ctrl = controller(decl, d, &s, shape);
     quote! {
         // The tables are numbers computed at compile time; one may happen to be close to π or e.
-        #[allow(clippy::approx_constant)]
+        // ∂Φ/∂x binds the states under the user's names, and its array literals carry the
+        // call-site span (clippy's possible_missing_comma false positive), as the model's impl.
+        #[allow(clippy::approx_constant, unused_parens, non_snake_case, clippy::possible_missing_comma)]
         impl #name {
             #tables
             #jac
