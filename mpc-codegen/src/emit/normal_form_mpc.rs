@@ -95,10 +95,17 @@ pub fn description(d: &NfMpcData, later_available: bool) -> Vec<String> {
         String::new(),
         format!(
             "Input limits u_min = {:?} ≤ u ≤ u_max = {:?} on the physical input u = A(x)⁻¹(v − b(x)): at stage k the \
-             rows u_min ≤ A(x_k)⁻¹(v_k − b(x_k)) ≤ u_max, linear in v_k. Stage 0 uses the measured x(0): exact, \
+             rows u_min ≤ A(x_k)⁻¹(v_k − b(x_k)) ≤ u_max, linear in v_k{}. Stage 0 uses the measured x(0): exact, \
              so the applied u always respects the limits (the result is clamped into them to remove the solver's \
              rounding; when the QP is not solved, the unconstrained optimum's u clamped is the fallback).",
-            d.u_min, d.u_max
+            d.u_min,
+            d.u_max,
+            if d.m == 1 {
+                " (one input: an interval of v_k, passed to the solver as simple bounds)"
+            } else {
+                " (the QP is warm-started from the last constrained step's active set, its factor \
+                 rebuilt when these rows change)"
+            }
         ),
         String::new(),
         format!(
@@ -141,20 +148,29 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
         nv: d.horizon * d.m,
         nd: d.nd(),
         n_out: d.out_rows.len(),
-        m_in: 2 * d.horizon * d.m + d.out_rows.len() + d.ns,
+        // m = 1: the input limits are bounds on v, not rows of W.
+        m_in: if d.m == 1 { 0 } else { 2 * d.horizon * d.m } + d.out_rows.len() + d.ns,
         horizon: d.horizon,
         rmax: d.r.iter().copied().max().unwrap_or(0),
     };
     let full = d.nz == nx;
     let name = &decl.item.ident;
+    let states = an.model.states.clone();
+    // A(x) without the state: M_k = M_0 at every stage (no inversion per stage).
+    let a_const = an.chains.iter().all(|c| {
+        c.decoupling_row
+            .iter()
+            .all(|&e| states.iter().all(|x| !an.model.graph.depends_on(e, x)))
+    });
+    let mut phi_inv = None;
     let jac = if full {
         let z_roots: Vec<_> = an
             .chains
             .iter()
             .flat_map(|c| c.lie[..c.r].iter().copied())
             .collect();
-        let states = an.model.states.clone();
         let j = an.model.graph.jacobian(&z_roots, &states);
+        phi_inv = affine_inverse(&an.model.graph, &j);
         let me = ModelEmit {
             decl,
             an,
@@ -169,16 +185,70 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
         quote!()
     };
     let tables = tables(d, &s);
-    let ctrl = controller(decl, d, &s, full);
+    let inv_const = phi_inv.as_ref().map(|v| {
+        let (len, v) = (n(v.len()), flat(v));
+        quote! {
+            /// Normal-form MPC: (∂Φ/∂x)⁻¹ (n × n, row-major), constant because Φ is affine in x:
+            /// x is recovered from z by one exact Newton step.
+            pub const NF_PHI_JACOBIAN_INVERSE: [f64; #len] = #v;
+        }
+    });
+    let shape = Shape {
+        full,
+        phi_affine: phi_inv.is_some(),
+        a_const,
+    };
+    let ctrl = controller(decl, d, &s, shape);
     quote! {
         // The tables are numbers computed at compile time; one may happen to be close to π or e.
-        #[allow(clippy::approx_constant)]
+        // ∂Φ/∂x binds the states under the user's names, and its array literals carry the
+        // call-site span (clippy's possible_missing_comma false positive), as the model's impl.
+        #[allow(clippy::approx_constant, unused_parens, non_snake_case, clippy::possible_missing_comma)]
         impl #name {
             #tables
             #jac
+            #inv_const
         }
         #ctrl
     }
+}
+
+/// What the model's form lets the step skip.
+#[derive(Clone, Copy)]
+struct Shape {
+    /// Σr = n: x is recovered from z (`later_stages = predicted` available).
+    full: bool,
+    /// Φ is affine in x (∂Φ/∂x constant and invertible): x from z by one step.
+    phi_affine: bool,
+    /// A(x) does not depend on x: M_k = M_0 at every stage.
+    a_const: bool,
+}
+
+/// (∂Φ/∂x)⁻¹, row-major, when every entry of the square Jacobian `j` is a constant and the
+/// matrix is well conditioned (then Φ is affine and one Newton step from any x is exact).
+fn affine_inverse(g: &crate::expr::Graph, j: &[Vec<crate::expr::ExprId>]) -> Option<Vec<f64>> {
+    let n = j.len();
+    let mut v = Vec::with_capacity(n * n);
+    for row in j {
+        if row.len() != n {
+            return None;
+        }
+        for &e in row {
+            v.push(g.is_constant(e)?);
+        }
+    }
+    let jm = nalgebra::DMatrix::from_row_slice(n, n, &v);
+    let inv = jm.clone().try_inverse()?;
+    let cond = jm.norm() * inv.norm();
+    if !(cond.is_finite() && cond < 1e8) {
+        return None;
+    }
+    Some(
+        (0..n)
+            .flat_map(|i| (0..n).map(move |k| (i, k)))
+            .map(|(i, k)| inv[(i, k)])
+            .collect(),
+    )
 }
 
 fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
@@ -260,7 +330,8 @@ fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
     }
 }
 
-fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenStream {
+fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> TokenStream {
+    let full = shape.full;
     let name = &decl.item.ident;
     let ctrl = format_ident!("{}NfMpc", name);
     let rt = q!(::mpc::__private::controller::normal_form);
@@ -269,11 +340,14 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
     let (m, nz, n_out, min) = (n(s.m), n(s.nz), n(s.n_out), n(s.m_in));
     // Every array the QP touches has nd = nv + slacks entries per row.
     let nv = n(s.nd);
-    let nv_only = n(s.nv);
     let nmm = n(s.horizon * s.m * s.m);
     let nbm = n(s.horizon * s.m);
     let npz = n(s.horizon * s.nz);
-    let dims = q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min));
+    let dims = if s.m == 1 {
+        q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min).with_bounds())
+    } else {
+        q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min))
+    };
     let work = q!(::mpc::__private::qp::dense::work_len(#dims));
     let iwork = q!(::mpc::__private::qp::dense::iwork_len(#dims));
     let later = match d.later {
@@ -282,20 +356,10 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
     };
     let max_iter = d.max_iterations.map(|k| q!(settings.max_iter = #k;));
     let docs = doc(&description(d, full));
-    let step = step_fn(decl, s, full);
-    let nr = n(s.rmax + 1);
+    let input_bounds = s.m == 1;
+    let step = step_fn(decl, s, shape);
     let rs = d.r.iter().map(|r| n(*r));
-    let setter = if full {
-        q! {
-            /// Chooses how the input limits of stages 1..N−1 are evaluated (stage 0 is always exact).
-            pub fn set_later_stages(&mut self, later: #rt::LaterStages) {
-                self.later = later;
-                self.have_pred = false;
-            }
-        }
-    } else {
-        q!()
-    };
+    let accessors = accessors(s, full);
     q! {
         #docs
         pub struct #ctrl<T: ::mpc::__private::Real = f64> {
@@ -303,8 +367,9 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
             sx: [T; #nzz], su: [T; #nzv],
             out_sign: [T; #n_out], out_bound: [T; #n_out], u_min: [T; #m], u_max: [T; #m], soft: [T; 2],
             w: [T; #min * #nv], v: [T; #min], wz: [T; #min], f: [T; #nv], z_unc: [T; #nv], z: [T; #nv],
-            work: [T; #work], iwork: [usize; #iwork],
+            lb: [T; #nv], ub: [T; #nv], work: [T; #work], iwork: [usize; #iwork],
             minv: [T; #nmm], b: [T; #nbm], z_pred: [T; #npz], have_pred: bool,
+            chain_a: [[T; #nz]; #nz], chain_b: [[T; #m]; #nz],
             z_ref: [T; #nz], v_ref: [T; #m], later: #rt::LaterStages,
             settings: ::mpc::__private::qp::QpSettings<T>,
         }
@@ -333,11 +398,16 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
                     sx: [z; #nzz], su: [z; #nzv],
                     out_sign: [z; #n_out], out_bound: [z; #n_out], u_min: [z; #m], u_max: [z; #m], soft: [z; 2],
                     w: [z; #min * #nv], v: [z; #min], wz: [z; #min], f: [z; #nv], z_unc: [z; #nv], z: [z; #nv],
-                    work: [z; #work], iwork: [0; #iwork],
+                    lb: [z; #nv], ub: [z; #nv], work: [z; #work], iwork: [0; #iwork],
                     minv: [z; #nmm], b: [z; #nbm], z_pred: [z; #npz], have_pred: false,
+                    chain_a: [[z; #nz]; #nz], chain_b: [[z; #m]; #nz],
                     z_ref: [z; #nz], v_ref: [z; #m], later: #later, settings,
                 };
                 c(&#name::NF_LINV, &mut s.linv);
+                for i in 0..#nz {
+                    c(&#name::NF_A[i * #nz..(i + 1) * #nz], &mut s.chain_a[i]);
+                    c(&#name::NF_B[i * #m..(i + 1) * #m], &mut s.chain_b[i]);
+                }
                 c(&#name::NF_F_E, &mut s.f_e);
                 c(&#name::NF_H_V, &mut s.h_v);
                 c(&#name::NF_K_E, &mut s.k_e);
@@ -369,10 +439,34 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
                     ns: #name::NF_SLACKS, out_slack: &#name::NF_OUT_SLACK, soft: self.soft,
                     u_min: &self.u_min, u_max: &self.u_max,
                     singular_tolerance: #name::SINGULAR_TOLERANCE,
+                    input_bounds: #input_bounds,
                     settings: self.settings,
                 }
             }
 
+            #accessors
+
+            #step
+        }
+    }
+}
+
+/// `set_reference`, `set_later_stages` (when Σr = n), `v_seq`, `z_pred`.
+fn accessors(s: &Sizes, full: bool) -> TokenStream {
+    let rt = q!(::mpc::__private::controller::normal_form);
+    let (m, nr, nv_only) = (n(s.m), n(s.rmax + 1), n(s.nv));
+    let setter = if full {
+        q! {
+            /// Chooses how the input limits of stages 1..N−1 are evaluated (stage 0 is always exact).
+            pub fn set_later_stages(&mut self, later: #rt::LaterStages) {
+                self.later = later;
+                self.have_pred = false;
+            }
+        }
+    } else {
+        q!()
+    };
+    q! {
             /// Sets the reference: row i holds y_ref,i and its derivatives (entry r_i is v_r,i, the
             /// held r_i-th derivative; entries past it are ignored). Non-finite entries are refused.
             pub fn set_reference(
@@ -404,65 +498,50 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, full: bool) -> TokenSt
             pub fn z_pred(&self) -> &[T] {
                 &self.z_pred
             }
-
-            #step
-        }
     }
 }
 
-fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
+fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
     let name = &decl.item.ident;
     let rt = q!(::mpc::__private::controller::normal_form);
     let (m, nz, nx) = (n(s.m), n(s.nz), n(s.nx));
     let mm = n(s.m * s.m);
     let inv_s = n(s.m * s.m + s.m);
+    let input_bounds = s.m == 1;
+    let nv_only = n(s.nv);
     let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
-    let predicted = if full {
+    let predicted = if shape.full {
+        let recover = recover_fn(decl, s, shape.phi_affine);
+        let stage_minv = if shape.a_const {
+            // A does not depend on x: M_k = M_0.
+            q! {
+                let (head, tail) = self.minv.split_at_mut(#mm);
+                tail[(k - 1) * #mm..k * #mm].copy_from_slice(head);
+                true
+            }
+        } else {
+            q! {
+                let ak = model.decoupling_matrix(&xk);
+                let mut af = [T::zero(); #mm];
+                for i in 0..#m {
+                    for j in 0..#m {
+                        af[i * #m + j] = ak[(i, j)];
+                    }
+                }
+                let dst = &mut self.minv[k * #mm..(k + 1) * #mm];
+                #rt::invert_decoupling(&af, #m, dst, &mut scratch, #name::SINGULAR_TOLERANCE).is_ok()
+            }
+        };
         q! {
             if self.later == #rt::LaterStages::Predicted && self.have_pred {
                 // Stage k's state is the previous prediction's z(k) (row k of z(1..N) shifted by one).
                 let target = &self.z_pred[k * #nz..(k + 1) * #nz];
                 let mut xk = x_prev;
-                let mut converged = false;
-                for _ in 0..4 {
-                    let phi = model.normal_form(&xk);
-                    let mut res = [T::zero(); #nz];
-                    let mut norm = T::zero();
-                    let mut scale = T::one();
-                    for i in 0..#nz {
-                        res[i] = phi[i] - target[i];
-                        norm = norm.max(res[i].abs());
-                        scale = scale.max(target[i].abs());
-                    }
-                    if !(norm <= T::epsilon().sqrt() * scale) {
-                        let jm = model.normal_form_jacobian(&xk);
-                        let mut jac = [T::zero(); #nz * #nx];
-                        for i in 0..#nz {
-                            for j in 0..#nx {
-                                jac[i * #nx + j] = jm[(i, j)];
-                            }
-                        }
-                        if !#rt::newton_update(xk.as_mut_slice(), &mut jac, &mut res) {
-                            break;
-                        }
-                    } else {
-                        converged = true;
-                        break;
-                    }
-                }
+                #recover
                 if converged {
-                    let ak = model.decoupling_matrix(&xk);
                     let bk = model.lie_f_r(&xk);
-                    let mut af = [T::zero(); #mm];
-                    for i in 0..#m {
-                        for j in 0..#m {
-                            af[i * #m + j] = ak[(i, j)];
-                        }
-                    }
-                    let dst = &mut self.minv[k * #mm..(k + 1) * #mm];
-                    if #rt::invert_decoupling(&af, #m, dst, &mut scratch, #name::SINGULAR_TOLERANCE).is_ok()
-                        && bk.iter().all(|v| v.is_finite())
-                    {
+                    let inverted = { #stage_minv };
+                    if inverted && bk.iter().all(|v| v.is_finite()) {
                         for i in 0..#m {
                             self.b[k * #m + i] = bk[i];
                         }
@@ -526,18 +605,20 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
                 ns: #name::NF_SLACKS, out_slack: &#name::NF_OUT_SLACK, soft: self.soft,
                 u_min: &self.u_min, u_max: &self.u_max,
                 singular_tolerance: #name::SINGULAR_TOLERANCE,
+                input_bounds: #input_bounds,
                 settings: self.settings,
             };
             let mut st = #rt::NfState {
                 w: &mut self.w, v: &mut self.v, wz: &mut self.wz, f: &mut self.f,
-                z_unc: &mut self.z_unc, z: &mut self.z, work: &mut self.work, iwork: &mut self.iwork,
+                z_unc: &mut self.z_unc, z: &mut self.z, lb: &mut self.lb, ub: &mut self.ub,
+                work: &mut self.work, iwork: &mut self.iwork,
             };
-            let info = #rt::step(&t, &mut st, z0.as_slice(), &self.z_ref, &self.v_ref, &self.minv, &self.b)?;
+            let info = #rt::step::<T, #nz, #m>(&t, &mut st, z0.as_slice(), &self.z_ref, &self.v_ref, &self.minv, &self.b)?;
             let status = #rt::status_of(info.status);
             if !status.is_solved() {
                 self.z = self.z_unc;
             }
-            #rt::predict(&t, z0.as_slice(), &self.z, &mut self.z_pred);
+            #rt::predict_fixed(&self.chain_a, &self.chain_b, z0.as_slice(), &self.z[..#nv_only], &mut self.z_pred);
             self.have_pred = status.is_solved();
             let mut u = [T::zero(); #m];
             let mut v = [T::zero(); #m];
@@ -548,6 +629,60 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, full: bool) -> TokenStream {
                 return ::core::result::Result::Err(FeedbackError::NonFiniteResult.into());
             }
             ::core::result::Result::Ok(#rt::NfStep { u, v, status, iterations: info.iterations })
+        }
+    }
+}
+
+/// Recovers x from z = `target` into `xk` (started at the previous stage's x) and sets
+/// `converged`: one exact step with the constant (∂Φ/∂x)⁻¹ when Φ is affine, else up to four
+/// Newton steps with the emitted Jacobian.
+fn recover_fn(decl: &ModelDecl, s: &Sizes, affine: bool) -> TokenStream {
+    let name = &decl.item.ident;
+    let rt = q!(::mpc::__private::controller::normal_form);
+    let (nz, nx) = (n(s.nz), n(s.nx));
+    if affine {
+        return q! {
+            let phi = model.normal_form(&xk);
+            let mut converged = true;
+            let mut dx = [T::zero(); #nx];
+            for (i, d) in dx.iter_mut().enumerate() {
+                for j in 0..#nz {
+                    *d += T::lit(#name::NF_PHI_JACOBIAN_INVERSE[i * #nz + j]) * (phi[j] - target[j]);
+                }
+            }
+            for i in 0..#nx {
+                xk[i] -= dx[i];
+                converged &= xk[i].is_finite();
+            }
+        };
+    }
+    q! {
+        let mut converged = false;
+        for _ in 0..4 {
+            let phi = model.normal_form(&xk);
+            let mut res = [T::zero(); #nz];
+            let mut norm = T::zero();
+            let mut scale = T::one();
+            for i in 0..#nz {
+                res[i] = phi[i] - target[i];
+                norm = norm.max(res[i].abs());
+                scale = scale.max(target[i].abs());
+            }
+            if !(norm <= T::epsilon().sqrt() * scale) {
+                let jm = model.normal_form_jacobian(&xk);
+                let mut jac = [T::zero(); #nz * #nx];
+                for i in 0..#nz {
+                    for j in 0..#nx {
+                        jac[i * #nx + j] = jm[(i, j)];
+                    }
+                }
+                if !#rt::newton_update(xk.as_mut_slice(), &mut jac, &mut res) {
+                    break;
+                }
+            } else {
+                converged = true;
+                break;
+            }
         }
     }
 }
