@@ -105,9 +105,62 @@ struct Rec {
     unconstrained: bool,
 }
 
+/// `MpcData` with its parts flattened to slices (empty: absent), as the bench reads them.
+struct Flat<'a> {
+    nx: usize,
+    nu: usize,
+    horizon: usize,
+    np: usize,
+    dims: mpc::__private::qp::QpDims,
+    layout: mpc::__private::controller::Layout,
+    linv: &'a [f64],
+    f_p: &'a [f64],
+    f0: &'a [f64],
+    k_p: &'a [f64],
+    k0: &'a [f64],
+    w: &'a [f64],
+    wk_p: &'a [f64],
+    wk0: &'a [f64],
+    v_p: &'a [f64],
+    v0: &'a [f64],
+    g: &'a [f64],
+    lb: &'a [f64],
+    ub: &'a [f64],
+}
+
+impl<'a> Flat<'a> {
+    fn new(d: MpcData<'a, f64>) -> Self {
+        let ineq = d.ineq;
+        let rows = |f: fn(&mpc::__private::controller::Inequality<'a, f64>) -> &'a [f64]| {
+            ineq.as_ref().map_or(&[][..], f)
+        };
+        Flat {
+            nx: d.nx,
+            nu: d.nu,
+            horizon: d.horizon,
+            np: d.np,
+            dims: d.dims,
+            layout: d.layout,
+            linv: d.cost.linv,
+            f_p: d.cost.f_p,
+            f0: d.cost.f0.unwrap_or(&[]),
+            k_p: d.cost.k_p,
+            k0: d.cost.k0.unwrap_or(&[]),
+            w: rows(|r| r.w),
+            wk_p: rows(|r| r.wk_p),
+            wk0: rows(|r| r.wk0),
+            v_p: rows(|r| r.v_p),
+            v0: rows(|r| r.v0),
+            g: d.eq.map_or(&[][..], |e| e.g),
+            lb: d.bounds.map_or(&[][..], |b| b.lb),
+            ub: d.bounds.map_or(&[][..], |b| b.ub),
+        }
+    }
+}
+
 /// The emitted tables of a problem, as plain slices (what the bench needs besides `step`).
 struct Emitted<'a> {
-    data: MpcData<'a, f64>,
+    data: Flat<'a>,
     h: &'a [f64],
     a: &'a [f64],
     b: &'a [f64],
@@ -115,7 +168,7 @@ struct Emitted<'a> {
 }
 
 /// Parameter vector p = [x0; x_r; u_r = 0] (segments as the layout says).
-fn param(d: &MpcData<'_, f64>, x: &[f64], x_ref: &[f64]) -> Vec<f64> {
+fn param(d: &Flat<'_>, x: &[f64], x_ref: &[f64]) -> Vec<f64> {
     let mut p = vec![0.0; d.np];
     p[..d.nx].copy_from_slice(x);
     if let Some(o) = d.layout.x_ref {
@@ -280,7 +333,7 @@ macro_rules! bench {
         let bm: &Benchmark = $bm;
         let bare = BareProducts::<{ P::N_VAR }, { P::NX }>::new(&P::F_X);
         let e = Emitted {
-            data: <P as Tables<f64>>::DATA,
+            data: Flat::new(<P as Tables<f64>>::DATA),
             h: &P::H,
             a: &P::A,
             b: &P::B,

@@ -176,13 +176,32 @@ macro_rules! check_clarabel {
                     .collect()
             };
             let f = aff(&P::__MPC_F_P, &P::__MPC_F0, nz);
-            let v = aff(&P::__MPC_V_P, &P::__MPC_V0, P::N_INEQ);
-            let step = QpStep::new(&f).ineq(&v).bounds(&P::__MPC_LB, &P::__MPC_UB);
+            let v = aff(
+                <P as mpc::__private::controller::Tables<f64>>::DATA
+                    .ineq
+                    .map_or(&[][..], |r| r.v_p),
+                <P as mpc::__private::controller::Tables<f64>>::DATA
+                    .ineq
+                    .map_or(&[][..], |r| r.v0),
+                P::N_INEQ,
+            );
+            let step = QpStep::new(&f).ineq(&v).bounds(
+                <P as mpc::__private::controller::Tables<f64>>::DATA
+                    .bounds
+                    .map_or(&[][..], |b| b.lb),
+                <P as mpc::__private::controller::Tables<f64>>::DATA
+                    .bounds
+                    .map_or(&[][..], |b| b.ub),
+            );
             let mut qp = ClarabelQp::new(
                 P::QP_DIMS,
                 &P::H,
-                &P::__MPC_G,
-                &P::__MPC_W,
+                <P as mpc::__private::controller::Tables<f64>>::DATA
+                    .eq
+                    .map_or(&[][..], |e| e.g),
+                <P as mpc::__private::controller::Tables<f64>>::DATA
+                    .ineq
+                    .map_or(&[][..], |r| r.w),
                 &step,
                 QpSettings::clarabel_tight(),
             )
@@ -291,12 +310,48 @@ fn run_time_synthesis_equals_compile_time_synthesis() {
         ("LINV", &linv, &P::__MPC_LINV),
         ("F_X", &f_p, &P::F_X),
         ("K", &k_p, &P::K),
-        ("W", &w, &P::__MPC_W),
-        ("WK_P", &wk_p, &P::__MPC_WK_P),
-        ("V_P", &v_p, &P::__MPC_V_P),
-        ("V0", &v0, &P::__MPC_V0),
-        ("LB", &lb, &P::__MPC_LB),
-        ("UB", &ub, &P::__MPC_UB),
+        (
+            "W",
+            &w,
+            <P as mpc::__private::controller::Tables<f64>>::DATA
+                .ineq
+                .map_or(&[][..], |r| r.w),
+        ),
+        (
+            "WK_P",
+            &wk_p,
+            <P as mpc::__private::controller::Tables<f64>>::DATA
+                .ineq
+                .map_or(&[][..], |r| r.wk_p),
+        ),
+        (
+            "V_P",
+            &v_p,
+            <P as mpc::__private::controller::Tables<f64>>::DATA
+                .ineq
+                .map_or(&[][..], |r| r.v_p),
+        ),
+        (
+            "V0",
+            &v0,
+            <P as mpc::__private::controller::Tables<f64>>::DATA
+                .ineq
+                .map_or(&[][..], |r| r.v0),
+        ),
+        (
+            "LB",
+            &lb,
+            <P as mpc::__private::controller::Tables<f64>>::DATA
+                .bounds
+                .map_or(&[][..], |b| b.lb),
+        ),
+        (
+            "UB",
+            &ub,
+            <P as mpc::__private::controller::Tables<f64>>::DATA
+                .bounds
+                .map_or(&[][..], |b| b.ub),
+        ),
     ] {
         let d = rel(ours, theirs);
         assert!(d <= 1e-12, "{name}: relative difference {d:e}");

@@ -146,13 +146,32 @@ fn clarabel_agrees_infeasible(x: &[f64]) {
             .collect()
     };
     let f = aff(&P::__MPC_F_P, &P::__MPC_F0, P::N_VAR);
-    let v = aff(&P::__MPC_V_P, &P::__MPC_V0, P::N_INEQ);
-    let step = QpStep::new(&f).ineq(&v).bounds(&P::__MPC_LB, &P::__MPC_UB);
+    let v = aff(
+        <P as mpc::__private::controller::Tables<f64>>::DATA
+            .ineq
+            .map_or(&[][..], |r| r.v_p),
+        <P as mpc::__private::controller::Tables<f64>>::DATA
+            .ineq
+            .map_or(&[][..], |r| r.v0),
+        P::N_INEQ,
+    );
+    let step = QpStep::new(&f).ineq(&v).bounds(
+        <P as mpc::__private::controller::Tables<f64>>::DATA
+            .bounds
+            .map_or(&[][..], |b| b.lb),
+        <P as mpc::__private::controller::Tables<f64>>::DATA
+            .bounds
+            .map_or(&[][..], |b| b.ub),
+    );
     let mut qp = ClarabelQp::new(
         P::QP_DIMS,
         &P::H,
-        &P::__MPC_G,
-        &P::__MPC_W,
+        <P as mpc::__private::controller::Tables<f64>>::DATA
+            .eq
+            .map_or(&[][..], |e| e.g),
+        <P as mpc::__private::controller::Tables<f64>>::DATA
+            .ineq
+            .map_or(&[][..], |r| r.w),
         &step,
         QpSettings::clarabel(),
     )

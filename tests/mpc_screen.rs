@@ -129,8 +129,8 @@ impl Ws {
             u_seq: vec![0.0; d.horizon * m],
             x_ref: x_ref.to_vec(),
             u_ref: vec![0.0; m],
-            y_ref: vec![0.0; d.ny],
-            d_hat: vec![0.0; if d.l_obs.is_empty() { 0 } else { m }],
+            y_ref: vec![0.0; d.target.map_or(0, |t| t.ny)],
+            d_hat: vec![0.0; if d.disturbance.is_some() { m } else { 0 }],
             x_prev: vec![0.0; n],
             u_prev: vec![0.0; m],
             have_prev: false,
@@ -191,8 +191,12 @@ fn compare(
     let mut seed = 0x5C4EE7u64;
     let (mut skipped, mut solved) = (0, 0);
     for k in 0..300 {
-        let (st_s, _, _) = controller::step(d, &set, &mut s.state(), &x).unwrap();
-        let (st_r, _, _) = controller::step(d, &set, &mut r.state(), &x).unwrap();
+        let st_s = controller::step(d, &set, &mut s.state(), &x)
+            .unwrap()
+            .status;
+        let st_r = controller::step(d, &set, &mut r.state(), &x)
+            .unwrap()
+            .status;
         assert_eq!(st_s, st_r, "status at step {k}");
         let diff = max_diff(&s.u_seq, &r.u_seq);
         assert!(diff <= 1e-9, "step {k}: screened U differs by {diff:e}");
@@ -314,7 +318,9 @@ macro_rules! fixed_loop {
                 fx.set_references(&d, &tab, &x_ref2, &u_ref);
             }
             let s = c.step(&x).unwrap();
-            let (st, _, _) = controller::step(&d, &set, &mut full.state(), &x).unwrap();
+            let st = controller::step(&d, &set, &mut full.state(), &x)
+                .unwrap()
+                .status;
             assert_eq!(s.status, st, "status at step {k}");
             let u_seq = c.u_seq();
             let diff = max_diff(&u_seq, &full.u_seq);

@@ -169,24 +169,23 @@ impl<T: Real, const NX: usize, const NZ: usize, const MI: usize> FixedState<T, N
             s
         };
         let at = |v: &[T], i: usize| if v.is_empty() { T::zero() } else { v[i] };
-        let mut ok = data.k_p.len() >= NZ * np;
+        let (k_p, k0) = (data.cost.k_p, data.cost.k0.unwrap_or(&[]));
+        let mut ok = k_p.len() >= NZ * np;
         for (i, o) in self.z_off.iter_mut().enumerate() {
             *o = if ok {
-                at(data.k0, i) + tail(&data.k_p[i * np..(i + 1) * np])
+                at(k0, i) + tail(&k_p[i * np..(i + 1) * np])
             } else {
                 T::zero()
             };
         }
         let rows = data.dims.m_in;
         let slack_off = |i: usize| -> Option<T> {
-            if i >= rows || data.v_p.len() < rows * np || data.wk_p.len() < rows * np {
+            let r = data.ineq?;
+            if i >= rows || r.v_p.len() < rows * np || r.wk_p.len() < rows * np {
                 return None;
             }
-            let (vr, wr) = (
-                &data.v_p[i * np..(i + 1) * np],
-                &data.wk_p[i * np..(i + 1) * np],
-            );
-            Some((at(data.v0, i) - at(data.wk0, i)) + (tail(vr) - tail(wr)))
+            let (vr, wr) = (&r.v_p[i * np..(i + 1) * np], &r.wk_p[i * np..(i + 1) * np]);
+            Some((at(r.v0, i) - at(r.wk0, i)) + (tail(vr) - tail(wr)))
         };
         // A slack or cap above OFFSET_MAX (a bound lifted at run time, stored as 1e30) is kept
         // at OFFSET_MAX: a smaller slack or cap only certifies less, never wrongly. (A row with

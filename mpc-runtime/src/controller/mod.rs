@@ -46,8 +46,110 @@ pub struct Layout {
     pub u_prev: Option<usize>,
 }
 
-/// The fixed data of a condensed MPC problem. Matrices are row-major; an empty slice is an
-/// absent part.
+/// The cost of the condensed QP (2.135)–(2.136): H through its inverse factor, the linear term
+/// F = F_p p + f0 and the unconstrained optimum z = K_p p + k0 (K_p = −H⁻¹F_p).
+#[derive(Debug, Clone, Copy)]
+pub struct Cost<'a, T> {
+    /// Inverse Cholesky factor L⁻¹ of H (H = LLᵀ), nz×nz lower triangular.
+    pub linv: &'a [T],
+    /// F_p (nz×np).
+    pub f_p: &'a [T],
+    /// Constant part f0 of F (nz; the slack penalty), `None`: zero.
+    pub f0: Option<&'a [T]>,
+    /// K_p = −H⁻¹F_p (nz×np).
+    pub k_p: &'a [T],
+    /// Constant part k0 = −H⁻¹f0 of the unconstrained optimum (nz), `None`: zero.
+    pub k0: Option<&'a [T]>,
+}
+
+/// The inequality rows W z ≤ v (2.118), v = v_p p + v0, with `dims.m_in` > 0 rows.
+#[derive(Debug, Clone, Copy)]
+pub struct Inequality<'a, T> {
+    /// W (m_in×nz).
+    pub w: &'a [T],
+    /// W K_p (m_in×np): the rows at the unconstrained optimum, W z_unc = W K_p p + W k0, so the
+    /// solver's first feasibility test needs no product with W.
+    pub wk_p: &'a [T],
+    /// W k0 (m_in).
+    pub wk0: &'a [T],
+    /// v_p (m_in×np).
+    pub v_p: &'a [T],
+    /// Constant part v0 of v (m_in).
+    pub v0: &'a [T],
+}
+
+/// The equality rows G z = q (2.117), q = q_p p + q0, with `dims.m_eq` > 0 rows.
+#[derive(Debug, Clone, Copy)]
+pub struct Equality<'a, T> {
+    /// G (m_eq×nz).
+    pub g: &'a [T],
+    /// q_p (m_eq×np).
+    pub q_p: &'a [T],
+    /// Constant part q0 of q (m_eq).
+    pub q0: &'a [T],
+}
+
+/// Simple bounds lb ≤ z ≤ ub (2.119), nz each (present when `dims.bounds`).
+#[derive(Debug, Clone, Copy)]
+pub struct Bounds<'a, T> {
+    /// Lower bounds.
+    pub lb: &'a [T],
+    /// Upper bounds.
+    pub ub: &'a [T],
+}
+
+/// Prestabilisation u = −K̃x + v: the input sequence is U = T_z z + T_p p.
+#[derive(Debug, Clone, Copy)]
+pub struct Prestabilisation<'a, T> {
+    /// T_z (N·m×nz).
+    pub t_z: &'a [T],
+    /// T_p (N·m×np).
+    pub t_p: &'a [T],
+}
+
+/// Rate bounds du_min ≤ u(k) − u(k−1) ≤ du_max (m each).
+#[derive(Debug, Clone, Copy)]
+pub struct RateLimits<'a, T> {
+    /// Lower rate bounds.
+    pub du_min: &'a [T],
+    /// Upper rate bounds.
+    pub du_max: &'a [T],
+}
+
+/// The input limits the fallback input is clipped to.
+#[derive(Debug, Clone, Copy)]
+pub struct InputLimits<'a, T> {
+    /// Input bounds (m each; ±1e30 = none).
+    pub u_min: &'a [T],
+    /// Upper input bounds.
+    pub u_max: &'a [T],
+    /// Rate bounds, when declared.
+    pub rate: Option<RateLimits<'a, T>>,
+}
+
+/// Offset-free tracking: the model of the disturbance term e = B d̂ and the observer of d̂.
+#[derive(Debug, Clone, Copy)]
+pub struct Disturbance<'a, T> {
+    /// Model A (n×n).
+    pub a: &'a [T],
+    /// Model B (n×m).
+    pub b: &'a [T],
+    /// Observer gain L (m×n): d̂ ← d̂ + L (x − A x⁻ − B(u⁻ + d̂)). `None`: d̂ is estimated
+    /// elsewhere (the Kalman filter of `observer = kalman`).
+    pub l_obs: Option<&'a [T]>,
+}
+
+/// Output tracking: the steady-state target map of an output reference y_r = C x.
+#[derive(Debug, Clone, Copy)]
+pub struct Target<'a, T> {
+    /// Number of tracked outputs y = Cx.
+    pub ny: usize,
+    /// [x_s; u_s] = M [d̂; y_r], (n+m)×(m+ny).
+    pub m: &'a [T],
+}
+
+/// The fixed data of a condensed MPC problem, grouped by part; an absent part is `None`.
+/// Matrices are row-major.
 #[derive(Debug, Clone, Copy)]
 pub struct MpcData<'a, T> {
     /// States n.
@@ -62,59 +164,70 @@ pub struct MpcData<'a, T> {
     pub dims: QpDims,
     /// Segments of p.
     pub layout: Layout,
-    /// Inverse Cholesky factor L⁻¹ of H (H = LLᵀ), nz×nz lower triangular.
-    pub linv: &'a [T],
-    /// F_p (nz×np) and f0 (nz): F = F_p p + f0.
-    pub f_p: &'a [T],
-    /// Constant part of F (the slack penalty).
-    pub f0: &'a [T],
-    /// K_p = −H⁻¹F_p (nz×np) and k0 = −H⁻¹f0: the unconstrained optimum.
-    pub k_p: &'a [T],
-    /// Constant part of the unconstrained optimum.
-    pub k0: &'a [T],
-    /// Inequality rows W (m_in×nz) of (2.118).
-    pub w: &'a [T],
-    /// W K_p (m_in×np) and W k0: the rows at the unconstrained optimum, W z_unc = W K_p p + W k0,
-    /// so the solver's first feasibility test needs no product with W (empty: not used).
-    pub wk_p: &'a [T],
-    /// W k0.
-    pub wk0: &'a [T],
-    /// v = v_p p + v0: v_p is m_in×np.
-    pub v_p: &'a [T],
-    /// Constant part of v.
-    pub v0: &'a [T],
-    /// Equality rows G (m_eq×nz) of (2.117).
-    pub g: &'a [T],
-    /// q = q_p p + q0: q_p is m_eq×np.
-    pub q_p: &'a [T],
-    /// Constant part of q.
-    pub q0: &'a [T],
-    /// Simple bounds on z (2.119), nz each (empty when `dims.bounds` is false).
-    pub lb: &'a [T],
-    /// Upper simple bounds.
-    pub ub: &'a [T],
-    /// U = T_z z + T_p p with prestabilisation: T_z is N·m×nz (empty: U = z[..N·m]).
-    pub t_z: &'a [T],
-    /// T_p, N·m×np.
-    pub t_p: &'a [T],
-    /// Input bounds (m each; ±1e30 = none), for the fallback input.
-    pub u_min: &'a [T],
-    /// Upper input bounds.
-    pub u_max: &'a [T],
-    /// Rate bounds (m each, empty if none), for the fallback input.
-    pub du_min: &'a [T],
-    /// Upper rate bounds.
-    pub du_max: &'a [T],
-    /// Model A (n×n) and B (n×m), used by the disturbance observer (empty without one).
-    pub a: &'a [T],
-    /// Model B.
-    pub b: &'a [T],
-    /// Observer gain L (m×n): d̂ ← d̂ + L (x − A x⁻ − B(u⁻ + d̂)). Empty: no observer.
-    pub l_obs: &'a [T],
-    /// Number of tracked outputs y = Cx.
-    pub ny: usize,
-    /// Steady-state target map: [x_s; u_s] = M [d̂; y_r], (n+m)×(m+ny). Empty: none.
-    pub m_target: &'a [T],
+    /// H, F and the unconstrained optimum.
+    pub cost: Cost<'a, T>,
+    /// Inequality rows (2.118).
+    pub ineq: Option<Inequality<'a, T>>,
+    /// Equality rows (2.117).
+    pub eq: Option<Equality<'a, T>>,
+    /// Simple bounds on z (2.119).
+    pub bounds: Option<Bounds<'a, T>>,
+    /// U = T_z z + T_p p (`None`: U = the first N·m entries of z).
+    pub prestab: Option<Prestabilisation<'a, T>>,
+    /// Input and rate limits, for the fallback input.
+    pub limits: InputLimits<'a, T>,
+    /// Offset-free tracking's disturbance model and observer.
+    pub disturbance: Option<Disturbance<'a, T>>,
+    /// Output tracking's target map.
+    pub target: Option<Target<'a, T>>,
+}
+
+impl<'a, T: Copy> MpcData<'a, T> {
+    /// The rows' tables (W, W K_p, W k0, v_p, v0), empty without rows.
+    fn rows(&self) -> Inequality<'a, T> {
+        self.ineq.unwrap_or(Inequality {
+            w: &[],
+            wk_p: &[],
+            wk0: &[],
+            v_p: &[],
+            v0: &[],
+        })
+    }
+
+    /// The equalities' tables (G, q_p, q0), empty without equalities.
+    fn equalities(&self) -> Equality<'a, T> {
+        self.eq.unwrap_or(Equality {
+            g: &[],
+            q_p: &[],
+            q0: &[],
+        })
+    }
+
+    /// These tables with the limits a controller keeps (and changes at run time) in place of
+    /// the declared ones: the rows' constant part v0, the simple bounds and the input limits.
+    #[inline]
+    pub fn with_limits<'b>(
+        self,
+        v0: &'b [T],
+        bounds: Option<Bounds<'b, T>>,
+        limits: InputLimits<'b, T>,
+    ) -> MpcData<'b, T>
+    where
+        'a: 'b,
+    {
+        let data: MpcData<'b, T> = self;
+        MpcData {
+            ineq: data.ineq.map(|i| Inequality { v0, ..i }),
+            bounds,
+            limits,
+            ..data
+        }
+    }
+
+    /// (lb, ub), empty without simple bounds.
+    fn lb_ub(&self) -> (&'a [T], &'a [T]) {
+        self.bounds.map_or((&[], &[]), |b| (b.lb, b.ub))
+    }
 }
 
 /// The outcome of a step.
@@ -199,7 +312,7 @@ pub enum MpcError {
     /// Misuse of the QP interface (wrong sizes): a bug in the generated code.
     Qp(QpError),
     /// The controller could not be built for these model parameters (run-time synthesis).
-    Setup(&'static str),
+    Setup(SetupError),
     /// A measured output given to the Kalman filter has a NaN or infinite entry (its index);
     /// the estimate did not change.
     NonFiniteOutput(usize),
@@ -234,7 +347,7 @@ impl core::fmt::Display for MpcError {
                 )
             }
             MpcError::Qp(e) => write!(f, "QP interface misuse: {e}"),
-            MpcError::Setup(s) => write!(f, "controller setup failed: {s}"),
+            MpcError::Setup(e) => write!(f, "controller setup failed: {e}"),
             MpcError::NonFiniteOutput(i) => write!(f, "measured output entry {i} is not finite"),
             MpcError::NonFiniteInput(i) => write!(f, "applied input entry {i} is not finite"),
             MpcError::InvalidBound(i) => write!(
@@ -252,6 +365,59 @@ impl core::fmt::Display for MpcError {
 #[cfg(feature = "std")]
 impl std::error::Error for MpcError {}
 
+/// Why a controller could not be built at run time ([`build_plain`], as [`MpcError::Setup`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SetupError {
+    /// The workspace or the input bounds have the wrong size (a bug in the generated code).
+    WorkspaceSize,
+    /// The zero-order hold failed: the model or the sample time is not finite.
+    ZeroOrderHold,
+    /// The discrete Riccati equation has no stabilising solution.
+    Riccati,
+    /// The prediction matrices overflow.
+    Prediction,
+    /// Condensing the cost failed.
+    Condensing,
+    /// The state bound rows could not be built.
+    StateRows,
+    /// The output bound rows could not be built.
+    OutputRows,
+    /// H is not (numerically) positive definite for these parameters.
+    NotPositiveDefinite,
+    /// H is not symmetric.
+    NotSymmetric,
+    /// H cannot be factored (not finite).
+    NotFactorable,
+    /// The tables are not finite for these parameters.
+    NonFiniteTables,
+}
+
+impl core::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            SetupError::WorkspaceSize => "workspace or bounds of the wrong size",
+            SetupError::ZeroOrderHold => "zero-order hold failed: model or sample time not finite",
+            SetupError::Riccati => "the Riccati equation has no stabilising solution",
+            SetupError::Prediction => "the prediction overflows",
+            SetupError::Condensing => "condensing failed",
+            SetupError::StateRows => "state bound rows",
+            SetupError::OutputRows => "output bound rows",
+            SetupError::NotPositiveDefinite => {
+                "H is not (numerically) positive definite for these parameters"
+            }
+            SetupError::NotSymmetric => "H is not symmetric",
+            SetupError::NotFactorable => "H cannot be factored (not finite)",
+            SetupError::NonFiniteTables => "the tables are not finite for these parameters",
+        })
+    }
+}
+
+impl From<SetupError> for MpcError {
+    fn from(e: SetupError) -> Self {
+        MpcError::Setup(e)
+    }
+}
+
 impl From<QpError> for MpcError {
     fn from(e: QpError) -> Self {
         MpcError::Qp(e)
@@ -265,6 +431,17 @@ pub struct Step<T, const NU: usize> {
     /// The input to apply now, u(k+0).
     pub u: [T; NU],
     /// Solved, or why not (then `u` is the fallback input).
+    pub status: MpcStatus,
+    /// QP iterations (active-set changes).
+    pub iterations: u32,
+    /// Largest slack of the softened constraints (0 when none is declared or none is needed).
+    pub max_slack: T,
+}
+
+/// How a step of the runtime went ([`step`]); the input sequence is in `MpcState::u_seq`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo<T> {
+    /// Solved, or why not (then the sequence is the fallback).
     pub status: MpcStatus,
     /// QP iterations (active-set changes).
     pub iterations: u32,
@@ -319,10 +496,11 @@ pub struct MpcState<'a, T> {
 /// Initialises the ball screen's workspace `work` ([`crate::qp::screen::work_len`]`(m_in, np)`) on the
 /// tables of `data`: the row norms of V_p − W K_p, once (O(m_in·np)), and no certified ball
 /// yet. Must run before the first [`step`] that gets this workspace (a workspace never
-/// initialised would certify wrongly). Without W K_p / W k0 tables (or with a short `work`) the
-/// screen answers "unavailable" and every step takes the full path.
+/// initialised would certify wrongly). Without rows (or with a short `work`) the screen
+/// answers "unavailable" and every step takes the full path.
 pub fn init_screen<T: Real>(data: &MpcData<'_, T>, work: &mut [T]) {
-    Screen::new(data.wk_p, data.wk0, data.v_p, data.v0, data.np, work);
+    let r = data.rows();
+    Screen::new(r.wk_p, r.wk0, r.v_p, r.v0, data.np, work);
 }
 
 /// [`affine`] fused with the test that every entry of y is finite and, with bounds (`lb` not
@@ -402,10 +580,11 @@ pub fn set_output_reference<T: Real>(
     y_ref: &[T],
 ) -> Result<(), MpcError> {
     check_finite(y_ref).map_err(MpcError::NonFiniteReference)?;
-    if data.m_target.is_empty() || y_ref.len() != data.ny {
+    let ny = data.target.map_or(0, |t| t.ny);
+    if data.target.is_none() || y_ref.len() != ny {
         return Err(MpcError::Qp(QpError::Dimension {
             what: "y_ref",
-            expected: data.ny,
+            expected: ny,
             got: y_ref.len(),
         }));
     }
@@ -416,7 +595,8 @@ pub fn set_output_reference<T: Real>(
 
 /// One receding-horizon step from the measured state `x`: updates the disturbance estimate,
 /// builds p, F, v, q, solves the QP warm-started from the previous active set, and writes the
-/// input sequence to `st.u_seq`. Returns the status, the iteration count and the largest slack.
+/// input sequence to `st.u_seq`. Returns the status, the iteration count and the largest slack
+/// ([`StepInfo`]).
 ///
 /// A state that is not finite or beyond ±[`state_limit`] is an error before anything is
 /// changed ([`check_state`]). When the QP is not solved, the sequence is the *fallback*: the
@@ -427,7 +607,7 @@ pub fn step<T: Real>(
     settings: &QpSettings<T>,
     st: &mut MpcState<'_, T>,
     x: &[T],
-) -> Result<(MpcStatus, u32, T), MpcError> {
+) -> Result<StepInfo<T>, MpcError> {
     step_until(data, settings, st, x, None)
 }
 
@@ -442,7 +622,7 @@ pub fn step_until<T: Real>(
     st: &mut MpcState<'_, T>,
     x: &[T],
     stop: Option<&mut dyn FnMut() -> bool>,
-) -> Result<(MpcStatus, u32, T), MpcError> {
+) -> Result<StepInfo<T>, MpcError> {
     step_preview(data, settings, st, x, stop, None)
 }
 
@@ -475,7 +655,7 @@ pub fn step_preview<T: Real>(
     x: &[T],
     stop: Option<&mut dyn FnMut() -> bool>,
     preview: Option<Preview<'_, T>>,
-) -> Result<(MpcStatus, u32, T), MpcError> {
+) -> Result<StepInfo<T>, MpcError> {
     let (n, m) = (data.nx, data.nu);
     if x.len() != n {
         return Err(MpcError::Qp(QpError::Dimension {
@@ -499,7 +679,11 @@ pub fn step_preview<T: Real>(
     st.x_prev.copy_from_slice(x);
     st.u_prev.copy_from_slice(&st.u_seq[..m]);
     *st.have_prev = true;
-    Ok((status, info.iterations, max_slack))
+    Ok(StepInfo {
+        status,
+        iterations: info.iterations,
+        max_slack,
+    })
 }
 
 /// Sizes and range of a [`Preview`] (before the step changes anything).
@@ -548,7 +732,7 @@ fn preview_term<'a, T: Real>(
 /// scratch.
 fn shift_unconstrained<T: Real>(data: &MpcData<'_, T>, df: &[T], z_unc: &mut [T], y: &mut [T]) {
     let nz = data.dims.n;
-    let l = data.linv;
+    let l = data.cost.linv;
     for i in 0..nz {
         y[i] = dot(&l[i * nz..i * nz + i + 1], &df[..i + 1]);
     }
@@ -573,16 +757,18 @@ fn solve_step<T: Real>(
 ) -> Result<(crate::qp::QpInfo, bool), MpcError> {
     let (nz, np, dims) = (data.dims.n, data.np, data.dims);
     let num = data.horizon * data.nu;
+    let (lb, ub) = data.lb_ub();
     let unc_ok = affine_within(
-        data.k_p,
+        data.cost.k_p,
         st.p,
-        data.k0,
+        data.cost.k0.unwrap_or(&[]),
         nz,
         np,
         st.z_unc,
-        if dims.bounds { data.lb } else { &[] },
-        data.ub,
+        if dims.bounds { lb } else { &[] },
+        ub,
     );
+    let rows = data.rows();
     if let Some(df) = df {
         shift_unconstrained(data, df, st.z_unc, st.z);
     }
@@ -600,7 +786,7 @@ fn solve_step<T: Real>(
         && st.iwork.len() == crate::qp::dense::iwork_len(dims)
         && (dims.m_in == 0 || !st.screen.is_empty())
         && unc_ok
-        && Screen::attach(data.wk_p, data.wk0, data.v_p, data.v0, np, st.screen)
+        && Screen::attach(rows.wk_p, rows.wk0, rows.v_p, rows.v0, np, st.screen)
             .certify(st.p)
             .feasible();
     let info = if shortcut {
@@ -647,7 +833,7 @@ fn apply_sequence<T: Real>(
         _ => None,
     };
     let mut max_slack = T::zero();
-    let rows = dims.m_in + dims.m_eq > 0 && nz == num && data.t_z.is_empty() && m > 0;
+    let rows = dims.m_in + dims.m_eq > 0 && nz == num && data.prestab.is_none() && m > 0;
     let why = unfinished.filter(|_| rows);
     if why.is_some() {
         // The shifted previous plan into z (before the sequence is overwritten).
@@ -672,9 +858,10 @@ fn apply_sequence<T: Real>(
     }
     // The solver meets bounds to its tolerance; the inputs reported are projected onto them so
     // the applied input is always within its bounds.
-    if m > 0 && !(solved && data.t_z.is_empty()) {
+    if m > 0 && !(solved && data.prestab.is_none()) {
+        let lim = &data.limits;
         for chunk in st.u_seq[..num].chunks_exact_mut(m) {
-            for ((u, lo), hi) in chunk.iter_mut().zip(data.u_min).zip(data.u_max) {
+            for ((u, lo), hi) in chunk.iter_mut().zip(lim.u_min).zip(lim.u_max) {
                 *u = u.max(*lo).min(*hi);
             }
         }
@@ -692,7 +879,15 @@ fn apply_sequence<T: Real>(
 /// two steps.
 fn observe<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T]) {
     let (n, m) = (data.nx, data.nu);
-    if data.l_obs.is_empty() || !*st.have_prev {
+    let Some(Disturbance {
+        a,
+        b,
+        l_obs: Some(l_obs),
+    }) = data.disturbance
+    else {
+        return;
+    };
+    if l_obs.is_empty() || !*st.have_prev {
         return;
     }
     // The innovation into z_unc[..n], the candidate estimate into z[..m] (scratch).
@@ -700,10 +895,10 @@ fn observe<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T]) {
     for (i, out) in innov.iter_mut().enumerate() {
         let mut s = x[i];
         for j in 0..n {
-            s -= data.a[i * n + j] * st.x_prev[j];
+            s -= a[i * n + j] * st.x_prev[j];
         }
         for j in 0..m {
-            s -= data.b[i * m + j] * (st.u_prev[j] + st.d_hat[j]);
+            s -= b[i * m + j] * (st.u_prev[j] + st.d_hat[j]);
         }
         *out = s;
     }
@@ -711,9 +906,9 @@ fn observe<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T]) {
     for (j, c) in cand.iter_mut().enumerate() {
         let mut s = st.d_hat[j];
         for (i, e) in innov.iter().enumerate() {
-            s += data.l_obs[j * n + i] * *e;
+            s += l_obs[j * n + i] * *e;
         }
-        let span = data.u_max[j] - data.u_min[j];
+        let span = data.limits.u_max[j] - data.limits.u_min[j];
         let bounded = span.is_finite() && span < T::lit(crate::qp::NO_BOUND);
         plausible &= s.is_finite() && (!bounded || s.abs() <= span);
         *c = s;
@@ -727,9 +922,12 @@ fn observe<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T]) {
 fn parameters<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T]) {
     let (n, m) = (data.nx, data.nu);
     st.p[..n].copy_from_slice(x);
-    if *st.output_tracking && !data.m_target.is_empty() {
+    if *st.output_tracking
+        && let Some(Target { ny, m: m_target }) = data.target
+        && !m_target.is_empty()
+    {
         // [x_s; u_s] = M [d̂; y_r], written to the reference segments.
-        let k = m + data.ny;
+        let k = m + ny;
         for i in 0..n + m {
             let mut s = T::zero();
             for j in 0..m {
@@ -738,10 +936,10 @@ fn parameters<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T])
                 } else {
                     st.d_hat[j]
                 };
-                s += data.m_target[i * k + j] * d;
+                s += m_target[i * k + j] * d;
             }
-            for j in 0..data.ny {
-                s += data.m_target[i * k + m + j] * st.y_ref[j];
+            for j in 0..ny {
+                s += m_target[i * k + m + j] * st.y_ref[j];
             }
             if i < n {
                 st.x_ref[i] = s;
@@ -757,10 +955,11 @@ fn parameters<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>, x: &[T])
         st.p[o..o + m].copy_from_slice(st.u_ref);
     }
     if let Some(o) = data.layout.dist {
+        let b = data.disturbance.map_or(&[][..], |d| d.b);
         for i in 0..n {
             let mut s = T::zero();
             for j in 0..m {
-                s += data.b[i * m + j] * st.d_hat[j];
+                s += b[i * m + j] * st.d_hat[j];
             }
             st.p[o + i] = s;
         }
@@ -850,7 +1049,7 @@ fn shifted_plan<T: Real>(
 /// the stored L⁻¹ by back substitution on L⁻ᵀ y = d (upper triangular), y in `y` (nz).
 fn excess_cost<T: Real>(data: &MpcData<'_, T>, z: &[T], z_unc: &[T], y: &mut [T]) -> T {
     let nz = data.dims.n;
-    let l = data.linv;
+    let l = data.cost.linv;
     let mut sum = T::zero();
     for i in (0..nz).rev() {
         let mut s = z[i] - z_unc[i];
@@ -876,30 +1075,34 @@ fn feasible<T: Real>(
     let (m, dims, nz) = (data.nu, data.dims, data.dims.n);
     let tol = settings.tol_feas;
     let le = |a: T, b: T| a <= b + tol * (T::one() + b.abs());
+    let (lim, (lb, ub)) = (&data.limits, data.lb_ub());
     let mut ok = z.iter().all(|v| v.is_finite());
     for (k, chunk) in z.chunks_exact(m).enumerate() {
         for (j, u) in chunk.iter().enumerate() {
-            ok &= le(data.u_min[j], *u) && le(*u, data.u_max[j]);
+            ok &= le(lim.u_min[j], *u) && le(*u, lim.u_max[j]);
             if dims.bounds {
                 let i = k * m + j;
-                ok &= le(data.lb[i], *u) && le(*u, data.ub[i]);
+                ok &= le(lb[i], *u) && le(*u, ub[i]);
             }
         }
     }
-    if !data.du_min.is_empty() && *st.have_prev {
+    if let Some(rate) = lim.rate.filter(|r| !r.du_min.is_empty())
+        && *st.have_prev
+    {
         for (j, (zj, up)) in z.iter().zip(st.u_prev.iter()).take(m).enumerate() {
             let du = *zj - *up;
-            ok &= le(data.du_min[j], du) && le(du, data.du_max[j]);
+            ok &= le(rate.du_min[j], du) && le(du, rate.du_max[j]);
         }
     }
+    let (w, g) = (data.rows().w, data.equalities().g);
     for (i, v) in st.v[..dims.m_in].iter().enumerate() {
         if !ok {
             return false;
         }
-        ok &= crate::qp::no_upper(*v) || le(dot(&data.w[i * nz..(i + 1) * nz], z), *v);
+        ok &= crate::qp::no_upper(*v) || le(dot(&w[i * nz..(i + 1) * nz], z), *v);
     }
     for (i, q) in st.q[..dims.m_eq].iter().enumerate() {
-        let r = dot(&data.g[i * nz..(i + 1) * nz], z) - *q;
+        let r = dot(&g[i * nz..(i + 1) * nz], z) - *q;
         ok &= r.abs() <= tol * (T::one() + q.abs());
     }
     ok
@@ -915,29 +1118,31 @@ fn solve_qp<T: Real>(
     df: Option<&[T]>,
 ) -> Result<crate::qp::QpInfo, MpcError> {
     let (np, dims, nz) = (data.np, data.dims, data.dims.n);
-    affine(data.f_p, st.p, data.f0, nz, np, st.f);
+    let (cost, rows, eqs) = (&data.cost, data.rows(), data.equalities());
+    affine(cost.f_p, st.p, cost.f0.unwrap_or(&[]), nz, np, st.f);
     if let Some(df) = df {
         for (f, d) in st.f[..nz].iter_mut().zip(df) {
             *f += *d;
         }
     }
-    affine(data.v_p, st.p, data.v0, dims.m_in, np, st.v);
-    affine(data.q_p, st.p, data.q0, dims.m_eq, np, st.q);
+    affine(rows.v_p, st.p, rows.v0, dims.m_in, np, st.v);
+    affine(eqs.q_p, st.p, eqs.q0, dims.m_eq, np, st.q);
 
-    let qp = DenseQp::from_validated(dims, data.linv, data.g, data.w);
+    let qp = DenseQp::from_validated(dims, cost.linv, eqs.g, rows.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
     if let Some(stop) = stop {
         solver = solver.until(stop);
     }
     let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
     if dims.bounds {
-        qstep = qstep.bounds(data.lb, data.ub);
+        let (lb, ub) = data.lb_ub();
+        qstep = qstep.bounds(lb, ub);
     }
     // (W z_unc from the W K_p table is of z_unc before a preview shift: then from W itself.)
-    let info = if data.wk_p.is_empty() || df.is_some() {
+    let info = if rows.wk_p.is_empty() || df.is_some() {
         solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
     } else {
-        affine(data.wk_p, st.p, data.wk0, dims.m_in, np, st.wz);
+        affine(rows.wk_p, st.p, rows.wk0, dims.m_in, np, st.wz);
         solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
     };
     Ok(info)
@@ -955,37 +1160,39 @@ fn write_sequence<T: Real>(
     let (m, nz, np) = (data.nu, data.dims.n, data.np);
     let num = data.horizon * m;
     let src: &[T] = if solved && !shortcut { st.z } else { st.z_unc };
-    let projected = solved && data.t_z.is_empty() && m > 0;
+    let projected = solved && data.prestab.is_none() && m > 0;
     if projected && shortcut && data.dims.bounds {
         // The shortcut's z_unc already meets the simple bounds, which are the input bounds
         // (2.115) tiled over the horizon: the projection would be the identity.
         st.u_seq[..num].copy_from_slice(&src[..num]);
     } else if projected {
         for (chunk, zs) in st.u_seq[..num].chunks_exact_mut(m).zip(src.chunks_exact(m)) {
-            for (((u, z), lo), hi) in chunk.iter_mut().zip(zs).zip(data.u_min).zip(data.u_max) {
+            let lim = &data.limits;
+            for (((u, z), lo), hi) in chunk.iter_mut().zip(zs).zip(lim.u_min).zip(lim.u_max) {
                 *u = z.max(*lo).min(*hi);
             }
         }
-    } else if data.t_z.is_empty() {
-        st.u_seq[..num].copy_from_slice(&src[..num]);
-    } else {
+    } else if let Some(Prestabilisation { t_z, t_p }) = data.prestab {
         for i in 0..num {
             let mut s = T::zero();
             for (j, zj) in src[..nz].iter().enumerate() {
-                s += data.t_z[i * nz + j] * *zj;
+                s += t_z[i * nz + j] * *zj;
             }
             for j in 0..np {
-                s += data.t_p[i * np + j] * st.p[j];
+                s += t_p[i * np + j] * st.p[j];
             }
             st.u_seq[i] = s;
         }
+    } else {
+        st.u_seq[..num].copy_from_slice(&src[..num]);
     }
 }
 
 /// The fallback sequence of a step that was not solved: every input clipped to its bounds,
 /// the first also to its rate bounds (a non-finite entry replaced by the input reference).
 fn fallback<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>) {
-    let m = data.nu;
+    let (m, lim) = (data.nu, &data.limits);
+    let rate = lim.rate.filter(|r| !r.du_min.is_empty());
     for k in 0..data.horizon {
         for j in 0..m {
             let mut u = st.u_seq[k * m + j];
@@ -996,12 +1203,15 @@ fn fallback<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>) {
                     st.u_ref[j]
                 };
             }
-            if k == 0 && !data.du_min.is_empty() && *st.have_prev {
+            if let Some(r) = rate
+                && k == 0
+                && *st.have_prev
+            {
                 u = u
-                    .max(st.u_prev[j] + data.du_min[j])
-                    .min(st.u_prev[j] + data.du_max[j]);
+                    .max(st.u_prev[j] + r.du_min[j])
+                    .min(st.u_prev[j] + r.du_max[j]);
             }
-            u = u.max(data.u_min[j]).min(data.u_max[j]);
+            u = u.max(lim.u_min[j]).min(lim.u_max[j]);
             st.u_seq[k * m + j] = u;
         }
     }
@@ -1143,7 +1353,7 @@ pub fn build_plain<T: Real>(
     let (n, m, nh) = (spec.nx, spec.nu, spec.horizon);
     let (nn, nm) = (nh * n, nh * m);
     if work.len() < plain_work_len(n, m, nh) || spec.u_min.len() != m || spec.u_max.len() != m {
-        return Err(MpcError::Setup("workspace or bounds of the wrong size"));
+        return Err(SetupError::WorkspaceSize.into());
     }
     let (sx, rest) = work.split_at_mut(nn * n);
     let (su, rest) = rest.split_at_mut(nn * nm);
@@ -1151,11 +1361,11 @@ pub fn build_plain<T: Real>(
     let (kq, rest) = rest.split_at_mut(m * n);
     let (pw, _) = rest.split_at_mut(n * n);
     zoh::zoh(spec.a_c, spec.b_c, n, m, spec.ts, out.a, out.b, scratch)
-        .map_err(|_| MpcError::Setup("zero-order hold failed: model or sample time not finite"))?;
+        .map_err(|_| SetupError::ZeroOrderHold)?;
     let p: Option<&[T]> = match spec.terminal {
         PlainTerminal::Riccati => {
             riccati::dare(out.a, out.b, spec.q, spec.r, n, m, pw, kq, scratch)
-                .map_err(|_| MpcError::Setup("the Riccati equation has no stabilising solution"))?;
+                .map_err(|_| SetupError::Riccati)?;
             Some(&pw[..])
         }
         PlainTerminal::None => None,
@@ -1165,12 +1375,11 @@ pub fn build_plain<T: Real>(
         Some(p) => out.p[..n * n].copy_from_slice(&p[..n * n]),
         None => out.p.iter_mut().for_each(|v| *v = T::zero()),
     }
-    condense::prediction(out.a, out.b, n, m, nh, sx, su)
-        .map_err(|_| MpcError::Setup("the prediction overflows"))?;
+    condense::prediction(out.a, out.b, n, m, nh, sx, su).map_err(|_| SetupError::Prediction)?;
     condense::cost(
         sx, su, spec.q, spec.r, None, p, n, m, nh, out.h, out.f_p, scratch,
     )
-    .map_err(|_| MpcError::Setup("condensing failed"))?;
+    .map_err(|_| SetupError::Condensing)?;
     // Bound rows: states (C = I), then outputs.
     let stages = match spec.terminal {
         PlainTerminal::None => nh.saturating_sub(1),
@@ -1202,7 +1411,7 @@ pub fn build_plain<T: Real>(
             &mut out.v0[..rows],
             &mut out.v_p[..rows * n],
         )
-        .map_err(|_| MpcError::Setup("state bound rows"))?;
+        .map_err(|_| SetupError::StateRows)?;
     }
     if !spec.y_min.is_empty() {
         let rows = condense::count_bound_rows(spec.y_min, spec.y_max, stages);
@@ -1223,19 +1432,17 @@ pub fn build_plain<T: Real>(
             &mut out.v0[r..r + rows],
             &mut out.v_p[r * n..(r + rows) * n],
         )
-        .map_err(|_| MpcError::Setup("output bound rows"))?;
+        .map_err(|_| SetupError::OutputRows)?;
         r += got;
     }
     let m_in = r;
-    qp::dense::inverse_factor(&out.h[..nm * nm], nm, &mut out.linv[..nm * nm]).map_err(|e| {
-        MpcError::Setup(match e {
-            qp::QpError::NotPositiveDefinite => {
-                "H is not (numerically) positive definite for these parameters"
-            }
-            qp::QpError::NotSymmetric => "H is not symmetric",
-            _ => "H cannot be factored (not finite)",
-        })
-    })?;
+    qp::dense::inverse_factor(&out.h[..nm * nm], nm, &mut out.linv[..nm * nm]).map_err(
+        |e| match e {
+            qp::QpError::NotPositiveDefinite => SetupError::NotPositiveDefinite,
+            qp::QpError::NotSymmetric => SetupError::NotSymmetric,
+            _ => SetupError::NotFactorable,
+        },
+    )?;
     // K = −L⁻ᵀ (L⁻¹ F_x): first t = L⁻¹F_x into scratch, then K = −L⁻ᵀ t.
     let t = &mut scratch[..nm * n];
     let l = &out.linv[..nm * nm];
@@ -1274,9 +1481,7 @@ pub fn build_plain<T: Real>(
     }
     let all = out.h.iter().chain(out.k_p.iter()).chain(out.wk_p.iter());
     if all.into_iter().any(|v| !v.is_finite()) {
-        return Err(MpcError::Setup(
-            "the tables are not finite for these parameters",
-        ));
+        return Err(SetupError::NonFiniteTables.into());
     }
     Ok(())
 }

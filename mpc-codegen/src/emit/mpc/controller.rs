@@ -352,7 +352,7 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
         fn __mpc_step_qp(&mut self, x: &[T; #nx_l], stop: ::core::option::Option<&mut dyn FnMut() -> bool>, preview: ::core::option::Option<::mpc::__private::controller::Preview<'_, T>>) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
             let settings = self.__mpc_settings;
             let (data, mut st) = self.__mpc_parts();
-            let (status, iterations, max_slack) = ::mpc::__private::controller::step_preview(
+            let info = ::mpc::__private::controller::step_preview(
                 &data,
                 &settings,
                 &mut st,
@@ -365,9 +365,9 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
             #unshift_u1
             ::core::result::Result::Ok(::mpc::__private::controller::Step {
                 u,
-                status,
-                iterations,
-                max_slack,
+                status: info.status,
+                iterations: info.iterations,
+                max_slack: info.max_slack,
             })
         }
     }

@@ -108,17 +108,28 @@ fn fixed_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
     } else {
         (TokenStream::new(), TokenStream::new())
     };
+    // Without screened rows the row tables are empty (and not emitted).
+    let (d_x, inv_norm, row, pair) = if p.fixed_rows.row.is_empty() {
+        (quote!(&[[]; #nx_l]), quote!(&[]), quote!(&[]), quote!(&[]))
+    } else {
+        (
+            quote!(&#cols_cast(&#name::__MPC_D_X)),
+            quote!(&#cast(&#name::__MPC_INV_NORM_X)),
+            quote!(&#name::__MPC_ROW_X),
+            quote!(&#name::__MPC_PAIR_X),
+        )
+    };
     quote! {
         impl ::mpc::__private::controller::fixed::Fixed<#ty, #nx_l, #nz_l, #mip_l> for #name {
             const FIXED: ::mpc::__private::controller::fixed::FixedTables<'static, #ty, #nx_l, #nz_l, #mip_l> =
                 ::mpc::__private::controller::fixed::FixedTables {
                     k_x: &#cols_cast(&#name::__MPC_K_X),
-                    d_x: &#cols_cast(&#name::__MPC_D_X),
-                    inv_norm: &#cast(&#name::__MPC_INV_NORM_X),
+                    d_x: #d_x,
+                    inv_norm: #inv_norm,
                     inv_norm_z: &#cast(&#name::__MPC_INV_NORM_Z_X),
                     ball_w: &#cast(&#name::__MPC_BALL_W_X),
-                    row: &#name::__MPC_ROW_X,
-                    pair: &#name::__MPC_PAIR_X,
+                    row: #row,
+                    pair: #pair,
                 };
         }
     }
@@ -160,13 +171,8 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
         fixed_impl(p, quote!(f32), true),
     );
     let (nx_l, nz_l, mip_l) = (&p.l.nx, &p.l.nz, &p.l.mip);
-    Some(quote! {
-        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
-        impl #name {
-            /// K_x by columns (`controller::fixed`): entry [j][i] is the gain of x(0)_j in
-            /// z_unc,i of (2.136).
-            #[doc(hidden)]
-            pub const __MPC_K_X: [[f64; #nz_l]; #nx_l] = [#(#k_cols),*];
+    let row_tables = (!fx.row.is_empty()).then(|| {
+        quote! {
             /// D_x = (V_p − W K_p) restricted to x(0), by columns, one row per pair of
             /// opposite rows: the slacks of the rows (2.118) at the unconstrained optimum are
             /// D_x x(0) + s_off.
@@ -175,18 +181,28 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
             /// 1/‖D_x,i W⁻¹‖ (INV_FREE for rows independent of x(0)).
             #[doc(hidden)]
             pub const __MPC_INV_NORM_X: [f64; #mip_l] = #inv_norm;
-            /// 1/‖K_x,i W⁻¹‖ per entry of z (distances to its bounds in the ball).
-            #[doc(hidden)]
-            pub const __MPC_INV_NORM_Z_X: [f64; #nz_l] = #inv_norm_z;
-            /// The certified ball's scaling W = diag(max |K_x,ij|, |D_x,ij|).
-            #[doc(hidden)]
-            pub const __MPC_BALL_W_X: [f64; #nx_l] = #ball_w;
             /// The row of W z ≤ v each row of D_x is.
             #[doc(hidden)]
             pub const __MPC_ROW_X: [usize; #mip_l] = [#(#rows),*];
             /// Its opposite row (D negated), or none.
             #[doc(hidden)]
             pub const __MPC_PAIR_X: [usize; #mip_l] = [#(#pairs),*];
+        }
+    });
+    Some(quote! {
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+        impl #name {
+            /// K_x by columns (`controller::fixed`): entry [j][i] is the gain of x(0)_j in
+            /// z_unc,i of (2.136).
+            #[doc(hidden)]
+            pub const __MPC_K_X: [[f64; #nz_l]; #nx_l] = [#(#k_cols),*];
+            #row_tables
+            /// 1/‖K_x,i W⁻¹‖ per entry of z (distances to its bounds in the ball).
+            #[doc(hidden)]
+            pub const __MPC_INV_NORM_Z_X: [f64; #nz_l] = #inv_norm_z;
+            /// The certified ball's scaling W = diag(max |K_x,ij|, |D_x,ij|).
+            #[doc(hidden)]
+            pub const __MPC_BALL_W_X: [f64; #nx_l] = #ball_w;
         }
         #f64_impl
         #f32_impl

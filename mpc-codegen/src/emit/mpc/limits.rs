@@ -38,6 +38,19 @@ pub fn tables(p: &Plan<'_>) -> TokenStream {
     let (nb_l, min_l, nzl_l) = (usz(s.limits.len()), &p.l.min, usz(bounds_len(p)));
     let limits = arr(&s.limits);
     let sources = s.row_source.iter().map(|&i| usz(i));
+    // Without rows, no table of row sources.
+    let (row_source_const, row_source) = if s.row_source.is_empty() {
+        (TokenStream::new(), quote!(&[]))
+    } else {
+        (
+            quote! {
+                /// For each row of W z ≤ v, the entry of b its v0 is (± by the block).
+                #[doc(hidden)]
+                pub const __MPC_ROW_SOURCE: [usize; #min_l] = [#(#sources),*];
+            },
+            quote!(&#name::__MPC_ROW_SOURCE),
+        )
+    };
     let (lb, ub) = initial_bounds(p);
     let (lb, ub) = (arr(&lb), arr(&ub));
     let (nu, nx, ny, nr) = (usz(lay.nu), usz(lay.nx), usz(lay.ny), usz(lay.nr));
@@ -49,9 +62,7 @@ pub fn tables(p: &Plan<'_>) -> TokenStream {
             /// du_min] in the controller's coordinates (`controller::limits`).
             #[doc(hidden)]
             pub const __MPC_LIMITS: [f64; #nb_l] = #limits;
-            /// For each row of W z ≤ v, the entry of b its v0 is (± by the block).
-            #[doc(hidden)]
-            pub const __MPC_ROW_SOURCE: [usize; #min_l] = [#(#sources),*];
+            #row_source_const
             #[doc(hidden)]
             pub const __MPC_LB0: [f64; #nzl_l] = #lb;
             #[doc(hidden)]
@@ -66,7 +77,7 @@ pub fn tables(p: &Plan<'_>) -> TokenStream {
                         nr: #nr,
                     },
                     declared: &#name::__MPC_LIMITS,
-                    row_source: &#name::__MPC_ROW_SOURCE,
+                    row_source: #row_source,
                     horizon: #nh_l,
                     simple_inputs: #simple,
                 };
@@ -102,11 +113,17 @@ pub fn init_in_place(p: &Plan<'_>) -> TokenStream {
         write("__mpc_lb", quote!(#name::__MPC_LB0)),
         write("__mpc_ub", quote!(#name::__MPC_UB0)),
     );
+    // (Without rows there is no V0 table: the array is empty.)
+    let v0 = if p.s.v0.is_empty() {
+        quote!(|_| T::zero())
+    } else {
+        quote!(|i| T::lit(#name::__MPC_V0[i]))
+    };
     quote! {
         #b
         ::mpc::__private::controller::place::fill_with(
             ::core::ptr::addr_of_mut!((*p).__mpc_v0),
-            |i| T::lit(#name::__MPC_V0[i]),
+            #v0,
         );
         #lb
         #ub
@@ -122,22 +139,30 @@ pub fn data_expr(p: &Plan<'_>, this: &TokenStream) -> TokenStream {
     let nr = lay.nr;
     let (m_l, m2_l) = (usz(m), usz(2 * m));
     let (r0_l, r1_l, r2_l) = (usz(r0), usz(r0 + nr), usz(r0 + 2 * nr));
-    let (lb, ub) = if s.bounds {
-        (quote!(&#this.__mpc_lb), quote!(&#this.__mpc_ub))
+    let ctl = quote!(::mpc::__private::controller);
+    let bounds = if s.bounds {
+        quote!(::core::option::Option::Some(#ctl::Bounds { lb: &#this.__mpc_lb, ub: &#this.__mpc_ub }))
     } else {
-        (quote!(&[]), quote!(&[]))
+        quote!(::core::option::Option::None)
     };
-    quote! {
-        ::mpc::__private::controller::MpcData {
-            v0: &#this.__mpc_v0,
-            lb: #lb,
-            ub: #ub,
-            u_max: &#this.__mpc_limits[..#m_l],
-            u_min: &#this.__mpc_limits[#m_l..#m2_l],
+    let rate = if nr > 0 {
+        quote!(::core::option::Option::Some(#ctl::RateLimits {
             du_max: &#this.__mpc_limits[#r0_l..#r1_l],
             du_min: &#this.__mpc_limits[#r1_l..#r2_l],
-            ..<#name as ::mpc::__private::controller::Tables<T>>::DATA
-        }
+        }))
+    } else {
+        quote!(::core::option::Option::None)
+    };
+    quote! {
+        <#name as #ctl::Tables<T>>::DATA.with_limits(
+            &#this.__mpc_v0,
+            #bounds,
+            #ctl::InputLimits {
+                u_max: &#this.__mpc_limits[..#m_l],
+                u_min: &#this.__mpc_limits[#m_l..#m2_l],
+                rate: #rate,
+            },
+        )
     }
 }
 

@@ -302,8 +302,8 @@ pub fn emit_with(
     };
     let t = tables::consts(&p);
     let consts = tables::consts_impl(&p, &t);
-    let data64 = tables::data_impl(&p, &t, quote!(f64), false);
-    let data32 = tables::data_impl(&p, &t, quote!(f32), true);
+    let data64 = tables::data_impl(&p, quote!(f64), false);
+    let data32 = tables::data_impl(&p, quote!(f32), true);
     let fixed_tables = fixed::tables(&p);
     let limit_tables = limits::tables(&p);
     let controller = controller::controller(&p);

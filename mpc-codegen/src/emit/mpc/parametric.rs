@@ -476,11 +476,64 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
     }
 }
 
+/// The run-time tables of `self` as `MpcData` (no references, equalities, prestabilisation,
+/// rate bounds or observer).
+fn data_expr(p: &Plan<'_>) -> TokenStream {
+    let (name, ctl) = (p.name, quote!(::mpc::__private::controller));
+    let (nx_l, nu_l, nh_l) = (usz(p.n), usz(p.m), usz(p.nh));
+    let some = |present: bool, t: TokenStream| {
+        if present {
+            quote!(::core::option::Option::Some(#t))
+        } else {
+            quote!(::core::option::Option::None)
+        }
+    };
+    let ineq = some(
+        p.m_in > 0,
+        quote!(#ctl::Inequality {
+            w: &self.__mpc_w,
+            wk_p: &self.__mpc_wk_p,
+            wk0: &self.__mpc_wk0,
+            v_p: &self.__mpc_v_p,
+            v0: &self.__mpc_v0,
+        }),
+    );
+    let bounds = some(
+        p.bounds,
+        quote!(#ctl::Bounds { lb: &self.__mpc_lb, ub: &self.__mpc_ub }),
+    );
+    quote! {
+        #ctl::MpcData {
+            nx: #nx_l,
+            nu: #nu_l,
+            horizon: #nh_l,
+            np: #nx_l,
+            dims: #name::QP_DIMS,
+            layout: #ctl::Layout { x_ref: None, u_ref: None, dist: None, u_prev: None },
+            cost: #ctl::Cost {
+                linv: &self.__mpc_linv,
+                f_p: &self.__mpc_f_p,
+                f0: None,
+                k_p: &self.__mpc_k_p,
+                k0: None,
+            },
+            ineq: #ineq,
+            eq: None,
+            bounds: #bounds,
+            prestab: None,
+            limits: #ctl::InputLimits { u_min: &self.__mpc_umin, u_max: &self.__mpc_umax, rate: None },
+            disturbance: None,
+            target: None,
+        }
+    }
+}
+
 /// `model()`, `hessian()` and `step(x)`: the run-time tables as `MpcData`, the workspace as
 /// `MpcState`, in deviations from the operating point.
 fn step_fn(p: &Plan<'_>) -> TokenStream {
     let (name, step_ty) = (p.name, &p.step_ty);
-    let (nx_l, nu_l, nh_l, nz_l) = (usz(p.n), usz(p.m), usz(p.nh), usz(p.nz));
+    let data = data_expr(p);
+    let (nx_l, nu_l, nz_l) = (usz(p.n), usz(p.m), usz(p.nz));
     quote! {
         /// The discrete model (A, B) (2.112) computed for these parameters (row-major).
         pub fn model(&self) -> (&[T; #nx_l * #nx_l], &[T; #nx_l * #nu_l]) {
@@ -502,40 +555,7 @@ fn step_fn(p: &Plan<'_>) -> TokenStream {
             for (i, v) in dx.iter_mut().enumerate() {
                 *v -= T::lit(#name::X_OP[i]);
             }
-            let data = ::mpc::__private::controller::MpcData {
-                nx: #nx_l,
-                nu: #nu_l,
-                horizon: #nh_l,
-                np: #nx_l,
-                dims: #name::QP_DIMS,
-                layout: ::mpc::__private::controller::Layout { x_ref: None, u_ref: None, dist: None, u_prev: None },
-                linv: &self.__mpc_linv,
-                f_p: &self.__mpc_f_p,
-                f0: &[],
-                k_p: &self.__mpc_k_p,
-                k0: &[],
-                w: &self.__mpc_w,
-                wk_p: &self.__mpc_wk_p,
-                wk0: &self.__mpc_wk0,
-                v_p: &self.__mpc_v_p,
-                v0: &self.__mpc_v0,
-                g: &[],
-                q_p: &[],
-                q0: &[],
-                lb: &self.__mpc_lb,
-                ub: &self.__mpc_ub,
-                t_z: &[],
-                t_p: &[],
-                u_min: &self.__mpc_umin,
-                u_max: &self.__mpc_umax,
-                du_min: &[],
-                du_max: &[],
-                a: &[],
-                b: &[],
-                l_obs: &[],
-                ny: 0,
-                m_target: &[],
-            };
+            let data = #data;
             let mut st = ::mpc::__private::controller::MpcState {
                 work: &mut self.__mpc_work,
                 iwork: &mut self.__mpc_iwork,
@@ -557,13 +577,18 @@ fn step_fn(p: &Plan<'_>) -> TokenStream {
                 output_tracking: &mut self.__mpc_output_tracking,
                 screen: &mut self.__mpc_screen,
             };
-            let (status, iterations, max_slack) = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
+            let info = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
             let mut u = [T::zero(); #nu_l];
             u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
             for (v, o) in u.iter_mut().zip(#name::U_OP.iter()) {
                 *v += T::lit(*o);
             }
-            ::core::result::Result::Ok(::mpc::__private::controller::Step { u, status, iterations, max_slack })
+            ::core::result::Result::Ok(::mpc::__private::controller::Step {
+                u,
+                status: info.status,
+                iterations: info.iterations,
+                max_slack: info.max_slack,
+            })
         }
     }
 }

@@ -7,46 +7,44 @@ use super::{arr, lit, usz};
 use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
-/// A hidden solver table: its const's name, the `MpcData` field it fills (none for the
-/// bounds in deviations, which fill `u_min`/`u_max` explicitly), its entries.
-type Hidden<'a> = (&'static str, Option<&'static str>, &'a [f64]);
+/// A hidden solver table: its const's name (`__MPC_<name>`) and its entries.
+type Hidden<'a> = (&'static str, &'a [f64]);
 
-/// The hidden solver tables, in emission order.
+/// The hidden solver tables, in emission order (an empty one, of a part the controller does
+/// not have, is not emitted).
 fn hidden_tables<'a>(p: &Plan<'a>) -> [Hidden<'a>; 23] {
     let s = p.s;
     [
-        ("LINV", Some("linv"), &s.linv),
-        ("F_P", Some("f_p"), &s.f_p),
-        ("F0", Some("f0"), &s.f0),
-        ("K_P", Some("k_p"), &s.k_p),
-        ("K0", Some("k0"), &s.k0),
-        ("W", Some("w"), &s.w),
-        ("WK_P", Some("wk_p"), &s.wk_p),
-        ("WK0", Some("wk0"), &s.wk0),
-        ("V_P", Some("v_p"), &s.v_p),
-        ("V0", Some("v0"), &s.v0),
-        ("G", Some("g"), &s.g),
-        ("Q_P", Some("q_p"), &s.q_p),
-        ("Q0", Some("q0"), &s.q0),
-        ("LB", Some("lb"), &s.lb),
-        ("UB", Some("ub"), &s.ub),
-        ("T_Z", Some("t_z"), &s.t_z),
-        ("T_P", Some("t_p"), &s.t_p),
-        ("DU_MIN", Some("du_min"), &s.du_min),
-        ("DU_MAX", Some("du_max"), &s.du_max),
-        ("L_OBS", Some("l_obs"), &s.l_obs),
-        ("M_TARGET", Some("m_target"), &s.m_target),
-        ("U_MIN_DEV", None, &s.u_min),
-        ("U_MAX_DEV", None, &s.u_max),
+        ("LINV", &s.linv),
+        ("F_P", &s.f_p),
+        ("F0", &s.f0),
+        ("K_P", &s.k_p),
+        ("K0", &s.k0),
+        ("W", &s.w),
+        ("WK_P", &s.wk_p),
+        ("WK0", &s.wk0),
+        ("V_P", &s.v_p),
+        ("V0", &s.v0),
+        ("G", &s.g),
+        ("Q_P", &s.q_p),
+        ("Q0", &s.q0),
+        ("LB", &s.lb),
+        ("UB", &s.ub),
+        ("T_Z", &s.t_z),
+        ("T_P", &s.t_p),
+        ("DU_MIN", &s.du_min),
+        ("DU_MAX", &s.du_max),
+        ("L_OBS", &s.l_obs),
+        ("M_TARGET", &s.m_target),
+        ("U_MIN_DEV", &s.u_min),
+        ("U_MAX_DEV", &s.u_max),
     ]
 }
 
-/// The tables as emitted: the public consts, the hidden consts, and the (field, const) pairs
-/// of `MpcData`.
+/// The tables as emitted: the public consts and the hidden consts.
 pub struct Emitted {
     pub public: Vec<TokenStream>,
     pub hidden: Vec<TokenStream>,
-    fields: Vec<(Ident, Ident)>,
 }
 
 /// Every table const of the controller (each distinct table emitted once: [`TableSet`]).
@@ -54,8 +52,10 @@ pub fn consts(p: &Plan<'_>) -> Emitted {
     let mut set = TableSet::new(p.name, p.s.n, p.s.m, p.s.horizon);
     let public = public_consts(p, &mut set);
     let mut hidden = Vec::new();
-    let mut fields = Vec::new();
-    for (id, field, v) in hidden_tables(p) {
+    for (id, v) in hidden_tables(p) {
+        if v.is_empty() {
+            continue;
+        }
         let ident = format_ident!("__MPC_{}", id);
         let len = usz(v.len());
         let a = set.init(&ident, v);
@@ -63,15 +63,8 @@ pub fn consts(p: &Plan<'_>) -> Emitted {
             #[doc(hidden)]
             pub const #ident: [f64; #len] = #a;
         });
-        if let Some(f) = field {
-            fields.push((format_ident!("{}", f), ident));
-        }
     }
-    Emitted {
-        public,
-        hidden,
-        fields,
-    }
+    Emitted { public, hidden }
 }
 
 /// The public, documented tables (A, B, C, Ā, B̄, H, F_x, K, P, K_LQR, bounds, operating point).
@@ -297,59 +290,111 @@ pub fn consts_impl(p: &Plan<'_>, t: &Emitted) -> TokenStream {
     }
 }
 
-/// `impl Tables<ty> for Plant`: the tables as `MpcData`, cast to `f32` at compile time when
-/// `f32`.
-pub fn data_impl(p: &Plan<'_>, t: &Emitted, ty: TokenStream, f32: bool) -> TokenStream {
-    let (name, l) = (p.name, &p.l);
-    let tab = |c: TokenStream| {
-        if f32 {
+/// `impl Tables<ty> for Plant`: the tables as `MpcData`, grouped by part (an absent part is
+/// `None`), cast to `f32` at compile time when `f32`.
+pub fn data_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
+    let (name, l, s) = (p.name, &p.l, p.s);
+    // A table's reference (`&[]` when it is empty, so not emitted).
+    let tab = |c: &str, v: &[f64]| {
+        let c = format_ident!("{}", c);
+        if v.is_empty() {
+            quote!(&[])
+        } else if f32 {
             quote!(&::mpc::__private::controller::cast_f32(&#name::#c))
         } else {
             quote!(&#name::#c)
         }
     };
-    let fields = t.fields.iter().map(|(f, ident)| {
-        let v = tab(quote!(#ident));
-        quote!(#f: #v)
-    });
-    let (ta, tb) = if p.observer {
-        (tab(quote!(A)), tab(quote!(B)))
-    } else {
-        (quote!(&[]), quote!(&[]))
-    };
-    let (tumin, tumax) = (tab(quote!(__MPC_U_MIN_DEV)), tab(quote!(__MPC_U_MAX_DEV)));
-    let opt = |o: Option<usize>| match o {
-        Some(v) => {
-            let v = usz(v);
-            quote!(::core::option::Option::Some(#v))
+    let ctl = quote!(::mpc::__private::controller);
+    let some = |present: bool, t: TokenStream| {
+        if present {
+            quote!(::core::option::Option::Some(#t))
+        } else {
+            quote!(::core::option::Option::None)
         }
-        None => quote!(::core::option::Option::None),
     };
-    let lay = &p.s.layout;
+    let opt = |o: Option<usize>| {
+        let v = o.map(usz);
+        some(o.is_some(), quote!(#v))
+    };
+    let lay = &s.layout;
     let (lx, lu, ld, lp) = (opt(lay[0]), opt(lay[1]), opt(lay[2]), opt(lay[3]));
-    let (nx_l, nu_l, nh_l, np_l, ny_l) = (&l.nx, &l.nu, &l.nh, &l.np, &l.ny);
+    let (linv, f_p, k_p) = (
+        tab("__MPC_LINV", &s.linv),
+        tab("__MPC_F_P", &s.f_p),
+        tab("__MPC_K_P", &s.k_p),
+    );
+    let f0 = some(!s.f0.is_empty(), tab("__MPC_F0", &s.f0));
+    let k0 = some(!s.k0.is_empty(), tab("__MPC_K0", &s.k0));
+    let (w, wk_p, wk0, v_p, v0) = (
+        tab("__MPC_W", &s.w),
+        tab("__MPC_WK_P", &s.wk_p),
+        tab("__MPC_WK0", &s.wk0),
+        tab("__MPC_V_P", &s.v_p),
+        tab("__MPC_V0", &s.v0),
+    );
+    let ineq = some(
+        !s.w.is_empty(),
+        quote!(#ctl::Inequality { w: #w, wk_p: #wk_p, wk0: #wk0, v_p: #v_p, v0: #v0 }),
+    );
+    let (g, q_p, q0) = (
+        tab("__MPC_G", &s.g),
+        tab("__MPC_Q_P", &s.q_p),
+        tab("__MPC_Q0", &s.q0),
+    );
+    let eq = some(
+        !s.g.is_empty(),
+        quote!(#ctl::Equality { g: #g, q_p: #q_p, q0: #q0 }),
+    );
+    let (lb, ub) = (tab("__MPC_LB", &s.lb), tab("__MPC_UB", &s.ub));
+    let bounds = some(!s.lb.is_empty(), quote!(#ctl::Bounds { lb: #lb, ub: #ub }));
+    let (t_z, t_p) = (tab("__MPC_T_Z", &s.t_z), tab("__MPC_T_P", &s.t_p));
+    let prestab = some(
+        !s.t_z.is_empty(),
+        quote!(#ctl::Prestabilisation { t_z: #t_z, t_p: #t_p }),
+    );
+    let (umin, umax) = (
+        tab("__MPC_U_MIN_DEV", &s.u_min),
+        tab("__MPC_U_MAX_DEV", &s.u_max),
+    );
+    let (dmin, dmax) = (
+        tab("__MPC_DU_MIN", &s.du_min),
+        tab("__MPC_DU_MAX", &s.du_max),
+    );
+    let rate = some(
+        !s.du_min.is_empty(),
+        quote!(#ctl::RateLimits { du_min: #dmin, du_max: #dmax }),
+    );
+    let l_obs = some(!s.l_obs.is_empty(), tab("__MPC_L_OBS", &s.l_obs));
+    let (ta, tb) = (tab("A", &s.a), tab("B", &s.b));
+    let dist = some(
+        p.observer,
+        quote!(#ctl::Disturbance { a: #ta, b: #tb, l_obs: #l_obs }),
+    );
+    let (ny_l, mt) = (&l.ny, tab("__MPC_M_TARGET", &s.m_target));
+    let target = some(
+        !s.m_target.is_empty(),
+        quote!(#ctl::Target { ny: #ny_l, m: #mt }),
+    );
+    let (nx_l, nu_l, nh_l, np_l) = (&l.nx, &l.nu, &l.nh, &l.np);
     quote! {
-        impl ::mpc::__private::controller::Tables<#ty> for #name {
-            const DATA: ::mpc::__private::controller::MpcData<'static, #ty> =
-                ::mpc::__private::controller::MpcData {
-                    nx: #nx_l,
-                    nu: #nu_l,
-                    horizon: #nh_l,
-                    np: #np_l,
-                    dims: #name::QP_DIMS,
-                    layout: ::mpc::__private::controller::Layout {
-                        x_ref: #lx,
-                        u_ref: #lu,
-                        dist: #ld,
-                        u_prev: #lp,
-                    },
-                    #(#fields,)*
-                    u_min: #tumin,
-                    u_max: #tumax,
-                    a: #ta,
-                    b: #tb,
-                    ny: #ny_l,
-                };
+        impl #ctl::Tables<#ty> for #name {
+            const DATA: #ctl::MpcData<'static, #ty> = #ctl::MpcData {
+                nx: #nx_l,
+                nu: #nu_l,
+                horizon: #nh_l,
+                np: #np_l,
+                dims: #name::QP_DIMS,
+                layout: #ctl::Layout { x_ref: #lx, u_ref: #lu, dist: #ld, u_prev: #lp },
+                cost: #ctl::Cost { linv: #linv, f_p: #f_p, f0: #f0, k_p: #k_p, k0: #k0 },
+                ineq: #ineq,
+                eq: #eq,
+                bounds: #bounds,
+                prestab: #prestab,
+                limits: #ctl::InputLimits { u_min: #umin, u_max: #umax, rate: #rate },
+                disturbance: #dist,
+                target: #target,
+            };
         }
     }
 }
