@@ -126,6 +126,8 @@ struct Flat<'a> {
     g: &'a [f64],
     lb: &'a [f64],
     ub: &'a [f64],
+    u_min: &'a [f64],
+    u_max: &'a [f64],
 }
 
 impl<'a> Flat<'a> {
@@ -154,6 +156,8 @@ impl<'a> Flat<'a> {
             g: d.eq.map_or(&[][..], |e| e.g),
             lb: d.bounds.map_or(&[][..], |b| b.lb),
             ub: d.bounds.map_or(&[][..], |b| b.ub),
+            u_min: d.limits.u_min,
+            u_max: d.limits.u_max,
         }
     }
 }
