@@ -155,12 +155,20 @@ impl ModelEmit<'_> {
     }
 
     fn vector_fn(&self, name: &str, docs: &[String], roots: &[ExprId]) -> TokenStream {
-        let name = format_ident!("{}", name);
-        let n = roots.len();
         let (body, out) = self.body(roots);
-        let x = self.x_arg();
-        let ret = svector(n);
-        let d = doc(docs);
+        self.vector_fn_from(name, docs, body, &out)
+    }
+
+    /// `pub fn name(&self, x) -> SVector` returning `out` after `body`.
+    fn vector_fn_from(
+        &self,
+        name: &str,
+        docs: &[String],
+        body: TokenStream,
+        out: &[TokenStream],
+    ) -> TokenStream {
+        let name = format_ident!("{}", name);
+        let (x, ret, d) = (self.x_arg(), svector(out.len()), doc(docs));
         quote! {
             #d
             #[inline]
@@ -182,7 +190,6 @@ impl ModelEmit<'_> {
                 .collect();
             return self.vector_fn(name, docs, &roots);
         }
-        let name = format_ident!("{}", name);
         let (body, out) = self.series_values(which);
         let mut docs = docs.to_vec();
         docs.push(
@@ -191,16 +198,7 @@ impl ModelEmit<'_> {
              coefficients of y_i along the flow of f (`mpc_runtime::taylor`)."
                 .into(),
         );
-        let (x, ret, d) = (self.x_arg(), svector(which.len()), doc(&docs));
-        quote! {
-            #d
-            #[inline]
-            pub fn #name<T: ::mpc::__private::Real>(&self, x: &#x) -> #ret {
-                let __mpc_x = x;
-                #body
-                <#ret>::from([#(#out),*])
-            }
-        }
+        self.vector_fn_from(name, &docs, body, &out)
     }
 
     pub(crate) fn matrix_fn(
