@@ -9,6 +9,9 @@ use mpc::controller::MpcStatus;
 use serde_json::Value;
 
 // The benchmark controllers, declared once for this test and `examples/bench_step.rs`.
+#[path = "mpc_qp_parts.rs"]
+mod qp_parts;
+use qp_parts::qp_parts;
 #[path = "../examples/bench_models/mod.rs"]
 mod bench_models;
 use bench_models::{
@@ -160,6 +163,7 @@ macro_rules! check_clarabel {
         use mpc::qp::{QpSettings, QpSolver, QpStatus, QpStep};
         let p = problem($name);
         type P = $plant;
+        let (ineq, eq, bnd) = qp_parts::<P>();
         let (n, np, nz) = (P::NX, P::NP, P::N_VAR);
         let x_r = vecf(&p["x_r"]);
         for case in p["reference_first_step"].as_array().unwrap() {
@@ -176,32 +180,13 @@ macro_rules! check_clarabel {
                     .collect()
             };
             let f = aff(&P::__MPC_F_P, &P::__MPC_F0, nz);
-            let v = aff(
-                <P as mpc::__private::controller::Tables<f64>>::DATA
-                    .ineq
-                    .map_or(&[][..], |r| r.v_p),
-                <P as mpc::__private::controller::Tables<f64>>::DATA
-                    .ineq
-                    .map_or(&[][..], |r| r.v0),
-                P::N_INEQ,
-            );
-            let step = QpStep::new(&f).ineq(&v).bounds(
-                <P as mpc::__private::controller::Tables<f64>>::DATA
-                    .bounds
-                    .map_or(&[][..], |b| b.lb),
-                <P as mpc::__private::controller::Tables<f64>>::DATA
-                    .bounds
-                    .map_or(&[][..], |b| b.ub),
-            );
+            let v = aff(ineq.v_p, ineq.v0, P::N_INEQ);
+            let step = QpStep::new(&f).ineq(&v).bounds(bnd.lb, bnd.ub);
             let mut qp = ClarabelQp::new(
                 P::QP_DIMS,
                 &P::H,
-                <P as mpc::__private::controller::Tables<f64>>::DATA
-                    .eq
-                    .map_or(&[][..], |e| e.g),
-                <P as mpc::__private::controller::Tables<f64>>::DATA
-                    .ineq
-                    .map_or(&[][..], |r| r.w),
+                eq.g,
+                ineq.w,
                 &step,
                 QpSettings::clarabel_tight(),
             )
@@ -235,6 +220,7 @@ fn run_time_synthesis_equals_compile_time_synthesis() {
         PlainSpec, PlainTables, PlainTerminal, build_plain, plain_work_len,
     };
     type P = Masses;
+    let (ineq, _, bnd) = qp_parts::<P>();
     let p = problem("oscillating_masses");
     let flat = |v: &Value| {
         v.as_array()
@@ -310,48 +296,12 @@ fn run_time_synthesis_equals_compile_time_synthesis() {
         ("LINV", &linv, &P::__MPC_LINV),
         ("F_X", &f_p, &P::F_X),
         ("K", &k_p, &P::K),
-        (
-            "W",
-            &w,
-            <P as mpc::__private::controller::Tables<f64>>::DATA
-                .ineq
-                .map_or(&[][..], |r| r.w),
-        ),
-        (
-            "WK_P",
-            &wk_p,
-            <P as mpc::__private::controller::Tables<f64>>::DATA
-                .ineq
-                .map_or(&[][..], |r| r.wk_p),
-        ),
-        (
-            "V_P",
-            &v_p,
-            <P as mpc::__private::controller::Tables<f64>>::DATA
-                .ineq
-                .map_or(&[][..], |r| r.v_p),
-        ),
-        (
-            "V0",
-            &v0,
-            <P as mpc::__private::controller::Tables<f64>>::DATA
-                .ineq
-                .map_or(&[][..], |r| r.v0),
-        ),
-        (
-            "LB",
-            &lb,
-            <P as mpc::__private::controller::Tables<f64>>::DATA
-                .bounds
-                .map_or(&[][..], |b| b.lb),
-        ),
-        (
-            "UB",
-            &ub,
-            <P as mpc::__private::controller::Tables<f64>>::DATA
-                .bounds
-                .map_or(&[][..], |b| b.ub),
-        ),
+        ("W", &w, ineq.w),
+        ("WK_P", &wk_p, ineq.wk_p),
+        ("V_P", &v_p, ineq.v_p),
+        ("V0", &v0, ineq.v0),
+        ("LB", &lb, bnd.lb),
+        ("UB", &ub, bnd.ub),
     ] {
         let d = rel(ours, theirs);
         assert!(d <= 1e-12, "{name}: relative difference {d:e}");

@@ -9,6 +9,9 @@
 use mpc::controller::MpcStatus;
 
 // The controllers are the examples' own declarations, compiled into this test.
+#[path = "mpc_qp_parts.rs"]
+mod qp_parts;
+use qp_parts::qp_parts;
 #[path = "../examples/double_integrator_mpc.rs"]
 #[allow(dead_code)]
 mod double_integrator_mpc;
@@ -140,38 +143,20 @@ fn clarabel_agrees_infeasible(x: &[f64]) {
     use mpc::qp::clarabel::ClarabelQp;
     use mpc::qp::{QpSettings, QpSolver, QpStatus, QpStep};
     type P = Masses;
+    let (ineq, eq, bnd) = qp_parts::<P>();
     let aff = |m: &[f64], c: &[f64], rows: usize| -> Vec<f64> {
         (0..rows)
             .map(|i| (0..P::NP).map(|j| m[i * P::NP + j] * x[j]).sum::<f64>() + c[i])
             .collect()
     };
     let f = aff(&P::__MPC_F_P, &P::__MPC_F0, P::N_VAR);
-    let v = aff(
-        <P as mpc::__private::controller::Tables<f64>>::DATA
-            .ineq
-            .map_or(&[][..], |r| r.v_p),
-        <P as mpc::__private::controller::Tables<f64>>::DATA
-            .ineq
-            .map_or(&[][..], |r| r.v0),
-        P::N_INEQ,
-    );
-    let step = QpStep::new(&f).ineq(&v).bounds(
-        <P as mpc::__private::controller::Tables<f64>>::DATA
-            .bounds
-            .map_or(&[][..], |b| b.lb),
-        <P as mpc::__private::controller::Tables<f64>>::DATA
-            .bounds
-            .map_or(&[][..], |b| b.ub),
-    );
+    let v = aff(ineq.v_p, ineq.v0, P::N_INEQ);
+    let step = QpStep::new(&f).ineq(&v).bounds(bnd.lb, bnd.ub);
     let mut qp = ClarabelQp::new(
         P::QP_DIMS,
         &P::H,
-        <P as mpc::__private::controller::Tables<f64>>::DATA
-            .eq
-            .map_or(&[][..], |e| e.g),
-        <P as mpc::__private::controller::Tables<f64>>::DATA
-            .ineq
-            .map_or(&[][..], |r| r.w),
+        eq.g,
+        ineq.w,
         &step,
         QpSettings::clarabel(),
     )
