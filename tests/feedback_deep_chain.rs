@@ -105,33 +105,34 @@ fn the_relative_degree_10_chain_builds_and_its_derivatives_are_consistent() {
 }
 
 /// Every function of the engine and parameters, Taylor mode against symbolic, on a model of
-/// relative degree 3 (both forced by `derivatives`).
-#[mpc::control_affine(
-    state = [x1, x2, x3], input = [u],
-    f = [x2 + a * x1.sin(), x3 + 0.1 * (x2 * x2 + 2.0).ln() + (x1 * x1 + 1.0).sqrt() - 0.1 * (x1 + 3.0).abs(), -b * x3 + x2.atan2(2.0 + x1.cos()) + (1.0 + x1 * x1).powf(1.5) / (3.0 + x2.tanh()) + (0.3 * x2).tan()],
-    g = [0.0, 0.0, 1.0 + 0.1 * x1 * x1],
-    output = [x1 + 0.2 * x1.exp()],
-    parameters = [a = 0.5, b = 2.0],
-    derivatives = taylor,
-    self_check = true
-)]
-pub struct EveryFunction {
-    pub a: f64,
-    pub b: f64,
+/// relative degree 3: one declaration, forced into each mode by `derivatives`.
+macro_rules! every_function {
+    ($(#[$doc:meta])* $name:ident, $mode:ident $(, $extra:ident = $value:tt)*) => {
+        $(#[$doc])*
+        #[mpc::control_affine(
+            state = [x1, x2, x3], input = [u],
+            f = [x2 + a * x1.sin(), x3 + 0.1 * (x2 * x2 + 2.0).ln() + (x1 * x1 + 1.0).sqrt() - 0.1 * (x1 + 3.0).abs(), -b * x3 + x2.atan2(2.0 + x1.cos()) + (1.0 + x1 * x1).powf(1.5) / (3.0 + x2.tanh()) + (0.3 * x2).tan()],
+            g = [0.0, 0.0, 1.0 + 0.1 * x1 * x1],
+            output = [x1 + 0.2 * x1.exp()],
+            parameters = [a = 0.5, b = 2.0],
+            derivatives = $mode
+            $(, $extra = $value)*
+        )]
+        pub struct $name {
+            pub a: f64,
+            pub b: f64,
+        }
+    };
 }
 
-#[mpc::control_affine(
-    state = [x1, x2, x3], input = [u],
-    f = [x2 + a * x1.sin(), x3 + 0.1 * (x2 * x2 + 2.0).ln() + (x1 * x1 + 1.0).sqrt() - 0.1 * (x1 + 3.0).abs(), -b * x3 + x2.atan2(2.0 + x1.cos()) + (1.0 + x1 * x1).powf(1.5) / (3.0 + x2.tanh()) + (0.3 * x2).tan()],
-    g = [0.0, 0.0, 1.0 + 0.1 * x1 * x1],
-    output = [x1 + 0.2 * x1.exp()],
-    parameters = [a = 0.5, b = 2.0],
-    derivatives = symbolic
-)]
-pub struct EveryFunctionSymbolic {
-    pub a: f64,
-    pub b: f64,
-}
+every_function!(
+    /// In Taylor mode, with the emitted self-check module.
+    EveryFunction, taylor, self_check = true
+);
+every_function!(
+    /// With the symbolic expressions: the reference.
+    EveryFunctionSymbolic, symbolic
+);
 
 #[test]
 fn taylor_mode_with_parameters_and_every_function() {
