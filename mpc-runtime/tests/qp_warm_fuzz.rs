@@ -3,6 +3,9 @@
 //! answer, warm-started from the active sets other problems on the same H, G, W left behind
 //! (random active sets) and along slowly drifting sequences (as MPC steps).
 //!
+//! A workspace prepared at setup (`DenseSolver::prepare`) gives bit-identical answers to one
+//! that computes its tables during the solves.
+//!
 //! Regression of issue 11, item 0: the row-skipping cache of the active-set scan kept the slack
 //! a row had before it entered the active set; when the row left it again (`drop_at`) the scan
 //! skipped it on that stale value and a `Solved` answer could violate it.
@@ -218,6 +221,15 @@ fn fuzz_problem(rng: &mut Rng, k: usize, tally: &mut Tally) {
     let mut work = vec![0.0; dense::work_len(p.dims)];
     let mut iwork = vec![0; dense::iwork_len(p.dims)];
     let (mut wc, mut iwc) = (work.clone(), iwork.clone());
+    // A third workspace prepared at setup (`DenseSolver::prepare`: row tables, rows of H⁻¹,
+    // cached bound columns) must solve exactly as the one that computes them on the way.
+    let (mut wp, mut iwp) = (work.clone(), iwork.clone());
+    {
+        let qp = DenseQp::new(p.dims, &p.linv, &p.g, &p.w).unwrap();
+        DenseSolver::new(qp, &mut wp, &mut iwp, QpSettings::dense())
+            .unwrap()
+            .prepare();
+    }
     let mut dt = random_data(rng, &p, 10.0, 0.5);
     for step in 0..k {
         dt = match rng.below(3) {
@@ -239,6 +251,12 @@ fn fuzz_problem(rng: &mut Rng, k: usize, tally: &mut Tally) {
         };
         let (zw, sw) = solve(&p, &dt, &mut work, &mut iwork, QpSettings::dense());
         let (zc, sc) = solve(&p, &dt, &mut wc, &mut iwc, cold);
+        let (zp, sp) = solve(&p, &dt, &mut wp, &mut iwp, QpSettings::dense());
+        assert_eq!(
+            (sp, &zp),
+            (sw, &zw),
+            "step {step}: prepared workspace differs"
+        );
         assert_eq!(sc, QpStatus::Solved, "cold start on a feasible problem");
         assert_eq!(sw, QpStatus::Solved, "warm start on a feasible problem");
         for (z, warm) in [(&zw, true), (&zc, false)] {

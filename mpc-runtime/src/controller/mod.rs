@@ -503,6 +503,23 @@ pub fn init_screen<T: Real>(data: &MpcData<'_, T>, work: &mut [T]) {
     Screen::new(r.wk_p, r.wk0, r.v_p, r.v0, data.np, work);
 }
 
+/// Prepares a controller's state once, at construction: the ball screen ([`init_screen`]) and
+/// the dense solver's tables ([`DenseSolver::prepare`]: row norms and pairs, the rows of H⁻¹
+/// the bounds need, the cached bound columns W H⁻¹eⱼ), so a constrained step — the first one
+/// too — does not compute them. Steps give the same answers with or without it.
+pub fn prepare<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>) {
+    init_screen(data, st.screen);
+    let dims = data.dims;
+    if st.work.len() == crate::qp::dense::work_len(dims)
+        && st.iwork.len() == crate::qp::dense::iwork_len(dims)
+    {
+        let qp = DenseQp::from_validated(dims, data.cost.linv, data.equalities().g, data.rows().w);
+        if let Ok(mut solver) = DenseSolver::new(qp, st.work, st.iwork, QpSettings::dense()) {
+            solver.prepare();
+        }
+    }
+}
+
 /// [`affine`] fused with the test that every entry of y is finite and, with bounds (`lb` not
 /// empty), within lb ≤ y ≤ ub: one pass instead of two on the step's hot path.
 #[allow(clippy::too_many_arguments)]

@@ -252,6 +252,25 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         self
     }
 
+    /// Does at setup what the first solves would otherwise do on the way: the least-distance
+    /// method's row tables (norms, pairs, lengths), the rows of H⁻¹ the bounds need and the
+    /// cache of the bound columns W H⁻¹eⱼ (O(n³ + m·n²), once per workspace), so no step pays
+    /// for them. The answers are the same with or without it; after [`Self::reset`] they are
+    /// again computed by the first solves.
+    pub fn prepare(&mut self) {
+        let dims = self.qp.dims;
+        if dims.m_eq == 0 {
+            let fx = super::ldp::Fixed {
+                dims,
+                linv: self.qp.linv,
+                w: self.qp.w,
+            };
+            let work = &mut self.work[..super::ldp::work_len(dims)];
+            let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
+            super::ldp::prepare(&fx, work, iwork);
+        }
+    }
+
     /// Forgets the active set kept for the warm start.
     pub fn reset(&mut self) {
         self.iwork[0] = 0;

@@ -52,12 +52,29 @@ const ACTIVE: usize = 1;
 const SINGLE: usize = 0;
 const FIRST: usize = 1;
 const SECOND: usize = 2;
+/// Rows per block of the scan's block marks (`Ldp::scan_rows`).
+const BLOCK: usize = 16;
 
 /// Length of the `T` workspace of this method: the vectors H⁻¹aᵢ of the active set, L_K and
-/// H⁻¹ (n² each), eleven n-vectors and four per row of W (norm, last product, path length
-/// then, W z_unc when not given).
+/// H⁻¹ (n² each), eleven n-vectors and four per row of W (norm, wake mark,
+/// W z_unc when not given, W dz), one per block of rows (the block's least wake mark) and the
+/// cache of bound columns ([`wh_len`]).
 pub(crate) const fn work_len(dims: QpDims) -> usize {
-    3 * dims.n * dims.n + 10 * dims.n + 1 + 4 * dims.m_in
+    3 * dims.n * dims.n + 10 * dims.n + 1 + 4 * dims.m_in + dims.m_in.div_ceil(BLOCK) + wh_len(dims)
+}
+
+/// Largest cache of bound columns W H⁻¹eⱼ ([`wh_len`]) kept in the workspace, in entries
+/// (2 MiB in `f64`); beyond it the first scan of a solve takes the rows' products directly.
+const WH_MAX: usize = 1 << 18;
+
+/// Length of the cache of the columns W H⁻¹eⱼ of the bounds: m × n entries when the problem
+/// has bounds and that fits [`WH_MAX`], else none.
+const fn wh_len(dims: QpDims) -> usize {
+    if dims.bounds && dims.m_in * dims.n <= WH_MAX {
+        dims.m_in * dims.n
+    } else {
+        0
+    }
 }
 
 /// Offset of the multipliers in the `T` workspace (as in the Goldfarb–Idnani layout).
@@ -66,10 +83,15 @@ pub(crate) const fn lam_offset(n: usize) -> usize {
 }
 
 /// Length of the `usize` workspace: header, active set, scratch, one flag per constraint, one
-/// table entry per row of W, one "row of H⁻¹ computed" flag per variable and the first
-/// nonzero of each row of W.
+/// table entry per row of W, one "row of H⁻¹ computed" flag per variable, the first
+/// nonzero of each row of W and one "column W H⁻¹eⱼ cached" flag per variable.
 pub(crate) const fn iwork_len(dims: QpDims) -> usize {
-    rows_offset(dims.n, dims.m_in) + 2 * dims.m_in + dims.n
+    rows_offset(dims.n, dims.m_in) + 2 * dims.m_in + 2 * dims.n
+}
+
+/// Offset of the "column W H⁻¹eⱼ cached" flags (one per variable) in the `usize` workspace.
+const fn wh_flags_offset(n: usize, m: usize) -> usize {
+    starts_offset(n, m) + m
 }
 
 /// Marks, in an `iwork` of [`iwork_len`], the values of W's rows as changed (structure kept):
@@ -127,9 +149,20 @@ struct Ldp<'s, T> {
     lam: &'s mut [T],
     lams: &'s mut [T],
     dzn: &'s mut [T],
+    /// ‖wᵢ‖ per row of W.
     wn: &'s [T],
-    tl: &'s mut [T],
+    /// Per first row of a pair (or single row): the distance travelled (`acc`) up to which
+    /// neither side can be violated, from its last evaluation; −∞: evaluate at the next scan.
     at: &'s mut [T],
+    /// Per block of [`BLOCK`] rows: the least wake mark of its pairs.
+    bmin: &'s mut [T],
+    /// W dz of the first rows of pairs, when `use_tv` (the first scan of a solve whose active
+    /// set holds only bounds).
+    tv: &'s mut [T],
+    use_tv: bool,
+    /// Columns W H⁻¹eⱼ, column j at j·m (flags in iwork), computed when bound j is first
+    /// active, kept with the row tables; empty: no cache ([`wh_len`]).
+    wh: &'s mut [T],
     /// Distance z travelled in this solve (Σ‖Δz‖).
     acc: T,
     /// Whether dz is zero (no product needed).
@@ -178,6 +211,96 @@ fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize], sta
     }
 }
 
+/// The row tables (norms, pairs, lengths, first nonzeros) when they are not valid; the rows of
+/// H⁻¹ kept when only the values of W's rows changed ([`rows_changed`]), the cached columns
+/// W H⁻¹eⱼ forgotten.
+fn ensure_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], iw: &mut [usize]) {
+    if iw[3] == TABLES_VALID {
+        return;
+    }
+    let (n, m) = (fx.dims.n, fx.dims.m_in);
+    let keep_hinv = iw[3] == ROWS_STALE;
+    let (rows, rest) = iw[rows_offset(n, m)..].split_at_mut(m);
+    let (hinv_flags, rest) = rest.split_at_mut(n);
+    init_tables(fx, wn, rows, &mut rest[..m]);
+    for fl in &mut rest[m..m + n] {
+        *fl = NONE;
+    }
+    if !keep_hinv {
+        for fl in hinv_flags {
+            *fl = NONE;
+        }
+    }
+    iw[3] = TABLES_VALID;
+}
+
+/// Offset of the rows of H⁻¹ in the `T` workspace (after the factor, ten n-vectors and
+/// the three m-vectors of the rows).
+const fn hinv_offset(n: usize, m: usize) -> usize {
+    2 * n * n + 9 * n + 1 + 3 * m
+}
+
+/// Offset of the cache of bound columns W H⁻¹eⱼ in the `T` workspace.
+const fn wh_offset(n: usize, m: usize) -> usize {
+    hinv_offset(n, m) + n * n + m.div_ceil(BLOCK) + m
+}
+
+/// Does at setup what the first solves would do on the way: the row tables, every row of H⁻¹
+/// a bound needs and the cache of bound columns W H⁻¹eⱼ (O(n³ + m·n²) once), so no step pays
+/// for them. A workspace so prepared solves exactly as one prepared lazily.
+pub(crate) fn prepare<T: Real>(fx: &Fixed<'_, T>, work: &mut [T], iw: &mut [usize]) {
+    let (n, m) = (fx.dims.n, fx.dims.m_in);
+    let (head, tail) = work.split_at_mut(hinv_offset(n, m));
+    let (rest, wn) = head.split_at_mut(hinv_offset(n, m) - 3 * m);
+    ensure_tables(fx, &mut wn[..m], iw);
+    if !fx.dims.bounds {
+        return;
+    }
+    let yv = &mut rest[2 * n * n + 2 * n..2 * n * n + 3 * n];
+    let (hinv, rest) = tail.split_at_mut(n * n);
+    let wh = &mut rest[m.div_ceil(BLOCK) + m..][..wh_len(fx.dims)];
+    let (hf, wf) = (rows_offset(n, m) + m, wh_flags_offset(n, m));
+    for j in 0..n {
+        if iw[hf + j] != ACTIVE {
+            fill_hinv_row(fx.linv, n, j, yv, &mut hinv[j * n..(j + 1) * n]);
+            iw[hf + j] = ACTIVE;
+        }
+        if !wh.is_empty() && iw[wf + j] != ACTIVE {
+            let rows = &iw[rows_offset(n, m)..rows_offset(n, m) + m];
+            fill_wh_col(
+                fx.w,
+                n,
+                rows,
+                &hinv[j * n..(j + 1) * n],
+                &mut wh[j * m..(j + 1) * m],
+            );
+            iw[wf + j] = ACTIVE;
+        }
+    }
+}
+
+/// Row j of H⁻¹ (= L⁻ᵀ times column j of L⁻¹) into `out`; `yv` (n) is scratch.
+fn fill_hinv_row<T: Real>(linv: &[T], n: usize, j: usize, yv: &mut [T], out: &mut [T]) {
+    for r in 0..n {
+        yv[r] = if r < j { T::zero() } else { linv[r * n + j] };
+    }
+    times_linv_t(linv, n, yv, out);
+}
+
+/// Column j of W H⁻¹ (wᵢ·H⁻¹eⱼ for the first row of each pair, 0 for second rows) into `out`
+/// from row j of H⁻¹ (`hj`) and the row table.
+fn fill_wh_col<T: Real>(w: &[T], n: usize, rows: &[usize], hj: &[T], out: &mut [T]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        let info = rows[i];
+        let len = info >> 2;
+        *o = if info & 3 == SECOND {
+            T::zero()
+        } else {
+            dot(&w[i * n..i * n + len], &hj[..len])
+        };
+    }
+}
+
 /// Solves with the method; `z_unc` and `wz_unc` as given to the dense solver (None: computed).
 /// The step data was checked (lengths, finiteness) by the caller.
 #[allow(clippy::too_many_arguments)] // the dense solver's pieces, passed once per solve
@@ -192,6 +315,7 @@ pub(crate) fn solve<T: Real>(
     z: &mut [T],
 ) -> QpInfo {
     let (n, m) = (fx.dims.n, fx.dims.m_in);
+    let total = work.len();
     let (g, rest) = work.split_at_mut(n * n);
     let (lf, rest) = rest.split_at_mut(n * n);
     let (dg, rest) = rest.split_at_mut(n);
@@ -204,26 +328,26 @@ pub(crate) fn solve<T: Real>(
     let (dzn, rest) = rest.split_at_mut(n);
     let (zbuf, rest) = rest.split_at_mut(n);
     let (wn, rest) = rest.split_at_mut(m);
-    let (tl, rest) = rest.split_at_mut(m);
     let (at, rest) = rest.split_at_mut(m);
     let (wbuf, rest) = rest.split_at_mut(m);
-    let (hinv, _) = rest.split_at_mut(n * n);
-    let rows0 = rows_offset(n, m);
+    debug_assert_eq!(
+        total - rest.len(),
+        hinv_offset(n, m),
+        "the layout `prepare` uses"
+    );
+    let (hinv, rest) = rest.split_at_mut(n * n);
+    let (bmin, rest) = rest.split_at_mut(m.div_ceil(BLOCK));
+    let (tv, rest) = rest.split_at_mut(m);
+    debug_assert_eq!(
+        total - rest.len(),
+        wh_offset(n, m),
+        "the layout `prepare` uses"
+    );
+    let (wh, _) = rest.split_at_mut(wh_len(fx.dims));
     for x in dz.iter_mut() {
         *x = T::zero();
     }
-    if iw[3] != TABLES_VALID {
-        let keep_hinv = iw[3] == ROWS_STALE;
-        let (rows, rest) = iw[rows0..].split_at_mut(m);
-        let (hinv_flags, rest) = rest.split_at_mut(n);
-        init_tables(fx, wn, rows, &mut rest[..m]);
-        if !keep_hinv {
-            for fl in hinv_flags {
-                *fl = NONE;
-            }
-        }
-        iw[3] = TABLES_VALID;
-    }
+    ensure_tables(fx, wn, iw);
     let zu: &[T] = match z_unc {
         Some(zu) => zu,
         None => {
@@ -260,8 +384,11 @@ pub(crate) fn solve<T: Real>(
         lams,
         dzn,
         wn,
-        tl,
         at,
+        bmin,
+        tv,
+        use_tv: false,
+        wh,
         acc: T::zero(),
         dz_zero: true,
         rows_valid: false,
@@ -362,14 +489,7 @@ impl<T: Real> Ldp<'_, T> {
         if self.iw[flag] == ACTIVE {
             return;
         }
-        for r in 0..n {
-            self.yv[r] = if r < j {
-                T::zero()
-            } else {
-                self.linv[r * n + j]
-            };
-        }
-        times_linv_t(self.linv, n, self.yv, &mut self.hinv[j * n..(j + 1) * n]);
+        fill_hinv_row(self.linv, n, j, self.yv, &mut self.hinv[j * n..(j + 1) * n]);
         self.iw[flag] = ACTIVE;
     }
 
@@ -482,7 +602,8 @@ impl<T: Real> Ldp<'_, T> {
             } else {
                 i
             };
-            self.tl[first] = T::nan();
+            self.at[first] = -T::infinity();
+            self.bmin[first / BLOCK] = -T::infinity();
         }
         let mut alpha = self.dg[k];
         for i in k + 1..q {
@@ -558,51 +679,136 @@ impl<T: Real> Ldp<'_, T> {
         self.dz_zero = q == 0;
     }
 
+    /// The rows of W in [`most_violated`](Self::most_violated)'s scan: the most violated
+    /// inactive side into `best`; `true` when a slack is NaN (then recorded).
+    ///
+    /// Each pair (or single row) keeps a wake mark (`at`): the distance travelled up to which
+    /// neither side can be violated, from its last evaluation (its margin over ‖wᵢ‖); each block
+    /// of [`BLOCK`] rows keeps the least mark of its pairs, so a block none of whose rows can
+    /// have moved to its threshold costs one comparison.
+    fn scan_rows(&mut self, b: &mut Option<(usize, T)>) -> bool {
+        let (n, m) = (self.n, self.m);
+        let rows0 = rows_offset(n, m);
+        let (acc, inf) = (self.acc, T::infinity());
+        // Stored marks belong to this solve and dz moved (else every row is evaluated: on a
+        // solve's first scan the products are new, with dz = 0 they cost nothing).
+        let marks = self.rows_valid && !self.dz_zero;
+        self.use_tv = !self.rows_valid && !self.dz_zero && self.bound_products();
+        let mut i = 0;
+        for blk in 0..m.div_ceil(BLOCK) {
+            let end = ((blk + 1) * BLOCK).min(m);
+            if marks && acc <= self.bmin[blk] {
+                // A pair begun in this block and ending in the next is in this block's mark.
+                i = end + usize::from(end < m && self.iw[rows0 + end] & 3 == SECOND);
+                continue;
+            }
+            let mut low = inf;
+            while i < end {
+                let paired = self.iw[rows0 + i] & 3 == FIRST;
+                let j = if paired { i + 1 } else { i };
+                if !(marks && acc <= self.at[i]) && self.evaluate_row(i, j, b) {
+                    self.use_tv = false;
+                    return true;
+                }
+                let a = self.at[i];
+                low = if a < low || a.is_nan() { a } else { low };
+                i = j + 1;
+            }
+            self.bmin[blk] = low;
+        }
+        self.use_tv = false;
+        false
+    }
+
+    /// W dz into `tv` from the cached bound columns when every active constraint is a bound
+    /// (dz = −Σ λₖ H⁻¹aₖ, aₖ = ±eⱼ: W dz = −Σ ±λₖ W H⁻¹eⱼ, O(m·|A|) instead of the rows'
+    /// products); a column not yet cached is computed (O(m·n), once per workspace). `false`
+    /// (nothing done) without a cache, with an active row, or when |A| is not small against n.
+    fn bound_products(&mut self) -> bool {
+        let (n, m, q) = (self.n, self.m, self.q);
+        if self.wh.is_empty() || q == 0 || 4 * q > n {
+            return false;
+        }
+        if (0..q).any(|k| matches!(self.con(self.iw[HDR + k]), Con::Row(_))) {
+            return false;
+        }
+        for t in self.tv.iter_mut() {
+            *t = T::zero();
+        }
+        let (fl0, rows0) = (wh_flags_offset(n, m), rows_offset(n, m));
+        for k in 0..q {
+            let (j, c) = match self.con(self.iw[HDR + k]) {
+                Con::Lower(j) => (j, self.lam[k]),
+                Con::Upper(j) => (j, -self.lam[k]),
+                Con::Row(_) => unreachable!("checked above"),
+            };
+            if self.iw[fl0 + j] != ACTIVE {
+                self.hinv_row(j);
+                fill_wh_col(
+                    self.w,
+                    n,
+                    &self.iw[rows0..rows0 + m],
+                    &self.hinv[j * n..(j + 1) * n],
+                    &mut self.wh[j * m..(j + 1) * m],
+                );
+                self.iw[fl0 + j] = ACTIVE;
+            }
+            super::dense::axpy(c, &self.wh[j * m..(j + 1) * m], self.tv);
+        }
+        true
+    }
+
+    /// Evaluates the pair (i, j) (j = i: a single row) at z = z_unc + dz: its wake mark, and
+    /// its violated sides into `best`; `true` when a slack is NaN.
+    #[inline]
+    fn evaluate_row(&mut self, i: usize, j: usize, b: &mut Option<(usize, T)>) -> bool {
+        let (n, m) = (self.n, self.m);
+        let (tol, inf) = (self.set.tol_feas, T::infinity());
+        let f = self.flags();
+        let info = self.iw[rows_offset(n, m) + i];
+        let paired = j > i;
+        let (vi, vj) = (self.st.v[i], self.st.v[j]);
+        let (ai, aj) = (self.iw[f + i] != NONE, paired && self.iw[f + j] != NONE);
+        let (hi_on, lo_on) = (!ai && !no_upper(vi), paired && !aj && !no_upper(vj));
+        if !(hi_on || lo_on) {
+            // Both sides active or absent: evaluated again when a side is released.
+            self.at[i] = inf;
+            return false;
+        }
+        let len = info >> 2;
+        let t = if self.dz_zero {
+            T::zero()
+        } else if self.use_tv {
+            self.tv[i]
+        } else {
+            dot(&self.w[i * n..i * n + len], &self.dz[..len])
+        };
+        let (s_hi, s_lo) = (vi - self.wz[i] - t, vj - self.wz[j] + t);
+        // The distance z may travel before a side can reach its threshold −tol(1 + |v|)
+        // (a side left out has an infinite margin).
+        let m_hi = if hi_on {
+            s_hi + tol * (T::one() + vi.abs())
+        } else {
+            inf
+        };
+        let m_lo = if lo_on {
+            s_lo + tol * (T::one() + vj.abs())
+        } else {
+            inf
+        };
+        self.at[i] = self.acc + m_hi.min(m_lo) / self.wn[i];
+        (hi_on && consider(b, tol, i, s_hi, vi)) || (lo_on && consider(b, tol, j, s_lo, vj))
+    }
+
     /// The most violated inactive constraint at z = z_unc + dz: (id, slack b − a·z < 0).
     fn most_violated(&mut self) -> Option<(usize, T)> {
         let (n, m) = (self.n, self.m);
         let tol = self.set.tol_feas;
         let f = self.flags();
-        let rows0 = rows_offset(n, m);
         let mut best: Option<(usize, T)> = None;
         let b = &mut best;
-        let mut i = 0;
-        while i < m {
-            let info = self.iw[rows0 + i];
-            let paired = info & 3 == FIRST;
-            let j = if paired { i + 1 } else { i };
-            let (vi, vj) = (self.st.v[i], self.st.v[j]);
-            let (ai, aj) = (self.iw[f + i] != NONE, paired && self.iw[f + j] != NONE);
-            let (hi_on, lo_on) = (!ai && !no_upper(vi), paired && !aj && !no_upper(vj));
-            if hi_on || lo_on {
-                let len = info >> 2;
-                let thr_i = -tol * (T::one() + vi.abs());
-                let thr_j = -tol * (T::one() + vj.abs());
-                let reach = self.wn[i] * (self.acc - self.at[i]);
-                let t_old = self.tl[i];
-                // The product moved by at most `reach` since it was stored (NaN: unknown).
-                let skip = self.rows_valid
-                    && !self.dz_zero
-                    && !t_old.is_nan()
-                    && (!hi_on || vi - self.wz[i] - t_old - reach >= thr_i)
-                    && (!lo_on || vj - self.wz[j] + t_old - reach >= thr_j);
-                if !skip {
-                    let t = if self.dz_zero {
-                        T::zero()
-                    } else {
-                        dot(&self.w[i * n..i * n + len], &self.dz[..len])
-                    };
-                    self.tl[i] = t;
-                    self.at[i] = self.acc;
-                    if hi_on && consider(b, tol, i, vi - self.wz[i] - t, vi) {
-                        return best;
-                    }
-                    if lo_on && consider(b, tol, j, vj - self.wz[j] + t, vj) {
-                        return best;
-                    }
-                }
-            }
-            i = j + 1;
+        if self.scan_rows(b) {
+            return best;
         }
         self.rows_valid = true;
         if !self.st.lb.is_empty() {
