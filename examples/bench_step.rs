@@ -35,9 +35,14 @@
 //! - `bench_constrained problem=… N=… steps=… ours_median_us=… ours_p90_us=… ours_max_us=…
 //!   baseline_median_us=… speedup_median=… speedup_p90=… max_abs_diff=…` (issue 16): on the
 //!   constrained steps of the same closed loop (the unconstrained optimum violates a row or
-//!   bound), our `controller.step` against the controller's full path (F, v, z_unc, W z_unc,
-//!   warm-started solve) replayed with the solver as it was before issue 16, frozen in
-//!   `bench_models/baseline_qp.rs`; `max_abs_diff` = max |U_ours − U_baseline|.
+//!   bound), the controller's full path (F, v, z_unc, W z_unc from the state, then the
+//!   warm-started solve) replayed twice per step, alternately: with our solver (its workspace
+//!   prepared at setup, as `controller::prepare` does at construction) and with the solver as it
+//!   was before issue 16, frozen in `bench_models/baseline_qp.rs` — the same work around the
+//!   solver, the same states, the same cache conditions; `max_abs_diff` = max |U − U_baseline|
+//!   over both our replay and our `controller.step`. The indented line under it gives
+//!   `controller.step` itself on those steps (with the screens, observer and sequence it does
+//!   besides, its first steps with cold caches).
 //! - `bench_horizon problem=oscillating_masses N=…` for N = 10, 30, 60, 100: the masses' tables
 //!   built at run time (`build_plain`), the full path of both solvers timed side by side on the
 //!   constrained steps of a 200-step loop, with the workspace (`work` + `iwork`) of each and
@@ -549,11 +554,12 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 }
 
 /// The `bench_constrained` line: on the constrained steps of the closed loop (the unconstrained
-/// optimum violates some row or bound), our controller's step (`t_ours`, U in `u_ours`) against
-/// the controller's full path replayed with the frozen baseline solver (`baseline_qp`): the same
-/// products F = F_p p + f0, v, z_unc, W z_unc, then its warm-started solve from z_unc, timed
-/// together. Unconstrained steps clear the baseline's active set, as the controller's shortcut
-/// does, so both warm starts see the same history.
+/// optimum violates some row or bound), the controller's full path replayed with our solver
+/// against the same replay with the frozen baseline solver (`baseline_qp`): the same products
+/// F = F_p p + f0, v, z_unc, W z_unc, then the warm-started solve from z_unc, timed together;
+/// our controller's own step (`t_ours`, U in `u_ours`) on the detail line. Unconstrained steps
+/// clear both replays' active sets, as the controller's shortcut does, so both warm starts see
+/// the same history.
 fn constrained_line(
     e: &Emitted<'_>,
     name: &str,
@@ -580,6 +586,13 @@ fn constrained_line(
     let mut wo = vec![0.0; mpc::qp::dense::work_len(dims)];
     let mut iwo = vec![0usize; mpc::qp::dense::iwork_len(dims)];
     let mut zo = vec![0.0; nz];
+    // Set up as the controller does at construction (`controller::prepare`).
+    {
+        let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+        mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings)
+            .unwrap()
+            .prepare();
+    }
     let mut max_diff: f64 = 0.0;
     let mut base_not_solved = 0;
     for (k, r) in traj.iter().enumerate() {
@@ -619,16 +632,18 @@ fn constrained_line(
             base_not_solved += 1;
             continue;
         }
-        for (i, (a, b)) in u_ours[k].iter().zip(&z[..num]).enumerate() {
+        for (i, ((a, b), o)) in u_ours[k].iter().zip(&z[..num]).zip(&zo).enumerate() {
             let j = i % d.nu;
-            let b = b.max(d.u_min[j]).min(d.u_max[j]);
-            max_diff = max_diff.max((a - b).abs());
+            let clip = |x: f64| x.max(d.u_min[j]).min(d.u_max[j]);
+            max_diff = max_diff
+                .max((a - clip(*b)).abs())
+                .max((clip(*o) - clip(*b)).abs());
         }
     }
     let (om, op, ox) = (
-        quantile(&t_ours_c, 0.5),
-        quantile(&t_ours_c, 0.9),
-        quantile(&t_ours_c, 1.0),
+        quantile(&t_path, 0.5),
+        quantile(&t_path, 0.9),
+        quantile(&t_path, 1.0),
     );
     let (bm, bp) = (quantile(&t_base, 0.5), quantile(&t_base, 0.9));
     println!(
@@ -638,9 +653,10 @@ fn constrained_line(
         bm / om,
         bp / op,
     );
-    let (pm, pp) = (quantile(&t_path, 0.5), quantile(&t_path, 0.9));
+    let (pm, pp) = (quantile(&t_ours_c, 0.5), quantile(&t_ours_c, 0.9));
     println!(
-        "      same replayed path, our solver: median_us={pm:.2} p90_us={pp:.2} speedup_median={:.2} speedup_p90={:.2} baseline_not_solved={base_not_solved}",
+        "      our controller.step on these steps (screens, observer, sequence; first steps cold): median_us={pm:.2} p90_us={pp:.2} max_us={:.2} vs baseline path: speedup_median={:.2} speedup_p90={:.2} baseline_not_solved={base_not_solved}",
+        quantile(&t_ours_c, 1.0),
         bm / pm,
         bp / pp,
     );
@@ -820,6 +836,12 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
         z(baseline_qp::work_len(dims)),
         vec![0usize; baseline_qp::iwork_len(dims)],
     );
+    {
+        let qp = mpc::qp::dense::DenseQp::from_validated(dims, linv, &[], w);
+        mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings)
+            .unwrap()
+            .prepare();
+    }
     let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) =
         (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
     let mut rng = Rng(0x5EED_0000 + nh as u64);

@@ -768,6 +768,28 @@ impl<T: Real> Ldp<'_, T> {
         let info = self.iw[rows_offset(n, m) + i];
         let paired = j > i;
         let (vi, vj) = (self.st.v[i], self.st.v[j]);
+        let t = if self.dz_zero {
+            T::zero()
+        } else if self.use_tv {
+            self.tv[i]
+        } else {
+            let len = info >> 2;
+            dot(&self.w[i * n..i * n + len], &self.dz[..len])
+        };
+        let (s_hi, s_lo) = (vi - self.wz[i] - t, vj - self.wz[j] + t);
+        // The distance z may travel before a side can reach its threshold −tol(1 + |v|).
+        let m_hi = s_hi + tol * (T::one() + vi.abs());
+        let m_lo = if paired {
+            s_lo + tol * (T::one() + vj.abs())
+        } else {
+            inf
+        };
+        if m_hi >= T::zero() && m_lo >= T::zero() {
+            // Neither side violated (whether active, absent or not): only the mark, from
+            // both margins (an active side's is about 0, so its row is simply seen again).
+            self.at[i] = self.acc + m_hi.min(m_lo) / self.wn[i];
+            return false;
+        }
         let (ai, aj) = (self.iw[f + i] != NONE, paired && self.iw[f + j] != NONE);
         let (hi_on, lo_on) = (!ai && !no_upper(vi), paired && !aj && !no_upper(vj));
         if !(hi_on || lo_on) {
@@ -775,27 +797,9 @@ impl<T: Real> Ldp<'_, T> {
             self.at[i] = inf;
             return false;
         }
-        let len = info >> 2;
-        let t = if self.dz_zero {
-            T::zero()
-        } else if self.use_tv {
-            self.tv[i]
-        } else {
-            dot(&self.w[i * n..i * n + len], &self.dz[..len])
-        };
-        let (s_hi, s_lo) = (vi - self.wz[i] - t, vj - self.wz[j] + t);
-        // The distance z may travel before a side can reach its threshold −tol(1 + |v|)
-        // (a side left out has an infinite margin).
-        let m_hi = if hi_on {
-            s_hi + tol * (T::one() + vi.abs())
-        } else {
-            inf
-        };
-        let m_lo = if lo_on {
-            s_lo + tol * (T::one() + vj.abs())
-        } else {
-            inf
-        };
+        // (A side left out has an infinite margin.)
+        let m_hi = if hi_on { m_hi } else { inf };
+        let m_lo = if lo_on { m_lo } else { inf };
         self.at[i] = self.acc + m_hi.min(m_lo) / self.wn[i];
         (hi_on && consider(b, tol, i, s_hi, vi)) || (lo_on && consider(b, tol, j, s_lo, vj))
     }
@@ -815,6 +819,10 @@ impl<T: Real> Ldp<'_, T> {
             for j in 0..n {
                 let zj = self.zu[j] + self.dz[j];
                 let (l, u) = (self.st.lb[j], self.st.ub[j]);
+                if zj - l >= -tol * (T::one() + l.abs()) && u - zj >= -tol * (T::one() + u.abs()) {
+                    // Neither side violated (active, absent or not).
+                    continue;
+                }
                 if self.iw[f + m + j] == NONE && !no_lower(l) && consider(b, tol, m + j, zj - l, l)
                 {
                     return best;

@@ -64,11 +64,41 @@ pub struct Screen<'a, T> {
 }
 
 /// y = M x + c with M rows×k row-major (c empty: zero), four accumulators per row.
+///
+/// Two rows at a time share the loads of x; each row's sum is formed exactly as
+/// [`dot`] forms it (the same four partial sums, combined in the same order), so the result is
+/// bit-identical to `dot(row, x) + c`.
 #[inline]
 pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut [T]) {
-    for (i, yi) in y.iter_mut().enumerate().take(rows) {
-        let s = dot(&m[i * k..(i + 1) * k], x);
-        *yi = if c.is_empty() { s } else { s + c[i] };
+    let rows = rows.min(y.len());
+    let k4 = k.min(x.len()) / 4 * 4;
+    let mut i = 0;
+    while i + 2 <= rows && k4 == k {
+        let (a, b) = (&m[i * k..i * k + k4], &m[(i + 1) * k..(i + 1) * k + k4]);
+        let (mut p, mut q) = ([T::zero(); 4], [T::zero(); 4]);
+        for ((xa, xb), xx) in a
+            .chunks_exact(4)
+            .zip(b.chunks_exact(4))
+            .zip(x.chunks_exact(4))
+        {
+            for l in 0..4 {
+                p[l] += xa[l] * xx[l];
+                q[l] += xb[l] * xx[l];
+            }
+        }
+        let (sa, sb) = ((p[0] + p[2]) + (p[1] + p[3]), (q[0] + q[2]) + (q[1] + q[3]));
+        if c.is_empty() {
+            y[i] = sa;
+            y[i + 1] = sb;
+        } else {
+            y[i] = sa + c[i];
+            y[i + 1] = sb + c[i + 1];
+        }
+        i += 2;
+    }
+    for (r, yi) in y.iter_mut().enumerate().take(rows).skip(i) {
+        let s = dot(&m[r * k..(r + 1) * k], x);
+        *yi = if c.is_empty() { s } else { s + c[r] };
     }
 }
 
