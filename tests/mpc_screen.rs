@@ -4,6 +4,9 @@
 //! (every step solved in full), for models with state bounds, rate bounds, prestabilisation
 //! with a reference, and offset-free output tracking under a load.
 //!
+//! A state prepared at construction (`controller::prepare`) steps bit-identically to one that
+//! is not (same loops).
+//!
 //! The fixed-size unconstrained path of the emitted step (`controller::fixed`) is checked the
 //! same way: the emitted `step` (fixed path, else the general one) and the fixed path alone
 //! against the full step along closed loops, with rows and with a reference changed midway.
@@ -183,7 +186,12 @@ fn compare(
     let set = QpSettings::<f64>::dense();
     let mut s = Ws::new(d, true, x_ref);
     let mut r = Ws::new(d, false, x_ref);
+    // Prepared at construction (`controller::prepare`: the solver's tables, bound columns, the
+    // right-hand sides' pairs), else as `r`: its steps must be bit-identical to `r`'s.
+    let mut pr = Ws::new(d, false, x_ref);
+    controller::prepare(d, &mut pr.state());
     if let Some(y) = y_ref {
+        controller::set_output_reference(d, &mut pr.state(), y).unwrap();
         controller::set_output_reference(d, &mut s.state(), y).unwrap();
         controller::set_output_reference(d, &mut r.state(), y).unwrap();
     }
@@ -198,6 +206,14 @@ fn compare(
             .unwrap()
             .status;
         assert_eq!(st_s, st_r, "status at step {k}");
+        let st_p = controller::step(d, &set, &mut pr.state(), &x)
+            .unwrap()
+            .status;
+        assert_eq!(
+            (st_p, &pr.u_seq),
+            (st_r, &r.u_seq),
+            "prepared state at step {k}"
+        );
         let diff = max_diff(&s.u_seq, &r.u_seq);
         assert!(diff <= 1e-9, "step {k}: screened U differs by {diff:e}");
         if st_s == MpcStatus::Solved {

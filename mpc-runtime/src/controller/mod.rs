@@ -517,6 +517,52 @@ pub fn prepare<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>) {
         if let Ok(mut solver) = DenseSolver::new(qp, st.work, st.iwork, QpSettings::dense()) {
             solver.prepare();
         }
+        let r = data.rows();
+        let extend = DenseSolver::<T>::row_table(st.iwork, dims)
+            .is_some_and(|tab| pairs_extend(tab, &[r.v_p, r.wk_p], r.wk0, data.np));
+        DenseSolver::<T>::set_parameter_pairs(st.iwork, dims, extend);
+    }
+}
+
+/// Whether every pair of W's row table (a row and its exact negation) is a pair of each
+/// parameter table (rows of `np` entries) and of the constants `c` (when given): then the second
+/// row's product is the exact negation of the first's ([`paired_affine`]).
+fn pairs_extend<T: Real>(tab: &[usize], tables: &[&[T]], c: &[T], np: usize) -> bool {
+    let m = tab.len();
+    let negated = |t: &[T], i: usize, k: usize| {
+        t.len() >= (i + 2) * k
+            && t[i * k..(i + 1) * k]
+                .iter()
+                .zip(&t[(i + 1) * k..(i + 2) * k])
+                .all(|(a, b)| *a == -*b)
+    };
+    (0..m.saturating_sub(1))
+        .filter(|&i| DenseSolver::<T>::is_second_row(tab[i + 1]))
+        .all(|i| tables.iter().all(|t| negated(t, i, np)) && (c.is_empty() || negated(c, i, 1)))
+}
+
+/// y = M x + c as [`affine`] computes it, bit for bit, with the second row of each pair of
+/// `tab` (whose rows of M are exact negations, [`pairs_extend`]) from the first's product:
+/// y_j = c_j − (M x)_i. Half the products for two-sided state and output bounds.
+fn paired_affine<T: Real>(
+    tab: &[usize],
+    mat: &[T],
+    x: &[T],
+    c: &[T],
+    rows: usize,
+    k: usize,
+    y: &mut [T],
+) {
+    let mut i = 0;
+    while i < rows {
+        let s = dot(&mat[i * k..(i + 1) * k], x);
+        y[i] = if c.is_empty() { s } else { s + c[i] };
+        if i + 1 < rows && DenseSolver::<T>::is_second_row(tab[i + 1]) {
+            y[i + 1] = if c.is_empty() { -s } else { c[i + 1] - s };
+            i += 2;
+        } else {
+            i += 1;
+        }
     }
 }
 
@@ -1142,7 +1188,25 @@ fn solve_qp<T: Real>(
             *f += *d;
         }
     }
-    affine(rows.v_p, st.p, rows.v0, dims.m_in, np, st.v);
+    // v = V_p p + v0 and W z_unc = (W K_p) p + W k0, a pair's second row from its first when
+    // the tables' pairs were checked at construction ([`prepare`]).
+    // (W z_unc from the W K_p table is of z_unc before a preview shift: then from W itself.)
+    let rows_given = !(rows.wk_p.is_empty() || df.is_some());
+    let m_in = dims.m_in;
+    match DenseSolver::<T>::parameter_pairs(st.iwork, dims).filter(|t| t.len() == m_in) {
+        Some(tab) => {
+            paired_affine(tab, rows.v_p, st.p, rows.v0, m_in, np, st.v);
+            if rows_given {
+                paired_affine(tab, rows.wk_p, st.p, rows.wk0, m_in, np, st.wz);
+            }
+        }
+        None => {
+            affine(rows.v_p, st.p, rows.v0, m_in, np, st.v);
+            if rows_given {
+                affine(rows.wk_p, st.p, rows.wk0, m_in, np, st.wz);
+            }
+        }
+    }
     affine(eqs.q_p, st.p, eqs.q0, dims.m_eq, np, st.q);
 
     let qp = DenseQp::from_validated(dims, cost.linv, eqs.g, rows.w);
@@ -1155,12 +1219,10 @@ fn solve_qp<T: Real>(
         let (lb, ub) = data.lb_ub();
         qstep = qstep.bounds(lb, ub);
     }
-    // (W z_unc from the W K_p table is of z_unc before a preview shift: then from W itself.)
-    let info = if rows.wk_p.is_empty() || df.is_some() {
-        solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
-    } else {
-        affine(rows.wk_p, st.p, rows.wk0, dims.m_in, np, st.wz);
+    let info = if rows_given {
         solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+    } else {
+        solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
     };
     Ok(info)
 }

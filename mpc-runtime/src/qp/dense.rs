@@ -288,6 +288,31 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         }
     }
 
+    /// The row table of W kept in an `iwork` of [`iwork_len`] (one entry per row; a pair's
+    /// second row, the exact negation of the row before it, is told by [`Self::is_second_row`])
+    /// when it is valid (after [`Self::prepare`] or a solve).
+    pub fn row_table(iwork: &[usize], dims: QpDims) -> Option<&[usize]> {
+        super::ldp::row_table(iwork, dims)
+    }
+
+    /// Whether an entry of [`Self::row_table`] is the second row of a pair.
+    pub fn is_second_row(info: usize) -> bool {
+        super::ldp::is_second(info)
+    }
+
+    /// Records that the pairs of the row table are pairs of the caller's tables too (e.g. the
+    /// right-hand sides' parameter tables of an MPC), so the caller may form a pair's second
+    /// right-hand side from the first ([`Self::parameter_pairs`]); forgotten whenever the row
+    /// tables are recomputed.
+    pub fn set_parameter_pairs(iwork: &mut [usize], dims: QpDims, extend: bool) {
+        super::ldp::set_parameter_pairs(iwork, dims, extend);
+    }
+
+    /// The row table when it is valid and [`Self::set_parameter_pairs`] said its pairs extend.
+    pub fn parameter_pairs(iwork: &[usize], dims: QpDims) -> Option<&[usize]> {
+        super::ldp::parameter_pairs(iwork, dims)
+    }
+
     /// Says, in an `iwork` of [`iwork_len`], that the values of rows of W changed since the
     /// last solve while their structure did not: the next solve recomputes the row tables
     /// (norms, pairs, lengths) and rebuilds the factor of the kept active set from its ids,

@@ -86,7 +86,47 @@ pub(crate) const fn lam_offset(n: usize) -> usize {
 /// table entry per row of W, one "row of H⁻¹ computed" flag per variable, the first
 /// nonzero of each row of W and one "column W H⁻¹eⱼ cached" flag per variable.
 pub(crate) const fn iwork_len(dims: QpDims) -> usize {
-    rows_offset(dims.n, dims.m_in) + 2 * dims.m_in + 2 * dims.n
+    rows_offset(dims.n, dims.m_in) + 2 * dims.m_in + 2 * dims.n + 1
+}
+
+/// Offset of the "the pairs of W extend to the caller's parameter tables" tag
+/// ([`set_parameter_pairs`]) in the `usize` workspace: its last entry.
+const fn pairs_tag_offset(n: usize, m: usize) -> usize {
+    wh_flags_offset(n, m) + n
+}
+
+/// Tag of [`pairs_tag_offset`]: set while the row tables are valid and the caller checked them.
+const PAIRS_EXTEND: usize = 0x7c1e_55a3;
+
+/// The row table of W (kind in the low two bits, [`SINGLE`] / [`FIRST`] / [`SECOND`]) when it
+/// is valid and the caller said ([`set_parameter_pairs`]) that its pairs extend to the tables it
+/// forms the right-hand sides from.
+pub(crate) fn parameter_pairs(iw: &[usize], dims: QpDims) -> Option<&[usize]> {
+    let (n, m) = (dims.n, dims.m_in);
+    (iw.len() >= iwork_len(dims)
+        && iw[3] == TABLES_VALID
+        && iw[pairs_tag_offset(n, m)] == PAIRS_EXTEND)
+        .then(|| &iw[rows_offset(n, m)..rows_offset(n, m) + m])
+}
+
+/// The row table of W when valid (see [`parameter_pairs`]), for the caller's check.
+pub(crate) fn row_table(iw: &[usize], dims: QpDims) -> Option<&[usize]> {
+    let (n, m) = (dims.n, dims.m_in);
+    (iw.len() >= iwork_len(dims) && iw[3] == TABLES_VALID)
+        .then(|| &iw[rows_offset(n, m)..rows_offset(n, m) + m])
+}
+
+/// Records whether the pairs of W's row table (a row and its exact negation) are also pairs
+/// of the caller's tables; forgotten when the row tables are recomputed.
+pub(crate) fn set_parameter_pairs(iw: &mut [usize], dims: QpDims, extend: bool) {
+    if iw.len() >= iwork_len(dims) && iw[3] == TABLES_VALID {
+        iw[pairs_tag_offset(dims.n, dims.m_in)] = if extend { PAIRS_EXTEND } else { NONE };
+    }
+}
+
+/// Whether a row-table entry is the second row of a pair (the negation of the row before it).
+pub(crate) fn is_second(info: usize) -> bool {
+    info & 3 == SECOND
 }
 
 /// Offset of the "column W H⁻¹eⱼ cached" flags (one per variable) in the `usize` workspace.
@@ -223,7 +263,7 @@ fn ensure_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], iw: &mut [usize]) {
     let (rows, rest) = iw[rows_offset(n, m)..].split_at_mut(m);
     let (hinv_flags, rest) = rest.split_at_mut(n);
     init_tables(fx, wn, rows, &mut rest[..m]);
-    for fl in &mut rest[m..m + n] {
+    for fl in &mut rest[m..m + n + 1] {
         *fl = NONE;
     }
     if !keep_hinv {
