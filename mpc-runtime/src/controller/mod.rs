@@ -26,6 +26,9 @@ pub mod nonlinear;
 pub mod normal_form;
 pub mod place;
 pub mod tables;
+mod workspace;
+
+pub use workspace::Workspace;
 
 use crate::Real;
 use crate::linalg::dot;
@@ -449,7 +452,8 @@ pub struct StepInfo<T> {
     pub max_slack: T,
 }
 
-/// The mutable state of a controller, as slices into the arrays of the generated struct.
+/// The mutable state of a controller, as slices into its arrays: the borrowed view of a
+/// [`Workspace`] ([`Workspace::state`]) that the runtime's functions take.
 #[derive(Debug)]
 pub struct MpcState<'a, T> {
     /// Dense solver workspace ([`crate::qp::dense::work_len`]).
