@@ -43,7 +43,7 @@ pub fn emit(p: &Parts<'_>) -> TokenStream {
         (TokenStream::new(), TokenStream::new())
     };
     let d_hat = if s.offset_free {
-        quote!(+ self.__mpc_d_hat[j])
+        quote!(+ self.__mpc_ws.d_hat[j])
     } else {
         TokenStream::new()
     };
@@ -76,7 +76,7 @@ pub fn emit(p: &Parts<'_>) -> TokenStream {
                             acc += T::lit(#name::A[i * #nx_l + j]) * *xj;
                         }
                         for j in 0..#nu_l {
-                            acc += T::lit(#name::B[i * #nu_l + j]) * (self.__mpc_u_seq[k * #nu_l + j] #d_hat);
+                            acc += T::lit(#name::B[i * #nu_l + j]) * (self.__mpc_ws.u_seq[k * #nu_l + j] #d_hat);
                         }
                         *xn = acc;
                     }

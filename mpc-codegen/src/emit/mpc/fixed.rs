@@ -238,8 +238,8 @@ pub fn set_references(p: &Plan<'_>, this: TokenStream) -> Option<TokenStream> {
             #this.__mpc_fixed.set_references(
                 &#data,
                 #tab,
-                &#this.__mpc_x_ref,
-                &#this.__mpc_u_ref,
+                &#this.__mpc_ws.x_ref,
+                &#this.__mpc_ws.u_ref,
             );
         }
     })
@@ -250,7 +250,7 @@ pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<Token
     let tab = tables_ref(p);
     let bounds = super::limits::fixed_bounds(&quote!(self));
     let nu_l = &p.l.nu;
-    let tracking_off = (!p.s.m_target.is_empty()).then(|| quote!(&&!self.__mpc_output_tracking));
+    let tracking_off = (!p.s.m_target.is_empty()).then(|| quote!(&&!self.__mpc_ws.output_tracking));
     p.fixed.then(|| {
         quote! {
             // The unconstrained path (`controller::fixed`): when x(0) is finite and
@@ -264,16 +264,16 @@ pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<Token
                     #bounds,
                     &mut self.__mpc_fixed,
                     x,
-                    &mut self.__mpc_z_unc,
+                    &mut self.__mpc_ws.z_unc,
                 )
             {
                 // (Into z_unc first: a failed attempt leaves the last plan in u_seq, the
                 // shifted-plan candidate of a general step that does not finish.)
-                self.__mpc_u_seq = self.__mpc_z_unc;
-                ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_iwork);
+                self.__mpc_ws.u_seq = self.__mpc_ws.z_unc;
+                ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_ws.iwork);
                 // (x_prev, u_prev serve rate bounds and the observer only: not here.)
                 let mut u = [T::zero(); #nu_l];
-                u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+                u.copy_from_slice(&self.__mpc_ws.u_seq[..#nu_l]);
                 #unshift_u1
                 return ::core::result::Result::Ok(::mpc::__private::controller::Step {
                     u,

@@ -170,7 +170,7 @@ pub fn methods(p: &Plan<'_>, bounds: Option<TokenStream>) -> Option<TokenStream>
     let (nx_l, nu_l, ny_l) = (&p.l.nx, &p.l.nu, &p.l.ny);
     let set_d = k
         .offset_free
-        .then(|| quote!(self.__mpc_d_hat.copy_from_slice(&self.__mpc_kf_post[#nx_l..]);));
+        .then(|| quote!(self.__mpc_ws.d_hat.copy_from_slice(&self.__mpc_kf_post[#nx_l..]);));
     let (shift_y, shift_u, add_x, sub_x) = match p.op {
         Some(_) => {
             let y_op = arr(&p.y_op);

@@ -268,11 +268,11 @@ pub fn methods(p: &Plan<'_>) -> TokenStream {
     let refresh = if p.fixed {
         let tab = fixed::tables_ref(p);
         quote! {
-            self.__mpc_fixed.set_references(&#data, #tab, &self.__mpc_x_ref, &self.__mpc_u_ref);
+            self.__mpc_fixed.set_references(&#data, #tab, &self.__mpc_ws.x_ref, &self.__mpc_ws.u_ref);
         }
     } else {
         quote! {
-            ::mpc::__private::controller::init_screen(&#data, &mut self.__mpc_screen);
+            ::mpc::__private::controller::init_screen(&#data, &mut self.__mpc_ws.screen);
         }
     };
     let per_kind = kinds(p).into_iter().map(|k| kind_methods(p, &k));
@@ -292,7 +292,7 @@ pub fn methods(p: &Plan<'_>) -> TokenStream {
                     ub: &mut self.__mpc_ub,
                 },
             )?;
-            ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_iwork);
+            ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_ws.iwork);
             #refresh
             ::core::result::Result::Ok(())
         }

@@ -302,21 +302,14 @@ fn struct_decl(p: &Plan<'_>) -> TokenStream {
             __mpc_ub: [T; #nb_l],
             __mpc_umin: [T; #nu_l],
             __mpc_umax: [T; #nu_l],
-            __mpc_work: [T; ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
-            __mpc_iwork: [usize; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
-            __mpc_pv: [T; #nx_l],
-            __mpc_f: [T; #nz_l],
-            __mpc_v: [T; #min_l],
-            __mpc_z_unc: [T; #nz_l],
-            __mpc_z: [T; #nz_l],
-            __mpc_wz: [T; #min_l],
             __mpc_wk0: [T; #min_l],
-            __mpc_screen: [T; ::mpc::__private::qp::screen::work_len(#min_l, #nx_l)],
-            __mpc_u_seq: [T; #nz_l],
-            __mpc_x_prev: [T; #nx_l],
-            __mpc_u_prev: [T; #nu_l],
-            __mpc_have_prev: bool,
-            __mpc_output_tracking: bool,
+            // p = x(0) (np = n), no equalities, references or observer.
+            __mpc_ws: ::mpc::__private::controller::Workspace<
+                T, #nx_l, #nu_l, 0, 0, #nx_l, #nz_l, #nz_l, #min_l, 0,
+                { ::mpc::__private::qp::dense::work_len(#name::QP_DIMS) },
+                { ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS) },
+                { ::mpc::__private::qp::screen::work_len(#min_l, #nx_l) },
+            >,
             __mpc_settings: ::mpc::__private::qp::QpSettings<T>,
         }
     }
@@ -419,21 +412,8 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
                 __mpc_ub: [z; #nb_l],
                 __mpc_umin: u_min,
                 __mpc_umax: u_max,
-                __mpc_work: [z; ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
-                __mpc_iwork: [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
-                __mpc_pv: [z; #nx_l],
-                __mpc_f: [z; #nz_l],
-                __mpc_v: [z; #min_l],
-                __mpc_z_unc: [z; #nz_l],
-                __mpc_z: [z; #nz_l],
-                __mpc_wz: [z; #min_l],
                 __mpc_wk0: [z; #min_l],
-                __mpc_screen: [z; ::mpc::__private::qp::screen::work_len(#min_l, #nx_l)],
-                __mpc_u_seq: [z; #nz_l],
-                __mpc_x_prev: [z; #nx_l],
-                __mpc_u_prev: [z; #nu_l],
-                __mpc_have_prev: false,
-                __mpc_output_tracking: false,
+                __mpc_ws: ::mpc::__private::controller::Workspace::zeroed(),
                 __mpc_settings: ::mpc::__private::qp::QpSettings::<T>::dense(),
             };
             #max_iter_p
@@ -469,7 +449,7 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
                 &s.__mpc_v_p,
                 &s.__mpc_v0,
                 #nx_l,
-                &mut s.__mpc_screen,
+                &mut s.__mpc_ws.screen,
             );
             ::core::result::Result::Ok(s)
         }
@@ -556,30 +536,13 @@ fn step_fn(p: &Plan<'_>) -> TokenStream {
                 *v -= T::lit(#name::X_OP[i]);
             }
             let data = #data;
-            let mut st = ::mpc::__private::controller::MpcState {
-                work: &mut self.__mpc_work,
-                iwork: &mut self.__mpc_iwork,
-                p: &mut self.__mpc_pv,
-                f: &mut self.__mpc_f,
-                v: &mut self.__mpc_v,
-                q: &mut [],
-                z_unc: &mut self.__mpc_z_unc,
-                z: &mut self.__mpc_z,
-                wz: &mut self.__mpc_wz,
-                u_seq: &mut self.__mpc_u_seq,
-                x_ref: &mut [],
-                u_ref: &mut [],
-                y_ref: &mut [],
-                d_hat: &mut [],
-                x_prev: &mut self.__mpc_x_prev,
-                u_prev: &mut self.__mpc_u_prev,
-                have_prev: &mut self.__mpc_have_prev,
-                output_tracking: &mut self.__mpc_output_tracking,
-                screen: &mut self.__mpc_screen,
-            };
+            let mut st = self.__mpc_ws.state();
+            // No references: the runtime sees none (a step that does not finish then tries
+            // no input-reference tail for the shifted plan).
+            (st.x_ref, st.u_ref) = (&mut [], &mut []);
             let info = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
             let mut u = [T::zero(); #nu_l];
-            u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+            u.copy_from_slice(&self.__mpc_ws.u_seq[..#nu_l]);
             for (v, o) in u.iter_mut().zip(#name::U_OP.iter()) {
                 *v += T::lit(*o);
             }
@@ -600,7 +563,7 @@ fn accessors(p: &Plan<'_>) -> TokenStream {
         /// The optimal (absolute) input sequence U = [u(k+0); …; u(k+N−1)] (2.114) of the
         /// last step (the fallback sequence when it was not solved; u* before the first).
         pub fn u_seq(&self) -> [T; #nz_l] {
-            let mut u_seq = self.__mpc_u_seq;
+            let mut u_seq = self.__mpc_ws.u_seq;
             for chunk in u_seq.chunks_exact_mut(#nu_l) {
                 for (v, o) in chunk.iter_mut().zip(#name::U_OP.iter()) {
                     *v += T::lit(*o);
@@ -611,8 +574,7 @@ fn accessors(p: &Plan<'_>) -> TokenStream {
 
         /// Forgets the history: the warm-start active set and the previous input.
         pub fn reset(&mut self) {
-            self.__mpc_iwork = [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)];
-            self.__mpc_have_prev = false;
+            self.__mpc_ws.reset();
         }
 
         /// The QP solver settings (iteration limit, tolerances, warm start).
