@@ -28,8 +28,9 @@ pub struct Parts<'a> {
     pub bounds: TokenStream,
 }
 
-/// The `impl` block: `predicted_states` always, `step_with_preview` with a preview table.
-pub fn emit(p: &Parts<'_>) -> TokenStream {
+/// The public consts (the preview table) and the `impl` blocks (for the private block,
+/// `emit::private_impls`): `predicted_states` always, `step_with_preview` with a preview table.
+pub fn emit(p: &Parts<'_>) -> (TokenStream, TokenStream) {
     let (name, ctrl, s) = (p.name, p.ctrl, p.s);
     let (n, m, nh) = (s.n, s.m, s.horizon);
     let (nx_l, nu_l, nh_l, nh1_l) = (usz(n), usz(m), usz(nh), usz(nh + 1));
@@ -47,12 +48,12 @@ pub fn emit(p: &Parts<'_>) -> TokenStream {
     } else {
         TokenStream::new()
     };
-    let preview = preview(p);
-    quote! {
+    let (preview_consts, preview) = preview(p);
+    let impls = quote! {
         #preview
-        impl<T: ::mpc::__private::Real> #ctrl<T>
+        impl<T: __mpc::Real> #ctrl<T>
         where
-            #name: ::mpc::__private::controller::Tables<T>,
+            #name: __mpc::controller::Tables<T>,
             #bounds
         {
             /// The predicted states x(0), …, x(N) of the last step's plan from `x0`, the state
@@ -88,14 +89,15 @@ pub fn emit(p: &Parts<'_>) -> TokenStream {
                 xs
             }
         }
-    }
+    };
+    (preview_consts, impls)
 }
 
-/// `step_with_preview` and its table F_R, when `preview = true`.
-fn preview(p: &Parts<'_>) -> TokenStream {
+/// The table F_R and `step_with_preview`, when `preview = true`.
+fn preview(p: &Parts<'_>) -> (TokenStream, TokenStream) {
     let (name, ctrl, s, step_ty) = (p.name, p.ctrl, p.s, p.step_ty);
     if s.f_r.is_empty() {
-        return TokenStream::new();
+        return Default::default();
     }
     let (n, nh) = (s.n, s.horizon);
     let (nx_l, nh_l, nz_l, ncol_l) = (usz(n), usz(nh), usz(s.nz), usz(nh * n));
@@ -108,7 +110,7 @@ fn preview(p: &Parts<'_>) -> TokenStream {
     } else {
         TokenStream::new()
     };
-    quote! {
+    let consts = quote! {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl #name {
             /// F_R (nz × N·n): the QP's linear term of a reference preview,
@@ -116,10 +118,11 @@ fn preview(p: &Parts<'_>) -> TokenStream {
             #[doc(hidden)]
             pub const #table: [f64; #len] = [#(#vals),*];
         }
-
-        impl<T: ::mpc::__private::Real> #ctrl<T>
+    };
+    let impls = quote! {
+        impl<T: __mpc::Real> #ctrl<T>
         where
-            #name: ::mpc::__private::controller::Tables<T>,
+            #name: __mpc::controller::Tables<T>,
             #bounds
         {
             /// [`Self::step`] with a reference preview: `refs[k − 1]` is the state reference for
@@ -129,7 +132,7 @@ fn preview(p: &Parts<'_>) -> TokenStream {
             /// factorisation); the step takes the general path. An entry not finite or beyond
             /// the controller's range is `MpcError::ReferenceOutOfRange` (its index k·NX + i)
             /// and changes nothing. Absolute values for a linearised model. No heap.
-            pub fn step_with_preview(&mut self, x: &[T; #nx_l], refs: &[[T; #nx_l]; #nh_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+            pub fn step_with_preview(&mut self, x: &[T; #nx_l], refs: &[[T; #nx_l]; #nh_l]) -> ::core::result::Result<#step_ty<T>, __mpc::controller::MpcError> {
                 let mut r = [T::zero(); #ncol_l];
                 for (k, rk) in refs.iter().enumerate() {
                     for (i, v) in rk.iter().enumerate() {
@@ -141,7 +144,7 @@ fn preview(p: &Parts<'_>) -> TokenStream {
                 for i in 0..#nx_l {
                     xd[i] = x[i] #sub_op;
                 }
-                let preview = ::mpc::__private::controller::Preview {
+                let preview = __mpc::controller::Preview {
                     refs: &r,
                     f_r: &#name::#table,
                     df: &mut df,
@@ -149,5 +152,6 @@ fn preview(p: &Parts<'_>) -> TokenStream {
                 self.__mpc_step_qp(&xd, ::core::option::Option::None, ::core::option::Option::Some(preview))
             }
         }
-    }
+    };
+    (consts, impls)
 }

@@ -9,20 +9,27 @@ use crate::synth::mpc::MpcSynth;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote, quote_spanned};
 
-/// `type PlantStep`, the struct, its constructors, the size warning and the methods.
-pub fn controller(p: &Plan<'_>) -> TokenStream {
+/// The public items — `type PlantStep`, the struct, the size warning — and the impls (the
+/// constructors and the methods, which go into the private block, `emit::private_impls`).
+pub fn controller(p: &Plan<'_>) -> (TokenStream, TokenStream) {
     let (vis, step_ty, nu_l) = (p.vis, &p.step_ty, &p.l.nu);
     let strukt = struct_decl(p);
+    let large_warning = large_warning(
+        p.decl,
+        p.s,
+        &p.ctrl,
+        p.fixed.then_some(p.fixed_rows.row.len()),
+    );
     let ctors = constructors(p);
     let methods = methods(p);
-    quote! {
+    let public = quote! {
         /// The result of one step of the generated controller.
         #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l>;
 
         #strukt
-        #ctors
-        #methods
-    }
+        #large_warning
+    };
+    (public, quote!(#ctors #methods))
 }
 
 /// The controller's workspace type, `controller::Workspace<T, …>` (the runtime's state of a
@@ -57,7 +64,7 @@ fn struct_decl(p: &Plan<'_>) -> TokenStream {
         s.n, s.m, s.horizon, s.nz, s.m_in, s.m_eq, s.cond_h
     ) + &super::doc::model(p);
     let ws_ty = workspace_ty(p);
-    let fixed_ty = fixed::state_ty(p);
+    let fixed_ty = fixed::state_ty(p, &quote!(::mpc::__private));
     let z_off_field = p.fixed.then(|| quote!(__mpc_fixed: #fixed_ty,));
     let kf_fields = super::kalman::fields(p);
     let limit_fields = super::limits::fields(p);
@@ -91,15 +98,15 @@ fn constructors(p: &Plan<'_>) -> TokenStream {
             }
         }
 
-        impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T>
+        impl<T: __mpc::Real> ::core::default::Default for #ctrl<T>
         where
-            #name: ::mpc::__private::controller::Tables<T>,
+            #name: __mpc::controller::Tables<T>,
             #fixed_bound
         {
             /// A controller with no history (cold start) and the declared references, built
             /// in place and returned by value (one copy on the stack; see `SIZE_BYTES`).
             fn default() -> Self {
-                <Self as ::mpc::__private::controller::place::InPlace>::new_by_value()
+                <Self as __mpc::controller::place::InPlace>::new_by_value()
             }
         }
 
@@ -118,15 +125,15 @@ fn in_place_parts<'a>(p: &'a Plan<'a>) -> InPlaceParts<'a> {
     // fixed path, which screens the rows itself.
     let init_screen = (!p.fixed).then(|| {
         quote! {
-            ::mpc::__private::controller::init_screen(
-                &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+            __mpc::controller::init_screen(
+                &<#name as __mpc::controller::Tables<T>>::DATA,
                 &mut __mpc_s.__mpc_ws.screen,
             );
         }
     });
     // z_off, s_off for the declared references (`controller::fixed`).
     let z_off_default = fixed::set_references(p, quote!(__mpc_s));
-    let (fixed_ty, fixed_tab) = (fixed::state_ty(p), fixed::tables_ref(p));
+    let (fixed_ty, fixed_tab) = (fixed::state_ty(p, &quote!(__mpc)), fixed::tables_ref(p));
     // The declared references (the workspace starts at zero: only nonzero ones are set).
     let refs = [
         ("x_ref", &s.x_ref0),
@@ -152,7 +159,7 @@ fn in_place_parts<'a>(p: &'a Plan<'a>) -> InPlaceParts<'a> {
         z_off_write: p.fixed.then(|| {
             quote! {
                 ::core::ptr::addr_of_mut!((*p).__mpc_fixed).write(<#fixed_ty>::new(
-                    &<#name as ::mpc::__private::controller::Tables<T>>::DATA,
+                    &<#name as __mpc::controller::Tables<T>>::DATA,
                     #fixed_tab,
                     &[],
                     &[],
@@ -225,7 +232,7 @@ fn shifts(p: &Plan<'_>) -> Shifts {
     }
 }
 
-/// The size warning and `impl<T> PlantMpc<T> { … }`.
+/// `impl<T> PlantMpc<T> { … }`.
 fn methods(p: &Plan<'_>) -> TokenStream {
     let (name, ctrl) = (p.name, &p.ctrl);
     let fixed_bound = fixed::bound(p);
@@ -235,13 +242,11 @@ fn methods(p: &Plan<'_>) -> TokenStream {
     let step = step_fns(p, &sh);
     let general = general_methods(p, &sh);
     let refs = reference_methods(p, &sh);
-    let large_warning = large_warning(p.decl, p.s, ctrl, p.fixed.then_some(p.fixed_rows.row.len()));
     quote! {
-        #large_warning
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
-        impl<T: ::mpc::__private::Real> #ctrl<T>
+        impl<T: __mpc::Real> #ctrl<T>
         where
-            #name: ::mpc::__private::controller::Tables<T>,
+            #name: __mpc::controller::Tables<T>,
             #fixed_bound
         {
             /// Size of the controller in bytes: what `new()` or `default()` put on the stack.
@@ -252,7 +257,7 @@ fn methods(p: &Plan<'_>) -> TokenStream {
             /// Initialises the controller in caller storage (a `static`, a `Box::new_uninit()`,
             /// …) field by field, without building it anywhere else; returns it.
             pub fn init_in_place(slot: &mut ::core::mem::MaybeUninit<Self>) -> &mut Self {
-                <Self as ::mpc::__private::controller::place::InPlace>::init_in_place(slot)
+                <Self as __mpc::controller::place::InPlace>::init_in_place(slot)
             }
 
             #state
@@ -270,7 +275,7 @@ fn state_fn(p: &Plan<'_>) -> TokenStream {
     quote! {
         /// The step's data (the compile-time tables with the controller's limits) and its
         /// state, borrowed from disjoint fields.
-        fn __mpc_parts(&mut self) -> (::mpc::__private::controller::MpcData<'_, T>, ::mpc::__private::controller::MpcState<'_, T>) {
+        fn __mpc_parts(&mut self) -> (__mpc::controller::MpcData<'_, T>, __mpc::controller::MpcState<'_, T>) {
             (#data, self.__mpc_ws.state())
         }
     }
@@ -304,7 +309,7 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
     quote! {
         #[doc = #step_doc]
         #step_doc_fixed
-        pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+        pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, __mpc::controller::MpcError> {
             #shift_x
             #fast_path
             self.__mpc_step_qp(x, ::core::option::Option::None, ::core::option::Option::None)
@@ -317,7 +322,7 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
         /// (`MpcStatus::Feasible(Unfinished::TimeLimit, which)`) — else the clipped fallback
         /// (`MpcStatus::TimeLimit`, state bounds not guaranteed). The active set reached is
         /// kept, so the next step continues from it.
-        pub fn step_until(&mut self, x: &[T; #nx_l], stop: &mut dyn FnMut() -> bool) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+        pub fn step_until(&mut self, x: &[T; #nx_l], stop: &mut dyn FnMut() -> bool) -> ::core::result::Result<#step_ty<T>, __mpc::controller::MpcError> {
             #shift_x
             #fast_path
             self.__mpc_step_qp(x, ::core::option::Option::Some(stop), ::core::option::Option::None)
@@ -326,10 +331,10 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
         /// The general step (`controller::step_until`) from the state in the controller's
         /// coordinates: parameter vector, ball screen, warm-started dual active-set solve.
         #[inline(never)]
-        fn __mpc_step_qp(&mut self, x: &[T; #nx_l], stop: ::core::option::Option<&mut dyn FnMut() -> bool>, preview: ::core::option::Option<::mpc::__private::controller::Preview<'_, T>>) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+        fn __mpc_step_qp(&mut self, x: &[T; #nx_l], stop: ::core::option::Option<&mut dyn FnMut() -> bool>, preview: ::core::option::Option<__mpc::controller::Preview<'_, T>>) -> ::core::result::Result<#step_ty<T>, __mpc::controller::MpcError> {
             let settings = self.__mpc_settings;
             let (data, mut st) = self.__mpc_parts();
-            let info = ::mpc::__private::controller::step_preview(
+            let info = __mpc::controller::step_preview(
                 &data,
                 &settings,
                 &mut st,
@@ -340,7 +345,7 @@ fn step_fns(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
             let mut u = [T::zero(); #nu_l];
             u.copy_from_slice(&self.__mpc_ws.u_seq[..#nu_l]);
             #unshift_u1
-            ::core::result::Result::Ok(::mpc::__private::controller::Step {
+            ::core::result::Result::Ok(__mpc::controller::Step {
                 u,
                 status: info.status,
                 iterations: info.iterations,
@@ -373,7 +378,7 @@ fn general_methods(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
         }
 
         /// The QP solver settings (iteration limit, tolerances, warm start).
-        pub fn settings_mut(&mut self) -> &mut ::mpc::__private::qp::QpSettings<T> {
+        pub fn settings_mut(&mut self) -> &mut __mpc::qp::QpSettings<T> {
             &mut self.__mpc_settings
         }
     }
@@ -392,9 +397,9 @@ fn reference_methods(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
             /// Sets the state and input references x_r, u_r tracked from the next step on:
             /// the cost becomes Σ (x−x_r)ᵀQ(x−x_r) + (u−u_r)ᵀR(u−u_r). A non-finite entry is an
             /// error and changes nothing.
-            pub fn set_reference(&mut self, x_r: &[T; #nx_l], u_r: &[T; #nu_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
+            pub fn set_reference(&mut self, x_r: &[T; #nx_l], u_r: &[T; #nu_l]) -> ::core::result::Result<(), __mpc::controller::MpcError> {
                 #shift_ref
-                ::mpc::__private::controller::set_reference(&mut self.__mpc_ws.state(), x_r, u_r)?;
+                __mpc::controller::set_reference(&mut self.__mpc_ws.state(), x_r, u_r)?;
                 #z_off_set
                 ::core::result::Result::Ok(())
             }
@@ -410,10 +415,10 @@ fn reference_methods(p: &Plan<'_>, sh: &Shifts) -> TokenStream {
             /// Sets the output reference y_r: at every step the state and input targets solve
             /// x_s = A x_s + B(u_s + d̂), C x_s = y_r (d̂ the disturbance estimate, 0 without
             /// offset-free tracking). A non-finite entry is an error and changes nothing.
-            pub fn set_output_reference(&mut self, y_r: &[T; #ny_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
+            pub fn set_output_reference(&mut self, y_r: &[T; #ny_l]) -> ::core::result::Result<(), __mpc::controller::MpcError> {
                 let mut st = self.__mpc_ws.state();
                 #shift_yref
-                ::mpc::__private::controller::set_output_reference(&<#name as ::mpc::__private::controller::Tables<T>>::DATA, &mut st, y_r)
+                __mpc::controller::set_output_reference(&<#name as __mpc::controller::Tables<T>>::DATA, &mut st, y_r)
             }
         }
     });
@@ -459,22 +464,22 @@ fn init_in_place_tokens(ip: &InPlaceParts<'_>) -> TokenStream {
     quote! {
         #[allow(unsafe_code)]
         // SAFETY: `init_in_place` writes every field of the slot (below), as `InPlace` requires.
-        unsafe impl<T: ::mpc::__private::Real> ::mpc::__private::controller::place::InPlace for #ctrl<T>
+        unsafe impl<T: __mpc::Real> __mpc::controller::place::InPlace for #ctrl<T>
         where
-            #name: ::mpc::__private::controller::Tables<T>,
+            #name: __mpc::controller::Tables<T>,
             #fixed_bound
         {
             #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
             fn init_in_place(slot: &mut ::core::mem::MaybeUninit<Self>) -> &mut Self {
                 #[allow(unused_mut)]
-                let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
+                let mut settings = __mpc::qp::QpSettings::<T>::dense();
                 #max_iter
                 let p = slot.as_mut_ptr();
                 // SAFETY: `p` is the slot's (valid, aligned) pointer; each field is written
                 // exactly once through `addr_of_mut!` (no reference to uninitialised memory
                 // is formed), and after the last write every field of `Self` is initialised.
                 let __mpc_s = unsafe {
-                    ::mpc::__private::controller::Workspace::init_in_place(::core::ptr::addr_of_mut!((*p).__mpc_ws));
+                    __mpc::controller::Workspace::init_in_place(::core::ptr::addr_of_mut!((*p).__mpc_ws));
                     #z_off_write
                     #kf_write
                     #limits_write

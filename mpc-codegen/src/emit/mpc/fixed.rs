@@ -102,8 +102,8 @@ fn fixed_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
     let (name, nx_l, nz_l, mip_l) = (p.name, &p.l.nx, &p.l.nz, &p.l.mip);
     let (cols_cast, cast) = if f32 {
         (
-            quote!(::mpc::__private::controller::fixed::cast_cols_f32),
-            quote!(::mpc::__private::controller::cast_f32),
+            quote!(__mpc::controller::fixed::cast_cols_f32),
+            quote!(__mpc::controller::cast_f32),
         )
     } else {
         (TokenStream::new(), TokenStream::new())
@@ -120,9 +120,9 @@ fn fixed_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
         )
     };
     quote! {
-        impl ::mpc::__private::controller::fixed::Fixed<#ty, #nx_l, #nz_l, #mip_l> for #name {
-            const FIXED: ::mpc::__private::controller::fixed::FixedTables<'static, #ty, #nx_l, #nz_l, #mip_l> =
-                ::mpc::__private::controller::fixed::FixedTables {
+        impl __mpc::controller::fixed::Fixed<#ty, #nx_l, #nz_l, #mip_l> for #name {
+            const FIXED: __mpc::controller::fixed::FixedTables<'static, #ty, #nx_l, #nz_l, #mip_l> =
+                __mpc::controller::fixed::FixedTables {
                     k_x: &#cols_cast(&#name::__MPC_K_X),
                     d_x: #d_x,
                     inv_norm: #inv_norm,
@@ -135,8 +135,9 @@ fn fixed_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
     }
 }
 
-/// The fixed path's tables and their `Fixed<f64>`/`Fixed<f32>` impls, when it applies.
-pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
+/// The fixed path's tables (public consts) and their `Fixed<f64>`/`Fixed<f32>` impls (for the
+/// private block), when it applies.
+pub fn tables(p: &Plan<'_>) -> Option<(TokenStream, TokenStream)> {
     if !p.fixed {
         return None;
     }
@@ -189,7 +190,7 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
             pub const __MPC_PAIR_X: [usize; #mip_l] = [#(#pairs),*];
         }
     });
-    Some(quote! {
+    let consts = quote! {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl #name {
             /// K_x by columns (`controller::fixed`): entry [j][i] is the gain of x(0)_j in
@@ -204,29 +205,28 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
             #[doc(hidden)]
             pub const __MPC_BALL_W_X: [f64; #nx_l] = #ball_w;
         }
-        #f64_impl
-        #f32_impl
-    })
+    };
+    Some((consts, quote!(#f64_impl #f32_impl)))
 }
 
 /// `FixedState<T, …>`, the type of the controller's `__mpc_fixed`.
-pub fn state_ty(p: &Plan<'_>) -> TokenStream {
+/// (`rt`: `::mpc::__private` in the struct, `__mpc` in the private block).
+pub fn state_ty(p: &Plan<'_>, rt: &TokenStream) -> TokenStream {
     let (nx_l, nz_l, mip_l) = (&p.l.nx, &p.l.nz, &p.l.mip);
-    quote!(::mpc::__private::controller::fixed::FixedState<T, #nx_l, #nz_l, #mip_l>)
+    quote!(#rt::controller::fixed::FixedState<T, #nx_l, #nz_l, #mip_l>)
 }
 
 /// `&<Plant as Fixed<T, …>>::FIXED`.
 pub fn tables_ref(p: &Plan<'_>) -> TokenStream {
     let (name, nx_l, nz_l, mip_l) = (p.name, &p.l.nx, &p.l.nz, &p.l.mip);
-    quote!(&<#name as ::mpc::__private::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>>::FIXED)
+    quote!(&<#name as __mpc::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>>::FIXED)
 }
 
 /// The where-clause bound `Plant: Fixed<T, …>,` (fixed path only).
 pub fn bound(p: &Plan<'_>) -> Option<TokenStream> {
     let (name, nx_l, nz_l, mip_l) = (p.name, &p.l.nx, &p.l.nz, &p.l.mip);
-    p.fixed.then(
-        || quote!(#name: ::mpc::__private::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>,),
-    )
+    p.fixed
+        .then(|| quote!(#name: __mpc::controller::fixed::Fixed<T, #nx_l, #nz_l, #mip_l>,))
 }
 
 /// Recomputes z_off, s_off for the references of `this` (`__mpc_s` or `self`).
@@ -259,7 +259,7 @@ pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<Token
             // z is the QP's optimum (H ≻ 0) and the step is one product.
             if self.__mpc_settings.max_iter > 0
                 #tracking_off
-                && ::mpc::__private::controller::fixed::try_unconstrained(
+                && __mpc::controller::fixed::try_unconstrained(
                     #tab,
                     #bounds,
                     &mut self.__mpc_fixed,
@@ -270,14 +270,14 @@ pub fn fast_path(p: &Plan<'_>, unshift_u1: &Option<TokenStream>) -> Option<Token
                 // (Into z_unc first: a failed attempt leaves the last plan in u_seq, the
                 // shifted-plan candidate of a general step that does not finish.)
                 self.__mpc_ws.u_seq = self.__mpc_ws.z_unc;
-                ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_ws.iwork);
+                __mpc::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_ws.iwork);
                 // (x_prev, u_prev serve rate bounds and the observer only: not here.)
                 let mut u = [T::zero(); #nu_l];
                 u.copy_from_slice(&self.__mpc_ws.u_seq[..#nu_l]);
                 #unshift_u1
-                return ::core::result::Result::Ok(::mpc::__private::controller::Step {
+                return ::core::result::Result::Ok(__mpc::controller::Step {
                     u,
-                    status: ::mpc::__private::controller::MpcStatus::Solved,
+                    status: __mpc::controller::MpcStatus::Solved,
                     iterations: 0,
                     max_slack: T::zero(),
                 });

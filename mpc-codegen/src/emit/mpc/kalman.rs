@@ -27,8 +27,9 @@ fn filter<'a>(p: &Plan<'a>) -> Option<&'a KalmanSynth> {
     p.s.kalman.as_ref()
 }
 
-/// `impl Plant { KALMAN_GAIN, … }` and the `KalmanTables<f64>`/`<f32>` impls.
-pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
+/// `impl Plant { KALMAN_GAIN, … }` (public) and the `KalmanTables<f64>`/`<f32>` impls (for the
+/// private block).
+pub fn tables(p: &Plan<'_>) -> Option<(TokenStream, TokenStream)> {
     let k = filter(p)?;
     let name = p.name;
     let (ne, ny, m) = (k.ne, k.ny, p.s.m);
@@ -77,7 +78,7 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
     let data = |ty: TokenStream, f32: bool| {
         let tab = |c: TokenStream| {
             if f32 {
-                quote!(&::mpc::__private::controller::cast_f32(&#name::#c))
+                quote!(&__mpc::controller::cast_f32(&#name::#c))
             } else {
                 quote!(&#name::#c)
             }
@@ -90,9 +91,9 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
         );
         let (nu_l, ny_l) = (usz(m), usz(ny));
         quote! {
-            impl ::mpc::__private::controller::kalman::KalmanTables<#ty> for #name {
-                const KALMAN: ::mpc::__private::controller::kalman::KalmanData<'static, #ty> =
-                    ::mpc::__private::controller::kalman::KalmanData {
+            impl __mpc::controller::kalman::KalmanTables<#ty> for #name {
+                const KALMAN: __mpc::controller::kalman::KalmanData<'static, #ty> =
+                    __mpc::controller::kalman::KalmanData {
                         ne: #ne_l,
                         nu: #nu_l,
                         ny: #ny_l,
@@ -105,16 +106,15 @@ pub fn tables(p: &Plan<'_>) -> Option<TokenStream> {
         }
     };
     let (d64, d32) = (data(quote!(f64), false), data(quote!(f32), true));
-    Some(quote! {
+    let consts = quote! {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         impl #name {
             #[doc = #doc_ne]
             pub const KALMAN_NE: usize = #ne_l;
             #(#items)*
         }
-        #d64
-        #d32
-    })
+    };
+    Some((consts, quote!(#d64 #d32)))
 }
 
 /// The controller's filter fields: the a priori and corrected estimates, the innovation, and
@@ -134,9 +134,9 @@ pub fn fields(p: &Plan<'_>) -> Option<TokenStream> {
 pub fn init_in_place(p: &Plan<'_>) -> Option<TokenStream> {
     filter(p)?;
     Some(quote! {
-        ::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_kf_prior), T::zero());
-        ::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_kf_post), T::zero());
-        ::mpc::__private::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_kf_innov), T::zero());
+        __mpc::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_kf_prior), T::zero());
+        __mpc::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_kf_post), T::zero());
+        __mpc::controller::place::fill(::core::ptr::addr_of_mut!((*p).__mpc_kf_innov), T::zero());
         ::core::ptr::addr_of_mut!((*p).__mpc_kf_fresh).write(false);
     })
 }
@@ -196,29 +196,29 @@ pub fn methods(p: &Plan<'_>, bounds: Option<TokenStream>) -> Option<TokenStream>
         }
         None => Default::default(),
     };
-    let kf = quote!(&<#name as ::mpc::__private::controller::kalman::KalmanTables<T>>::KALMAN);
+    let kf = quote!(&<#name as __mpc::controller::kalman::KalmanTables<T>>::KALMAN);
     Some(quote! {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
-        impl<T: ::mpc::__private::Real> #ctrl<T>
+        impl<T: __mpc::Real> #ctrl<T>
         where
-            #name: ::mpc::__private::controller::Tables<T>
-                + ::mpc::__private::controller::kalman::KalmanTables<T>,
+            #name: __mpc::controller::Tables<T>
+                + __mpc::controller::kalman::KalmanTables<T>,
             #bounds
         {
             #[doc = #OBSERVE_DOC]
-            pub fn observe(&mut self, y: &[T; #ny_l]) -> ::core::result::Result<[T; #nx_l], ::mpc::__private::controller::MpcError> {
+            pub fn observe(&mut self, y: &[T; #ny_l]) -> ::core::result::Result<[T; #nx_l], __mpc::controller::MpcError> {
                 #shift_y
-                ::mpc::__private::controller::kalman::correct(#kf, &self.__mpc_kf_prior, y, &mut self.__mpc_kf_post, &mut self.__mpc_kf_innov)?;
+                __mpc::controller::kalman::correct(#kf, &self.__mpc_kf_prior, y, &mut self.__mpc_kf_post, &mut self.__mpc_kf_innov)?;
                 self.__mpc_kf_fresh = true;
                 #set_d
                 ::core::result::Result::Ok(self.state_estimate())
             }
 
             #[doc = #PREDICT_DOC]
-            pub fn predict(&mut self, u: &[T; #nu_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
+            pub fn predict(&mut self, u: &[T; #nu_l]) -> ::core::result::Result<(), __mpc::controller::MpcError> {
                 #shift_u
                 let __mpc_from = if self.__mpc_kf_fresh { self.__mpc_kf_post } else { self.__mpc_kf_prior };
-                ::mpc::__private::controller::kalman::predict(#kf, &__mpc_from, u, &mut self.__mpc_kf_prior)?;
+                __mpc::controller::kalman::predict(#kf, &__mpc_from, u, &mut self.__mpc_kf_prior)?;
                 self.__mpc_kf_fresh = false;
                 ::core::result::Result::Ok(())
             }
@@ -228,7 +228,7 @@ pub fn methods(p: &Plan<'_>, bounds: Option<TokenStream>) -> Option<TokenStream>
             /// step's (an outer saturation, a manual override), call the three yourself with
             /// the input applied. Errors of either call are returned; after one the filter is
             /// not advanced.
-            pub fn step_output(&mut self, y: &[T; #ny_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+            pub fn step_output(&mut self, y: &[T; #ny_l]) -> ::core::result::Result<#step_ty<T>, __mpc::controller::MpcError> {
                 let __mpc_x = self.observe(y)?;
                 let __mpc_s = self.step(&__mpc_x)?;
                 self.predict(&__mpc_s.u)?;
@@ -248,8 +248,8 @@ pub fn methods(p: &Plan<'_>, bounds: Option<TokenStream>) -> Option<TokenStream>
             /// Sets the filter's a priori state estimate x̂(k|k−1), e.g. a known initial state
             /// (the disturbance estimate is kept). A non-finite entry is an error and changes
             /// nothing.
-            pub fn set_state_estimate(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
-                ::mpc::__private::controller::check_state(x)?;
+            pub fn set_state_estimate(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<(), __mpc::controller::MpcError> {
+                __mpc::controller::check_state(x)?;
                 for i in 0..#nx_l {
                     self.__mpc_kf_prior[i] = x[i] #sub_x;
                 }

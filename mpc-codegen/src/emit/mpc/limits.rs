@@ -102,7 +102,7 @@ pub fn init_in_place(p: &Plan<'_>) -> TokenStream {
     let write = |field: &str, table: TokenStream| {
         let f = format_ident!("{}", field);
         quote! {
-            ::mpc::__private::controller::place::fill_with(
+            __mpc::controller::place::fill_with(
                 ::core::ptr::addr_of_mut!((*p).#f),
                 |i| T::lit(#table[i]),
             );
@@ -121,7 +121,7 @@ pub fn init_in_place(p: &Plan<'_>) -> TokenStream {
     };
     quote! {
         #b
-        ::mpc::__private::controller::place::fill_with(
+        __mpc::controller::place::fill_with(
             ::core::ptr::addr_of_mut!((*p).__mpc_v0),
             #v0,
         );
@@ -139,7 +139,7 @@ pub fn data_expr(p: &Plan<'_>, this: &TokenStream) -> TokenStream {
     let nr = lay.nr;
     let (m_l, m2_l) = (usz(m), usz(2 * m));
     let (r0_l, r1_l, r2_l) = (usz(r0), usz(r0 + nr), usz(r0 + 2 * nr));
-    let ctl = quote!(::mpc::__private::controller);
+    let ctl = quote!(__mpc::controller);
     let bounds = if s.bounds {
         quote!(::core::option::Option::Some(#ctl::Bounds { lb: &#this.__mpc_lb, ub: &#this.__mpc_ub }))
     } else {
@@ -169,7 +169,7 @@ pub fn data_expr(p: &Plan<'_>, this: &TokenStream) -> TokenStream {
 /// The fixed path's `FixedBounds` from the controller's lb/ub.
 pub fn fixed_bounds(this: &TokenStream) -> TokenStream {
     quote! {
-        ::mpc::__private::controller::fixed::FixedBounds {
+        __mpc::controller::fixed::FixedBounds {
             lb: &#this.__mpc_lb,
             ub: &#this.__mpc_ub,
         }
@@ -272,27 +272,27 @@ pub fn methods(p: &Plan<'_>) -> TokenStream {
         }
     } else {
         quote! {
-            ::mpc::__private::controller::init_screen(&#data, &mut self.__mpc_ws.screen);
+            __mpc::controller::init_screen(&#data, &mut self.__mpc_ws.screen);
         }
     };
     let per_kind = kinds(p).into_iter().map(|k| kind_methods(p, &k));
     quote! {
         /// Sets one kind of bound (`controller::limits::set_limits`) and forgets what the
         /// old right-hand sides certified: the warm-start active set, the certified balls.
-        fn __mpc_set_limits(&mut self, kind: ::mpc::__private::controller::limits::LimitKind, lo: &[T], hi: &[T]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
-            ::mpc::__private::controller::limits::set_limits(
+        fn __mpc_set_limits(&mut self, kind: __mpc::controller::limits::LimitKind, lo: &[T], hi: &[T]) -> ::core::result::Result<(), __mpc::controller::MpcError> {
+            __mpc::controller::limits::set_limits(
                 &#name::__MPC_LIMIT_TABLES,
                 kind,
                 lo,
                 hi,
-                ::mpc::__private::controller::limits::LimitState {
+                __mpc::controller::limits::LimitState {
                     b: &mut self.__mpc_limits,
                     v0: &mut self.__mpc_v0,
                     lb: &mut self.__mpc_lb,
                     ub: &mut self.__mpc_ub,
                 },
             )?;
-            ::mpc::__private::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_ws.iwork);
+            __mpc::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_ws.iwork);
             #refresh
             ::core::result::Result::Ok(())
         }
@@ -353,10 +353,10 @@ fn kind_methods(p: &Plan<'_>, k: &Kind) -> TokenStream {
     let none = Literal::f64_unsuffixed(NO_BOUND);
     quote! {
         #[doc = #set_doc]
-        pub fn #set(&mut self, #lo: &[T; #len_l], #hi: &[T; #len_l]) -> ::core::result::Result<(), ::mpc::__private::controller::MpcError> {
+        pub fn #set(&mut self, #lo: &[T; #len_l], #hi: &[T; #len_l]) -> ::core::result::Result<(), __mpc::controller::MpcError> {
             #bind
             #shift_in
-            self.__mpc_set_limits(::mpc::__private::controller::limits::LimitKind::#kind, &a, &b)
+            self.__mpc_set_limits(__mpc::controller::limits::LimitKind::#kind, &a, &b)
         }
 
         #[doc = #get_doc]

@@ -304,12 +304,12 @@ pub fn emit_with(
     let consts = tables::consts_impl(&p, &t);
     let data64 = tables::data_impl(&p, quote!(f64), false);
     let data32 = tables::data_impl(&p, quote!(f32), true);
-    let fixed_tables = fixed::tables(&p);
+    let (fixed_consts, fixed_impls) = fixed::tables(&p).unzip();
     let limit_tables = limits::tables(&p);
-    let controller = controller::controller(&p);
+    let (controller, controller_impls) = controller::controller(&p);
     let self_check = decl.self_check.then(|| self_check::self_check(p.name, s));
     let fixed_bound = fixed::bound(&p);
-    let runtime_data = super::runtime_data::emit(&super::runtime_data::Parts {
+    let (preview_consts, runtime_data) = super::runtime_data::emit(&super::runtime_data::Parts {
         name: p.name,
         ctrl: &p.ctrl,
         step_ty: &p.step_ty,
@@ -317,24 +317,31 @@ pub fn emit_with(
         op: op.is_some(),
         bounds: quote!(#fixed_bound),
     });
-    let kalman = kalman::tables(&p);
+    let (kalman_consts, kalman_impls) = kalman::tables(&p).unzip();
     let kalman_methods = kalman::methods(&p, fixed_bound.clone());
+    // The impls in one anonymous const with the runtime aliased `__mpc`.
+    let impls = super::private_impls(quote! {
+        #data64
+        #data32
+        #fixed_impls
+        #kalman_impls
+        #controller_impls
+        #runtime_data
+        #kalman_methods
+    });
     quote! {
         #item_tok
 
         #consts
-
-        #data64
-        #data32
-        #fixed_tables
+        #fixed_consts
         #limit_tables
+        #kalman_consts
+        #preview_consts
 
         #controller
+        #impls
 
-        #runtime_data
         #self_check
-        #kalman
-        #kalman_methods
     }
 }
 

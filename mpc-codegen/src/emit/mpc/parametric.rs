@@ -94,21 +94,23 @@ pub fn emit(
     let step = step_fn(&p);
     let rest = accessors(&p);
     let ctrl = &p.ctrl;
-    Some(quote! {
+    let public = quote! {
         #consts
 
         /// The result of one step of the generated controller.
         #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l>;
 
         #strukt
-
+    };
+    let impls = crate::emit::private_impls(quote! {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
-        impl<T: ::mpc::__private::Real> #ctrl<T> {
+        impl<T: __mpc::Real> #ctrl<T> {
             #new
             #step
             #rest
         }
-    })
+    });
+    Some(quote!(#public #impls))
 }
 
 /// Checks the declaration against the model and computes the plan.
@@ -334,10 +336,10 @@ fn spec_tokens(p: &Plan<'_>) -> TokenStream {
     let terminal = match &p.terminal {
         PlainTerminal::Given(pm) => {
             let pm = lits(pm);
-            quote!(::mpc::__private::controller::PlainTerminal::Given(&#pm))
+            quote!(__mpc::controller::PlainTerminal::Given(&#pm))
         }
-        PlainTerminal::None => quote!(::mpc::__private::controller::PlainTerminal::None),
-        PlainTerminal::Riccati => quote!(::mpc::__private::controller::PlainTerminal::Riccati),
+        PlainTerminal::None => quote!(__mpc::controller::PlainTerminal::None),
+        PlainTerminal::Riccati => quote!(__mpc::controller::PlainTerminal::Riccati),
     };
     quote! {
         let a_c: [T; #nx_l * #nx_l] = [#(#ac),*];
@@ -348,7 +350,7 @@ fn spec_tokens(p: &Plan<'_>) -> TokenStream {
         let (x_min, x_max): ([T; #xb_len], [T; #xb_len]) = (#xmin_t, #xmax_t);
         let (y_min, y_max): ([T; #yb_len], [T; #yb_len]) = (#ymin_t, #ymax_t);
         let (u_min, u_max): ([T; #nu_l], [T; #nu_l]) = (#umin_t, #umax_t);
-        let spec = ::mpc::__private::controller::PlainSpec {
+        let spec = __mpc::controller::PlainSpec {
             nx: #nx_l,
             nu: #nu_l,
             horizon: #nh_l,
@@ -392,7 +394,7 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
         /// H and K = −H⁻¹F_x, all computed here without heap. Fails with
         /// `MpcError::Setup` when the values give no valid controller (e.g. H not positive
         /// definite, or no stabilising Riccati solution).
-        pub fn new(model: &#name) -> ::core::result::Result<Self, ::mpc::__private::controller::MpcError> {
+        pub fn new(model: &#name) -> ::core::result::Result<Self, __mpc::controller::MpcError> {
             let __mpc_model = model;
             #spec
             let z = T::zero();
@@ -413,16 +415,16 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
                 __mpc_umin: u_min,
                 __mpc_umax: u_max,
                 __mpc_wk0: [z; #min_l],
-                __mpc_ws: ::mpc::__private::controller::Workspace::zeroed(),
-                __mpc_settings: ::mpc::__private::qp::QpSettings::<T>::dense(),
+                __mpc_ws: __mpc::controller::Workspace::zeroed(),
+                __mpc_settings: __mpc::qp::QpSettings::<T>::dense(),
             };
             #max_iter_p
             let mut lb = [z; #nz_l];
             let mut ub = [z; #nz_l];
-            let mut work = [z; ::mpc::__private::controller::plain_work_len(#nx_l, #nu_l, #nh_l)];
-            ::mpc::__private::controller::build_plain(
+            let mut work = [z; __mpc::controller::plain_work_len(#nx_l, #nu_l, #nh_l)];
+            __mpc::controller::build_plain(
                 &spec,
-                &mut ::mpc::__private::controller::PlainTables {
+                &mut __mpc::controller::PlainTables {
                     a: &mut s.__mpc_a,
                     b: &mut s.__mpc_b,
                     p: &mut s.__mpc_p,
@@ -443,7 +445,7 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
             s.__mpc_lb.copy_from_slice(&lb[..nb]);
             s.__mpc_ub.copy_from_slice(&ub[..nb]);
             // The ball screen of the unconstrained optimum K x (W k0 = 0 here).
-            ::mpc::__private::qp::screen::Screen::new(
+            __mpc::qp::screen::Screen::new(
                 &s.__mpc_wk_p,
                 &s.__mpc_wk0,
                 &s.__mpc_v_p,
@@ -459,7 +461,7 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
 /// The run-time tables of `self` as `MpcData` (no references, equalities, prestabilisation,
 /// rate bounds or observer).
 fn data_expr(p: &Plan<'_>) -> TokenStream {
-    let (name, ctl) = (p.name, quote!(::mpc::__private::controller));
+    let (name, ctl) = (p.name, quote!(__mpc::controller));
     let (nx_l, nu_l, nh_l) = (usz(p.n), usz(p.m), usz(p.nh));
     let some = |present: bool, t: TokenStream| {
         if present {
@@ -530,7 +532,7 @@ fn step_fn(p: &Plan<'_>) -> TokenStream {
         /// absolute input u(k+0), the sequence U, the status and the iterations. A
         /// non-finite state is an error before any solve; when the QP is not solved, `u` is
         /// the unconstrained optimum clipped to the input bounds.
-        pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+        pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, __mpc::controller::MpcError> {
             let mut dx = *x;
             for (i, v) in dx.iter_mut().enumerate() {
                 *v -= T::lit(#name::X_OP[i]);
@@ -540,13 +542,13 @@ fn step_fn(p: &Plan<'_>) -> TokenStream {
             // No references: the runtime sees none (a step that does not finish then tries
             // no input-reference tail for the shifted plan).
             (st.x_ref, st.u_ref) = (&mut [], &mut []);
-            let info = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
+            let info = __mpc::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
             let mut u = [T::zero(); #nu_l];
             u.copy_from_slice(&self.__mpc_ws.u_seq[..#nu_l]);
             for (v, o) in u.iter_mut().zip(#name::U_OP.iter()) {
                 *v += T::lit(*o);
             }
-            ::core::result::Result::Ok(::mpc::__private::controller::Step {
+            ::core::result::Result::Ok(__mpc::controller::Step {
                 u,
                 status: info.status,
                 iterations: info.iterations,
@@ -578,7 +580,7 @@ fn accessors(p: &Plan<'_>) -> TokenStream {
         }
 
         /// The QP solver settings (iteration limit, tolerances, warm start).
-        pub fn settings_mut(&mut self) -> &mut ::mpc::__private::qp::QpSettings<T> {
+        pub fn settings_mut(&mut self) -> &mut __mpc::qp::QpSettings<T> {
             &mut self.__mpc_settings
         }
     }

@@ -300,12 +300,12 @@ pub fn data_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
         if v.is_empty() {
             quote!(&[])
         } else if f32 {
-            quote!(&::mpc::__private::controller::cast_f32(&#name::#c))
+            quote!(&__mpc::controller::cast_f32(&#name::#c))
         } else {
             quote!(&#name::#c)
         }
     };
-    let ctl = quote!(::mpc::__private::controller);
+    let ctl = quote!(__mpc::controller);
     let some = |present: bool, t: TokenStream| {
         if present {
             quote!(::core::option::Option::Some(#t))
