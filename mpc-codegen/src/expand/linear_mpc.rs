@@ -194,8 +194,15 @@ mod tests {
             pub const NX: usize = 1;
         )
         .to_string();
-        let want_impl = quote!(impl ::mpc::__private::controller::Tables<f32> for S).to_string();
-        for w in [want_h, want_fx, want_nx, want_impl] {
+        // (Inside the anonymous const that aliases the runtime.)
+        let want_impl = quote!(impl __mpc::controller::Tables<f32> for S).to_string();
+        let want_alias = format!(
+            "const _ : () = {{ {}",
+            quote!(
+                use ::mpc::__private as __mpc;
+            )
+        );
+        for w in [want_h, want_fx, want_nx, want_impl, want_alias] {
             assert!(s.contains(&w), "missing `{w}` in {s}");
         }
     }
