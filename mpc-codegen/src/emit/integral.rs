@@ -4,7 +4,7 @@
 //! `control`, `control_conditional` and `control_clamped` (conditional integration against
 //! windup). Declarations without the key emit none of it.
 
-use super::model::{ModelEmit, doc, fl, n, rt, smatrix, svector};
+use super::model::{ModelEmit, doc, fl, hygienic, n, rt, smatrix, svector};
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
@@ -15,10 +15,11 @@ impl ModelEmit<'_> {
         smatrix(self.decl.ny(), rmax + 1)
     }
 
-    /// The items inside the model's `impl` (empty without integral action).
-    pub(super) fn integral_items(&self) -> TokenStream {
+    /// The items of the model's `impl`, `INTEGRAL_GAINS` (for the constants' impl) and the
+    /// methods (empty without integral action).
+    pub(super) fn integral_items(&self) -> (TokenStream, TokenStream) {
         let Some(ki) = self.outer.and_then(|o| o.integral.as_ref()) else {
-            return quote!();
+            return Default::default();
         };
         let rt = rt();
         let (nu, ny, nz) = (self.decl.nu(), self.decl.ny(), self.an.nz());
@@ -49,14 +50,15 @@ impl ModelEmit<'_> {
              obeys ξ^(r+1) + k_(r−1) ξ^(r) + … + k_0 ξ̇ + k_I ξ = 0."
                 .into(),
         ]);
-        quote! {
+        let consts = quote! {
             #kdoc
             pub const INTEGRAL_GAINS: [f64; #nyl] = [#(#kil),*];
-
+        };
+        let fns = quote! {
             /// The outer loop with integral action: v_i = y_ref,i^(r_i) − Σ_k k_ik (z_ik − y_ref,i^(k)) − k_I,i ξ_i,
             /// i.e. `outer_loop(z, y_ref)` minus `INTEGRAL_GAINS` times the integrated tracking error `xi`.
             #[inline]
-            pub fn outer_loop_integral<T: ::mpc::__private::Real>(&self, z: &#zs, y_ref: &#nrs, xi: &#ys) -> #ys {
+            pub fn outer_loop_integral<T: __mpc::Real>(&self, z: &#zs, y_ref: &#nrs, xi: &#ys) -> #ys {
                 let __mpc_v = self.outer_loop(z, y_ref);
                 let __mpc_xi = xi;
                 <#ys>::from([#(#vs),*])
@@ -65,7 +67,7 @@ impl ModelEmit<'_> {
             /// The whole law with integral action for a given ξ (stateless; the struct `…Integral` keeps ξ):
             /// z = normal_form(x), v = outer_loop_integral(z, y_ref, xi), u = linearizing_control(x, v).
             /// Returns u and the tracking error e_i = y_i − y_ref,i, the integrand of ξ̇ = e.
-            pub fn control_integral<T: ::mpc::__private::Real>(&self, x: &#xs, y_ref: &#nrs, xi: &#ys)
+            pub fn control_integral<T: __mpc::Real>(&self, x: &#xs, y_ref: &#nrs, xi: &#ys)
                 -> ::core::result::Result<(#us, #ys), #rt::feedback::FeedbackError> {
                 if let ::core::option::Option::Some(index) = #rt::feedback::first_non_finite(y_ref.as_slice()) {
                     return ::core::result::Result::Err(#rt::feedback::FeedbackError::NonFiniteReference { index });
@@ -88,7 +90,8 @@ impl ModelEmit<'_> {
                 let __mpc_u = self.linearizing_control(x, &__mpc_v)?;
                 ::core::result::Result::Ok((__mpc_u, <#ys>::from([#(#es),*])))
             }
-        }
+        };
+        (consts, fns)
     }
 
     /// The doc comment of `<Struct>Integral`: the law, the integration, windup.
@@ -117,11 +120,11 @@ impl ModelEmit<'_> {
         ])
     }
 
-    /// `<Struct>Integral<T>`: the integrator state ξ and the stateful law (empty without
-    /// integral action).
-    pub(super) fn integral_type(&self) -> TokenStream {
+    /// `<Struct>Integral<T>`, the integrator state ξ (public), and the stateful law (its
+    /// `impl`, for the private block; hygienic), both empty without integral action.
+    pub(super) fn integral_type(&self) -> (TokenStream, TokenStream) {
         if self.outer.and_then(|o| o.integral.as_ref()).is_none() {
-            return quote!();
+            return Default::default();
         }
         let rt = rt();
         let item = &self.decl.item;
@@ -134,15 +137,16 @@ impl ModelEmit<'_> {
         let fe = quote!(#rt::feedback::FeedbackError);
         let (nul, nyl) = (n(nu), n(ny));
         let head = self.integral_doc();
-        quote! {
+        let strukt = quote! {
             #head
             #[derive(Clone, Copy, Debug, PartialEq)]
             #vis struct #tname<T = f64> {
                 xi: [T; #nyl],
             }
-
+        };
+        let methods = quote! {
             #[allow(unused_parens, non_snake_case, clippy::possible_missing_comma)]
-            impl<T: ::mpc::__private::Real> #tname<T> {
+            impl<T: __mpc::Real> #tname<T> {
                 /// ξ = 0.
                 pub fn new() -> Self {
                     Self { xi: [T::zero(); #nyl] }
@@ -222,7 +226,7 @@ impl ModelEmit<'_> {
                 }
             }
 
-            impl<T: ::mpc::__private::Real> #tname<T> {
+            impl<T: __mpc::Real> #tname<T> {
                 /// ξ ← ξ + dt·e (forward Euler); ξ unchanged when the sum is not finite.
                 fn integrate(&mut self, e: &#ys, dt: T) -> ::core::result::Result<(), #fe> {
                     let mut __mpc_next = self.xi;
@@ -237,11 +241,12 @@ impl ModelEmit<'_> {
                 }
             }
 
-            impl<T: ::mpc::__private::Real> ::core::default::Default for #tname<T> {
+            impl<T: __mpc::Real> ::core::default::Default for #tname<T> {
                 fn default() -> Self {
                     Self::new()
                 }
             }
-        }
+        };
+        (strukt, hygienic(methods))
     }
 }

@@ -59,7 +59,7 @@ impl ModelEmit<'_> {
         quote! {
             #doc
             #[inline]
-            fn __mpc_lie_series<T: ::mpc::__private::Real>(&self, x: &#x) -> [[T; #k]; #p] {
+            fn __mpc_lie_series<T: __mpc::Real>(&self, x: &#x) -> [[T; #k]; #p] {
                 let __mpc_x = x;
                 let mut __mpc_s = [[T::lit(0.0); #k]; #slots];
                 #(#states)*

@@ -1,7 +1,7 @@
 //! The generated API of a `#[control_affine]` model: an inherent `impl` on the user's struct
 //! with sizes as constants, the model (f, g, h, dynamics), the Lie derivatives (normal form z,
 //! b(x), A(x)), the linearising law u = A(x)⁻¹(v − b(x)) and the outer loop. Every function is
-//! generic over `T: ::mpc::__private::Real` and uses nalgebra static types; every expression is
+//! generic over `T: Real` (`::mpc::__private::Real`) and uses nalgebra static types; every expression is
 //! emitted once with common subexpressions bound by `let`. Doc comments show the derivation.
 
 use crate::analyse::lie::Analysis;
@@ -58,8 +58,9 @@ pub fn hygienic(ts: TokenStream) -> TokenStream {
         .collect()
 }
 
+/// The runtime in the emitted methods: the alias of `emit::private_impls`' block.
 pub(super) fn rt() -> TokenStream {
-    quote!(::mpc::__private)
+    quote!(__mpc)
 }
 
 pub(super) fn svector(len: usize) -> TokenStream {
@@ -172,7 +173,7 @@ impl ModelEmit<'_> {
         quote! {
             #d
             #[inline]
-            pub fn #name<T: ::mpc::__private::Real>(&self, x: &#x) -> #ret {
+            pub fn #name<T: __mpc::Real>(&self, x: &#x) -> #ret {
                 let __mpc_x = x;
                 #body
                 <#ret>::from([#(#out),*])
@@ -218,7 +219,7 @@ impl ModelEmit<'_> {
         quote! {
             #d
             #[inline]
-            pub fn #name<T: ::mpc::__private::Real>(&self, x: &#x) -> #ret {
+            pub fn #name<T: __mpc::Real>(&self, x: &#x) -> #ret {
                 let __mpc_x = x;
                 #body
                 <#ret>::from_row_slice(&[#(#out),*])
@@ -285,7 +286,8 @@ impl ModelEmit<'_> {
         lines
     }
 
-    /// The whole generated `impl`.
+    /// The generated items: the constants' `impl` (under the derivation's doc), the methods'
+    /// `impl` in the private block, the integral controller, the self-check and the C API.
     pub fn emit(&self) -> TokenStream {
         let decl = self.decl;
         let an = self.an;
@@ -306,18 +308,27 @@ impl ModelEmit<'_> {
         } else {
             quote!()
         };
-        let (integral_items, integral_type) =
-            (self.integral_items(), hygienic(self.integral_type()));
+        let ((outer_consts, outer_fns), (integral_consts, integral_fns)) =
+            (outer_items, self.integral_items());
+        let (integral_struct, integral_impl) = self.integral_type();
         let items =
-            hygienic(quote!(#model_fns #mech_fns #lie_fns #law_fn #outer_items #integral_items));
+            hygienic(quote!(#model_fns #mech_fns #lie_fns #law_fn #outer_fns #integral_fns));
         let rmax = r.iter().copied().max().unwrap_or(0);
         let capi = super::capi::law(decl, rmax, self.outer.is_some());
+        // The methods in the block that aliases the runtime (`emit::private_impls`).
+        let impls = super::private_impls(quote! {
+            // States and parameters are bound under the user's own names, in any case.
+            #[allow(unused_parens, non_snake_case, clippy::possible_missing_comma)]
+            impl #ig #name #tg #wc {
+                #items
+            }
+
+            #integral_impl
+        });
         quote! {
             #item
 
             #head
-            // States and parameters are bound under the user's own names, in any case.
-            #[allow(unused_parens, non_snake_case, clippy::possible_missing_comma)]
             impl #ig #name #tg #wc {
                 /// Number of states n.
                 pub const NX: usize = #nxl;
@@ -334,11 +345,12 @@ impl ModelEmit<'_> {
                 /// `linearizing_control` refuses states where det A(x), relative to the magnitudes of the
                 /// entries of each row of A(x), falls below this.
                 pub const SINGULAR_TOLERANCE: f64 = #tol;
-
-                #items
+                #outer_consts
+                #integral_consts
             }
 
-            #integral_type
+            #integral_struct
+            #impls
             #self_check
             #capi
         }
@@ -502,7 +514,7 @@ impl ModelEmit<'_> {
             quote! {
                 /// ẋ = f(x) + g(x)u.
                 #[inline]
-                pub fn dynamics<T: ::mpc::__private::Real>(&self, x: &#xs, u: &#us) -> #xs {
+                pub fn dynamics<T: __mpc::Real>(&self, x: &#xs, u: &#us) -> #xs {
                     let __mpc_x = x;
                     let __mpc_u = u;
                     #body
@@ -596,7 +608,7 @@ impl ModelEmit<'_> {
                 /// The feedback-linearising law (2.158) τ = M(q)·a_v + C(q, q̇)·q̇ + g(q): with it q̈ = a_v = v
                 /// (2.159). Errors (never NaN, never a panic) when the state, `v` or a parameter is not
                 /// finite, or the result is not.
-                pub fn linearizing_control<T: ::mpc::__private::Real>(&self, x: &#xs, v: &#ys)
+                pub fn linearizing_control<T: __mpc::Real>(&self, x: &#xs, v: &#ys)
                     -> ::core::result::Result<#us, #rt::feedback::FeedbackError> {
                     let __mpc_x = x;
                     let __mpc_v = v;
@@ -647,7 +659,7 @@ impl ModelEmit<'_> {
                 /// relative to the magnitudes of the entries of each row of A(x), is below
                 /// `SINGULAR_TOLERANCE` (the rule of `mpc_runtime::feedback::solve_decoupling`, also applied at the
                 /// operating point at compile time), or the state, `v`, a parameter or the result is not finite.
-                pub fn linearizing_control<T: ::mpc::__private::Real>(&self, x: &#xs, v: &#ys)
+                pub fn linearizing_control<T: __mpc::Real>(&self, x: &#xs, v: &#ys)
                     -> ::core::result::Result<#us, #rt::feedback::FeedbackError> {
                     let __mpc_x = x;
                     let __mpc_v = v;
@@ -692,8 +704,9 @@ impl ModelEmit<'_> {
         }
     }
 
-    /// `GAINS`, `outer_loop`, `control`, `constant_reference`, when an outer loop is declared.
-    fn outer_items(&self) -> TokenStream {
+    /// `GAINS` (a public const) and `outer_loop`, `control`, `constant_reference` (methods),
+    /// when an outer loop is declared.
+    fn outer_items(&self) -> (TokenStream, TokenStream) {
         let an = self.an;
         let rt = rt();
         let (nu, ny, nz) = (self.decl.nu(), self.decl.ny(), an.nz());
@@ -766,21 +779,22 @@ impl ModelEmit<'_> {
             } else {
                 gains_doc
             };
-            quote! {
+            let consts = quote! {
                 #gains_doc
                 pub const GAINS: [[f64; #rmaxl]; #nyl] = [#(#gains_rows),*];
-
+            };
+            let fns = quote! {
                 /// The outer loop (2.145), (2.149), (2.160): v_i = y_ref,i^(r_i) − Σ_k k_ik (z_ik − y_ref,i^(k)),
                 /// where row i of `y_ref` holds y_ref,i and its derivatives (entries past r_i are ignored).
                 #[inline]
-                pub fn outer_loop<T: ::mpc::__private::Real>(&self, z: &#zs, y_ref: &#nrs) -> #ys {
+                pub fn outer_loop<T: __mpc::Real>(&self, z: &#zs, y_ref: &#nrs) -> #ys {
                     let __mpc_z = z;
                     let __mpc_r = y_ref;
                     <#ys>::from([#(#comps),*])
                 }
 
                 /// The whole controller: z = normal_form(x), v = outer_loop(z, y_ref), u = linearizing_control(x, v).
-                pub fn control<T: ::mpc::__private::Real>(&self, x: &#xs, y_ref: &#nrs)
+                pub fn control<T: __mpc::Real>(&self, x: &#xs, y_ref: &#nrs)
                     -> ::core::result::Result<#us, #rt::feedback::FeedbackError> {
                     if let ::core::option::Option::Some(index) = #rt::feedback::first_non_finite(y_ref.as_slice()) {
                         return ::core::result::Result::Err(#rt::feedback::FeedbackError::NonFiniteReference { index });
@@ -802,16 +816,17 @@ impl ModelEmit<'_> {
                 }
 
                 /// A constant reference: y_ref = y, all its derivatives zero.
-                pub fn constant_reference<T: ::mpc::__private::Real>(y: &#ys) -> #nrs {
+                pub fn constant_reference<T: __mpc::Real>(y: &#ys) -> #nrs {
                     let mut __mpc_r = <#nrs>::zeros();
                     for __mpc_i in 0..#nyl {
                         __mpc_r[(__mpc_i, 0)] = y[__mpc_i];
                     }
                     __mpc_r
                 }
-            }
+            };
+            (consts, fns)
         } else {
-            quote!()
+            Default::default()
         }
     }
 

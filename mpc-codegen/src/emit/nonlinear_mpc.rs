@@ -115,7 +115,7 @@ fn body(decl: &ModelDecl, an: &Analysis, roots: &[ExprId]) -> (TokenStream, Vec<
 /// `impl NmpcModel<T> for Struct`: F and its Jacobians.
 fn model_impl(decl: &ModelDecl, an: &Analysis, d: &NmpcData) -> TokenStream {
     let name = &decl.item.ident;
-    let rt = quote!(::mpc::__private::controller::nonlinear);
+    let rt = quote!(__mpc::controller::nonlinear);
     let (rb, ro) = body(decl, an, &d.rhs);
     let mut all = d.rhs.clone();
     all.extend(&d.jx);
@@ -130,7 +130,7 @@ fn model_impl(decl: &ModelDecl, an: &Analysis, d: &NmpcData) -> TokenStream {
     hygienic(quote! {
         /// F(x, u) = f(x) + g(x)u and its exact Jacobians ∂F/∂x, ∂F/∂u (row-major), for the
         /// nonlinear MPC's RK4 and its sensitivities.
-        impl<T: ::mpc::__private::Real> #rt::NmpcModel<T> for #name {
+        impl<T: __mpc::Real> #rt::NmpcModel<T> for #name {
             #[inline]
             #[allow(unused_variables)]
             fn rhs(&self, __mpc_x: &[T], __mpc_u: &[T], __mpc_f: &mut [T]) {
@@ -220,24 +220,34 @@ pub fn emit(decl: &ModelDecl, an: &Analysis, d: &NmpcData) -> TokenStream {
     let name = &decl.item.ident;
     let model = model_impl(decl, an, d);
     let consts = consts(d);
-    let ctrl = controller(decl, d);
+    let (ctrl, ctrl_impl) = controller(decl, d);
+    let impls = crate::emit::private_impls(quote!(#model #ctrl_impl));
     quote! {
         #[allow(clippy::approx_constant)]
         impl #name {
             #consts
         }
-        #model
         #ctrl
+        #impls
     }
 }
 
-fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
+/// The controller struct (public, full paths) and its `impl` (for the private block).
+fn controller(decl: &ModelDecl, d: &NmpcData) -> (TokenStream, TokenStream) {
     let name = &decl.item.ident;
     let ctrl = format_ident!("{}Nmpc", name);
-    let rt = q!(::mpc::__private::controller::nonlinear);
+    let (rt_pub, rt) = (
+        q!(::mpc::__private::controller::nonlinear),
+        q!(__mpc::controller::nonlinear),
+    );
     let (nx, nu, nb, nxx) = (n(d.nx), n(d.nu), n(d.xb.len()), n(d.nx * d.nx));
-    let work = q!(#rt::work_len(#name::NMPC_DIMS));
-    let iwork = q!(#rt::iwork_len(#name::NMPC_DIMS));
+    let lens = |rt: &TokenStream| {
+        (
+            q!(#rt::work_len(#name::NMPC_DIMS)),
+            q!(#rt::iwork_len(#name::NMPC_DIMS)),
+        )
+    };
+    let ((work_pub, iwork_pub), (work, iwork)) = (lens(&rt_pub), lens(&rt));
     let docs = description(d).into_iter().map(|s| {
         let s = format!(" {s}");
         quote!(#[doc = #s])
@@ -248,21 +258,22 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
         q!(settings.tolerance = T::lit(#t).max(T::lit(100.0) * T::epsilon());)
     });
     let qp_it = d.max_iterations.map(|k| q!(settings.qp.max_iter = #k;));
-    let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
+    let xs = q!(__mpc::nalgebra::SVector<T, #nx>);
     let methods = methods(decl, d);
-    q! {
+    let strukt = q! {
         #(#docs)*
         pub struct #ctrl<T: ::mpc::__private::Real = f64> {
             model: #name,
             q: [T; #nx], r: [T; #nu], p: [T; #nxx], x_ref: [T; #nx], u_ref: [T; #nu],
             u_min: [T; #nu], u_max: [T; #nu], xb_sign: [T; #nb], xb_bound: [T; #nb],
             du_min: [T; #nu], du_max: [T; #nu], soft: [T; 2],
-            work: [T; #work], iwork: [usize; #iwork],
-            mem: #rt::NmpcMem<T>,
-            settings: #rt::NmpcSettings<T>,
+            work: [T; #work_pub], iwork: [usize; #iwork_pub],
+            mem: #rt_pub::NmpcMem<T>,
+            settings: #rt_pub::NmpcSettings<T>,
         }
-
-        impl<T: ::mpc::__private::Real> #ctrl<T> {
+    };
+    let imp = q! {
+        impl<T: __mpc::Real> #ctrl<T> {
             /// A controller for `model` (its fields are the parameters) with the declared data,
             /// cold-started at u_r.
             pub fn new(model: #name) -> Self {
@@ -331,7 +342,7 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
 
             /// Sets the references x_r, u_r (non-finite entries are refused); the next step
             /// re-linearises.
-            pub fn set_reference(&mut self, x_ref: &#xs, u_ref: &::mpc::__private::nalgebra::SVector<T, #nu>)
+            pub fn set_reference(&mut self, x_ref: &#xs, u_ref: &__mpc::nalgebra::SVector<T, #nu>)
                 -> ::core::result::Result<(), #rt::NmpcError>
             {
                 if let ::core::option::Option::Some(i) = x_ref.iter().chain(u_ref.iter()).position(|v| !v.is_finite()) {
@@ -345,15 +356,16 @@ fn controller(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
 
             #methods
         }
-    }
+    };
+    (strukt, imp)
 }
 
 fn methods(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
     let name = &decl.item.ident;
-    let rt = q!(::mpc::__private::controller::nonlinear);
+    let rt = q!(__mpc::controller::nonlinear);
     let nu = n(d.nu);
     let nx = n(d.nx);
-    let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
+    let xs = q!(__mpc::nalgebra::SVector<T, #nx>);
     let res = q!(::core::result::Result<#rt::NmpcStep<T, #nu>, #rt::NmpcError>);
     q! {
         /// Preparation phase of a real-time iteration (before x(t) is known).
@@ -390,7 +402,7 @@ fn methods(decl: &ModelDecl, d: &NmpcData) -> TokenStream {
 
         /// Declares the input applied last, u_{−1} (clamped into the limits), to which the rate
         /// bounds of stage 0 refer; otherwise it is the input the controller returned last.
-        pub fn set_previous_input(&mut self, u: &::mpc::__private::nalgebra::SVector<T, #nu>)
+        pub fn set_previous_input(&mut self, u: &__mpc::nalgebra::SVector<T, #nu>)
             -> ::core::result::Result<(), #rt::NmpcError>
         {
             self.view().set_previous_input(u.as_slice())

@@ -176,6 +176,7 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
             an,
             outer: None,
         };
+        // (A method of the model's emitter: written for the block that aliases the runtime.)
         me.matrix_fn(
             "normal_form_jacobian",
             &["∂Φ/∂x, the Jacobian of the normal-form coordinates z = Φ(x) (used by `normal_form_mpc` to recover x from z).".into()],
@@ -198,18 +199,27 @@ pub fn emit(decl: &ModelDecl, an: &mut Analysis, d: &NfMpcData) -> TokenStream {
         phi_affine: phi_inv.is_some(),
         a_const,
     };
-    let ctrl = controller(decl, d, &s, shape);
+    let (ctrl, ctrl_impls) = controller(decl, d, &s, shape);
+    // ∂Φ/∂x binds the states under the user's names, and its array literals carry the
+    // call-site span (clippy's possible_missing_comma false positive), as the model's impl.
+    let jac = (!jac.is_empty()).then(|| {
+        quote! {
+            #[allow(unused_parens, non_snake_case, clippy::possible_missing_comma)]
+            impl #name {
+                #jac
+            }
+        }
+    });
+    let impls = crate::emit::private_impls(quote!(#jac #ctrl_impls));
     quote! {
         // The tables are numbers computed at compile time; one may happen to be close to π or e.
-        // ∂Φ/∂x binds the states under the user's names, and its array literals carry the
-        // call-site span (clippy's possible_missing_comma false positive), as the model's impl.
-        #[allow(clippy::approx_constant, unused_parens, non_snake_case, clippy::possible_missing_comma)]
+        #[allow(clippy::approx_constant)]
         impl #name {
             #tables
-            #jac
             #inv_const
         }
         #ctrl
+        #impls
     }
 }
 
@@ -330,11 +340,17 @@ fn tables(d: &NfMpcData, s: &Sizes) -> TokenStream {
     }
 }
 
-fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> TokenStream {
+/// The controller struct (public, full paths) and its impls (for the private block).
+fn controller(
+    decl: &ModelDecl,
+    d: &NfMpcData,
+    s: &Sizes,
+    shape: Shape,
+) -> (TokenStream, TokenStream) {
     let full = shape.full;
     let name = &decl.item.ident;
     let ctrl = format_ident!("{}NfMpc", name);
-    let rt = q!(::mpc::__private::controller::normal_form);
+    let rt = q!(__mpc::controller::normal_form);
     let (nvv, nvz, nvm) = (n(s.nd * s.nd), n(s.nd * s.nz), n(s.nd * s.m));
     let (nzz, nzv) = (n(s.horizon * s.nz * s.nz), n(s.horizon * s.nz * s.nv));
     let (m, nz, n_out, min) = (n(s.m), n(s.nz), n(s.n_out), n(s.m_in));
@@ -343,13 +359,19 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
     let nmm = n(s.horizon * s.m * s.m);
     let nbm = n(s.horizon * s.m);
     let npz = n(s.horizon * s.nz);
-    let dims = if s.m == 1 {
-        q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min).with_bounds())
-    } else {
-        q!(::mpc::__private::qp::QpDims::new(#nv).with_ineq(#min))
+    // The workspaces' lengths, in the struct (`::mpc::__private`) and in `new` (`__mpc`).
+    let lens = |rt: TokenStream| {
+        let dims = if s.m == 1 {
+            q!(#rt::qp::QpDims::new(#nv).with_ineq(#min).with_bounds())
+        } else {
+            q!(#rt::qp::QpDims::new(#nv).with_ineq(#min))
+        };
+        (
+            q!(#rt::qp::dense::work_len(#dims)),
+            q!(#rt::qp::dense::iwork_len(#dims)),
+        )
     };
-    let work = q!(::mpc::__private::qp::dense::work_len(#dims));
-    let iwork = q!(::mpc::__private::qp::dense::iwork_len(#dims));
+    let ((work_pub, iwork_pub), (work, iwork)) = (lens(q!(::mpc::__private)), lens(q!(__mpc)));
     let later = match d.later {
         LaterStages::Frozen => q!(#rt::LaterStages::Frozen),
         LaterStages::Predicted => q!(#rt::LaterStages::Predicted),
@@ -360,27 +382,28 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
     let step = step_fn(decl, s, shape);
     let rs = d.r.iter().map(|r| n(*r));
     let accessors = accessors(s, full);
-    q! {
+    let strukt = q! {
         #docs
         pub struct #ctrl<T: ::mpc::__private::Real = f64> {
             linv: [T; #nvv], f_e: [T; #nvz], h_v: [T; #nvm], k_e: [T; #nvz],
             sx: [T; #nzz], su: [T; #nzv],
             out_sign: [T; #n_out], out_bound: [T; #n_out], u_min: [T; #m], u_max: [T; #m], soft: [T; 2],
             w: [T; #min * #nv], v: [T; #min], wz: [T; #min], f: [T; #nv], z_unc: [T; #nv], z: [T; #nv],
-            lb: [T; #nv], ub: [T; #nv], work: [T; #work], iwork: [usize; #iwork],
+            lb: [T; #nv], ub: [T; #nv], work: [T; #work_pub], iwork: [usize; #iwork_pub],
             minv: [T; #nmm], b: [T; #nbm], z_pred: [T; #npz], have_pred: bool,
             chain_a: [[T; #nz]; #nz], chain_b: [[T; #m]; #nz],
-            z_ref: [T; #nz], v_ref: [T; #m], later: #rt::LaterStages,
+            z_ref: [T; #nz], v_ref: [T; #m], later: ::mpc::__private::controller::normal_form::LaterStages,
             settings: ::mpc::__private::qp::QpSettings<T>,
         }
-
-        impl<T: ::mpc::__private::Real> ::core::default::Default for #ctrl<T> {
+    };
+    let impls = q! {
+        impl<T: __mpc::Real> ::core::default::Default for #ctrl<T> {
             fn default() -> Self {
                 Self::new()
             }
         }
 
-        impl<T: ::mpc::__private::Real> #ctrl<T> {
+        impl<T: __mpc::Real> #ctrl<T> {
             const R: [usize; #m] = [#(#rs),*];
 
             /// A controller with the compile-time tables, the declared reference and approximation.
@@ -391,7 +414,7 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
                     }
                 };
                 let z = T::zero();
-                let mut settings = ::mpc::__private::qp::QpSettings::<T>::dense();
+                let mut settings = __mpc::qp::QpSettings::<T>::dense();
                 #max_iter
                 let mut s = Self {
                     linv: [z; #nvv], f_e: [z; #nvz], h_v: [z; #nvm], k_e: [z; #nvz],
@@ -448,12 +471,13 @@ fn controller(decl: &ModelDecl, d: &NfMpcData, s: &Sizes, shape: Shape) -> Token
 
             #step
         }
-    }
+    };
+    (strukt, impls)
 }
 
 /// `set_reference`, `set_later_stages` (when Σr = n), `v_seq`, `z_pred`.
 fn accessors(s: &Sizes, full: bool) -> TokenStream {
-    let rt = q!(::mpc::__private::controller::normal_form);
+    let rt = q!(__mpc::controller::normal_form);
     let (m, nr, nv_only) = (n(s.m), n(s.rmax + 1), n(s.nv));
     let setter = if full {
         q! {
@@ -471,9 +495,9 @@ fn accessors(s: &Sizes, full: bool) -> TokenStream {
             /// held r_i-th derivative; entries past it are ignored). Non-finite entries are refused.
             pub fn set_reference(
                 &mut self,
-                y_ref: &::mpc::__private::nalgebra::SMatrix<T, #m, #nr>,
+                y_ref: &__mpc::nalgebra::SMatrix<T, #m, #nr>,
             ) -> ::core::result::Result<(), #rt::NfMpcError> {
-                if let ::core::option::Option::Some(i) = ::mpc::__private::feedback::first_non_finite(y_ref.as_slice()) {
+                if let ::core::option::Option::Some(i) = __mpc::feedback::first_non_finite(y_ref.as_slice()) {
                     return ::core::result::Result::Err(#rt::NfMpcError::NonFiniteReference(i));
                 }
                 let mut off = 0;
@@ -503,13 +527,13 @@ fn accessors(s: &Sizes, full: bool) -> TokenStream {
 
 fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
     let name = &decl.item.ident;
-    let rt = q!(::mpc::__private::controller::normal_form);
+    let rt = q!(__mpc::controller::normal_form);
     let (m, nz, nx) = (n(s.m), n(s.nz), n(s.nx));
     let mm = n(s.m * s.m);
     let inv_s = n(s.m * s.m + s.m);
     let input_bounds = s.m == 1;
     let nv_only = n(s.nv);
-    let xs = q!(::mpc::__private::nalgebra::SVector<T, #nx>);
+    let xs = q!(__mpc::nalgebra::SVector<T, #nx>);
     let predicted = if shape.full {
         let recover = recover_fn(decl, s, shape.phi_affine);
         let stage_minv = if shape.a_const {
@@ -563,7 +587,7 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
             model: &#name,
             x: &#xs,
         ) -> ::core::result::Result<#rt::NfStep<T, #m>, #rt::NfMpcError> {
-            use ::mpc::__private::feedback::{first_non_finite, FeedbackError};
+            use __mpc::feedback::{first_non_finite, FeedbackError};
             if let ::core::option::Option::Some(index) = first_non_finite(x.as_slice()) {
                 return ::core::result::Result::Err(FeedbackError::NonFiniteState { index }.into());
             }
@@ -638,7 +662,7 @@ fn step_fn(decl: &ModelDecl, s: &Sizes, shape: Shape) -> TokenStream {
 /// Newton steps with the emitted Jacobian.
 fn recover_fn(decl: &ModelDecl, s: &Sizes, affine: bool) -> TokenStream {
     let name = &decl.item.ident;
-    let rt = q!(::mpc::__private::controller::normal_form);
+    let rt = q!(__mpc::controller::normal_form);
     let (nz, nx) = (n(s.nz), n(s.nx));
     if affine {
         return q! {
