@@ -7,8 +7,14 @@
 //!   COND_H, … }`: sizes and matrices, `f64`, row-major, usable in `const _: () = assert!(…)`;
 //! - `impl Tables<f64> for Plant` and `impl Tables<f32> for Plant`: the same data as
 //!   [`mpc_runtime::controller::MpcData`] (the `f32` copy converted at compile time);
-//! - `pub struct PlantMpc<T = f64>`: fixed-size arrays only (no heap), with `new`, `step`,
-//!   reference setters and `reset`; `step` calls [`mpc_runtime::controller::step`].
+//! - `pub struct PlantMpc<T = f64>`: fixed-size arrays only (no heap), the step's state one
+//!   [`mpc_runtime::controller::Workspace`], with `new`, `step`, reference setters and `reset`;
+//!   `step` calls [`mpc_runtime::controller::step`].
+//!
+//! The impls (`Tables`, `Fixed`, `KalmanTables`, the controller's) are emitted in one
+//! `const _: () = { use ::mpc::__private as __mpc; … };` (`emit::private_impls`) and
+//! write `__mpc::…`; the public items (the consts, the structs, `PlantStep`) stay outside with
+//! full paths.
 //!
 //! [`ModelSource`] is the contract with `#[control_affine]`, which linearises a nonlinear model
 //! and hands (A_c, B_c) here.
