@@ -94,21 +94,23 @@ pub fn emit(
     let step = step_fn(&p);
     let rest = accessors(&p);
     let ctrl = &p.ctrl;
-    Some(quote! {
+    let public = quote! {
         #consts
 
         /// The result of one step of the generated controller.
         #vis type #step_ty<T = f64> = ::mpc::__private::controller::Step<T, #nu_l>;
 
         #strukt
-
+    };
+    let impls = crate::emit::private_impls(quote! {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
-        impl<T: ::mpc::__private::Real> #ctrl<T> {
+        impl<T: __mpc::Real> #ctrl<T> {
             #new
             #step
             #rest
         }
-    })
+    });
+    Some(quote!(#public #impls))
 }
 
 /// Checks the declaration against the model and computes the plan.
@@ -302,21 +304,14 @@ fn struct_decl(p: &Plan<'_>) -> TokenStream {
             __mpc_ub: [T; #nb_l],
             __mpc_umin: [T; #nu_l],
             __mpc_umax: [T; #nu_l],
-            __mpc_work: [T; ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
-            __mpc_iwork: [usize; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
-            __mpc_pv: [T; #nx_l],
-            __mpc_f: [T; #nz_l],
-            __mpc_v: [T; #min_l],
-            __mpc_z_unc: [T; #nz_l],
-            __mpc_z: [T; #nz_l],
-            __mpc_wz: [T; #min_l],
             __mpc_wk0: [T; #min_l],
-            __mpc_screen: [T; ::mpc::__private::qp::screen::work_len(#min_l, #nx_l)],
-            __mpc_u_seq: [T; #nz_l],
-            __mpc_x_prev: [T; #nx_l],
-            __mpc_u_prev: [T; #nu_l],
-            __mpc_have_prev: bool,
-            __mpc_output_tracking: bool,
+            // p = x(0) (np = n), no equalities, references or observer.
+            __mpc_ws: ::mpc::__private::controller::Workspace<
+                T, #nx_l, #nu_l, 0, 0, #nx_l, #nz_l, #nz_l, #min_l, 0,
+                { ::mpc::__private::qp::dense::work_len(#name::QP_DIMS) },
+                { ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS) },
+                { ::mpc::__private::qp::screen::work_len(#min_l, #nx_l) },
+            >,
             __mpc_settings: ::mpc::__private::qp::QpSettings<T>,
         }
     }
@@ -341,10 +336,10 @@ fn spec_tokens(p: &Plan<'_>) -> TokenStream {
     let terminal = match &p.terminal {
         PlainTerminal::Given(pm) => {
             let pm = lits(pm);
-            quote!(::mpc::__private::controller::PlainTerminal::Given(&#pm))
+            quote!(__mpc::controller::PlainTerminal::Given(&#pm))
         }
-        PlainTerminal::None => quote!(::mpc::__private::controller::PlainTerminal::None),
-        PlainTerminal::Riccati => quote!(::mpc::__private::controller::PlainTerminal::Riccati),
+        PlainTerminal::None => quote!(__mpc::controller::PlainTerminal::None),
+        PlainTerminal::Riccati => quote!(__mpc::controller::PlainTerminal::Riccati),
     };
     quote! {
         let a_c: [T; #nx_l * #nx_l] = [#(#ac),*];
@@ -355,7 +350,7 @@ fn spec_tokens(p: &Plan<'_>) -> TokenStream {
         let (x_min, x_max): ([T; #xb_len], [T; #xb_len]) = (#xmin_t, #xmax_t);
         let (y_min, y_max): ([T; #yb_len], [T; #yb_len]) = (#ymin_t, #ymax_t);
         let (u_min, u_max): ([T; #nu_l], [T; #nu_l]) = (#umin_t, #umax_t);
-        let spec = ::mpc::__private::controller::PlainSpec {
+        let spec = __mpc::controller::PlainSpec {
             nx: #nx_l,
             nu: #nu_l,
             horizon: #nh_l,
@@ -399,7 +394,7 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
         /// H and K = −H⁻¹F_x, all computed here without heap. Fails with
         /// `MpcError::Setup` when the values give no valid controller (e.g. H not positive
         /// definite, or no stabilising Riccati solution).
-        pub fn new(model: &#name) -> ::core::result::Result<Self, ::mpc::__private::controller::MpcError> {
+        pub fn new(model: &#name) -> ::core::result::Result<Self, __mpc::controller::MpcError> {
             let __mpc_model = model;
             #spec
             let z = T::zero();
@@ -419,30 +414,17 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
                 __mpc_ub: [z; #nb_l],
                 __mpc_umin: u_min,
                 __mpc_umax: u_max,
-                __mpc_work: [z; ::mpc::__private::qp::dense::work_len(#name::QP_DIMS)],
-                __mpc_iwork: [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)],
-                __mpc_pv: [z; #nx_l],
-                __mpc_f: [z; #nz_l],
-                __mpc_v: [z; #min_l],
-                __mpc_z_unc: [z; #nz_l],
-                __mpc_z: [z; #nz_l],
-                __mpc_wz: [z; #min_l],
                 __mpc_wk0: [z; #min_l],
-                __mpc_screen: [z; ::mpc::__private::qp::screen::work_len(#min_l, #nx_l)],
-                __mpc_u_seq: [z; #nz_l],
-                __mpc_x_prev: [z; #nx_l],
-                __mpc_u_prev: [z; #nu_l],
-                __mpc_have_prev: false,
-                __mpc_output_tracking: false,
-                __mpc_settings: ::mpc::__private::qp::QpSettings::<T>::dense(),
+                __mpc_ws: __mpc::controller::Workspace::zeroed(),
+                __mpc_settings: __mpc::qp::QpSettings::<T>::dense(),
             };
             #max_iter_p
             let mut lb = [z; #nz_l];
             let mut ub = [z; #nz_l];
-            let mut work = [z; ::mpc::__private::controller::plain_work_len(#nx_l, #nu_l, #nh_l)];
-            ::mpc::__private::controller::build_plain(
+            let mut work = [z; __mpc::controller::plain_work_len(#nx_l, #nu_l, #nh_l)];
+            __mpc::controller::build_plain(
                 &spec,
-                &mut ::mpc::__private::controller::PlainTables {
+                &mut __mpc::controller::PlainTables {
                     a: &mut s.__mpc_a,
                     b: &mut s.__mpc_b,
                     p: &mut s.__mpc_p,
@@ -463,13 +445,13 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
             s.__mpc_lb.copy_from_slice(&lb[..nb]);
             s.__mpc_ub.copy_from_slice(&ub[..nb]);
             // The ball screen of the unconstrained optimum K x (W k0 = 0 here).
-            ::mpc::__private::qp::screen::Screen::new(
+            __mpc::qp::screen::Screen::new(
                 &s.__mpc_wk_p,
                 &s.__mpc_wk0,
                 &s.__mpc_v_p,
                 &s.__mpc_v0,
                 #nx_l,
-                &mut s.__mpc_screen,
+                &mut s.__mpc_ws.screen,
             );
             ::core::result::Result::Ok(s)
         }
@@ -479,7 +461,7 @@ fn new_fn(p: &Plan<'_>) -> TokenStream {
 /// The run-time tables of `self` as `MpcData` (no references, equalities, prestabilisation,
 /// rate bounds or observer).
 fn data_expr(p: &Plan<'_>) -> TokenStream {
-    let (name, ctl) = (p.name, quote!(::mpc::__private::controller));
+    let (name, ctl) = (p.name, quote!(__mpc::controller));
     let (nx_l, nu_l, nh_l) = (usz(p.n), usz(p.m), usz(p.nh));
     let some = |present: bool, t: TokenStream| {
         if present {
@@ -550,40 +532,23 @@ fn step_fn(p: &Plan<'_>) -> TokenStream {
         /// absolute input u(k+0), the sequence U, the status and the iterations. A
         /// non-finite state is an error before any solve; when the QP is not solved, `u` is
         /// the unconstrained optimum clipped to the input bounds.
-        pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, ::mpc::__private::controller::MpcError> {
+        pub fn step(&mut self, x: &[T; #nx_l]) -> ::core::result::Result<#step_ty<T>, __mpc::controller::MpcError> {
             let mut dx = *x;
             for (i, v) in dx.iter_mut().enumerate() {
                 *v -= T::lit(#name::X_OP[i]);
             }
             let data = #data;
-            let mut st = ::mpc::__private::controller::MpcState {
-                work: &mut self.__mpc_work,
-                iwork: &mut self.__mpc_iwork,
-                p: &mut self.__mpc_pv,
-                f: &mut self.__mpc_f,
-                v: &mut self.__mpc_v,
-                q: &mut [],
-                z_unc: &mut self.__mpc_z_unc,
-                z: &mut self.__mpc_z,
-                wz: &mut self.__mpc_wz,
-                u_seq: &mut self.__mpc_u_seq,
-                x_ref: &mut [],
-                u_ref: &mut [],
-                y_ref: &mut [],
-                d_hat: &mut [],
-                x_prev: &mut self.__mpc_x_prev,
-                u_prev: &mut self.__mpc_u_prev,
-                have_prev: &mut self.__mpc_have_prev,
-                output_tracking: &mut self.__mpc_output_tracking,
-                screen: &mut self.__mpc_screen,
-            };
-            let info = ::mpc::__private::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
+            let mut st = self.__mpc_ws.state();
+            // No references: the runtime sees none (a step that does not finish then tries
+            // no input-reference tail for the shifted plan).
+            (st.x_ref, st.u_ref) = (&mut [], &mut []);
+            let info = __mpc::controller::step(&data, &self.__mpc_settings, &mut st, &dx)?;
             let mut u = [T::zero(); #nu_l];
-            u.copy_from_slice(&self.__mpc_u_seq[..#nu_l]);
+            u.copy_from_slice(&self.__mpc_ws.u_seq[..#nu_l]);
             for (v, o) in u.iter_mut().zip(#name::U_OP.iter()) {
                 *v += T::lit(*o);
             }
-            ::core::result::Result::Ok(::mpc::__private::controller::Step {
+            ::core::result::Result::Ok(__mpc::controller::Step {
                 u,
                 status: info.status,
                 iterations: info.iterations,
@@ -600,7 +565,7 @@ fn accessors(p: &Plan<'_>) -> TokenStream {
         /// The optimal (absolute) input sequence U = [u(k+0); …; u(k+N−1)] (2.114) of the
         /// last step (the fallback sequence when it was not solved; u* before the first).
         pub fn u_seq(&self) -> [T; #nz_l] {
-            let mut u_seq = self.__mpc_u_seq;
+            let mut u_seq = self.__mpc_ws.u_seq;
             for chunk in u_seq.chunks_exact_mut(#nu_l) {
                 for (v, o) in chunk.iter_mut().zip(#name::U_OP.iter()) {
                     *v += T::lit(*o);
@@ -611,12 +576,11 @@ fn accessors(p: &Plan<'_>) -> TokenStream {
 
         /// Forgets the history: the warm-start active set and the previous input.
         pub fn reset(&mut self) {
-            self.__mpc_iwork = [0; ::mpc::__private::qp::dense::iwork_len(#name::QP_DIMS)];
-            self.__mpc_have_prev = false;
+            self.__mpc_ws.reset();
         }
 
         /// The QP solver settings (iteration limit, tolerances, warm start).
-        pub fn settings_mut(&mut self) -> &mut ::mpc::__private::qp::QpSettings<T> {
+        pub fn settings_mut(&mut self) -> &mut __mpc::qp::QpSettings<T> {
             &mut self.__mpc_settings
         }
     }
