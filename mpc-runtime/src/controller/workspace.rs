@@ -170,7 +170,8 @@ impl<
     /// Forgets the history: the warm-start active set, the previous input and state, and the
     /// disturbance estimate (the references and the screen stay).
     pub fn reset(&mut self) {
-        self.iwork.fill(0);
+        // The active set only: the solver's tables (prepared at construction) are not history.
+        crate::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.iwork);
         self.have_prev = false;
         self.d_hat.fill(T::zero());
     }

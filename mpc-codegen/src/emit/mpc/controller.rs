@@ -121,16 +121,15 @@ fn in_place_parts<'a>(p: &'a Plan<'a>) -> InPlaceParts<'a> {
         let k = Literal::u32_unsuffixed(k);
         quote!(settings.max_iter = #k;)
     });
-    // The general path's ball screen (row norms once, here), for controllers without the
-    // fixed path, which screens the rows itself.
-    let init_screen = (!p.fixed).then(|| {
-        quote! {
-            __mpc::controller::init_screen(
-                &<#name as __mpc::controller::Tables<T>>::DATA,
-                &mut __mpc_s.__mpc_ws.screen,
-            );
-        }
-    });
+    // Once, here: the general path's ball screen (row norms; controllers with the fixed path
+    // have none, it screens the rows itself) and the dense solver's tables (row norms and pairs,
+    // rows of H⁻¹, bound columns W H⁻¹eⱼ), so no step computes them.
+    let prepare = quote! {
+        __mpc::controller::prepare(
+            &<#name as __mpc::controller::Tables<T>>::DATA,
+            &mut __mpc_s.__mpc_ws.state(),
+        );
+    };
     // z_off, s_off for the declared references (`controller::fixed`).
     let z_off_default = fixed::set_references(p, quote!(__mpc_s));
     let (fixed_ty, fixed_tab) = (fixed::state_ty(p, &quote!(__mpc)), fixed::tables_ref(p));
@@ -166,7 +165,7 @@ fn in_place_parts<'a>(p: &'a Plan<'a>) -> InPlaceParts<'a> {
                 ));
             }
         }),
-        after: quote!(#x_ref0 #u_ref0 #y_ref0 #out_track0 #init_screen #z_off_default),
+        after: quote!(#x_ref0 #u_ref0 #y_ref0 #out_track0 #prepare #z_off_default),
         kf_write: super::kalman::init_in_place(p),
         limits_write: super::limits::init_in_place(p),
     }
