@@ -621,6 +621,10 @@ fn constrained_line(
         screen::affine(d.v_p, &p, d.v0, dims.m_in, np, &mut v);
         screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
         screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
+        // As the controller's step does (`controller::solve_qp`).
+        if nz == num {
+            mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut iwo, dims, d.nu);
+        }
         let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
         let mut so = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
         let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
@@ -863,6 +867,8 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             screen::affine(v_p, &x, v0, m_in, n, &mut v);
             screen::affine(k_p, &x, &[], nz, n, &mut zu);
             screen::affine(wk_p, &x, &[], m_in, n, &mut wz);
+            // The warm start shifted by a stage, as the controller's step does.
+            mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut iwo, dims, m);
             let qp = mpc::qp::dense::DenseQp::from_validated(dims, linv, &[], w);
             let mut s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
             let io = s

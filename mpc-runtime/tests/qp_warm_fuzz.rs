@@ -249,6 +249,12 @@ fn fuzz_problem(rng: &mut Rng, k: usize, tally: &mut Tally) {
                 d
             }
         };
+        if rng.below(4) == 0 {
+            // The MPC step's warm start shifted by a stage (bounds move down, dropped at 0).
+            let stage = 1 + rng.below(3);
+            DenseSolver::<f64>::shift_active_set(&mut iwork, p.dims, stage);
+            DenseSolver::<f64>::shift_active_set(&mut iwp, p.dims, stage);
+        }
         let (zw, sw) = solve(&p, &dt, &mut work, &mut iwork, QpSettings::dense());
         let (zc, sc) = solve(&p, &dt, &mut wc, &mut iwc, cold);
         let (zp, sp) = solve(&p, &dt, &mut wp, &mut iwp, QpSettings::dense());

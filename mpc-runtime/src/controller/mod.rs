@@ -1213,6 +1213,12 @@ fn solve_qp<T: Real>(
     }
     affine(eqs.q_p, st.p, eqs.q0, dims.m_eq, np, st.q);
 
+    // The warm start shifted by one stage: step k + 1's sequence starts as the tail of step
+    // k's, so a bound active on u(i + 1) is first tried on u(i) (only for an active set of
+    // bounds alone, on the least-distance path, where z is U).
+    if stop.is_none() && data.prestab.is_none() && nz == data.horizon * data.nu {
+        DenseSolver::<T>::shift_active_set(st.iwork, dims, data.nu);
+    }
     let qp = DenseQp::from_validated(dims, cost.linv, eqs.g, rows.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
     if let Some(stop) = stop {

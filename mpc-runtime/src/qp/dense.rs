@@ -295,6 +295,15 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         super::ldp::row_table(iwork, dims)
     }
 
+    /// Shifts the kept warm-start active set of an `iwork` by one MPC stage of `stage`
+    /// variables (bounds move to the previous stage, rows and the first stage's bounds are
+    /// dropped; the next solve rebuilds the factor from the shifted ids).
+    pub fn shift_active_set(iwork: &mut [usize], dims: QpDims, stage: usize) {
+        if dims.m_eq == 0 {
+            super::ldp::shift_active_set(iwork, dims, stage);
+        }
+    }
+
     /// Whether an entry of [`Self::row_table`] is the second row of a pair.
     pub fn is_second_row(info: usize) -> bool {
         super::ldp::is_second(info)

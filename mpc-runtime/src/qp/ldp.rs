@@ -124,6 +124,39 @@ pub(crate) fn set_parameter_pairs(iw: &mut [usize], dims: QpDims, extend: bool) 
     }
 }
 
+/// Shifts the kept active set by one stage for the next MPC step (the optimal sequence of step
+/// k + 1 starts as the tail of step k's): a bound on variable j becomes one on j − `stage`, bounds
+/// of the first stage and rows are dropped, and the factor is rebuilt from the shifted ids by the
+/// next solve. Nothing happens without a kept active set.
+pub(crate) fn shift_active_set(iw: &mut [usize], dims: QpDims, stage: usize) {
+    let (n, m) = (dims.n, dims.m_in);
+    if iw.len() < iwork_len(dims) || stage == 0 {
+        return;
+    }
+    let q = iw[0].min(n);
+    if iw[HDR..HDR + q].iter().any(|&id| id < m) {
+        // Rows active: their stage structure is not known here; keep the set as it is.
+        return;
+    }
+    let mut kept = 0;
+    for k in 0..q {
+        let id = iw[HDR + k];
+        let shifted = if id >= m + stage && id < m + n {
+            Some(id - stage)
+        } else if id >= m + n + stage && id < m + 2 * n {
+            Some(id - stage)
+        } else {
+            None
+        };
+        if let Some(s) = shifted {
+            iw[HDR + kept] = s;
+            kept += 1;
+        }
+    }
+    iw[0] = kept;
+    iw[1] = NONE;
+}
+
 /// Whether a row-table entry is the second row of a pair (the negation of the row before it).
 pub(crate) fn is_second(info: usize) -> bool {
     info & 3 == SECOND
