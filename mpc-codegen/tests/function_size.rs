@@ -33,7 +33,15 @@ fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
 
 /// Whether `line` (without its indentation) starts a function item: qualifiers, then `fn name`.
 fn is_fn_start(mut s: &str) -> bool {
-    for q in ["pub(crate) ", "pub(super) ", "pub ", "const ", "async ", "unsafe ", "extern \"C\" "] {
+    for q in [
+        "pub(crate) ",
+        "pub(super) ",
+        "pub ",
+        "const ",
+        "async ",
+        "unsafe ",
+        "extern \"C\" ",
+    ] {
         if let Some(rest) = s.strip_prefix(q) {
             s = rest;
         }
@@ -103,7 +111,10 @@ fn no_function_is_longer_than_the_rule() {
         eprintln!("{len} lines: {f}:{line}");
     }
     let over: Vec<_> = all.iter().filter(|(len, ..)| *len > MAX_LINES).collect();
-    assert!(over.is_empty(), "functions over {MAX_LINES} lines: {over:?}");
+    assert!(
+        over.is_empty(),
+        "functions over {MAX_LINES} lines: {over:?}"
+    );
 }
 
 #[test]

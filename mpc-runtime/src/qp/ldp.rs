@@ -141,15 +141,11 @@ pub(crate) fn shift_active_set(iw: &mut [usize], dims: QpDims, stage: usize) {
     let mut kept = 0;
     for k in 0..q {
         let id = iw[HDR + k];
-        let shifted = if id >= m + stage && id < m + n {
-            Some(id - stage)
-        } else if id >= m + n + stage && id < m + 2 * n {
-            Some(id - stage)
-        } else {
-            None
-        };
-        if let Some(s) = shifted {
-            iw[HDR + kept] = s;
+        // Lower bounds are ids m..m+n, upper ones m+n..m+2n: j → j − stage within its side.
+        let lower = id >= m + stage && id < m + n;
+        let upper = id >= m + n + stage && id < m + 2 * n;
+        if lower || upper {
+            iw[HDR + kept] = id - stage;
             kept += 1;
         }
     }
