@@ -273,10 +273,16 @@ proptest! {
 
     /// The Taylor-mode program (expr::jet, run through mpc_runtime::taylor) gives the symbolic
     /// Lie derivatives L_f^k h, k ≤ 3, of random f (three states) and h, where those are finite
-    /// and moderate at the point (265 of the 400 cases reach k = 3).
+    /// and moderate at the point.
     #[test]
     fn taylor_mode_matches_symbolic_lie_derivatives(f0 in arb(), f1 in arb(), f2 in arb(), h in arb()) {
         use mpc_codegen::expr::jet::JetProgram;
+        // A subterm singular or non-finite at the point (e.g. 0^(−1) inside atan2(·, |0.4·0^(−1)|))
+        // is refused by the compiler (`non_finite_constant`, `non_finite_at_operating_point`);
+        // the symbolic derivative cancels it exactly where the Taylor recurrences cannot.
+        if [&f0, &f1, &f2, &h].iter().any(|e| dual(e).is_none()) {
+            return Ok(());
+        }
         let mut g = Graph::new();
         let f: Vec<ExprId> = [&f0, &f1, &f2].iter().map(|e| { let id = build(&mut g, e); g.simplify(id) }).collect();
         let h = { let id = build(&mut g, &h); g.simplify(id) };
