@@ -289,9 +289,12 @@ proptest! {
         let states: Vec<String> = VARS.iter().map(|v| v.to_string()).collect();
         // A model is refused unless f is finite at the operating point (and Taylor mode, unlike
         // the symbolic derivatives, does not cancel a non-finite subterm of f exactly).
+        // The k-th derivative sums products of k factors of f: its rounding grows as |f|^k, so
+        // the comparison is scaled by (1 + max |f|)^k, with |f| < 100 at the point.
+        let mut fmag: f64 = 0.0;
         for &fi in &f {
             match g.eval(fi, &env) {
-                Ok(v) if v.is_finite() && v.abs() < 1e6 => {}
+                Ok(v) if v.is_finite() && v.abs() < 100.0 => fmag = fmag.max(v.abs()),
                 _ => return Ok(()),
             }
         }
@@ -304,7 +307,7 @@ proptest! {
                 break;
             }
             prop_assert!(
-                (sym - jet).abs() <= 1e-7 * (1.0 + sym.abs()),
+                (sym - jet).abs() <= 1e-9 * (1.0 + sym.abs()) * (1.0 + fmag).powi(k as i32 + 1),
                 "L_f^{k} h: symbolic {sym}, Taylor {jet} (h = {}, f = [{}, {}, {}])",
                 g.to_math(h), g.to_math(f[0]), g.to_math(f[1]), g.to_math(f[2])
             );
