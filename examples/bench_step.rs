@@ -337,7 +337,12 @@ fn column_blocks<const R: usize, const K: usize>(
 
 /// Times one problem. `$plant` is the declared struct, `$ctrl` its emitted controller.
 macro_rules! bench {
-    ($plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {{
+    ($plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {
+        if selected(stringify!($plant)) {
+            bench!(@run $plant, $ctrl, $name, $bm)
+        }
+    };
+    (@run $plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {{
         type P = $plant;
         let bm: &Benchmark = $bm;
         let bare = BareProducts::<{ P::N_VAR }, { P::NX }>::new(&P::F_X);
@@ -957,6 +962,12 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
     );
 }
 
+/// `BENCH_ONLY=Afti16,horizon` runs only those benchmarks (the `bench!` type names, `horizon`
+/// for the sweep); unset, all of them.
+fn selected(what: &str) -> bool {
+    std::env::var("BENCH_ONLY").map_or(true, |only| only.split(',').any(|o| o == what))
+}
+
 fn main() {
     let all = benchmarks(include_str!("../tests/fixtures/mpc_benchmarks.json"));
     let by = |name: &str| {
@@ -998,6 +1009,8 @@ fn main() {
         .find(|p| p["name"] == "oscillating_masses")
         .unwrap();
     for nh in [10, 30, 60, 100] {
-        horizon_point(masses, nh);
+        if selected("horizon") {
+            horizon_point(masses, nh);
+        }
     }
 }

@@ -455,6 +455,66 @@ pub fn rate_rows<T: Real>(
     Ok(r)
 }
 
+/// The unconstrained optimum's map of (2.116): `k = −H⁻¹ f` for the `c` columns of `f` (nz × c,
+/// row-major), through the inverse factor `linv` = L⁻¹ of H = LLᵀ
+/// ([`crate::qp::dense::inverse_factor`]): first t = L⁻¹ f, then k = −L⁻ᵀ t. `scratch` holds t
+/// (nz·c). With `w` (m_in × nz) given, `wk` = W k as well (the rows' slack map at the
+/// unconstrained optimum). The one implementation used by the compiler (K_p, k0 of
+/// `#[linear_mpc]` and the normal-form MPC) and by parametric controllers at run time.
+#[allow(clippy::too_many_arguments)]
+pub fn unconstrained_map<T: Real>(
+    linv: &[T],
+    f: &[T],
+    nz: usize,
+    c: usize,
+    w: Option<(&[T], usize, &mut [T])>,
+    k: &mut [T],
+    scratch: &mut [T],
+) -> Result<(), CondenseError> {
+    if linv.len() < nz * nz || f.len() < nz * c || k.len() < nz * c || scratch.len() < nz * c {
+        return Err(CondenseError::Dimension);
+    }
+    let t = &mut scratch[..nz * c];
+    for i in 0..nz {
+        for j in 0..c {
+            let mut s = T::zero();
+            for l in 0..=i {
+                s += linv[i * nz + l] * f[l * c + j];
+            }
+            t[i * c + j] = s;
+        }
+    }
+    for i in 0..nz {
+        for j in 0..c {
+            let mut s = T::zero();
+            for l in i..nz {
+                s += linv[l * nz + i] * t[l * c + j];
+            }
+            k[i * c + j] = -s;
+        }
+    }
+    if let Some((w, m_in, wk)) = w {
+        if w.len() < m_in * nz || wk.len() < m_in * c {
+            return Err(CondenseError::Dimension);
+        }
+        crate::linalg::matmul(
+            &w[..m_in * nz],
+            &k[..nz * c],
+            m_in,
+            nz,
+            c,
+            &mut wk[..m_in * c],
+        );
+        if !finite(&wk[..m_in * c]) {
+            return Err(CondenseError::NonFinite);
+        }
+    }
+    if !finite(&k[..nz * c]) {
+        return Err(CondenseError::NonFinite);
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -497,6 +557,23 @@ mod tests {
         assert_eq!(w, [1.0, 0.0, -1.0, 0.0, -1.0, 1.0, 1.0, -1.0]);
         assert_eq!(vu, [1.0, -1.0, 0.0, 0.0]);
         assert_eq!(v0, [0.5, 0.5, 0.5, 0.5]);
+    }
+
+    #[test]
+    fn unconstrained_map_solves_through_the_inverse_factor() {
+        // H = [2 1; 1 2], f = [1; 0]: k = −H⁻¹f = [−2/3; 1/3], W = [1 1]: W k = −1/3.
+        let h = [2.0, 1.0, 1.0, 2.0];
+        let mut linv = [0.0; 4];
+        crate::qp::dense::inverse_factor(&h, 2, &mut linv).unwrap();
+        let (mut k, mut wk, mut t) = ([0.0_f64; 2], [0.0_f64; 1], [0.0_f64; 2]);
+        let w = Some((&[1.0, 1.0][..], 1, &mut wk[..]));
+        unconstrained_map(&linv, &[1.0, 0.0], 2, 1, w, &mut k, &mut t).unwrap();
+        assert!((k[0] + 2.0 / 3.0).abs() < 1e-15 && (k[1] - 1.0 / 3.0).abs() < 1e-15);
+        assert!((wk[0] + 1.0 / 3.0).abs() < 1e-15);
+        let short = unconstrained_map(&linv, &[1.0], 2, 1, None, &mut k, &mut t);
+        assert_eq!(short, Err(CondenseError::Dimension));
+        let inf = unconstrained_map(&linv, &[f64::INFINITY, 0.0], 2, 1, None, &mut k, &mut t);
+        assert_eq!(inf, Err(CondenseError::NonFinite));
     }
 
     #[test]

@@ -1551,25 +1551,30 @@ fn qp_data(
         );
         return None;
     }
-    let hinv = match h.clone().cholesky() {
-        Some(ch) => ch.inverse(),
-        None => {
-            cx.error_spanned_by(&decl.r.expr, "the QP Hessian H is not positive definite");
+    // K_p = −H⁻¹F_p, k0 = −H⁻¹f0 and their rows' maps W K_p, W k0: the runtime's routine, the
+    // one parametric controllers call.
+    let f_p = rows_of(&f_p);
+    let (mut k_p, mut wk_p) = (vec![0.0; nz * np], vec![0.0; cs.m_in * np]);
+    let (mut k0, mut wk0) = (vec![0.0; nz], vec![0.0; cs.m_in]);
+    let mut scratch = vec![0.0; nz * np.max(1)];
+    let maps = [(&f_p, np, &mut k_p, &mut wk_p), (&f0, 1, &mut k0, &mut wk0)];
+    for (f, c, k, wk) in maps {
+        let w = Some((&cs.w[..], cs.m_in, &mut wk[..]));
+        if let Err(e) = condense::unconstrained_map(&linv, f, nz, c, w, k, &mut scratch) {
+            cx.error_spanned_by(
+                &decl.r.expr,
+                format!("the unconstrained optimum of the QP cannot be computed: {e}"),
+            );
             return None;
         }
-    };
-    let k_p = -(&hinv * &f_p);
-    let k0 = -(&hinv * nalgebra::DVector::from_vec(f0.clone()));
-    let wmat = DMatrix::from_row_slice(cs.m_in, nz, &cs.w);
-    let wk_p = rows_of(&(&wmat * &k_p));
-    let wk0: Vec<f64> = (&wmat * &k0).iter().cloned().collect();
+    }
     Some(QpData {
         h: h_v,
-        f_p: rows_of(&f_p),
+        f_p,
         f0,
         linv,
-        k_p: rows_of(&k_p),
-        k0: k0.iter().cloned().collect(),
+        k_p,
+        k0,
         wk_p,
         wk0,
         cond_h,

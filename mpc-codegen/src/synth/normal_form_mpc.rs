@@ -7,7 +7,6 @@
 use crate::analyse::lie::Analysis;
 use crate::parse::normal_form_mpc::{LaterStages, NfMpcDecl, Valued};
 use mpc_runtime::condense;
-use mpc_runtime::linalg;
 use mpc_runtime::qp::dense::inverse_factor;
 
 /// Everything fixed of the controller (row-major f64; nv = N·m).
@@ -402,20 +401,10 @@ fn condensed(
             h_v[i * m + c % m] += h[i * nv + c];
         }
     }
-    // K_e = −H⁻¹ F_e, column by column through the Cholesky factor.
-    let mut l = h.clone();
-    linalg::cholesky_in_place(&mut l, nv).ok()?;
+    // K_e = −H⁻¹ F_e, by the runtime's routine (the one `#[linear_mpc]` uses).
     let mut k_e = vec![0.0; nv * nz];
-    let mut col = vec![0.0; nv];
-    for j in 0..nz {
-        for i in 0..nv {
-            col[i] = f_e[i * nz + j];
-        }
-        linalg::cholesky_solve(&l, nv, &mut col).ok()?;
-        for i in 0..nv {
-            k_e[i * nz + j] = -col[i];
-        }
-    }
+    let mut scratch = vec![0.0; nv * nz];
+    condense::unconstrained_map(&linv, &f_e, nv, nz, None, &mut k_e, &mut scratch).ok()?;
     // cond(H) ≈ (max L_ii / min L_ii)², a cheap estimate for the report.
     let d: Vec<f64> = (0..nv).map(|i| linv[i * nv + i]).collect();
     let (lo, hi) = d.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| {

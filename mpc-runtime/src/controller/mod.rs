@@ -1532,36 +1532,17 @@ pub fn build_plain<T: Real>(
             _ => SetupError::NotFactorable,
         },
     )?;
-    // K = −L⁻ᵀ (L⁻¹ F_x): first t = L⁻¹F_x into scratch, then K = −L⁻ᵀ t.
-    let t = &mut scratch[..nm * n];
-    let l = &out.linv[..nm * nm];
-    for i in 0..nm {
-        for j in 0..n {
-            let mut s = T::zero();
-            for k in 0..=i {
-                s += l[i * nm + k] * out.f_p[k * n + j];
-            }
-            t[i * n + j] = s;
-        }
-    }
-    for i in 0..nm {
-        for j in 0..n {
-            let mut s = T::zero();
-            for k in i..nm {
-                s += l[k * nm + i] * t[k * n + j];
-            }
-            out.k_p[i * n + j] = -s;
-        }
-    }
-    for i in 0..m_in {
-        for j in 0..n {
-            let mut s = T::zero();
-            for k in 0..nm {
-                s += out.w[i * nm + k] * out.k_p[k * n + j];
-            }
-            out.wk_p[i * n + j] = s;
-        }
-    }
+    // K = −H⁻¹F_x and W K, by the compiler's own routine.
+    condense::unconstrained_map(
+        &out.linv[..nm * nm],
+        &out.f_p[..nm * n],
+        nm,
+        n,
+        Some((&out.w[..m_in * nm], m_in, &mut out.wk_p[..m_in * n])),
+        &mut out.k_p[..nm * n],
+        &mut scratch[..nm * n],
+    )
+    .map_err(|_| SetupError::NonFiniteTables)?;
     for k in 0..nh {
         for j in 0..m {
             out.lb[k * m + j] = spec.u_min[j];
