@@ -633,10 +633,21 @@ fn constrained_line(
         let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
         let mut so = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
         let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
-        so.solve_from_unconstrained_rows(&st, &zu, &wz, &mut zo)
+        let info_o = so
+            .solve_from_unconstrained_rows(&st, &zu, &wz, &mut zo)
             .unwrap();
         black_box(&zo);
         t_path.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        if std::env::var("BENCH_DEBUG").is_ok() {
+            eprintln!(
+                "constrained step {k}: ours {:.2} us ({} iterations, {} active), baseline {:.2} us ({} iterations)",
+                t_path.last().unwrap(),
+                info_o.iterations,
+                info_o.active,
+                t_base.last().unwrap(),
+                info.iterations
+            );
+        }
         if info.status != QpStatus::Solved {
             base_not_solved += 1;
             continue;

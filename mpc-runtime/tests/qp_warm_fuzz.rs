@@ -64,11 +64,11 @@ impl Data {
     }
 }
 
-fn random_fixed(rng: &mut Rng) -> Fixed {
+fn random_fixed(rng: &mut Rng, bounds_only: bool) -> Fixed {
     let n = 1 + rng.below(14);
-    let m_eq = rng.below(n / 3 + 1);
-    let m_in = rng.below(3 * n + 1);
-    let bounds = rng.below(3) != 0;
+    let m_eq = if bounds_only { 0 } else { rng.below(n / 3 + 1) };
+    let m_in = if bounds_only { 0 } else { rng.below(3 * n + 1) };
+    let bounds = bounds_only || rng.below(3) != 0;
     let mut m = vec![0.0; n * n];
     for x in m.iter_mut() {
         *x = rng.uni(-1.0, 1.0);
@@ -212,8 +212,8 @@ struct Tally {
 
 /// One problem: `k` solves, each warm-started from what the previous one (a random other
 /// problem on the same H, G, W, or a drift of the last) left, checked against a cold start.
-fn fuzz_problem(rng: &mut Rng, k: usize, tally: &mut Tally) {
-    let p = random_fixed(rng);
+fn fuzz_problem(rng: &mut Rng, k: usize, bounds_only: bool, tally: &mut Tally) {
+    let p = random_fixed(rng, bounds_only);
     let cold = QpSettings {
         warm_start: false,
         ..QpSettings::dense()
@@ -249,8 +249,9 @@ fn fuzz_problem(rng: &mut Rng, k: usize, tally: &mut Tally) {
                 d
             }
         };
-        if rng.below(4) == 0 {
-            // The MPC step's warm start shifted by a stage (bounds move down, dropped at 0).
+        if rng.below(if bounds_only { 2 } else { 4 }) == 0 {
+            // The MPC step's warm start shifted by a stage (bounds move down, dropped at 0):
+            // after a solve the factor is valid and the next solve retargets it.
             let stage = 1 + rng.below(3);
             DenseSolver::<f64>::shift_active_set(&mut iwork, p.dims, stage);
             DenseSolver::<f64>::shift_active_set(&mut iwp, p.dims, stage);
@@ -286,12 +287,26 @@ fn fuzz_problem(rng: &mut Rng, k: usize, tally: &mut Tally) {
 }
 
 fn run(seed: u64, problems: usize, k: usize) -> Tally {
+    run_shaped(seed, problems, k, false)
+}
+
+fn run_shaped(seed: u64, problems: usize, k: usize, bounds_only: bool) -> Tally {
     let mut rng = Rng(seed);
     let mut tally = Tally::default();
     for _ in 0..problems {
-        fuzz_problem(&mut rng, k, &mut tally);
+        fuzz_problem(&mut rng, k, bounds_only, &mut tally);
     }
     tally
+}
+
+/// Problems with bounds only (the double integrator's shape), every other solve's warm start
+/// shifted: the shifted set is reached from the kept factor by removals and additions
+/// (`shift_active_set`'s retargeting), checked against cold starts as above.
+#[test]
+fn shifted_warm_starts_on_bound_only_problems() {
+    let t = run_shaped(0x51f1_7ed0_b0d5_0001, 500, 20, true);
+    eprintln!("{t:?}");
+    assert_eq!(t.warm_solved, 10_000);
 }
 
 #[test]

@@ -39,6 +39,13 @@ use crate::linalg::dot;
 const HDR: usize = 4;
 /// Tag in iwork[1]: the active set's vectors mᵢ and LDLᵀ factor in the workspace are valid.
 const FACTOR_VALID: usize = 0x1d9a_7c03;
+/// Tag in iwork[1]: the factor is valid for the kept set, and the next solve starts from the
+/// target set in the scratch copy instead ([`shift_active_set`]).
+const FACTOR_RETARGET: usize = 0x47c2_19e5;
+/// End of a target set shorter than n in the scratch copy.
+const TARGET_END: usize = usize::MAX;
+/// Flag of a target id during [`Ldp::retarget`] (with [`ACTIVE`]: also in the kept set).
+const TARGET: usize = 2;
 /// Tag in iwork[3]: the row norms, pairs and row lengths in the workspaces are valid.
 const TABLES_VALID: usize = 0x52e4_b8a1;
 /// Tag in iwork[3]: only the values of rows of W changed since the tables were computed (the
@@ -125,9 +132,16 @@ pub(crate) fn set_parameter_pairs(iw: &mut [usize], dims: QpDims, extend: bool) 
 }
 
 /// Shifts the kept active set by one stage for the next MPC step (the optimal sequence of step
-/// k + 1 starts as the tail of step k's): a bound on variable j becomes one on j − `stage`, bounds
-/// of the first stage and rows are dropped, and the factor is rebuilt from the shifted ids by the
-/// next solve. Nothing happens without a kept active set.
+/// k + 1 starts as the tail of step k's): a bound on variable j becomes one on j − `stage` and
+/// bounds of the first stage are dropped. Nothing happens without a kept active set, or with
+/// rows in it (their stage structure is not known here; the set is kept as it is).
+///
+/// With the factor of the kept set valid, the shifted set is recorded as the *target* of the
+/// next solve, which keeps the factor's members that are in it, removes the others and adds the
+/// missing ones ([`Ldp::retarget`]): a run of bounds active on consecutive stages shifts into
+/// itself but for its two ends, so a shift costs a removal and an addition per run, O(|A|²),
+/// instead of rebuilding the factor, O(|A|³). Without a valid factor the ids are renamed and
+/// the next solve rebuilds it.
 pub(crate) fn shift_active_set(iw: &mut [usize], dims: QpDims, stage: usize) {
     let (n, m) = (dims.n, dims.m_in);
     if iw.len() < iwork_len(dims) || stage == 0 {
@@ -135,9 +149,12 @@ pub(crate) fn shift_active_set(iw: &mut [usize], dims: QpDims, stage: usize) {
     }
     let q = iw[0].min(n);
     if iw[HDR..HDR + q].iter().any(|&id| id < m) {
-        // Rows active: their stage structure is not known here; keep the set as it is.
         return;
     }
+    let retarget = iw[1] == FACTOR_VALID;
+    // The target goes to the scratch copy (ends with TARGET_END when shorter than n), or in
+    // place when the ids are renamed.
+    let out = if retarget { HDR + n } else { HDR };
     let mut kept = 0;
     for k in 0..q {
         let id = iw[HDR + k];
@@ -145,12 +162,19 @@ pub(crate) fn shift_active_set(iw: &mut [usize], dims: QpDims, stage: usize) {
         let lower = id >= m + stage && id < m + n;
         let upper = id >= m + n + stage && id < m + 2 * n;
         if lower || upper {
-            iw[HDR + kept] = id - stage;
+            iw[out + kept] = id - stage;
             kept += 1;
         }
     }
-    iw[0] = kept;
-    iw[1] = NONE;
+    if retarget {
+        if kept < n {
+            iw[out + kept] = TARGET_END;
+        }
+        iw[1] = FACTOR_RETARGET;
+    } else {
+        iw[0] = kept;
+        iw[1] = NONE;
+    }
 }
 
 /// Whether a row-table entry is the second row of a pair (the negation of the row before it).
@@ -934,9 +958,13 @@ impl<T: Real> Ldp<'_, T> {
         } else {
             0
         };
-        if kept > 0 && self.iw[1] == FACTOR_VALID && self.iw[2] < REFRESH_EVERY {
+        let valid = self.iw[1] == FACTOR_VALID || self.iw[1] == FACTOR_RETARGET;
+        if kept > 0 && valid && self.iw[2] < REFRESH_EVERY {
             self.q = kept;
             self.iw[2] += 1;
+            if self.iw[1] == FACTOR_RETARGET {
+                self.retarget();
+            }
             let mut i = 0;
             while i < self.q {
                 if self.rhs(self.iw[HDR + i]).is_none() {
@@ -955,7 +983,14 @@ impl<T: Real> Ldp<'_, T> {
         }
         self.q = 0;
         self.iw[2] = 0;
-        self.iw.copy_within(HDR..HDR + kept, HDR + n);
+        let kept = if self.iw[1] == FACTOR_RETARGET && kept > 0 {
+            // The target is in the scratch copy already.
+            let t = &self.iw[HDR + n..HDR + 2 * n];
+            t.iter().position(|&id| id == TARGET_END).unwrap_or(n)
+        } else {
+            self.iw.copy_within(HDR..HDR + kept, HDR + n);
+            kept
+        };
         for k in 0..kept {
             let id = self.iw[HDR + n + k];
             let other = match self.con(id) {
@@ -972,6 +1007,44 @@ impl<T: Real> Ldp<'_, T> {
             }
             self.add(id, T::zero());
         }
+    }
+
+    /// Turns the kept set (factor valid) into the target set of [`shift_active_set`]: the
+    /// members not in the target are removed (rank-one updates), the target's other ids added
+    /// (one forward substitution each; a dependent one is left out), the kept members'
+    /// vectors and factor rows reused.
+    fn retarget(&mut self) {
+        let n = self.n;
+        let f = self.flags();
+        let t0 = HDR + n;
+        let len = self.iw[t0..t0 + n]
+            .iter()
+            .position(|&id| id == TARGET_END)
+            .unwrap_or(n);
+        for k in 0..len {
+            let id = self.iw[t0 + k];
+            self.iw[f + id] |= TARGET;
+        }
+        let mut i = 0;
+        while i < self.q {
+            let id = self.iw[HDR + i];
+            if self.iw[f + id] & TARGET == 0 {
+                self.remove(i);
+            } else {
+                self.iw[f + id] = ACTIVE;
+                i += 1;
+            }
+        }
+        for k in 0..len {
+            let id = self.iw[t0 + k];
+            if self.iw[f + id] == TARGET {
+                self.iw[f + id] = NONE;
+                if self.q < n {
+                    self.add(id, T::zero());
+                }
+            }
+        }
+        self.iw[1] = FACTOR_VALID;
     }
 
     /// The iterations (DAQP's outer loop); returns the status at the end.
