@@ -337,12 +337,12 @@ fn column_blocks<const R: usize, const K: usize>(
 
 /// Times one problem. `$plant` is the declared struct, `$ctrl` its emitted controller.
 macro_rules! bench {
-    ($plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {
+    ($plant:ty, $ctrl:ty, $ctrl32:ty, $name:expr, $bm:expr) => {
         if selected(stringify!($plant)) {
-            bench!(@run $plant, $ctrl, $name, $bm)
+            bench!(@run $plant, $ctrl, $ctrl32, $name, $bm)
         }
     };
-    (@run $plant:ty, $ctrl:ty, $name:expr, $bm:expr) => {{
+    (@run $plant:ty, $ctrl:ty, $ctrl32:ty, $name:expr, $bm:expr) => {{
         type P = $plant;
         let bm: &Benchmark = $bm;
         let bare = BareProducts::<{ P::N_VAR }, { P::NX }>::new(&P::F_X);
@@ -353,7 +353,7 @@ macro_rules! bench {
             b: &P::B,
             x_ref: &bm.x_r,
         };
-        run(
+        let (traj, u_ours) = run(
             &e,
             $name,
             bm,
@@ -370,6 +370,13 @@ macro_rules! bench {
             },
             |xs: &[&[f64]]| bare.time(xs),
         );
+        let mut c32 = Box::new(<$ctrl32>::default());
+        f32_line($name, P::NU, &traj, &u_ours, |x: &[f64]| {
+            let x: [f32; P::NX] = core::array::from_fn(|i| x[i] as f32);
+            let s = c32.step(&x).expect("finite state");
+            let u = c32.u_seq().iter().map(|v| f64::from(*v)).collect();
+            (s.status, u)
+        });
     }};
 }
 
@@ -381,7 +388,7 @@ fn run<C: Clone>(
     step: impl Fn(&mut C, &[f64]) -> (MpcStatus, Vec<f64>),
     step_only: impl Fn(&mut C, &[f64]),
     bare: impl Fn(&[&[f64]]) -> [f64; 3],
-) {
+) -> (Vec<Rec>, Vec<Vec<f64>>) {
     let d = &e.data;
     let (n, m, horizon, nz, m_in) = (d.nx, d.nu, d.horizon, d.dims.n, d.dims.m_in);
     let traj = reference_loop(
@@ -502,6 +509,45 @@ fn run<C: Clone>(
         unc / mv,
         runs.len(),
         timer * 1e6,
+    );
+    (traj, u_ours)
+}
+
+/// The same declaration compiled for f32 (tables cast at compile time), stepped on the f64
+/// loop's states: the largest difference of its applied input u(0) and of its whole sequence U
+/// from the f64 controller's (absolute, and relative to the largest |u| of the loop), and its
+/// step time on the constrained steps.
+fn f32_line(
+    name: &str,
+    nu: usize,
+    traj: &[Rec],
+    u_ours: &[Vec<f64>],
+    mut step32: impl FnMut(&[f64]) -> (MpcStatus, Vec<f64>),
+) {
+    let timer = timer_overhead();
+    let (mut worst, mut worst_first, mut u_scale) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut not_solved, mut t) = (0, Vec::new());
+    for (r, u64s) in traj.iter().zip(u_ours) {
+        let t0 = Instant::now();
+        let (status, u) = step32(black_box(&r.x));
+        if !r.unconstrained {
+            t.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        }
+        if status != MpcStatus::Solved {
+            not_solved += 1;
+        }
+        for (i, (a, b)) in u.iter().zip(u64s).enumerate() {
+            worst = worst.max((a - b).abs());
+            if i < nu {
+                worst_first = worst_first.max((a - b).abs());
+            }
+            u_scale = u_scale.max(b.abs());
+        }
+    }
+    println!(
+        "      f32 problem={name}: max_abs_diff_u0={worst_first:.2e} max_abs_diff_U={worst:.2e} relative_U={:.2e} (vs f64, every step, same states; max |u| = {u_scale:.3}) not_solved={not_solved} constrained_median_us={:.2}",
+        worst / u_scale.max(1.0),
+        quantile(&t, 0.5)
     );
 }
 
@@ -989,25 +1035,35 @@ fn main() {
     bench!(
         Masses,
         bench_models::MassesMpc<f64>,
+        bench_models::MassesMpc<f32>,
         "oscillating_masses",
         by("oscillating_masses")
     );
     bench!(
         Quadrotor,
         bench_models::QuadrotorMpc<f64>,
+        bench_models::QuadrotorMpc<f32>,
         "quadrotor",
         by("quadrotor")
     );
     bench!(
         Quadrotor20,
         bench_models::Quadrotor20Mpc<f64>,
+        bench_models::Quadrotor20Mpc<f32>,
         "quadrotor",
         by("quadrotor")
     );
-    bench!(Afti16, bench_models::Afti16Mpc<f64>, "afti16", by("afti16"));
+    bench!(
+        Afti16,
+        bench_models::Afti16Mpc<f64>,
+        bench_models::Afti16Mpc<f32>,
+        "afti16",
+        by("afti16")
+    );
     bench!(
         DoubleIntegrator,
         bench_models::DoubleIntegratorMpc<f64>,
+        bench_models::DoubleIntegratorMpc<f32>,
         "double_integrator",
         by("double_integrator")
     );
