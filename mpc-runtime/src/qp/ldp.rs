@@ -745,12 +745,15 @@ impl<T: Real> Ldp<'_, T> {
         for i in 0..q {
             self.lams[i] /= self.dg[i];
         }
-        for i in (0..q).rev() {
-            let mut b = self.lams[i];
-            for k in i + 1..q {
-                b -= self.lf[k * n + i] * self.lams[k];
+        // L_Kᵀ x = y by the rows of L_K (contiguous): from the last, x_k is final, then
+        // y[..k] −= x_k L_K[k, ..k].
+        let (lf, lams) = (&*self.lf, &mut *self.lams);
+        for k in (1..q).rev() {
+            let (head, tail) = lams.split_at_mut(k);
+            let xk = tail[0];
+            for (y, l) in head.iter_mut().zip(&lf[k * n..k * n + k]) {
+                *y -= xk * *l;
             }
-            self.lams[i] = b;
         }
     }
 
