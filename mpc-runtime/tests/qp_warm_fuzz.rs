@@ -323,5 +323,7 @@ fn warm_started_solved_answers_are_feasible_long() {
     for seed in 1..=20u64 {
         let t = run(seed.wrapping_mul(0x2545_F491_4F6C_DD1D), 500, 40);
         eprintln!("seed {seed}: {t:?}");
+        let t = run_shaped(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15), 500, 40, true);
+        eprintln!("seed {seed}, bounds only: {t:?}");
     }
 }
