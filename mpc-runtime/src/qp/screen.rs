@@ -71,9 +71,10 @@ pub struct Screen<'a, T> {
 #[inline]
 pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut [T]) {
     let rows = rows.min(y.len());
-    let k4 = k.min(x.len()) / 4 * 4;
+    let kx = k.min(x.len());
+    let k4 = kx / 4 * 4;
     let mut i = 0;
-    while i + 2 <= rows && k4 == k {
+    while i + 2 <= rows && kx == k {
         let (a, b) = (&m[i * k..i * k + k4], &m[(i + 1) * k..(i + 1) * k + k4]);
         let (mut p, mut q) = ([T::zero(); 4], [T::zero(); 4]);
         for ((xa, xb), xx) in a
@@ -86,7 +87,12 @@ pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut
                 q[l] += xb[l] * xx[l];
             }
         }
-        let (sa, sb) = ((p[0] + p[2]) + (p[1] + p[3]), (q[0] + q[2]) + (q[1] + q[3]));
+        let (mut sa, mut sb) = ((p[0] + p[2]) + (p[1] + p[3]), (q[0] + q[2]) + (q[1] + q[3]));
+        // The remainder after the partial sums, in order, as `dot` adds it.
+        for l in k4..k {
+            sa += m[i * k + l] * x[l];
+            sb += m[(i + 1) * k + l] * x[l];
+        }
         if c.is_empty() {
             y[i] = sa;
             y[i + 1] = sb;
@@ -269,6 +275,35 @@ impl<'a, T: Real> Screen<'a, T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `affine` is bit-identical to `dot(row, x) + c` row by row, for every width (the two-row
+    /// path with and without a remainder, the single last row) and with or without `c`.
+    #[test]
+    fn affine_is_dot_row_by_row() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for k in 1..14 {
+            for rows in 1..8 {
+                let m: Vec<f64> = (0..rows * k).map(|_| next() * 1e3).collect();
+                let x: Vec<f64> = (0..k).map(|_| next()).collect();
+                let c: Vec<f64> = (0..rows).map(|_| next()).collect();
+                for cc in [&c[..], &[]] {
+                    let mut y = vec![0.0; rows];
+                    affine(&m, &x, cc, rows, k, &mut y);
+                    for r in 0..rows {
+                        let d = dot(&m[r * k..(r + 1) * k], &x);
+                        let want = if cc.is_empty() { d } else { d + cc[r] };
+                        assert_eq!(y[r].to_bits(), want.to_bits(), "k {k} rows {rows} row {r}");
+                    }
+                }
+            }
+        }
+    }
 
     /// Rows: z ≤ 1 − p (one row, z_unc = p): slack 1 − 2p.
     #[test]
