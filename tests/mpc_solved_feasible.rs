@@ -401,7 +401,8 @@ fn closed_loop(
             assert!(
                 w <= 1.0,
                 "{name} seed {seed} step {k}: Solved but {what} violated ({w:.3e}× the \
-                 tolerance); x = {x:?}, u_prev = {first_from:?}, U = {u_seq:?}"
+                 tolerance); x = {x:?}, u_prev = {first_from:?}, U = {u_seq:?}, \
+                 {iterations} active-set changes, max_slack = {max_slack:e}"
             );
         }
         // The plant moves with the applied input, the load and a little noise.

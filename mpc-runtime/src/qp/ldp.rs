@@ -1274,6 +1274,34 @@ impl<T: Real> Ldp<'_, T> {
         }
     }
 
+    /// Puts the variables of the active bounds exactly on their values; `false` when that moved
+    /// one by more than rounding and a row then fails its tolerance, evaluated directly (b − w·z,
+    /// every row). In f64 the move is of the order of ε·|z| and nothing is evaluated; in f32 the
+    /// least-distance step can leave an active bound's variable ~1e-5 off its value (a slack
+    /// variable of a soft row on 0, weighted by the penalty), which moves the rows it enters.
+    fn snap_bounds(&mut self, z: &mut [T]) -> bool {
+        let (n, tol) = (self.n, self.set.tol_feas);
+        let mut moved = T::zero();
+        for k in 0..self.q {
+            let (j, b) = match self.con(self.iw[HDR + k]) {
+                Con::Lower(j) => (j, self.st.lb[j]),
+                Con::Upper(j) => (j, self.st.ub[j]),
+                Con::Row(_) => continue,
+            };
+            moved = moved.max((z[j] - b).abs() / (T::one() + b.abs()));
+            z[j] = b;
+        }
+        if moved <= T::lit(64.0) * T::epsilon() {
+            return true;
+        }
+        (0..self.m).all(|i| {
+            let v = self.st.v[i];
+            let len = self.row_len(i);
+            no_upper(v)
+                || v - dot(&self.w[i * n..i * n + len], &z[..len]) >= -tol * (T::one() + v.abs())
+        })
+    }
+
     /// z = z_unc + dz, active bounds exactly on their values; keeps the active set (with its
     /// vectors and factor) for the next warm start when solved or stopped by the iteration
     /// limit.
@@ -1287,14 +1315,12 @@ impl<T: Real> Ldp<'_, T> {
             status
         };
         let (n, m) = (self.n, self.m);
+        let status = if status == QpStatus::Solved && !self.snap_bounds(z) {
+            QpStatus::NumericalError
+        } else {
+            status
+        };
         if status == QpStatus::Solved {
-            for k in 0..self.q {
-                match self.con(self.iw[HDR + k]) {
-                    Con::Lower(j) => z[j] = self.st.lb[j],
-                    Con::Upper(j) => z[j] = self.st.ub[j],
-                    Con::Row(_) => {}
-                }
-            }
             self.iw[0] = self.q;
             self.iw[1] = FACTOR_VALID;
         } else if status == QpStatus::MaxIterations {
