@@ -644,6 +644,29 @@ fn every_solved_step_meets_every_declared_constraint() {
     run_all(6, 150);
 }
 
+/// The loop of the long run where a Solved f32 step had a soft state row over its bound by 1.8×
+/// the tolerance with no slack reported: the least-distance step had left the slack's active
+/// bound (s ≥ 0) ~3e-5 off 0, and putting it on 0 moved the row. Now such a move is followed by
+/// a direct check of every row (failing: the Goldfarb–Idnani fallback).
+#[test]
+fn f32_soft_slack_put_on_its_bound_keeps_the_rows() {
+    let (_, spec) = specs()
+        .into_iter()
+        .find(|(n, _)| *n == "SoftRateDi")
+        .expect("spec");
+    let mut c = controller("SoftRateDi", true);
+    let t = closed_loop(
+        c.as_mut(),
+        &spec,
+        &x_scale("SoftRateDi"),
+        1e-5,
+        1_592_986_287,
+        240,
+        "SoftRateDi",
+    );
+    assert_eq!(t.solved, 240);
+}
+
 /// The long run (`cargo test --test mpc_solved_feasible -- --ignored`).
 #[test]
 #[ignore]
