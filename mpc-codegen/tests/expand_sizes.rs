@@ -115,7 +115,7 @@ fn attr(s: &Size) -> String {
         Size::Nesting(d, kind) => {
             let mut e = "x2".to_string();
             for i in 0..d {
-                e = match (kind + i as u8) % 4 {
+                e = match (usize::from(kind) + i) % 4 {
                     0 => format!("({e})"),
                     1 => format!("({e}).sin()"),
                     2 => format!("-({e})"),
