@@ -1275,12 +1275,12 @@ impl<T: Real> Ldp<'_, T> {
     }
 
     /// Puts the variables of the active bounds exactly on their values; `false` when that moved
-    /// one by more than rounding and a row then fails its tolerance, evaluated directly (b − w·z,
-    /// every row). In f64 the move is of the order of ε·|z| and nothing is evaluated; in f32 the
-    /// least-distance step can leave an active bound's variable ~1e-5 off its value (a slack
-    /// variable of a soft row on 0, weighted by the penalty), which moves the rows it enters.
+    /// one by more than rounding and a constraint then fails its tolerance, evaluated directly
+    /// at the moved point ([`Self::active_hold`], [`Self::direct_violation`]). In f64 the move
+    /// is of the order of ε·|z| and nothing is evaluated; in f32 the least-distance step can
+    /// leave an active bound's variable ~1e-5 off its value (a slack variable of a soft row on
+    /// 0, weighted by the penalty), which moves the rows it enters.
     fn snap_bounds(&mut self, z: &mut [T]) -> bool {
-        let (n, tol) = (self.n, self.set.tol_feas);
         let mut moved = T::zero();
         for k in 0..self.q {
             let (j, b) = match self.con(self.iw[HDR + k]) {
@@ -1290,16 +1290,10 @@ impl<T: Real> Ldp<'_, T> {
             };
             moved = moved.max((z[j] - b).abs() / (T::one() + b.abs()));
             z[j] = b;
+            self.dz[j] = b - self.zu[j];
         }
-        if moved <= T::lit(64.0) * T::epsilon() {
-            return true;
-        }
-        (0..self.m).all(|i| {
-            let v = self.st.v[i];
-            let len = self.row_len(i);
-            no_upper(v)
-                || v - dot(&self.w[i * n..i * n + len], &z[..len]) >= -tol * (T::one() + v.abs())
-        })
+        moved <= T::lit(64.0) * T::epsilon()
+            || (self.active_hold() && self.direct_violation(true).is_none())
     }
 
     /// z = z_unc + dz, active bounds exactly on their values; keeps the active set (with its
