@@ -60,7 +60,6 @@ mod baseline_qp;
 use std::hint::black_box;
 use std::time::Instant;
 
-use bench_models::{Afti16, DoubleIntegrator, Masses, Quadrotor, Quadrotor20};
 use mpc::__private::controller::{MpcData, Tables};
 use mpc::__private::qp::screen;
 use mpc::controller::MpcStatus;
@@ -337,9 +336,9 @@ fn column_blocks<const R: usize, const K: usize>(
 
 /// Times one problem. `$plant` is the declared struct, `$ctrl` its emitted controller.
 macro_rules! bench {
-    ($plant:ty, $ctrl:ty, $ctrl32:ty, $name:expr, $bm:expr) => {
+    ($plant:ident, $ctrl:ident, $name:expr, $bm:expr) => {
         if selected(stringify!($plant)) {
-            bench!(@run $plant, $ctrl, $ctrl32, $name, $bm)
+            bench!(@run bench_models::$plant, bench_models::$ctrl<f64>, bench_models::$ctrl<f32>, $name, $bm)
         }
     };
     (@run $plant:ty, $ctrl:ty, $ctrl32:ty, $name:expr, $bm:expr) => {{
@@ -1034,36 +1033,16 @@ fn main() {
     };
     bench!(
         Masses,
-        bench_models::MassesMpc<f64>,
-        bench_models::MassesMpc<f32>,
+        MassesMpc,
         "oscillating_masses",
         by("oscillating_masses")
     );
-    bench!(
-        Quadrotor,
-        bench_models::QuadrotorMpc<f64>,
-        bench_models::QuadrotorMpc<f32>,
-        "quadrotor",
-        by("quadrotor")
-    );
-    bench!(
-        Quadrotor20,
-        bench_models::Quadrotor20Mpc<f64>,
-        bench_models::Quadrotor20Mpc<f32>,
-        "quadrotor",
-        by("quadrotor")
-    );
-    bench!(
-        Afti16,
-        bench_models::Afti16Mpc<f64>,
-        bench_models::Afti16Mpc<f32>,
-        "afti16",
-        by("afti16")
-    );
+    bench!(Quadrotor, QuadrotorMpc, "quadrotor", by("quadrotor"));
+    bench!(Quadrotor20, Quadrotor20Mpc, "quadrotor", by("quadrotor"));
+    bench!(Afti16, Afti16Mpc, "afti16", by("afti16"));
     bench!(
         DoubleIntegrator,
-        bench_models::DoubleIntegratorMpc<f64>,
-        bench_models::DoubleIntegratorMpc<f32>,
+        DoubleIntegratorMpc,
         "double_integrator",
         by("double_integrator")
     );
