@@ -7,10 +7,12 @@
 //! Seeded closed loops, warm-started, with random disturbances, reference changes and the odd
 //! reset, on controllers covering every feature, in `f64` and `f32`. Tolerance: the solver's
 //! feasibility tolerance (1e-9 relative in f64, 1e-5 in f32) relative to 1 + |bound| + the
-//! magnitude of the predicted quantity (|A|·|x| + |B|·|u| + |e| propagated), which bounds the
-//! rounding of any way of computing it.
+//! magnitude of the predicted quantity (|A|·|x| + |B|·|u| + |e| propagated, with |u| including
+//! the prestabilised free input U is formed from, [`free_inputs`]), which bounds the rounding
+//! of any way of computing it.
 //!
-//! `cargo test --test mpc_solved_feasible`; the long run: `… -- --ignored`.
+//! `cargo test --test mpc_solved_feasible`; the long run: `… -- --ignored` (`ONLY=AftiPre` runs
+//! one spec).
 //! Regression of issue 11, item 0 (warm-started `Solved` answers broke rate bounds).
 
 #![allow(clippy::needless_range_loop)]
@@ -137,6 +139,9 @@ struct Spec {
     /// Stages k with state/output bounds: 1..=last.
     last_stage: usize,
     terminal_equality: bool,
+    /// Prestabilised (u = −K(x − x_r) + z, K the LQR gain of these diagonal Q and R):
+    /// the controller forms U from terms as large as that free input (see [`free_inputs`]).
+    prestab: Option<(&'static [f64], &'static [f64])>,
 }
 
 const NONE: f64 = 1e30;
@@ -175,6 +180,13 @@ fn worst(spec: &Spec, s: &Seen<'_>, rel: f64) -> (f64, String) {
             }
         };
     let u = |k: usize, j: usize| s.u_seq[k * m + j];
+    let uf = free_inputs(spec, s);
+    // The size of the terms U is formed from: |u|, and with prestabilisation the free input and
+    // the offset z = u − u_free as well.
+    let u_mag = |k: usize, j: usize| match &uf {
+        Some(f) => u(k, j).abs() + f[k * m + j].abs() + (u(k, j) - f[k * m + j]).abs(),
+        None => u(k, j).abs(),
+    };
     for k in 0..nh {
         for j in 0..m {
             bound(spec.u_min[j], spec.u_max[j], u(k, j), 0.0, 0.0, &|| {
@@ -209,7 +221,7 @@ fn worst(spec: &Spec, s: &Seen<'_>, rel: f64) -> (f64, String) {
             }
             for j in 0..m {
                 xn[i] += spec.b[i * m + j] * (u(k - 1, j) + d(j));
-                mn[i] += spec.b[i * m + j].abs() * (u(k - 1, j).abs() + d(j).abs());
+                mn[i] += spec.b[i * m + j].abs() * (u_mag(k - 1, j) + d(j).abs());
             }
         }
         (x, mag) = (xn, mn);
@@ -238,6 +250,48 @@ fn worst(spec: &Spec, s: &Seen<'_>, rel: f64) -> (f64, String) {
         }
     }
     worst
+}
+
+/// With prestabilisation, the free inputs u_f(k) = −K(x_f(k) − x_r) (u_r = 0 here) along the free
+/// response x_f(k + 1) = A x_f(k) + B u_f(k), x_f(0) = x0 (K from the runtime's DARE on the
+/// declared A, B, Q, R; it only sizes the tolerance, the checked values do not use it).
+///
+/// The controller's U is T_z z + T_p p, the prestabilised free input plus the optimised offset;
+/// far from the reference the free input is many times |u| (AFTI-16 at x = [107, −0.4, −25, 8]:
+/// |u_f| up to 200 on bounds of 25), and in f32 its rounding moves the predicted states by more
+/// than |B|·|u| accounts for (the long run's AftiPre f32 case: x(8)[1] 1.17× a tolerance
+/// without this term, on a problem the f64 controller reports infeasible).
+fn free_inputs(spec: &Spec, s: &Seen<'_>) -> Option<Vec<f64>> {
+    let (q, r) = spec.prestab?;
+    let (n, m) = (spec.n, spec.m);
+    let (mut qm, mut rm) = (vec![0.0; n * n], vec![0.0; m * m]);
+    for i in 0..n {
+        qm[i * n + i] = q[i];
+    }
+    for j in 0..m {
+        rm[j * m + j] = r[j];
+    }
+    let (mut p, mut k) = (vec![0.0; n * n], vec![0.0; m * n]);
+    let mut work = vec![0.0; mpc::__private::riccati::dare_work_len(n, m)];
+    mpc::__private::riccati::dare(spec.a, spec.b, &qm, &rm, n, m, &mut p, &mut k, &mut work)
+        .expect("the declared pair is stabilisable");
+    let mut x = s.x0.to_vec();
+    let mut uf = vec![0.0; spec.horizon * m];
+    for st in 0..spec.horizon {
+        let u = &mut uf[st * m..(st + 1) * m];
+        for j in 0..m {
+            u[j] = -(0..n)
+                .map(|i| k[j * n + i] * (x[i] - s.x_ref[i]))
+                .sum::<f64>();
+        }
+        let mut xn = vec![0.0; n];
+        for i in 0..n {
+            xn[i] = (0..n).map(|l| spec.a[i * n + l] * x[l]).sum::<f64>()
+                + (0..m).map(|j| spec.b[i * m + j] * u[j]).sum::<f64>();
+        }
+        x = xn;
+    }
+    Some(uf)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -443,6 +497,7 @@ const NO_EXTRAS: Spec = Spec {
     soft: false,
     last_stage: 0,
     terminal_equality: false,
+    prestab: None,
 };
 
 fn specs() -> Vec<(&'static str, Spec)> {
@@ -543,6 +598,7 @@ fn specs() -> Vec<(&'static str, Spec)> {
                 x_min: &[-NONE, -0.5, -NONE, -NONE],
                 x_max: &[NONE, 0.5, NONE, NONE],
                 last_stage: 10,
+                prestab: Some((&[1e-6, 10.000001, 1e-6, 10.000001], &[0.01, 0.01])),
                 ..NO_EXTRAS
             },
         ),
@@ -618,6 +674,10 @@ fn x_scale(name: &str) -> Vec<f64> {
 
 fn run_all(loops: u64, steps: usize) {
     for (name, spec) in specs() {
+        // `ONLY=<name>` runs one spec.
+        if std::env::var("ONLY").is_ok_and(|o| o != name) {
+            continue;
+        }
         for f32 in [false, true] {
             let rel = if f32 { 1e-5 } else { 1e-9 };
             let mut total = Tally::default();
