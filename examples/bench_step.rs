@@ -35,11 +35,13 @@
 //! - `bench_constrained problem=… N=… steps=… ours_median_us=… ours_p90_us=… ours_max_us=…
 //!   baseline_median_us=… speedup_median=… speedup_p90=… max_abs_diff=…` (issue 16): on the
 //!   constrained steps of the same closed loop (the unconstrained optimum violates a row or
-//!   bound), the controller's full path (F, v, z_unc, W z_unc from the state, then the
-//!   warm-started solve) replayed twice per step, alternately: with our solver (its workspace
-//!   prepared at setup, as `controller::prepare` does at construction) and with the solver as it
-//!   was before issue 16, frozen in `bench_models/baseline_qp.rs` — the same work around the
-//!   solver, the same states, the same cache conditions; `max_abs_diff` = max |U − U_baseline|
+//!   bound), the controller's full path replayed twice per step, alternately: with our solver
+//!   (v, z_unc, W z_unc from the state, then the warm-started least-distance solve, which does
+//!   not read F — F = F_p p + f0 is formed only when it falls back to Goldfarb–Idnani, as
+//!   `controller::solve_qp` does; the workspace prepared at setup, as `controller::prepare`
+//!   does at construction) and with the solver as it was before issue 16, frozen in
+//!   `bench_models/baseline_qp.rs`, after F, v, z_unc, W z_unc — the same product kernel
+//!   (`screen::affine`), the same states, the same cache conditions; `max_abs_diff` = max |U − U_baseline|
 //!   over both our replay and our `controller.step`. The indented line under it gives
 //!   `controller.step` itself on those steps (with the screens, observer and sequence it does
 //!   besides, its first steps with cold caches).
@@ -603,10 +605,34 @@ fn quantile(v: &[f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// Our solve as the controller's step runs it (`controller::solve_qp`): the least-distance
+/// attempt, which does not read F; F filled (`fill`) and Goldfarb–Idnani only when it leaves
+/// the QP undecided.
+#[allow(clippy::too_many_arguments)]
+fn ours_solve(
+    mut s: mpc::qp::dense::DenseSolver<'_, f64>,
+    fill: impl FnOnce(&mut [f64]),
+    f: &mut [f64],
+    v: &[f64],
+    (lb, ub): (&[f64], &[f64]),
+    zu: &[f64],
+    wz: &[f64],
+    z: &mut [f64],
+) -> mpc::qp::QpInfo {
+    let st = QpStep::new(&[]).ineq(v).bounds(lb, ub);
+    if let Some(info) = s.try_least_distance(&st, zu, wz, z).unwrap() {
+        return info;
+    }
+    fill(f);
+    let st = QpStep::new(f).ineq(v).bounds(lb, ub);
+    s.finish_from_unconstrained_rows(&st, zu, wz, z).unwrap()
+}
+
 /// The `bench_constrained` line: on the constrained steps of the closed loop (the unconstrained
 /// optimum violates some row or bound), the controller's full path replayed with our solver
-/// against the same replay with the frozen baseline solver (`baseline_qp`): the same products
-/// F = F_p p + f0, v, z_unc, W z_unc, then the warm-started solve from z_unc, timed together;
+/// against the same replay with the frozen baseline solver (`baseline_qp`): the products each
+/// needs (ours v, z_unc, W z_unc, and F only on a fallback; the baseline F as well), then the
+/// warm-started solve from z_unc, timed together;
 /// our controller's own step (`t_ours`, U in `u_ours`) on the detail line. Unconstrained steps
 /// clear both replays' active sets, as the controller's shortcut does, so both warm starts see
 /// the same history.
@@ -667,20 +693,18 @@ fn constrained_line(
         t_base.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
         t_ours_c.push(t_ours[k]);
         let t0 = Instant::now();
-        screen::affine(d.f_p, black_box(&p), d.f0, nz, np, &mut f);
-        screen::affine(d.v_p, &p, d.v0, dims.m_in, np, &mut v);
+        screen::affine(d.v_p, black_box(&p), d.v0, dims.m_in, np, &mut v);
         screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
         screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
-        // As the controller's step does (`controller::solve_qp`).
+        // As the controller's step does (`controller::solve_qp`): F only when the
+        // least-distance attempt leaves the QP to Goldfarb–Idnani.
         if nz == num {
             mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut iwo, dims, d.nu);
         }
         let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
-        let mut so = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
-        let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
-        let info_o = so
-            .solve_from_unconstrained_rows(&st, &zu, &wz, &mut zo)
-            .unwrap();
+        let so = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
+        let fill = |f: &mut [f64]| screen::affine(d.f_p, &p, d.f0, nz, np, f);
+        let info_o = ours_solve(so, fill, &mut f, &v, (d.lb, d.ub), &zu, &wz, &mut zo);
         black_box(&zo);
         t_path.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
         if std::env::var("BENCH_DEBUG").is_ok() {
@@ -924,22 +948,15 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             zu[..m].to_vec()
         } else {
             let t0 = Instant::now();
-            screen::affine(f_p, black_box(&x), &[], nz, n, &mut f);
-            screen::affine(v_p, &x, v0, m_in, n, &mut v);
+            screen::affine(v_p, black_box(&x), v0, m_in, n, &mut v);
             screen::affine(k_p, &x, &[], nz, n, &mut zu);
             screen::affine(wk_p, &x, &[], m_in, n, &mut wz);
             // The warm start shifted by a stage, as the controller's step does.
             mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut iwo, dims, m);
             let qp = mpc::qp::dense::DenseQp::from_validated(dims, linv, &[], w);
-            let mut s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
-            let io = s
-                .solve_from_unconstrained_rows(
-                    &QpStep::new(&f).ineq(&v).bounds(lb, ub),
-                    &zu,
-                    &wz,
-                    &mut zo,
-                )
-                .unwrap();
+            let s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
+            let fill = |f: &mut [f64]| screen::affine(f_p, &x, &[], nz, n, f);
+            let io = ours_solve(s, fill, &mut f, &v, (lb, ub), &zu, &wz, &mut zo);
             black_box(&zo);
             t_o.push(t0.elapsed().as_secs_f64() * 1e6);
             let t0 = Instant::now();

@@ -168,7 +168,8 @@ impl Ws {
 }
 
 /// Runs both states along the closed loop x⁺ = A x + B (u + load) + w (seeded w); returns on
-/// how many steps the screened state skipped the full path (its F was not recomputed).
+/// how many steps the screened state skipped the full path (its v was not recomputed; F is
+/// not a sign: the least-distance path leaves it unevaluated too).
 fn compare(
     d: &MpcData<'_, f64>,
     a: &[f64],
@@ -219,7 +220,7 @@ fn compare(
         if st_s == MpcStatus::Solved {
             solved += 1;
         }
-        if s.f != r.f {
+        if s.v != r.v {
             skipped += 1;
         }
         let mut xn = vec![0.0; n];

@@ -54,6 +54,65 @@ pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     s
 }
 
+/// [`dot`] of a row of width `K` (a compile-time constant) with `x`: the same four partial
+/// sums combined in the same order, then the remainder in order, so bit-identical to `dot`.
+#[inline(always)]
+fn dot_k<T: Real, const K: usize>(row: &[T; K], x: &[T; K]) -> T {
+    let mut acc = [T::zero(); 4];
+    for l in 0..K / 4 * 4 {
+        acc[l % 4] += row[l] * x[l];
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for l in K / 4 * 4..K {
+        s += row[l] * x[l];
+    }
+    s
+}
+
+/// `f(i, dot(row i of m, x))` for the first `rows` rows of the row-major `m` (width `k`), in
+/// order; each value bit-identical to [`dot`]. For widths up to 16 (every parameter vector of
+/// the emitted MPC problems) the row loop is compiled for that width (x kept in registers, no
+/// per-row loop overhead); wider rows take [`dot`]. Rows beyond `m` or widths beyond `x` are
+/// not visited.
+#[inline]
+pub fn row_dots<T: Real, F: FnMut(usize, T)>(m: &[T], k: usize, x: &[T], rows: usize, f: F) {
+    macro_rules! widths {
+        ($($k:literal)*) => {
+            match k {
+                $($k => row_dots_k::<T, F, $k>(m, x, rows, f),)*
+                _ => {
+                    let mut f = f;
+                    if k > 0 && x.len() >= k {
+                        for (i, row) in m.chunks_exact(k).take(rows).enumerate() {
+                            f(i, dot(row, &x[..k]));
+                        }
+                    } else if k == 0 {
+                        for i in 0..rows {
+                            f(i, T::zero());
+                        }
+                    }
+                }
+            }
+        };
+    }
+    widths!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+}
+
+#[inline(always)]
+fn row_dots_k<T: Real, F: FnMut(usize, T), const K: usize>(
+    m: &[T],
+    x: &[T],
+    rows: usize,
+    mut f: F,
+) {
+    let Some(x) = x.first_chunk::<K>() else {
+        return;
+    };
+    for (i, row) in m.as_chunks::<K>().0.iter().take(rows).enumerate() {
+        f(i, dot_k(row, x));
+    }
+}
+
 /// `out = a·b` for row-major `a` (r×k) and `b` (k×c); `out` is r×c (overwritten). Terms with a
 /// zero entry of `a` are skipped (exactly, as they contribute nothing).
 pub fn matmul<T: Real>(a: &[T], b: &[T], r: usize, k: usize, c: usize, out: &mut [T]) {

@@ -327,3 +327,69 @@ fn warm_started_solved_answers_are_feasible_long() {
         eprintln!("seed {seed}, bounds only: {t:?}");
     }
 }
+
+/// The least-distance attempt alone (`try_least_distance`, F not given), then on `None` the
+/// Goldfarb–Idnani rest with F (`finish_from_unconstrained_rows`), as the controller's step
+/// runs them, is the one-call `solve_from_unconstrained_rows`: the same status, iterations
+/// and bit-identical z along warm-started sequences, infeasible steps among them (some
+/// problems' data shifted off their feasible point), on two workspaces.
+#[test]
+fn split_least_distance_then_rest_is_the_one_call_solve() {
+    let mut rng = Rng(0x5b11_7e57);
+    let (mut undecided, mut infeasible) = (0, 0);
+    for _ in 0..300 {
+        let p = random_fixed(&mut rng, false);
+        if p.dims.m_eq > 0 {
+            continue;
+        }
+        let (n, m) = (p.dims.n, p.dims.m_in);
+        let mut w1 = vec![0.0; dense::work_len(p.dims)];
+        let mut i1 = vec![0usize; dense::iwork_len(p.dims)];
+        let (mut w2, mut i2) = (w1.clone(), i1.clone());
+        let settings = QpSettings::<f64>::dense();
+        for _ in 0..8 {
+            let mut dt = random_data(&mut rng, &p, 2.0, 0.5);
+            if rng.below(5) == 0 {
+                for v in dt.v.iter_mut().filter(|v| **v < 1e30) {
+                    *v -= rng.uni(0.0, 2.0);
+                }
+            }
+            let mut zu = vec![0.0; n];
+            DenseQp::new(p.dims, &p.linv, &p.g, &p.w)
+                .unwrap()
+                .unconstrained(&dt.f, &mut zu)
+                .unwrap();
+            let wz: Vec<f64> = (0..m)
+                .map(|i| dotp(&p.w[i * n..(i + 1) * n], &zu))
+                .collect();
+            let qp = DenseQp::new(p.dims, &p.linv, &p.g, &p.w).unwrap();
+            let (mut z1, mut z2) = (vec![0.0; n], vec![0.0; n]);
+            let one = DenseSolver::new(qp, &mut w1, &mut i1, settings)
+                .unwrap()
+                .solve_from_unconstrained_rows(&dt.step(), &zu, &wz, &mut z1)
+                .unwrap();
+            let mut s = DenseSolver::new(qp, &mut w2, &mut i2, settings).unwrap();
+            let no_f = QpStep::new(&[]).ineq(&dt.v).bounds(&dt.lb, &dt.ub);
+            let split = match s.try_least_distance(&no_f, &zu, &wz, &mut z2).unwrap() {
+                Some(info) => info,
+                None => {
+                    undecided += 1;
+                    s.finish_from_unconstrained_rows(&dt.step(), &zu, &wz, &mut z2)
+                        .unwrap()
+                }
+            };
+            infeasible += usize::from(one.status == QpStatus::PrimalInfeasible);
+            assert_eq!(
+                (one.status, one.iterations, one.active),
+                (split.status, split.iterations, split.active)
+            );
+            let same = z1.iter().zip(&z2).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same || one.status != QpStatus::Solved, "{z1:?} vs {z2:?}");
+        }
+    }
+    // Both outcomes of the attempt were exercised.
+    assert!(
+        undecided > 20 && infeasible > 20,
+        "{undecided} {infeasible}"
+    );
+}

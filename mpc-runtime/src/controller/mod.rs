@@ -1175,8 +1175,9 @@ fn feasible<T: Real>(
     ok
 }
 
-/// The full path: F, v, q from p and the dense solve warm-started from the kept active set
-/// (stopped by `stop`, when given, as [`step_until`] says).
+/// The full path: v, W z_unc, q from p and the dense solve warm-started from the kept active set
+/// (stopped by `stop`, when given, as [`step_until`] says). F = F_p p + f0 is evaluated only
+/// when the least-distance attempt, which does not read it, leaves the QP to Goldfarb–Idnani.
 fn solve_qp<T: Real>(
     data: &MpcData<'_, T>,
     settings: &QpSettings<T>,
@@ -1185,13 +1186,7 @@ fn solve_qp<T: Real>(
     df: Option<&[T]>,
 ) -> Result<crate::qp::QpInfo, MpcError> {
     let (np, dims, nz) = (data.np, data.dims, data.dims.n);
-    let (cost, rows, eqs) = (&data.cost, data.rows(), data.equalities());
-    affine(cost.f_p, st.p, cost.f0.unwrap_or(&[]), nz, np, st.f);
-    if let Some(df) = df {
-        for (f, d) in st.f[..nz].iter_mut().zip(df) {
-            *f += *d;
-        }
-    }
+    let (rows, eqs) = (data.rows(), data.equalities());
     // v = V_p p + v0 and W z_unc = (W K_p) p + W k0, a pair's second row from its first when
     // the tables' pairs were checked at construction ([`prepare`]).
     // (W z_unc from the W K_p table is of z_unc before a preview shift: then from W itself.)
@@ -1219,22 +1214,45 @@ fn solve_qp<T: Real>(
     if stop.is_none() && data.prestab.is_none() && nz == data.horizon * data.nu {
         DenseSolver::<T>::shift_active_set(st.iwork, dims, data.nu);
     }
-    let qp = DenseQp::from_validated(dims, cost.linv, eqs.g, rows.w);
+    let qp = DenseQp::from_validated(dims, data.cost.linv, eqs.g, rows.w);
     let mut solver = DenseSolver::new(qp, st.work, st.iwork, *settings)?;
+    let bounds = dims.bounds.then(|| data.lb_ub());
+    if rows_given && stop.is_none() {
+        let qstep = with_bounds(QpStep::new(&[]).eq(st.q).ineq(st.v), bounds);
+        if let Some(info) = solver.try_least_distance(&qstep, st.z_unc, st.wz, st.z)? {
+            return Ok(info);
+        }
+    }
+    fill_f(data, st.p, st.f, df);
     if let Some(stop) = stop {
         solver = solver.until(stop);
     }
-    let mut qstep = QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v);
-    if dims.bounds {
-        let (lb, ub) = data.lb_ub();
-        qstep = qstep.bounds(lb, ub);
-    }
+    let qstep = with_bounds(QpStep::new(&st.f[..nz]).eq(st.q).ineq(st.v), bounds);
     let info = if rows_given {
-        solver.solve_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
+        solver.finish_from_unconstrained_rows(&qstep, st.z_unc, st.wz, st.z)?
     } else {
         solver.solve_from_unconstrained(&qstep, st.z_unc, st.z)?
     };
     Ok(info)
+}
+
+/// F = F_p p + f0 (+ the preview shift's ΔF).
+fn fill_f<T: Real>(data: &MpcData<'_, T>, p: &[T], f: &mut [T], df: Option<&[T]>) {
+    let (cost, nz) = (&data.cost, data.dims.n);
+    affine(cost.f_p, p, cost.f0.unwrap_or(&[]), nz, data.np, f);
+    if let Some(df) = df {
+        for (f, d) in f[..nz].iter_mut().zip(df) {
+            *f += *d;
+        }
+    }
+}
+
+/// The step with the simple bounds, when the problem has them.
+fn with_bounds<'a, T>(s: QpStep<'a, T>, bounds: Option<(&'a [T], &'a [T])>) -> QpStep<'a, T> {
+    match bounds {
+        Some((lb, ub)) => s.bounds(lb, ub),
+        None => s,
+    }
 }
 
 /// U from the solution (solved) or the unconstrained optimum (not solved, or the shortcut):

@@ -28,7 +28,7 @@
 
 use super::{
     QpDims, QpError, QpInfo, QpSettings, QpSolver, QpStatus, QpStep, check_len, check_step,
-    no_lower, no_upper,
+    check_step_f, no_lower, no_upper,
 };
 use crate::Real;
 use crate::linalg::dot;
@@ -206,6 +206,9 @@ pub struct DenseSolver<'a, T> {
     settings: QpSettings<T>,
     /// Caller-supplied deadline check, called before every iteration (see [`DenseSolver::until`]).
     stop: Option<&'a mut dyn FnMut() -> bool>,
+    /// Iterations of the last least-distance attempt that did not solve (counted in the answer
+    /// of the Goldfarb–Idnani rest, and taken from its budget).
+    ldp_iterations: u32,
 }
 
 impl<T> core::fmt::Debug for DenseSolver<'_, T>
@@ -238,6 +241,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
             iwork,
             settings,
             stop: None,
+            ldp_iterations: 0,
         })
     }
 
@@ -390,6 +394,44 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         self.solve_impl(step, Some(z_unc), Some(wz_unc), z)
     }
 
+    /// The least-distance attempt of [`DenseSolver::solve_from_unconstrained_rows`] alone: the
+    /// same checks and the same answer when it solves, without reading F (`step.f` may be
+    /// empty), so a caller can leave F unevaluated on the common path. `Ok(Some(info))`: the
+    /// QP is decided (solved, or its data not finite); `Ok(None)`: the least-distance form did
+    /// not solve it (infeasible, iteration limit, loss of accuracy, or a problem it does not
+    /// take: equality rows, a deadline) — then [`DenseSolver::finish_from_unconstrained_rows`]
+    /// with F decides it by Goldfarb–Idnani, from the same active set and within the rest of
+    /// the iteration budget.
+    pub fn try_least_distance(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: &[T],
+        wz_unc: &[T],
+        z: &mut [T],
+    ) -> Result<Option<QpInfo>, QpError> {
+        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
+        check_len("wz_unc", wz_unc.len(), self.qp.dims.m_in)?;
+        self.least_distance(step, Some(z_unc), Some(wz_unc), z, false)
+    }
+
+    /// After [`DenseSolver::try_least_distance`] returned `None`: the Goldfarb–Idnani solve of
+    /// the same QP, now with F in `step`.
+    pub fn finish_from_unconstrained_rows(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: &[T],
+        wz_unc: &[T],
+        z: &mut [T],
+    ) -> Result<QpInfo, QpError> {
+        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
+        check_len("wz_unc", wz_unc.len(), self.qp.dims.m_in)?;
+        check_len("z", z.len(), self.qp.dims.n)?;
+        if !check_step(&self.qp.dims, step)? {
+            return Ok(self.non_finite(z));
+        }
+        Ok(self.goldfarb_idnani(step, Some(z_unc), Some(wz_unc), z))
+    }
+
     fn solve_impl(
         &mut self,
         step: &QpStep<'_, T>,
@@ -397,53 +439,88 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         wz_unc: Option<&[T]>,
         z: &mut [T],
     ) -> Result<QpInfo, QpError> {
+        if let Some(info) = self.least_distance(step, z_unc, wz_unc, z, true)? {
+            return Ok(info);
+        }
+        Ok(self.goldfarb_idnani(step, z_unc, wz_unc, z))
+    }
+
+    /// NaN answer and a cleared workspace for data that is not finite.
+    fn non_finite(&mut self, z: &mut [T]) -> QpInfo {
+        for x in z.iter_mut() {
+            *x = T::nan();
+        }
+        self.reset();
+        QpInfo::new(QpStatus::NonFiniteData, 0, 0)
+    }
+
+    /// The checks, then the least-distance attempt where it applies; `None` when the rest is
+    /// Goldfarb–Idnani's.
+    fn least_distance(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: Option<&[T]>,
+        wz_unc: Option<&[T]>,
+        z: &mut [T],
+        need_f: bool,
+    ) -> Result<Option<QpInfo>, QpError> {
         let dims = self.qp.dims;
         check_len("z", z.len(), dims.n)?;
-        if !check_step(&dims, step)? || z_unc.is_some_and(|zu| zu.iter().any(|x| !x.is_finite())) {
-            for x in z.iter_mut() {
-                *x = T::nan();
-            }
-            self.reset();
-            return Ok(QpInfo::new(QpStatus::NonFiniteData, 0, 0));
+        let need_f = need_f || z_unc.is_none();
+        if !check_step_f(&dims, step, need_f)?
+            || z_unc.is_some_and(|zu| zu.iter().any(|x| !x.is_finite()))
+        {
+            return Ok(Some(self.non_finite(z)));
         }
+        self.ldp_iterations = 0;
         // With a deadline (`until`) the solve is Goldfarb–Idnani's alone, which checks it before
         // every iteration; the least-distance path runs only under the iteration limit.
-        // Iterations of the least-distance attempt, counted in the answer when it falls back.
-        let mut ldp_iterations = 0;
-        if dims.m_eq == 0 && self.stop.is_none() {
-            let fx = super::ldp::Fixed {
-                dims,
-                linv: self.qp.linv,
-                w: self.qp.w,
-            };
-            let work = &mut self.work[..super::ldp::work_len(dims)];
-            let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
-            // Half the iteration budget (rounded up) for the least-distance attempt; what it
-            // leaves is Goldfarb–Idnani's, so `max_iter` bounds the two together.
-            let mut first = self.settings;
-            first.max_iter = self.settings.max_iter.div_ceil(2);
-            let info = super::ldp::solve(&fx, step, z_unc, wz_unc, work, iwork, &first, z);
-            if info.status == QpStatus::Solved {
-                return Ok(info);
-            }
-            ldp_iterations = info.iterations;
-            // Only a Solved answer of the least-distance form is taken (it is checked on every
-            // constraint). Any other outcome — infeasible, iteration limit (in f32 rounding can
-            // make it cycle), loss of accuracy
-            // (e.g. a huge z_unc cancelled by the step, or f32 rounding making it cycle) — is
-            // decided again by Goldfarb–Idnani, which evaluates every constraint on its iterate
-            // directly. It starts from the same active set (the ids are shared) and leaves the workspace tagged so the next solve rebuilds the
-            // least-distance tables and factor.
-            self.iwork[1] = 0;
-            self.iwork[3] = 0;
+        if dims.m_eq != 0 || self.stop.is_some() {
+            return Ok(None);
         }
+        let fx = super::ldp::Fixed {
+            dims,
+            linv: self.qp.linv,
+            w: self.qp.w,
+        };
+        let work = &mut self.work[..super::ldp::work_len(dims)];
+        let iwork = &mut self.iwork[..super::ldp::iwork_len(dims)];
+        // Half the iteration budget (rounded up) for the least-distance attempt; what it
+        // leaves is Goldfarb–Idnani's, so `max_iter` bounds the two together.
+        let mut first = self.settings;
+        first.max_iter = self.settings.max_iter.div_ceil(2);
+        let info = super::ldp::solve(&fx, step, z_unc, wz_unc, work, iwork, &first, z);
+        if info.status == QpStatus::Solved {
+            return Ok(Some(info));
+        }
+        self.ldp_iterations = info.iterations;
+        // Only a Solved answer of the least-distance form is taken (it is checked on every
+        // constraint). Any other outcome — infeasible, iteration limit (in f32 rounding can
+        // make it cycle), loss of accuracy (e.g. a huge z_unc cancelled by the step) — is
+        // decided again by Goldfarb–Idnani, which evaluates every constraint on its iterate
+        // directly. It starts from the same active set (the ids are shared) and leaves the
+        // workspace tagged so the next solve rebuilds the least-distance tables and factor.
+        self.iwork[1] = 0;
+        self.iwork[3] = 0;
+        Ok(None)
+    }
+
+    /// Goldfarb–Idnani with what the least-distance attempt left of the iteration budget.
+    fn goldfarb_idnani(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: Option<&[T]>,
+        wz_unc: Option<&[T]>,
+        z: &mut [T],
+    ) -> QpInfo {
+        let ldp_iterations = core::mem::take(&mut self.ldp_iterations);
         let mut rest = self.settings;
         rest.max_iter = rest.max_iter.saturating_sub(ldp_iterations);
         let mut gi = Gi::new(&self.qp, step, self.work, self.iwork, &rest);
         gi.stop = self.stop.as_deref_mut();
         let mut info = gi.run(z_unc, wz_unc, z);
         info.iterations += ldp_iterations;
-        Ok(info)
+        info
     }
 }
 

@@ -262,6 +262,9 @@ struct Ldp<'s, T> {
     dz_zero: bool,
     /// Whether every scanned row's stored product belongs to this solve.
     rows_valid: bool,
+    /// The last scan evaluated every row (no wake mark skipped one) and found no active side
+    /// violated: in f64 the active rows then hold without evaluating them again.
+    scan_active_ok: bool,
     iw: &'s mut [usize],
     q: usize,
     iters: u32,
@@ -485,6 +488,7 @@ pub(crate) fn solve<T: Real>(
         acc: T::zero(),
         dz_zero: true,
         rows_valid: false,
+        scan_active_ok: false,
         iw,
         q: 0,
         iters: 0,
@@ -526,6 +530,7 @@ enum Con {
 }
 
 impl<T: Real> Ldp<'_, T> {
+    #[inline]
     fn con(&self, id: usize) -> Con {
         if id < self.m {
             Con::Row(id)
@@ -536,15 +541,18 @@ impl<T: Real> Ldp<'_, T> {
         }
     }
 
+    #[inline]
     fn flags(&self) -> usize {
         HDR + 2 * self.n
     }
 
+    #[inline]
     fn row_len(&self, i: usize) -> usize {
         self.iw[rows_offset(self.n, self.m) + i] >> 2
     }
 
     /// b of a·z ≤ b, None when the constraint is absent.
+    #[inline]
     fn rhs(&self, id: usize) -> Option<T> {
         let st = self.st;
         match self.con(id) {
@@ -555,6 +563,7 @@ impl<T: Real> Ldp<'_, T> {
     }
 
     /// d = b − a·z_unc (the constraint's right-hand side in the least-distance form).
+    #[inline]
     fn dval(&self, id: usize) -> T {
         match self.con(id) {
             Con::Row(i) => self.st.v[i] - self.wz[i],
@@ -789,6 +798,7 @@ impl<T: Real> Ldp<'_, T> {
         // Stored marks belong to this solve and dz moved (else every row is evaluated: on a
         // solve's first scan the products are new, with dz = 0 they cost nothing).
         let marks = self.rows_valid && !self.dz_zero;
+        self.scan_active_ok = !marks;
         self.use_tv = !self.rows_valid && !self.dz_zero && self.bound_products();
         let mut i = 0;
         for blk in 0..m.div_ceil(BLOCK) {
@@ -887,6 +897,11 @@ impl<T: Real> Ldp<'_, T> {
             return false;
         }
         let (ai, aj) = (self.iw[f + i] != NONE, paired && self.iw[f + j] != NONE);
+        let off = |m: T| m < T::zero() || m.is_nan();
+        if (ai && off(m_hi)) || (aj && off(m_lo)) {
+            // An active side off its threshold: [`Self::active_hold`] decides.
+            self.scan_active_ok = false;
+        }
         let (hi_on, lo_on) = (!ai && !no_upper(vi), paired && !aj && !no_upper(vj));
         if !(hi_on || lo_on) {
             // Both sides active or absent: evaluated again when a side is released.
@@ -1100,7 +1115,10 @@ impl<T: Real> Ldp<'_, T> {
             let Some((p, s)) = found else {
                 // The scan skips the active constraints: check the active rows (a factor
                 // spoiled by rounding would show here), so a Solved answer meets every one.
-                if self.active_hold() {
+                // In f64 a scan that evaluated every row has checked the active sides on the
+                // same products (z unchanged since: `refine` does nothing in f64).
+                let f64_scanned = T::epsilon() < T::lit(1e-10) && self.scan_active_ok;
+                if f64_scanned || self.active_hold() {
                     return QpStatus::Solved;
                 }
                 // Rounding of the least-distance form (a large z_unc cancelled by dz): one

@@ -348,7 +348,19 @@ pub trait QpSolver<T: Real> {
 /// infinity where none is allowed (F and q must be finite; v may be +∞; z̲ may be −∞; z̄ may be
 /// +∞).
 pub(crate) fn check_step<T: Real>(dims: &QpDims, s: &QpStep<'_, T>) -> Result<bool, QpError> {
-    check_len("f", s.f.len(), dims.n)?;
+    check_step_f(dims, s, true)
+}
+
+/// [`check_step`], with `need_f` false: an empty F is accepted (the least-distance path from a
+/// given unconstrained optimum does not read it).
+pub(crate) fn check_step_f<T: Real>(
+    dims: &QpDims,
+    s: &QpStep<'_, T>,
+    need_f: bool,
+) -> Result<bool, QpError> {
+    if need_f || !s.f.is_empty() {
+        check_len("f", s.f.len(), dims.n)?;
+    }
     check_len("q", s.q.len(), dims.m_eq)?;
     check_len("v", s.v.len(), dims.m_in)?;
     let nb = if dims.bounds { dims.n } else { 0 };

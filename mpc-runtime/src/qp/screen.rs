@@ -18,7 +18,7 @@
 //! that margin. Allocation-free, `no_std`.
 
 use crate::Real;
-use crate::linalg::dot;
+use crate::linalg::{dot, row_dots};
 
 /// Length of the workspace [`Screen::new`] needs (none without rows): slacks, inverse row norms (m_in each), the
 /// reference point (np) and the radius.
@@ -63,48 +63,17 @@ pub struct Screen<'a, T> {
     work: &'a mut [T],
 }
 
-/// y = M x + c with M rows×k row-major (c empty: zero), four accumulators per row.
-///
-/// Two rows at a time share the loads of x; each row's sum is formed exactly as
-/// [`dot`] forms it (the same four partial sums, combined in the same order), so the result is
-/// bit-identical to `dot(row, x) + c`.
+/// y = M x + c with M rows×k row-major (c empty: zero; else only its rows are written), by
+/// [`row_dots`]: each row's sum bit-identical to `dot(row, x) + c`, the row loop compiled for
+/// the width when k ≤ 16.
 #[inline]
 pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut [T]) {
     let rows = rows.min(y.len());
-    let kx = k.min(x.len());
-    let k4 = kx / 4 * 4;
-    let mut i = 0;
-    while i + 2 <= rows && kx == k {
-        let (a, b) = (&m[i * k..i * k + k4], &m[(i + 1) * k..(i + 1) * k + k4]);
-        let (mut p, mut q) = ([T::zero(); 4], [T::zero(); 4]);
-        for ((xa, xb), xx) in a
-            .chunks_exact(4)
-            .zip(b.chunks_exact(4))
-            .zip(x.chunks_exact(4))
-        {
-            for l in 0..4 {
-                p[l] += xa[l] * xx[l];
-                q[l] += xb[l] * xx[l];
-            }
-        }
-        let (mut sa, mut sb) = ((p[0] + p[2]) + (p[1] + p[3]), (q[0] + q[2]) + (q[1] + q[3]));
-        // The remainder after the partial sums, in order, as `dot` adds it.
-        for l in k4..k {
-            sa += m[i * k + l] * x[l];
-            sb += m[(i + 1) * k + l] * x[l];
-        }
-        if c.is_empty() {
-            y[i] = sa;
-            y[i + 1] = sb;
-        } else {
-            y[i] = sa + c[i];
-            y[i + 1] = sb + c[i + 1];
-        }
-        i += 2;
-    }
-    for (r, yi) in y.iter_mut().enumerate().take(rows).skip(i) {
-        let s = dot(&m[r * k..(r + 1) * k], x);
-        *yi = if c.is_empty() { s } else { s + c[r] };
+    if c.is_empty() {
+        row_dots(m, k, x, rows, |i, s| y[i] = s);
+    } else {
+        let c = &c[..rows.min(c.len())];
+        row_dots(m, k, x, c.len(), |i, s| y[i] = s + c[i]);
     }
 }
 
