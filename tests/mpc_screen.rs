@@ -168,8 +168,7 @@ impl Ws {
 }
 
 /// Runs both states along the closed loop x⁺ = A x + B (u + load) + w (seeded w); returns on
-/// how many steps the screened state skipped the full path (its v was not recomputed; F is
-/// not a sign: the least-distance path leaves it unevaluated too).
+/// how many steps the screened state skipped the full path (its QP's z was not written).
 fn compare(
     d: &MpcData<'_, f64>,
     a: &[f64],
@@ -200,9 +199,18 @@ fn compare(
     let mut seed = 0x5C4EE7u64;
     let (mut skipped, mut solved) = (0, 0);
     for k in 0..300 {
+        // The shortcut reads U from z_unc and leaves the QP's z as it was: NaN before the step
+        // marks it (its last entry: the observer uses z[..m] as scratch; v and F are no sign,
+        // the screen's evaluation leaves v and the least-distance path leaves F unevaluated).
+        let z_before = s.z.clone();
+        s.z.fill(f64::NAN);
         let st_s = controller::step(d, &set, &mut s.state(), &x)
             .unwrap()
             .status;
+        if s.z.last().is_some_and(|v| v.is_nan()) {
+            skipped += 1;
+            s.z = z_before;
+        }
         let st_r = controller::step(d, &set, &mut r.state(), &x)
             .unwrap()
             .status;
@@ -219,9 +227,6 @@ fn compare(
         assert!(diff <= 1e-9, "step {k}: screened U differs by {diff:e}");
         if st_s == MpcStatus::Solved {
             solved += 1;
-        }
-        if s.v != r.v {
-            skipped += 1;
         }
         let mut xn = vec![0.0; n];
         for i in 0..n {

@@ -33,7 +33,7 @@ pub use workspace::Workspace;
 use crate::Real;
 use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
-use crate::qp::screen::{Screen, affine};
+use crate::qp::screen::{Screen, Screened, affine};
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -845,6 +845,8 @@ fn solve_step<T: Real>(
     // O(np) (`qp::screen`), so F, v and W z_unc are then not needed. Only taken where the full
     // path is exactly this: no equality rows (2.117), no slacks (their optimum sits on a
     // bound), an iteration budget, and a finite optimum; otherwise the full path below.
+    // A screen that evaluates the rows leaves v and W z_unc, which the full path then reuses.
+    let mut rows_fresh = false;
     let shortcut = df.is_none()
         && dims.m_eq == 0
         && nz == num
@@ -853,16 +855,20 @@ fn solve_step<T: Real>(
         && st.iwork.len() == crate::qp::dense::iwork_len(dims)
         && (dims.m_in == 0 || !st.screen.is_empty())
         && unc_ok
-        && Screen::attach(rows.wk_p, rows.wk0, rows.v_p, rows.v0, np, st.screen)
-            .certify(st.p)
-            .feasible();
+        && {
+            let out = Some((&mut *st.v, &mut *st.wz));
+            let r = Screen::attach(rows.wk_p, rows.wk0, rows.v_p, rows.v0, np, st.screen)
+                .certify_into(st.p, out);
+            rows_fresh = matches!(r, Screened::Rows { .. });
+            r.feasible()
+        };
     let info = if shortcut {
         settings.validate()?;
         // z = z_unc: read from z_unc below (no slacks here, nz = N·m).
         DenseSolver::<T>::clear_active_set(st.iwork);
         crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
-        solve_qp(data, settings, st, stop, df)?
+        solve_qp(data, settings, st, (stop, df), rows_fresh)?
     };
     Ok((info, shortcut))
 }
@@ -1182,17 +1188,20 @@ fn solve_qp<T: Real>(
     data: &MpcData<'_, T>,
     settings: &QpSettings<T>,
     st: &mut MpcState<'_, T>,
-    stop: Option<&mut dyn FnMut() -> bool>,
-    df: Option<&[T]>,
+    (stop, df): (Option<&mut dyn FnMut() -> bool>, Option<&[T]>),
+    rows_fresh: bool,
 ) -> Result<crate::qp::QpInfo, MpcError> {
     let (np, dims, nz) = (data.np, data.dims, data.dims.n);
     let (rows, eqs) = (data.rows(), data.equalities());
-    // v = V_p p + v0 and W z_unc = (W K_p) p + W k0, a pair's second row from its first when
-    // the tables' pairs were checked at construction ([`prepare`]).
+    // v = V_p p + v0 and W z_unc = (W K_p) p + W k0 (unless the screen left them: `rows_fresh`),
+    // a pair's second row from its first when the tables' pairs were checked at construction
+    // ([`prepare`]).
     // (W z_unc from the W K_p table is of z_unc before a preview shift: then from W itself.)
     let rows_given = !(rows.wk_p.is_empty() || df.is_some());
     let m_in = dims.m_in;
-    match DenseSolver::<T>::parameter_pairs(st.iwork, dims).filter(|t| t.len() == m_in) {
+    let tables = DenseSolver::<T>::parameter_pairs(st.iwork, dims).filter(|t| t.len() == m_in);
+    match tables {
+        _ if rows_fresh && rows_given => {}
         Some(tab) => {
             paired_affine(tab, rows.v_p, st.p, rows.v0, m_in, np, st.v);
             if rows_given {

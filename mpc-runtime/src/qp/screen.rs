@@ -18,12 +18,12 @@
 //! that margin. Allocation-free, `no_std`.
 
 use crate::Real;
-use crate::linalg::{dot, row_dots};
+use crate::linalg::row_dots;
 
-/// Length of the workspace [`Screen::new`] needs (none without rows): slacks, inverse row norms (m_in each), the
-/// reference point (np) and the radius.
+/// Length of the workspace [`Screen::new`] needs (none without rows): slacks, inverse row
+/// norms, row sums of |V_p| + |W K_p| (m_in each), the reference point (np) and the radius.
 pub const fn work_len(m_in: usize, np: usize) -> usize {
-    2 * m_in + np + 1
+    3 * m_in + np + 1
 }
 
 /// How [`Screen::certify`] decided.
@@ -118,19 +118,23 @@ impl<'a, T: Real> Screen<'a, T> {
         let m_in = if ok { m_in } else { 0 };
         if ok && m_in > 0 {
             let (_, rest) = work.split_at_mut(m_in);
+            let (inv_nrm, rest) = rest.split_at_mut(m_in);
             for i in 0..m_in {
-                let mut s = T::zero();
+                let (mut s, mut a) = (T::zero(), T::zero());
                 for j in 0..np {
-                    let d = v_p[i * np + j] - wk_p[i * np + j];
+                    let (vv, ww) = (v_p[i * np + j], wk_p[i * np + j]);
+                    let d = vv - ww;
                     s += d * d;
+                    a += vv.abs() + ww.abs();
                 }
                 let nrm = s.sqrt();
                 // 0 for a row whose slack does not depend on p.
-                rest[i] = if nrm > T::zero() {
+                inv_nrm[i] = if nrm > T::zero() {
                     T::one() / nrm
                 } else {
                     T::zero()
                 };
+                rest[i] = a;
             }
             work[work_len(m_in, np) - 1] = -T::one();
         }
@@ -183,6 +187,13 @@ impl<'a, T: Real> Screen<'a, T> {
     /// `p` (length np): in O(np) when p is in the certified ball, else by evaluating the
     /// slacks and re-centring the ball on p.
     pub fn certify(&mut self, p: &[T]) -> Screened {
+        self.certify_into(p, None)
+    }
+
+    /// [`Screen::certify`], leaving v = V_p p + v0 and W z_unc = (W K_p) p + W k0 in `rows`
+    /// (m_in each) when it evaluates the rows ([`Screened::Rows`]): the right-hand sides the
+    /// QP of a step the screen did not certify needs.
+    pub fn certify_into(&mut self, p: &[T], rows: Option<(&mut [T], &mut [T])>) -> Screened {
         let (m_in, np) = (self.m_in, self.np);
         if !self.ok || p.len() != np {
             return Screened::Unavailable;
@@ -190,35 +201,69 @@ impl<'a, T: Real> Screen<'a, T> {
         if m_in == 0 {
             return Screened::Ball;
         }
-        let (slack, rest) = self.work.split_at_mut(m_in);
-        let (inv_nrm, rest) = rest.split_at_mut(m_in);
-        let (p_ref, rest) = rest.split_at_mut(np);
-        let radius = &mut rest[0];
-        if *radius > T::zero() {
+        let l = work_len(m_in, np);
+        let radius = self.work[l - 1];
+        if radius > T::zero() {
+            let p_ref = &self.work[l - 1 - np..l - 1];
             let mut d2 = T::zero();
             for (a, b) in p.iter().zip(p_ref.iter()) {
                 let d = *a - *b;
                 d2 += d * d;
             }
-            if d2 < *radius * *radius {
+            if d2 < radius * radius {
                 return Screened::Ball;
             }
         }
-        // Evaluate the slacks at p; lower each by a bound on its rounding error.
+        let feasible = match rows {
+            Some((v, wz)) if v.len() >= m_in && wz.len() >= m_in => self.evaluate(p, v, wz),
+            _ => {
+                // The slacks' workspace holds v while W z_unc is subtracted row by row.
+                let (v0, wk0, v_p, wk_p) = (self.v0, self.wk0, self.v_p, self.wk_p);
+                let slack = &mut self.work[..m_in];
+                row_dots(v_p, np, p, m_in, |i, s| slack[i] = s + v0[i]);
+                row_dots(wk_p, np, p, m_in, |i, s| slack[i] -= s + wk0[i]);
+                self.radius_from_slacks(p)
+            }
+        };
+        Screened::Rows { feasible }
+    }
+
+    /// v and W z_unc into the caller's slices, their difference into the slacks; the radius.
+    fn evaluate(&mut self, p: &[T], v: &mut [T], wz: &mut [T]) -> bool {
+        let (m_in, np) = (self.m_in, self.np);
+        let (v0, wk0) = (self.v0, self.wk0);
+        row_dots(self.v_p, np, p, m_in, |i, s| v[i] = s + v0[i]);
+        row_dots(self.wk_p, np, p, m_in, |i, s| wz[i] = s + wk0[i]);
+        for ((s, a), b) in self.work[..m_in].iter_mut().zip(&*v).zip(&*wz) {
+            *s = *a - *b;
+        }
+        self.radius_from_slacks(p)
+    }
+
+    /// From the slacks s (in the workspace): each lowered by a bound on its rounding error,
+    /// ε(2np + 4)(|v0| + |W k0| + Σ(|V_p| + |W K_p|)·max|p|), the ball's radius
+    /// min s/‖D_i‖ re-centred on p; whether every lowered slack is positive.
+    fn radius_from_slacks(&mut self, p: &[T]) -> bool {
+        let (m_in, np) = (self.m_in, self.np);
         let eps = T::epsilon() * T::lit((2 * np + 4) as f64);
+        let mut pmax = T::zero();
+        for x in p {
+            // NaN propagates (then every slack is NaN as well).
+            pmax = if x.abs() > pmax || x.is_nan() {
+                x.abs()
+            } else {
+                pmax
+            };
+        }
+        let (slack, rest) = self.work.split_at_mut(m_in);
+        let (inv_nrm, rest) = rest.split_at_mut(m_in);
+        let (row_abs, rest) = rest.split_at_mut(m_in);
+        let (p_ref, rest) = rest.split_at_mut(np);
         let mut r = T::lit(f64::INFINITY);
         let mut feasible = true;
         for i in 0..m_in {
-            let (vr, wr) = (
-                &self.v_p[i * np..(i + 1) * np],
-                &self.wk_p[i * np..(i + 1) * np],
-            );
-            let s = (dot(vr, p) + self.v0[i]) - (dot(wr, p) + self.wk0[i]);
-            let mut mag = self.v0[i].abs() + self.wk0[i].abs();
-            for j in 0..np {
-                mag += (vr[j].abs() + wr[j].abs()) * p[j].abs();
-            }
-            let s_low = s - eps * mag;
+            let mag = self.v0[i].abs() + self.wk0[i].abs() + row_abs[i] * pmax;
+            let s_low = slack[i] - eps * mag;
             slack[i] = s_low;
             if s_low.is_nan() || s_low <= T::zero() {
                 // Also catches NaN.
@@ -229,7 +274,7 @@ impl<'a, T: Real> Screen<'a, T> {
             }
         }
         p_ref.copy_from_slice(p);
-        *radius = if feasible && r.is_finite() {
+        rest[0] = if feasible && r.is_finite() {
             r * (T::one() - T::lit(1e-9))
         } else if feasible {
             // No row depends on p: every p is certified.
@@ -237,13 +282,14 @@ impl<'a, T: Real> Screen<'a, T> {
         } else {
             -T::one()
         };
-        Screened::Rows { feasible }
+        feasible
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::linalg::dot;
 
     /// `affine` is bit-identical to `dot(row, x) + c` row by row, for every width (the two-row
     /// path with and without a remainder, the single last row) and with or without `c`.
