@@ -250,8 +250,8 @@ fn reference_loop(e: &Emitted<'_>, x0: &[f64], masses: bool, seed: u64) -> Vec<R
 }
 
 /// The bare F_x·x0 product three ways, each at its best: row by row with the runtime's
-/// four-accumulator dot (`mpc::qp::screen::affine`), as a nalgebra static-size matrix–vector
-/// product, and by columns in register blocks of eight rows with the sizes as const generics
+/// four-accumulator dot (`mpc::qp::screen::affine`, its row loop compiled for the width), as
+/// a nalgebra static-size matrix–vector product, and by columns in register blocks of eight rows with the sizes as const generics
 /// (the loop structure of `mpc::controller::fixed`, without its offset and tests).
 struct BareProducts<const R: usize, const K: usize> {
     rows: Vec<f64>,
