@@ -747,7 +747,20 @@ impl<T: Real> Ldp<'_, T> {
     /// lams ← K⁻¹ lams (forward, diagonal, backward substitution with L_K D L_Kᵀ).
     fn ldl_solve(&mut self) {
         let (n, q) = (self.n, self.q);
-        for i in 0..q {
+        // L_K y = b, two rows per pass over the solved y[..i] (row i + 1's last term after).
+        let mut i = 0;
+        while i + 1 < q {
+            let (ra, rb) = (
+                &self.lf[i * n..i * n + i],
+                &self.lf[(i + 1) * n..(i + 1) * n + i],
+            );
+            let (sa, sb) = crate::linalg::dot2(ra, rb, &self.lams[..i]);
+            let ya = self.lams[i] - sa;
+            self.lams[i] = ya;
+            self.lams[i + 1] = (self.lams[i + 1] - sb) - self.lf[(i + 1) * n + i] * ya;
+            i += 2;
+        }
+        if i < q {
             let y = self.lams[i] - dot(&self.lf[i * n..i * n + i], &self.lams[..i]);
             self.lams[i] = y;
         }
@@ -755,14 +768,26 @@ impl<T: Real> Ldp<'_, T> {
             self.lams[i] /= self.dg[i];
         }
         // L_Kᵀ x = y by the rows of L_K (contiguous): from the last, x_k is final, then
-        // y[..k] −= x_k L_K[k, ..k].
+        // y[..k] −= x_k L_K[k, ..k]; two rows k, k − 1 per pass over y (each entry updated in
+        // the same order as one row at a time).
         let (lf, lams) = (&*self.lf, &mut *self.lams);
-        for k in (1..q).rev() {
-            let (head, tail) = lams.split_at_mut(k);
-            let xk = tail[0];
-            for (y, l) in head.iter_mut().zip(&lf[k * n..k * n + k]) {
-                *y -= xk * *l;
+        let mut k = q.saturating_sub(1);
+        while k >= 2 {
+            let xk = lams[k];
+            let xk1 = lams[k - 1] - xk * lf[k * n + k - 1];
+            lams[k - 1] = xk1;
+            let (rk, rk1) = (
+                &lf[k * n..k * n + k - 1],
+                &lf[(k - 1) * n..(k - 1) * n + k - 1],
+            );
+            for ((y, a), b) in lams[..k - 1].iter_mut().zip(rk).zip(rk1) {
+                *y = (*y - xk * *a) - xk1 * *b;
             }
+            k -= 2;
+        }
+        if k == 1 {
+            let x1 = lams[1];
+            lams[0] -= x1 * lf[n];
         }
     }
 
@@ -926,7 +951,7 @@ impl<T: Real> Ldp<'_, T> {
             return best;
         }
         self.rows_valid = true;
-        if !self.st.lb.is_empty() {
+        if !self.st.lb.is_empty() && !self.bounds_hold() {
             for j in 0..n {
                 let zj = self.zu[j] + self.dz[j];
                 let (l, u) = (self.st.lb[j], self.st.ub[j]);
@@ -947,6 +972,23 @@ impl<T: Real> Ldp<'_, T> {
             }
         }
         best
+    }
+}
+
+impl<T: Real> Ldp<'_, T> {
+    /// Whether every simple bound holds at z = z_unc + dz to the tolerance (active, absent or
+    /// not; NaN: false): one branch-free pass, so the scan for the most violated bound runs
+    /// only when one is off.
+    #[inline]
+    fn bounds_hold(&self) -> bool {
+        let (tol, one) = (self.set.tol_feas, T::one());
+        let mut ok = true;
+        let it = self.zu.iter().zip(self.dz.iter());
+        for ((a, b), (l, u)) in it.zip(self.st.lb.iter().zip(self.st.ub)) {
+            let zj = *a + *b;
+            ok &= (zj - *l >= -tol * (one + l.abs())) & (*u - zj >= -tol * (one + u.abs()));
+        }
+        ok
     }
 }
 
