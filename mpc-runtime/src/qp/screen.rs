@@ -321,6 +321,52 @@ mod tests {
     }
 
     /// Rows: z ≤ 1 − p (one row, z_unc = p): slack 1 − 2p.
+    /// `certify_into` decides as `certify` on the same sequence of points (its own workspace),
+    /// and whenever it evaluates the rows it leaves v = V_p p + v0 and W z_unc = W K_p p + W k0
+    /// exactly as `affine` forms them; inside the ball it leaves them untouched.
+    #[test]
+    fn certify_into_leaves_the_rows_it_evaluates() {
+        let (m, np) = (5, 3);
+        let mut seed = 0x1234_5678_9abc_def1u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let wk_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
+        let v_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
+        let wk0: Vec<f64> = (0..m).map(|_| next()).collect();
+        let v0: Vec<f64> = (0..m).map(|_| 2.0 + next()).collect();
+        let (mut w1, mut w2) = (vec![0.0; work_len(m, np)], vec![0.0; work_len(m, np)]);
+        let mut a = Screen::new(&wk_p, &wk0, &v_p, &v0, np, &mut w1);
+        let mut b = Screen::new(&wk_p, &wk0, &v_p, &v0, np, &mut w2);
+        let (mut evaluated, mut ball) = (0, 0);
+        let mut p = vec![0.0; np];
+        for k in 0..400 {
+            // Small moves (often inside the ball) and every fourth a jump (outside it).
+            let scale = if k % 4 == 0 { 2.0 } else { 0.05 };
+            for x in p.iter_mut() {
+                *x = (*x + scale * next()).clamp(-3.0, 3.0);
+            }
+            let (mut v, mut wz) = (vec![f64::NAN; m], vec![f64::NAN; m]);
+            let got = b.certify_into(&p, Some((&mut v, &mut wz)));
+            assert_eq!(got, a.certify(&p));
+            if let Screened::Rows { .. } = got {
+                evaluated += 1;
+                let (mut ve, mut wze) = (vec![0.0; m], vec![0.0; m]);
+                affine(&v_p, &p, &v0, m, np, &mut ve);
+                affine(&wk_p, &p, &wk0, m, np, &mut wze);
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!((bits(&v), bits(&wz)), (bits(&ve), bits(&wze)));
+            } else {
+                ball += 1;
+                assert!(v.iter().chain(&wz).all(|x| x.is_nan()));
+            }
+        }
+        assert!(evaluated > 20 && ball > 20, "{evaluated} {ball}");
+    }
+
     #[test]
     fn ball_then_rows() {
         let (wk_p, wk0) = ([1.0], [0.0]);
