@@ -103,18 +103,33 @@ fn dot_k<T: Real, const K: usize>(row: &[T; K], x: &[T; K]) -> T {
 /// not visited.
 #[inline]
 pub fn row_dots<T: Real, F: FnMut(usize, T)>(m: &[T], k: usize, x: &[T], rows: usize, f: F) {
+    row_dots_where(m, k, x, rows, |_| false, f)
+}
+
+/// [`row_dots`] for the rows `skip` leaves (`skip(i)` true: row i is not computed).
+#[inline]
+pub fn row_dots_where<T: Real, S: Fn(usize) -> bool, F: FnMut(usize, T)>(
+    m: &[T],
+    k: usize,
+    x: &[T],
+    rows: usize,
+    skip: S,
+    f: F,
+) {
     macro_rules! widths {
         ($($k:literal)*) => {
             match k {
-                $($k => row_dots_k::<T, F, $k>(m, x, rows, f),)*
+                $($k => row_dots_k::<T, S, F, $k>(m, x, rows, skip, f),)*
                 _ => {
                     let mut f = f;
                     if k > 0 && x.len() >= k {
                         for (i, row) in m.chunks_exact(k).take(rows).enumerate() {
-                            f(i, dot(row, &x[..k]));
+                            if !skip(i) {
+                                f(i, dot(row, &x[..k]));
+                            }
                         }
                     } else if k == 0 {
-                        for i in 0..rows {
+                        for i in (0..rows).filter(|&i| !skip(i)) {
                             f(i, T::zero());
                         }
                     }
@@ -126,17 +141,20 @@ pub fn row_dots<T: Real, F: FnMut(usize, T)>(m: &[T], k: usize, x: &[T], rows: u
 }
 
 #[inline(always)]
-fn row_dots_k<T: Real, F: FnMut(usize, T), const K: usize>(
+fn row_dots_k<T: Real, S: Fn(usize) -> bool, F: FnMut(usize, T), const K: usize>(
     m: &[T],
     x: &[T],
     rows: usize,
+    skip: S,
     mut f: F,
 ) {
     let Some(x) = x.first_chunk::<K>() else {
         return;
     };
     for (i, row) in m.as_chunks::<K>().0.iter().take(rows).enumerate() {
-        f(i, dot_k(row, x));
+        if !skip(i) {
+            f(i, dot_k(row, x));
+        }
     }
 }
 

@@ -557,17 +557,7 @@ fn paired_affine<T: Real>(
     k: usize,
     y: &mut [T],
 ) {
-    let mut i = 0;
-    while i < rows {
-        let s = dot(&mat[i * k..(i + 1) * k], x);
-        y[i] = if c.is_empty() { s } else { s + c[i] };
-        if i + 1 < rows && DenseSolver::<T>::is_second_row(tab[i + 1]) {
-            y[i + 1] = if c.is_empty() { -s } else { c[i + 1] - s };
-            i += 2;
-        } else {
-            i += 1;
-        }
-    }
+    crate::qp::screen::paired(mat, k, x, c, rows, tab, y);
 }
 
 /// [`affine`] fused with the test that every entry of y is finite and, with bounds (`lb` not
@@ -857,8 +847,9 @@ fn solve_step<T: Real>(
         && unc_ok
         && {
             let out = Some((&mut *st.v, &mut *st.wz));
+            let pairs = DenseSolver::<T>::parameter_pairs(st.iwork, dims);
             let r = Screen::attach(rows.wk_p, rows.wk0, rows.v_p, rows.v0, np, st.screen)
-                .certify_into(st.p, out);
+                .certify_into(st.p, out, pairs);
             rows_fresh = matches!(r, Screened::Rows { .. });
             r.feasible()
         };

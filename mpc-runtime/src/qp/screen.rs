@@ -18,7 +18,7 @@
 //! that margin. Allocation-free, `no_std`.
 
 use crate::Real;
-use crate::linalg::row_dots;
+use crate::linalg::{row_dots, row_dots_where};
 
 /// Length of the workspace [`Screen::new`] needs (none without rows): slacks, inverse row
 /// norms, row sums of |V_p| + |W K_p| (m_in each), the reference point (np) and the radius.
@@ -75,6 +75,29 @@ pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut
         let c = &c[..rows.min(c.len())];
         row_dots(m, k, x, c.len(), |i, s| y[i] = s + c[i]);
     }
+}
+
+/// y = M x + c (c empty: zero) where the rows the table `tab` marks as a pair's second
+/// ([`super::ldp::is_second`]) are the exact negatives of the row before them: those are formed
+/// as c_i − (M x)_{i−1} from the first's product (bit-identical to their own product).
+pub(crate) fn paired<T: Real>(
+    m: &[T],
+    k: usize,
+    x: &[T],
+    c: &[T],
+    rows: usize,
+    tab: &[usize],
+    y: &mut [T],
+) {
+    let rows = rows.min(y.len()).min(tab.len());
+    let second = |i: usize| i > 0 && super::ldp::is_second(tab[i]);
+    let c_at = |i: usize| c.get(i).copied().unwrap_or(T::zero());
+    row_dots_where(m, k, x, rows, second, |i, s| {
+        y[i] = if c.is_empty() { s } else { s + c_at(i) };
+        if i + 1 < rows && second(i + 1) {
+            y[i + 1] = if c.is_empty() { -s } else { c_at(i + 1) - s };
+        }
+    });
 }
 
 /// True when lb ≤ z ≤ ub entrywise (empty bounds: true).
@@ -187,13 +210,21 @@ impl<'a, T: Real> Screen<'a, T> {
     /// `p` (length np): in O(np) when p is in the certified ball, else by evaluating the
     /// slacks and re-centring the ball on p.
     pub fn certify(&mut self, p: &[T]) -> Screened {
-        self.certify_into(p, None)
+        self.certify_into(p, None, None)
     }
 
     /// [`Screen::certify`], leaving v = V_p p + v0 and W z_unc = (W K_p) p + W k0 in `rows`
     /// (m_in each) when it evaluates the rows ([`Screened::Rows`]): the right-hand sides the
-    /// QP of a step the screen did not certify needs.
-    pub fn certify_into(&mut self, p: &[T], rows: Option<(&mut [T], &mut [T])>) -> Screened {
+    /// QP of a step the screen did not certify needs. With `pairs` (the dense solver's row
+    /// table whose pairs were checked to be pairs of V_p, W K_p and W k0 as well,
+    /// [`super::dense::DenseSolver::parameter_pairs`], m_in entries) a pair's second row is
+    /// formed from the first's products (bit-identical: its rows are the exact negatives).
+    pub fn certify_into(
+        &mut self,
+        p: &[T],
+        rows: Option<(&mut [T], &mut [T])>,
+        pairs: Option<&[usize]>,
+    ) -> Screened {
         let (m_in, np) = (self.m_in, self.np);
         if !self.ok || p.len() != np {
             return Screened::Unavailable;
@@ -214,8 +245,9 @@ impl<'a, T: Real> Screen<'a, T> {
                 return Screened::Ball;
             }
         }
+        let pairs = pairs.filter(|t| t.len() == m_in);
         let feasible = match rows {
-            Some((v, wz)) if v.len() >= m_in && wz.len() >= m_in => self.evaluate(p, v, wz),
+            Some((v, wz)) if v.len() >= m_in && wz.len() >= m_in => self.evaluate(p, v, wz, pairs),
             _ => {
                 // The slacks' workspace holds v while W z_unc is subtracted row by row.
                 let (v0, wk0, v_p, wk_p) = (self.v0, self.wk0, self.v_p, self.wk_p);
@@ -228,12 +260,21 @@ impl<'a, T: Real> Screen<'a, T> {
         Screened::Rows { feasible }
     }
 
-    /// v and W z_unc into the caller's slices, their difference into the slacks; the radius.
-    fn evaluate(&mut self, p: &[T], v: &mut [T], wz: &mut [T]) -> bool {
+    /// v and W z_unc into the caller's slices (a pair's second row from the first's product
+    /// with `pairs`), their difference into the slacks; the radius.
+    fn evaluate(&mut self, p: &[T], v: &mut [T], wz: &mut [T], pairs: Option<&[usize]>) -> bool {
         let (m_in, np) = (self.m_in, self.np);
         let (v0, wk0) = (self.v0, self.wk0);
-        row_dots(self.v_p, np, p, m_in, |i, s| v[i] = s + v0[i]);
-        row_dots(self.wk_p, np, p, m_in, |i, s| wz[i] = s + wk0[i]);
+        match pairs {
+            Some(tab) => {
+                paired(self.v_p, np, p, v0, m_in, tab, v);
+                paired(self.wk_p, np, p, wk0, m_in, tab, wz);
+            }
+            None => {
+                row_dots(self.v_p, np, p, m_in, |i, s| v[i] = s + v0[i]);
+                row_dots(self.wk_p, np, p, m_in, |i, s| wz[i] = s + wk0[i]);
+            }
+        }
         for ((s, a), b) in self.work[..m_in].iter_mut().zip(&*v).zip(&*wz) {
             *s = *a - *b;
         }
@@ -323,7 +364,8 @@ mod tests {
     /// Rows: z ≤ 1 − p (one row, z_unc = p): slack 1 − 2p.
     /// `certify_into` decides as `certify` on the same sequence of points (its own workspace),
     /// and whenever it evaluates the rows it leaves v = V_p p + v0 and W z_unc = W K_p p + W k0
-    /// exactly as `affine` forms them; inside the ball it leaves them untouched.
+    /// exactly as `affine` forms them; inside the ball it leaves them untouched. With a table
+    /// of pairs (a pair's second row from the first's product) the same, bit for bit.
     #[test]
     fn certify_into_leaves_the_rows_it_evaluates() {
         let (m, np) = (5, 3);
@@ -334,13 +376,27 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        let wk_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
-        let v_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
+        let mut wk_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
+        let mut v_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
+        // Rows 1 and 3 the negatives of rows 0 and 2 (the two sides of a bound), marked in a
+        // row table as the dense solver marks pairs (first 1, second 2, single 0).
+        for (a, b) in [(0, 1), (2, 3)] {
+            for j in 0..np {
+                wk_p[b * np + j] = -wk_p[a * np + j];
+                v_p[b * np + j] = -v_p[a * np + j];
+            }
+        }
+        let tab = [1usize, 2, 1, 2, 0];
         let wk0: Vec<f64> = (0..m).map(|_| next()).collect();
         let v0: Vec<f64> = (0..m).map(|_| 2.0 + next()).collect();
+        let mut wk0 = wk0;
+        wk0[1] = -wk0[0];
+        wk0[3] = -wk0[2];
         let (mut w1, mut w2) = (vec![0.0; work_len(m, np)], vec![0.0; work_len(m, np)]);
+        let mut w3 = w2.clone();
         let mut a = Screen::new(&wk_p, &wk0, &v_p, &v0, np, &mut w1);
         let mut b = Screen::new(&wk_p, &wk0, &v_p, &v0, np, &mut w2);
+        let mut c = Screen::new(&wk_p, &wk0, &v_p, &v0, np, &mut w3);
         let (mut evaluated, mut ball) = (0, 0);
         let mut p = vec![0.0; np];
         for k in 0..400 {
@@ -350,8 +406,16 @@ mod tests {
                 *x = (*x + scale * next()).clamp(-3.0, 3.0);
             }
             let (mut v, mut wz) = (vec![f64::NAN; m], vec![f64::NAN; m]);
-            let got = b.certify_into(&p, Some((&mut v, &mut wz)));
+            let got = b.certify_into(&p, Some((&mut v, &mut wz)), None);
             assert_eq!(got, a.certify(&p));
+            let (mut vp, mut wzp) = (vec![f64::NAN; m], vec![f64::NAN; m]);
+            assert_eq!(
+                c.certify_into(&p, Some((&mut vp, &mut wzp)), Some(&tab)),
+                got
+            );
+            let same =
+                |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same(&v, &vp) && same(&wz, &wzp), "pairs: {v:?} {vp:?}");
             if let Screened::Rows { .. } = got {
                 evaluated += 1;
                 let (mut ve, mut wze) = (vec![0.0; m], vec![0.0; m]);
