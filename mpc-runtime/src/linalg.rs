@@ -313,6 +313,17 @@ pub fn cholesky_solve<T: Real>(l: &[T], n: usize, b: &mut [T]) -> Result<(), Lin
     Ok(())
 }
 
+/// A seeded xorshift generator of values uniform in [−0.5, 0.5), for the unit tests.
+#[cfg(test)]
+pub(crate) fn test_uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -322,13 +333,7 @@ mod tests {
     /// widths compiled per width and the generic one).
     #[test]
     fn dot2_and_row_dots_are_dot() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = test_uniform(0x9e37_79b9_7f4a_7c15);
         for n in 0..20 {
             let (a, b, x): (Vec<f64>, Vec<f64>, Vec<f64>) = (
                 (0..n).map(|_| next()).collect(),

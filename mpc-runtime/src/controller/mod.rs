@@ -33,7 +33,7 @@ pub use workspace::Workspace;
 use crate::Real;
 use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
-use crate::qp::screen::{Screen, Screened, affine};
+use crate::qp::screen::{Screen, Screened, affine, paired};
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -530,7 +530,7 @@ pub fn prepare<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>) {
 
 /// Whether every pair of W's row table (a row and its exact negation) is a pair of each
 /// parameter table (rows of `np` entries) and of the constants `c` (when given): then the second
-/// row's product is the exact negation of the first's ([`paired_affine`]).
+/// row's product is the exact negation of the first's ([`crate::qp::screen::paired`]).
 fn pairs_extend<T: Real>(tab: &[usize], tables: &[&[T]], c: &[T], np: usize) -> bool {
     let m = tab.len();
     let negated = |t: &[T], i: usize, k: usize| {
@@ -543,21 +543,6 @@ fn pairs_extend<T: Real>(tab: &[usize], tables: &[&[T]], c: &[T], np: usize) -> 
     (0..m.saturating_sub(1))
         .filter(|&i| DenseSolver::<T>::is_second_row(tab[i + 1]))
         .all(|i| tables.iter().all(|t| negated(t, i, np)) && (c.is_empty() || negated(c, i, 1)))
-}
-
-/// y = M x + c as [`affine`] computes it, bit for bit, with the second row of each pair of
-/// `tab` (whose rows of M are exact negations, [`pairs_extend`]) from the first's product:
-/// y_j = c_j − (M x)_i. Half the products for two-sided state and output bounds.
-fn paired_affine<T: Real>(
-    tab: &[usize],
-    mat: &[T],
-    x: &[T],
-    c: &[T],
-    rows: usize,
-    k: usize,
-    y: &mut [T],
-) {
-    crate::qp::screen::paired(mat, k, x, c, rows, tab, y);
 }
 
 /// [`affine`] fused with the test that every entry of y is finite and, with bounds (`lb` not
@@ -1194,9 +1179,9 @@ fn solve_qp<T: Real>(
     match tables {
         _ if rows_fresh && rows_given => {}
         Some(tab) => {
-            paired_affine(tab, rows.v_p, st.p, rows.v0, m_in, np, st.v);
+            paired(rows.v_p, np, st.p, rows.v0, m_in, tab, st.v);
             if rows_given {
-                paired_affine(tab, rows.wk_p, st.p, rows.wk0, m_in, np, st.wz);
+                paired(rows.wk_p, np, st.p, rows.wk0, m_in, tab, st.wz);
             }
         }
         None => {

@@ -27,8 +27,8 @@
 //! means "no previous active set".
 
 use super::{
-    QpDims, QpError, QpInfo, QpSettings, QpSolver, QpStatus, QpStep, check_len, check_step,
-    check_step_f, no_lower, no_upper,
+    QpDims, QpError, QpInfo, QpSettings, QpSolver, QpStatus, QpStep, check_len, check_step_f,
+    no_lower, no_upper,
 };
 use crate::Real;
 use crate::linalg::dot;
@@ -389,8 +389,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         wz_unc: &[T],
         z: &mut [T],
     ) -> Result<QpInfo, QpError> {
-        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
-        check_len("wz_unc", wz_unc.len(), self.qp.dims.m_in)?;
+        self.check_unconstrained(z_unc, wz_unc)?;
         self.solve_impl(step, Some(z_unc), Some(wz_unc), z)
     }
 
@@ -409,8 +408,7 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         wz_unc: &[T],
         z: &mut [T],
     ) -> Result<Option<QpInfo>, QpError> {
-        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
-        check_len("wz_unc", wz_unc.len(), self.qp.dims.m_in)?;
+        self.check_unconstrained(z_unc, wz_unc)?;
         self.least_distance(step, Some(z_unc), Some(wz_unc), z, false)
     }
 
@@ -423,13 +421,37 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         wz_unc: &[T],
         z: &mut [T],
     ) -> Result<QpInfo, QpError> {
-        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
-        check_len("wz_unc", wz_unc.len(), self.qp.dims.m_in)?;
-        check_len("z", z.len(), self.qp.dims.n)?;
-        if !check_step(&self.qp.dims, step)? {
-            return Ok(self.non_finite(z));
+        self.check_unconstrained(z_unc, wz_unc)?;
+        if let Some(info) = self.checked(step, Some(z_unc), z, true)? {
+            return Ok(info);
         }
         Ok(self.goldfarb_idnani(step, Some(z_unc), Some(wz_unc), z))
+    }
+
+    /// The lengths of a given z_unc (n) and W z_unc (m_in).
+    fn check_unconstrained(&self, z_unc: &[T], wz_unc: &[T]) -> Result<(), QpError> {
+        check_len("z_unc", z_unc.len(), self.qp.dims.n)?;
+        check_len("wz_unc", wz_unc.len(), self.qp.dims.m_in)
+    }
+
+    /// The checks of every solve: z's length, the step's (F only when `need_f` or no z_unc is
+    /// given), and finite data; `Some` (a NaN answer, the workspace cleared) when it is not.
+    fn checked(
+        &mut self,
+        step: &QpStep<'_, T>,
+        z_unc: Option<&[T]>,
+        z: &mut [T],
+        need_f: bool,
+    ) -> Result<Option<QpInfo>, QpError> {
+        let dims = self.qp.dims;
+        check_len("z", z.len(), dims.n)?;
+        let need_f = need_f || z_unc.is_none();
+        if !check_step_f(&dims, step, need_f)?
+            || z_unc.is_some_and(|zu| zu.iter().any(|x| !x.is_finite()))
+        {
+            return Ok(Some(self.non_finite(z)));
+        }
+        Ok(None)
     }
 
     fn solve_impl(
@@ -464,14 +486,10 @@ impl<'a, T: Real> DenseSolver<'a, T> {
         z: &mut [T],
         need_f: bool,
     ) -> Result<Option<QpInfo>, QpError> {
-        let dims = self.qp.dims;
-        check_len("z", z.len(), dims.n)?;
-        let need_f = need_f || z_unc.is_none();
-        if !check_step_f(&dims, step, need_f)?
-            || z_unc.is_some_and(|zu| zu.iter().any(|x| !x.is_finite()))
-        {
-            return Ok(Some(self.non_finite(z)));
+        if let Some(info) = self.checked(step, z_unc, z, need_f)? {
+            return Ok(Some(info));
         }
+        let dims = self.qp.dims;
         self.ldp_iterations = 0;
         // With a deadline (`until`) the solve is Goldfarb–Idnani's alone, which checks it before
         // every iteration; the least-distance path runs only under the iteration limit.

@@ -344,15 +344,16 @@ pub trait QpSolver<T: Real> {
     fn solve(&mut self, step: &QpStep<'_, T>, z: &mut [T]) -> Result<QpInfo, QpError>;
 }
 
-/// Checks the per-step data against the dimensions; `Ok(false)` when it contains NaN or an
-/// infinity where none is allowed (F and q must be finite; v may be +∞; z̲ may be −∞; z̄ may be
-/// +∞).
+/// [`check_step_f`] with F required (the interior-point path reads it).
+#[cfg(feature = "clarabel")]
 pub(crate) fn check_step<T: Real>(dims: &QpDims, s: &QpStep<'_, T>) -> Result<bool, QpError> {
     check_step_f(dims, s, true)
 }
 
-/// [`check_step`], with `need_f` false: an empty F is accepted (the least-distance path from a
-/// given unconstrained optimum does not read it).
+/// Checks the per-step data against the dimensions; `Ok(false)` when it contains NaN or an
+/// infinity where none is allowed (F and q must be finite; v may be +∞; z̲ may be −∞; z̄ may be
+/// +∞). With `need_f` false an empty F is accepted (the least-distance path from a given
+/// unconstrained optimum does not read it).
 pub(crate) fn check_step_f<T: Real>(
     dims: &QpDims,
     s: &QpStep<'_, T>,

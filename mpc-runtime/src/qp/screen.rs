@@ -332,18 +332,13 @@ mod tests {
     use super::*;
     use crate::linalg::dot;
 
-    /// `affine` is bit-identical to `dot(row, x) + c` row by row, for every width (the two-row
-    /// path with and without a remainder, the single last row) and with or without `c`.
+    /// `affine` is bit-identical to `dot(row, x) + c` row by row, for every width (those
+    /// compiled per width, with and without a remainder of the four partial sums, and wider)
+    /// and with or without `c`.
     #[test]
     fn affine_is_dot_row_by_row() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        for k in 1..14 {
+        let mut next = crate::linalg::test_uniform(0x2545_f491_4f6c_dd1du64);
+        for k in 1..20 {
             for rows in 1..8 {
                 let m: Vec<f64> = (0..rows * k).map(|_| next() * 1e3).collect();
                 let x: Vec<f64> = (0..k).map(|_| next()).collect();
@@ -361,7 +356,6 @@ mod tests {
         }
     }
 
-    /// Rows: z ≤ 1 − p (one row, z_unc = p): slack 1 − 2p.
     /// `certify_into` decides as `certify` on the same sequence of points (its own workspace),
     /// and whenever it evaluates the rows it leaves v = V_p p + v0 and W z_unc = W K_p p + W k0
     /// exactly as `affine` forms them; inside the ball it leaves them untouched. With a table
@@ -369,13 +363,7 @@ mod tests {
     #[test]
     fn certify_into_leaves_the_rows_it_evaluates() {
         let (m, np) = (5, 3);
-        let mut seed = 0x1234_5678_9abc_def1u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = crate::linalg::test_uniform(0x1234_5678_9abc_def1u64);
         let mut wk_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
         let mut v_p: Vec<f64> = (0..m * np).map(|_| next()).collect();
         // Rows 1 and 3 the negatives of rows 0 and 2 (the two sides of a bound), marked in a
@@ -431,6 +419,7 @@ mod tests {
         assert!(evaluated > 20 && ball > 20, "{evaluated} {ball}");
     }
 
+    /// Rows: z ≤ 1 − p (one row, z_unc = p): slack 1 − 2p.
     #[test]
     fn ball_then_rows() {
         let (wk_p, wk0) = ([1.0], [0.0]);
