@@ -75,6 +75,10 @@ pub struct MpcDecl {
     pub x_min: Option<Spanned<Vec<f64>>>,
     /// Upper state bounds.
     pub x_max: Option<Spanned<Vec<f64>>>,
+    /// Lower corner of the box of states x(0) the rows are pruned for (`x0_min`).
+    pub x0_min: Option<Spanned<Vec<f64>>>,
+    /// Upper corner of that box (`x0_max`).
+    pub x0_max: Option<Spanned<Vec<f64>>>,
     /// Output bounds.
     pub y_min: Option<Spanned<Vec<f64>>>,
     /// Upper output bounds.
@@ -162,6 +166,8 @@ pub const KEYS: &[Symbol] = &[
     symbol::U_MAX,
     symbol::X_MIN,
     symbol::X_MAX,
+    symbol::X0_MIN,
+    symbol::X0_MAX,
     symbol::Y_MIN,
     symbol::Y_MAX,
     symbol::DU_MIN,
@@ -304,6 +310,8 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
     let y_max = bounds(symbol::Y_MAX, "output upper bounds");
     let du_min = bounds(symbol::DU_MIN, "input-rate lower bounds");
     let du_max = bounds(symbol::DU_MAX, "input-rate upper bounds");
+    let x0_min = list(symbol::X0_MIN, "the lower corner of the box of states x(0)");
+    let x0_max = list(symbol::X0_MAX, "the upper corner of the box of states x(0)");
     let x_ref = list(symbol::X_REF, "the state reference");
     let u_ref = list(symbol::U_REF, "the input reference");
     let y_ref = list(symbol::Y_REF, "the output reference");
@@ -336,6 +344,8 @@ pub fn parse(args: &Args, cx: &Ctxt, span: Span, external_model: bool) -> Option
         u_max,
         x_min,
         x_max,
+        x0_min,
+        x0_max,
         y_min,
         y_max,
         du_min,

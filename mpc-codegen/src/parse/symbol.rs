@@ -94,6 +94,10 @@ pub const EQUALITY: Symbol = Symbol("equality");
 pub const X_MIN: Symbol = Symbol("x_min");
 /// Upper state bounds.
 pub const X_MAX: Symbol = Symbol("x_max");
+/// Lower corner of the box of states x(0) the rows are pruned for.
+pub const X0_MIN: Symbol = Symbol("x0_min");
+/// Upper corner of that box.
+pub const X0_MAX: Symbol = Symbol("x0_max");
 /// Lower output bounds on y = Cx.
 pub const Y_MIN: Symbol = Symbol("y_min");
 /// Upper output bounds on y = Cx.

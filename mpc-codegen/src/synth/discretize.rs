@@ -110,6 +110,8 @@ pub fn shift_decl(decl: &MpcDecl, x_op: &[f64], u_op: &[f64]) -> MpcDecl {
     sub(&mut d.u_max, u_op);
     sub(&mut d.x_min, x_op);
     sub(&mut d.x_max, x_op);
+    sub(&mut d.x0_min, x_op);
+    sub(&mut d.x0_max, x_op);
     sub(&mut d.x_ref, x_op);
     sub(&mut d.u_ref, u_op);
     if let Some(c) = &decl.c {

@@ -11,3 +11,4 @@ pub mod names;
 pub mod nonlinear_mpc;
 pub mod normal_form_mpc;
 pub mod preview;
+pub mod prune;

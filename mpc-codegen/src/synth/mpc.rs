@@ -148,6 +148,21 @@ pub struct MpcSynth {
     pub kalman: Option<super::kalman::KalmanSynth>,
     /// The names of the states, inputs and outputs ([`super::names`]).
     pub names: super::names::Names,
+    /// The declared box of states x(0) (`x0_min`, `x0_max`, in the controller's coordinates),
+    /// empty without.
+    pub x0_lo: Vec<f64>,
+    /// Its upper corner.
+    pub x0_hi: Vec<f64>,
+    /// Per row of W z ≤ v: the margin of its proof when it is pruned for the box
+    /// ([`super::prune`]), `None` when it is kept.
+    pub pruned: Vec<Option<f64>>,
+}
+
+impl MpcSynth {
+    /// Whether some row is pruned for the declared box.
+    pub fn prunes(&self) -> bool {
+        self.pruned.iter().any(Option::is_some)
+    }
 }
 
 fn dm(m: &Matrix) -> DMatrix<f64> {
@@ -301,6 +316,7 @@ pub fn check_declaration(
     let c = decl.c.as_ref().map(|s| dm(&s.value));
     let ny = c.as_ref().map_or(0, |c| c.nrows());
     bad |= !check_lengths(cx, decl, c.as_ref(), n, m);
+    bad |= !super::prune::check_box(cx, decl, n);
     check_bound_pairs(cx, decl);
     bad |= !check_tracking(cx, decl, c.is_some(), ny, m);
     bad |= !super::names::check(cx, decl, n, m, ny);
@@ -868,6 +884,19 @@ pub fn synthesize(
         },
         kalman,
         names: super::names::resolve(decl, (n, m, ny), None),
+        x0_lo: vec_or(&decl.x0_min, n, 0.0)
+            .into_iter()
+            .filter(|_| decl.x0_min.is_some())
+            .collect(),
+        x0_hi: vec_or(&decl.x0_max, n, 0.0)
+            .into_iter()
+            .filter(|_| decl.x0_max.is_some())
+            .collect(),
+        pruned: Vec::new(),
+    })
+    .map(|mut s| {
+        s.pruned = super::prune::prove(decl, (&s.w, &s.v_p, &s.v0), (&s.lb, &s.ub), (s.nz, s.np));
+        s
     })
 }
 

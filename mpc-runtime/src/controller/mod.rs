@@ -25,6 +25,7 @@ pub mod limits;
 pub mod nonlinear;
 pub mod normal_form;
 pub mod place;
+pub mod prune;
 pub mod tables;
 mod workspace;
 
@@ -33,7 +34,7 @@ pub use workspace::Workspace;
 use crate::Real;
 use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
-use crate::qp::screen::{Screen, Screened, affine, paired};
+use crate::qp::screen::{Screen, Screened, affine, paired, pruned_rows};
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -183,6 +184,9 @@ pub struct MpcData<'a, T> {
     pub disturbance: Option<Disturbance<'a, T>>,
     /// Output tracking's target map.
     pub target: Option<Target<'a, T>>,
+    /// Rows proved never active for a declared box of states ([`prune`]), left out of the
+    /// steps whose state is in the box.
+    pub prune: Option<prune::Pruning<'a, T>>,
 }
 
 impl<'a, T: Copy> MpcData<'a, T> {
@@ -224,6 +228,16 @@ impl<'a, T: Copy> MpcData<'a, T> {
             bounds,
             limits,
             ..data
+        }
+    }
+
+    /// These tables with the pruned rows kept only when `on` (a controller whose limits changed
+    /// so that the proof no longer holds passes `false`: [`prune::holds`]).
+    #[inline]
+    pub fn pruned_if(self, on: bool) -> Self {
+        MpcData {
+            prune: self.prune.filter(|_| on),
+            ..self
         }
     }
 
@@ -844,7 +858,8 @@ fn solve_step<T: Real>(
         DenseSolver::<T>::clear_active_set(st.iwork);
         crate::qp::QpInfo::new(QpStatus::Solved, 0, 0)
     } else {
-        solve_qp(data, settings, st, (stop, df), rows_fresh)?
+        let pruned = step_pruning(data, settings, st.p);
+        solve_qp(data, settings, st, (stop, df), (rows_fresh, pruned))?
     };
     Ok((info, shortcut))
 }
@@ -1157,15 +1172,30 @@ fn feasible<T: Real>(
     ok
 }
 
+/// The rows of this step's QP proved never active ([`prune`]): the controller's pruning, when
+/// the state part of `p` lies in its box and the solver's tolerance is within the proof's
+/// margin ([`prune::MAX_TOL_FEAS`]).
+fn step_pruning<'a, T: Real>(
+    data: &MpcData<'a, T>,
+    settings: &QpSettings<T>,
+    p: &[T],
+) -> Option<&'a [bool]> {
+    data.prune
+        .filter(|pr| pr.rows.len() == data.dims.m_in)
+        .filter(|pr| settings.tol_feas <= T::lit(prune::MAX_TOL_FEAS) && pr.covers(p))
+        .map(|pr| pr.rows)
+}
+
 /// The full path: v, W z_unc, q from p and the dense solve warm-started from the kept active set
 /// (stopped by `stop`, when given, as [`step_until`] says). F = F_p p + f0 is evaluated only
 /// when the least-distance attempt, which does not read it, leaves the QP to Goldfarb–Idnani.
+/// The rows `pruned` marks are left out (v = +1e30: absent).
 fn solve_qp<T: Real>(
     data: &MpcData<'_, T>,
     settings: &QpSettings<T>,
     st: &mut MpcState<'_, T>,
     (stop, df): (Option<&mut dyn FnMut() -> bool>, Option<&[T]>),
-    rows_fresh: bool,
+    (rows_fresh, pruned): (bool, Option<&[bool]>),
 ) -> Result<crate::qp::QpInfo, MpcError> {
     let (np, dims, nz) = (data.np, data.dims, data.dims.n);
     let (rows, eqs) = (data.rows(), data.equalities());
@@ -1177,7 +1207,24 @@ fn solve_qp<T: Real>(
     let m_in = dims.m_in;
     let tables = DenseSolver::<T>::parameter_pairs(st.iwork, dims).filter(|t| t.len() == m_in);
     match tables {
-        _ if rows_fresh && rows_given => {}
+        _ if rows_fresh && rows_given => {
+            for (i, _) in pruned
+                .unwrap_or(&[])
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| **p)
+            {
+                st.v[i] = T::lit(crate::qp::NO_BOUND);
+            }
+        }
+        tab if pruned.is_some() => {
+            let marks = (tab, pruned.unwrap_or(&[]));
+            let no = T::lit(crate::qp::NO_BOUND);
+            pruned_rows(rows.v_p, np, st.p, rows.v0, m_in, marks, no, st.v);
+            if rows_given {
+                pruned_rows(rows.wk_p, np, st.p, rows.wk0, m_in, marks, T::zero(), st.wz);
+            }
+        }
         Some(tab) => {
             paired(rows.v_p, np, st.p, rows.v0, m_in, tab, st.v);
             if rows_given {

@@ -899,6 +899,11 @@ impl<T: Real> Ldp<'_, T> {
         let info = self.iw[rows_offset(n, m) + i];
         let paired = j > i;
         let (vi, vj) = (self.st.v[i], self.st.v[j]);
+        if no_upper(vi) && no_upper(vj) {
+            // Both sides absent (a lifted bound, a pruned row): never evaluated again.
+            self.at[i] = inf;
+            return false;
+        }
         let t = if self.dz_zero {
             T::zero()
         } else if self.use_tv {

@@ -100,6 +100,43 @@ pub(crate) fn paired<T: Real>(
     });
 }
 
+/// [`affine`] (or [`paired`] with the pairs table `tab`) for the rows `pruned` does not mark,
+/// `fill` in the marked ones: each computed entry bit-identical to the full product's. A pair's
+/// second row is formed from its first when the first is computed, else by its own product.
+#[allow(clippy::too_many_arguments)] // the tables of `paired`, the marks and the fill value
+pub(crate) fn pruned_rows<T: Real>(
+    m: &[T],
+    k: usize,
+    x: &[T],
+    c: &[T],
+    rows: usize,
+    (tab, pruned): (Option<&[usize]>, &[bool]),
+    fill: T,
+    y: &mut [T],
+) {
+    let rows = rows.min(y.len()).min(pruned.len());
+    let c_at = |i: usize| c.get(i).copied().unwrap_or(T::zero());
+    let second = |i: usize| {
+        tab.is_some_and(|t| i > 0 && i < t.len() && super::ldp::is_second(t[i]) && !pruned[i - 1])
+    };
+    row_dots_where(
+        m,
+        k,
+        x,
+        rows,
+        |i| pruned[i] || second(i),
+        |i, s| {
+            y[i] = if c.is_empty() { s } else { s + c_at(i) };
+            if i + 1 < rows && second(i + 1) && !pruned[i + 1] {
+                y[i + 1] = if c.is_empty() { -s } else { c_at(i + 1) - s };
+            }
+        },
+    );
+    for (y, _) in y[..rows].iter_mut().zip(pruned).filter(|(_, p)| **p) {
+        *y = fill;
+    }
+}
+
 /// True when lb ≤ z ≤ ub entrywise (empty bounds: true).
 #[inline]
 pub fn within<T: Real>(z: &[T], lb: &[T], ub: &[T]) -> bool {

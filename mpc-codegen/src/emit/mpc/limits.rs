@@ -88,11 +88,19 @@ pub fn tables(p: &Plan<'_>) -> TokenStream {
 /// The controller's fields.
 pub fn fields(p: &Plan<'_>) -> TokenStream {
     let (nb_l, min_l, nzl_l) = (usz(p.s.limits.len()), &p.l.min, usz(bounds_len(p)));
+    let prune = p.s.prunes().then(|| {
+        quote! {
+            /// Whether the rows proved never active for the declared box of x(0) still are
+            /// with the current limits (`controller::prune::holds`, re-checked when they change).
+            __mpc_prune: bool,
+        }
+    });
     quote! {
         __mpc_limits: [T; #nb_l],
         __mpc_v0: [T; #min_l],
         __mpc_lb: [T; #nzl_l],
         __mpc_ub: [T; #nzl_l],
+        #prune
     }
 }
 
@@ -119,6 +127,11 @@ pub fn init_in_place(p: &Plan<'_>) -> TokenStream {
     } else {
         quote!(|i| T::lit(#name::__MPC_V0[i]))
     };
+    let prune = p.s.prunes().then(|| {
+        quote! {
+            ::core::ptr::addr_of_mut!((*p).__mpc_prune).write(true);
+        }
+    });
     quote! {
         #b
         __mpc::controller::place::fill_with(
@@ -127,6 +140,7 @@ pub fn init_in_place(p: &Plan<'_>) -> TokenStream {
         );
         #lb
         #ub
+        #prune
     }
 }
 
@@ -153,6 +167,7 @@ pub fn data_expr(p: &Plan<'_>, this: &TokenStream) -> TokenStream {
     } else {
         quote!(::core::option::Option::None)
     };
+    let prune = p.s.prunes().then(|| quote!(.pruned_if(#this.__mpc_prune)));
     quote! {
         <#name as #ctl::Tables<T>>::DATA.with_limits(
             &#this.__mpc_v0,
@@ -162,7 +177,7 @@ pub fn data_expr(p: &Plan<'_>, this: &TokenStream) -> TokenStream {
                 u_min: &#this.__mpc_limits[#m_l..#m2_l],
                 rate: #rate,
             },
-        )
+        )#prune
     }
 }
 
@@ -276,6 +291,7 @@ pub fn methods(p: &Plan<'_>) -> TokenStream {
         }
     };
     let per_kind = kinds(p).into_iter().map(|k| kind_methods(p, &k));
+    let reprove = p.s.prunes().then(|| reprove(p));
     quote! {
         /// Sets one kind of bound (`controller::limits::set_limits`) and forgets what the
         /// old right-hand sides certified: the warm-start active set, the certified balls.
@@ -294,10 +310,31 @@ pub fn methods(p: &Plan<'_>) -> TokenStream {
             )?;
             __mpc::qp::dense::DenseSolver::<T>::clear_active_set(&mut self.__mpc_ws.iwork);
             #refresh
+            #reprove
             ::core::result::Result::Ok(())
         }
 
         #(#per_kind)*
+    }
+}
+
+/// The pruned rows' proof re-checked on the new limits (`controller::prune::holds`): the rows
+/// stay out of the steps only while it holds.
+fn reprove(p: &Plan<'_>) -> TokenStream {
+    let name = p.name;
+    let ctl = quote!(__mpc::controller);
+    let (nz_l, np_l) = (usz(p.s.nz), usz(p.s.np));
+    quote! {
+        let __mpc_d = <#name as #ctl::Tables<T>>::DATA;
+        self.__mpc_prune = match (__mpc_d.prune, __mpc_d.ineq) {
+            (::core::option::Option::Some(pr), ::core::option::Option::Some(rows)) => #ctl::prune::holds(
+                &pr,
+                (rows.w, rows.v_p, &self.__mpc_v0),
+                (&self.__mpc_lb, &self.__mpc_ub),
+                (#nz_l, #np_l),
+            ),
+            _ => false,
+        };
     }
 }
 

@@ -506,6 +506,7 @@ fn data_expr(p: &Plan<'_>) -> TokenStream {
             limits: #ctl::InputLimits { u_min: &self.__mpc_umin, u_max: &self.__mpc_umax, rate: None },
             disturbance: None,
             target: None,
+            prune: None,
         }
     }
 }

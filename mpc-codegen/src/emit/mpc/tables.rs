@@ -12,8 +12,9 @@ type Hidden<'a> = (&'static str, &'a [f64]);
 
 /// The hidden solver tables, in emission order (an empty one, of a part the controller does
 /// not have, is not emitted).
-fn hidden_tables<'a>(p: &Plan<'a>) -> [Hidden<'a>; 23] {
+fn hidden_tables<'a>(p: &Plan<'a>) -> [Hidden<'a>; 25] {
     let s = p.s;
+    let boxed = |v: &'a [f64]| if s.prunes() { v } else { &[] };
     [
         ("LINV", &s.linv),
         ("F_P", &s.f_p),
@@ -38,6 +39,8 @@ fn hidden_tables<'a>(p: &Plan<'a>) -> [Hidden<'a>; 23] {
         ("M_TARGET", &s.m_target),
         ("U_MIN_DEV", &s.u_min),
         ("U_MAX_DEV", &s.u_max),
+        ("X0_LO", boxed(&s.x0_lo)),
+        ("X0_HI", boxed(&s.x0_hi)),
     ]
 }
 
@@ -62,6 +65,16 @@ pub fn consts(p: &Plan<'_>) -> Emitted {
         hidden.push(quote! {
             #[doc(hidden)]
             pub const #ident: [f64; #len] = #a;
+        });
+    }
+    if p.s.prunes() {
+        let len = usz(p.s.pruned.len());
+        let marks = p.s.pruned.iter().map(Option::is_some);
+        hidden.push(quote! {
+            /// Per row of W z ≤ v: proved never active for x(0) in [X0_LO, X0_HI]
+            /// (`controller::prune`).
+            #[doc(hidden)]
+            pub const __MPC_PRUNED: [bool; #len] = [#(#marks),*];
         });
     }
     Emitted { public, hidden }
@@ -376,6 +389,11 @@ pub fn data_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
         !s.m_target.is_empty(),
         quote!(#ctl::Target { ny: #ny_l, m: #mt }),
     );
+    let (x_lo, x_hi) = (tab("__MPC_X0_LO", &s.x0_lo), tab("__MPC_X0_HI", &s.x0_hi));
+    let prune = some(
+        s.prunes(),
+        quote!(#ctl::prune::Pruning { x_lo: #x_lo, x_hi: #x_hi, rows: &#name::__MPC_PRUNED }),
+    );
     let (nx_l, nu_l, nh_l, np_l) = (&l.nx, &l.nu, &l.nh, &l.np);
     quote! {
         impl #ctl::Tables<#ty> for #name {
@@ -394,6 +412,7 @@ pub fn data_impl(p: &Plan<'_>, ty: TokenStream, f32: bool) -> TokenStream {
                 limits: #ctl::InputLimits { u_min: #umin, u_max: #umax, rate: #rate },
                 disturbance: #dist,
                 target: #target,
+                prune: #prune,
             };
         }
     }
