@@ -109,6 +109,36 @@ pub struct MpcReport {
     pub r: Vec<Vec<f64>>,
     /// The declared bounds, absolute.
     pub bounds: Vec<crate::synth::names::BoundRow>,
+    /// The rows pruned for the declared box of states x(0), with their proofs.
+    pub pruning: Option<PruningReport>,
+}
+
+/// `x0_min`/`x0_max`: the box and the rows of W z ≤ v proved never active for x(0) in it
+/// (`mpc_runtime::controller::prune`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PruningReport {
+    /// The box's lower corner (absolute).
+    pub x0_min: Vec<f64>,
+    /// Its upper corner.
+    pub x0_max: Vec<f64>,
+    /// Rows of W z ≤ v in all.
+    pub rows: usize,
+    /// The pruned rows.
+    pub pruned: Vec<PrunedRow>,
+}
+
+/// One pruned row and its proof: the bound it is, and by how much the largest value the simple
+/// bounds allow it over the box stays below its right-hand side (after the margin).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PrunedRow {
+    /// Index of the row in W z ≤ v.
+    pub row: usize,
+    /// The bound, e.g. `x_max[v]` (the bounded quantity's name).
+    pub bound: String,
+    /// Which of that bound's rows (1: the first predicted stage).
+    pub stage: usize,
+    /// v0 + inf v_p·p − sup w·z − margin, > 0.
+    pub slack: f64,
 }
 
 /// Everything reported for one annotated item.
@@ -317,6 +347,9 @@ fn item_json(it: &ItemReport) -> Value {
             "output_names": strings(&p.names.outputs),
             "bounds": bounds_json(&p.bounds),
         });
+        if let (Value::Object(q), Some(pr)) = (&mut q, &p.pruning) {
+            q.insert("pruning".into(), pruning_json(pr));
+        }
         if let Value::Object(q) = &mut q {
             if let Some(a_c) = &p.a_c {
                 q.insert("A_c".into(), matrix_json(a_c));
@@ -359,6 +392,21 @@ fn bounds_json(rows: &[crate::synth::names::BoundRow]) -> Value {
             )
             .collect(),
     )
+}
+
+/// `{"x0_min": […], "x0_max": […], "rows": m, "pruned": [{"row", "bound", "stage", "slack"}]}`.
+fn pruning_json(p: &PruningReport) -> Value {
+    let rows: Vec<Value> = p
+        .pruned
+        .iter()
+        .map(|r| json!({"row": r.row, "bound": r.bound, "stage": r.stage, "slack": finite_json(r.slack)}))
+        .collect();
+    json!({
+        "x0_min": matrix_json(std::slice::from_ref(&p.x0_min))[0].clone(),
+        "x0_max": matrix_json(std::slice::from_ref(&p.x0_max))[0].clone(),
+        "rows": p.rows,
+        "pruned": rows,
+    })
 }
 
 fn nmpc_json(p: &NmpcReport) -> Value {
@@ -471,6 +519,34 @@ fn mpc_names_markdown(p: &MpcReport) -> String {
             b.name,
             side(b.min),
             side(b.max)
+        );
+    }
+    if let Some(pr) = &p.pruning {
+        s += &pruning_markdown(pr);
+    }
+    s
+}
+
+/// The pruned rows as markdown list items, each with its proof's slack.
+fn pruning_markdown(pr: &PruningReport) -> String {
+    let num = crate::emit::mpc::doc::num;
+    let corner = |v: &[f64]| v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ");
+    let mut s = format!(
+        "- box of states x(0) ∈ [({}), ({})]: {} of {} rows of W z ≤ v proved never active \
+         (implied by the simple input bounds for every x(0) in the box), left out of the steps \
+         whose state is in it\n",
+        corner(&pr.x0_min),
+        corner(&pr.x0_max),
+        pr.pruned.len(),
+        pr.rows
+    );
+    for r in &pr.pruned {
+        s += &format!(
+            "  - row {}: `{}` at stage {}, slack {} over the box\n",
+            r.row,
+            r.bound,
+            r.stage,
+            num(r.slack)
         );
     }
     s

@@ -9,7 +9,8 @@
 use crate::analyse::lie::{self, Analysis};
 use crate::emit::mpc::{self as emit_mpc, ModelSource};
 use crate::emit::report::{
-    Formula, ItemReport, Linearizability, ModelReport, MpcReport, OutputReport,
+    Formula, ItemReport, Linearizability, ModelReport, MpcReport, OutputReport, PrunedRow,
+    PruningReport,
 };
 use crate::expr::{ExprId, Graph};
 use crate::parse::attr::Matrix;
@@ -535,6 +536,7 @@ fn mpc_report(decl: &MpcDecl, s: &MpcSynth, source: &ModelSource) -> MpcReport {
         .collect();
     let bounds =
         crate::synth::names::bound_rows(decl, &s.names, op.as_ref().map(|(x, u)| (&x[..], &u[..])));
+    let pruning = pruning_report(s, op.as_ref().map(|(x, _)| &x[..]));
     MpcReport {
         horizon: s.horizon,
         source: source_text,
@@ -555,7 +557,68 @@ fn mpc_report(decl: &MpcDecl, s: &MpcSynth, source: &ModelSource) -> MpcReport {
         q: rows(&decl.q.value.data, n, n),
         r: rows(&decl.r.value.data, m, m),
         bounds,
+        pruning,
     }
+}
+
+/// The pruned rows (`x0_min`, `x0_max`) with their proofs; `None` without a box. `op_x`: the
+/// operating point's state, added back for the absolute box.
+fn pruning_report(s: &MpcSynth, op_x: Option<&[f64]>) -> Option<PruningReport> {
+    if s.x0_lo.is_empty() {
+        return None;
+    }
+    let abs = |v: &[f64]| -> Vec<f64> {
+        v.iter()
+            .enumerate()
+            .map(|(j, x)| x + op_x.map_or(0.0, |o| o[j]))
+            .collect()
+    };
+    let pruned = s
+        .pruned
+        .iter()
+        .enumerate()
+        .filter_map(|(i, m)| m.map(|slack| (i, slack)))
+        .map(|(i, slack)| {
+            let src = s.row_source.get(i).copied().unwrap_or(usize::MAX);
+            PrunedRow {
+                row: i,
+                bound: bound_name(s, src),
+                stage: s.row_source[..i].iter().filter(|&&r| r == src).count() + 1,
+                slack,
+            }
+        })
+        .collect();
+    Some(PruningReport {
+        x0_min: abs(&s.x0_lo),
+        x0_max: abs(&s.x0_hi),
+        rows: s.m_in,
+        pruned,
+    })
+}
+
+/// The bound entry `i` of the limits vector is, as `x_max[name]`.
+fn bound_name(s: &MpcSynth, i: usize) -> String {
+    use mpc_runtime::controller::limits::LimitKind;
+    let lay = &s.limit_layout;
+    let kinds = [
+        (LimitKind::Input, "u", &s.names.inputs),
+        (LimitKind::State, "x", &s.names.states),
+        (LimitKind::Output, "y", &s.names.outputs),
+        (LimitKind::Rate, "du", &s.names.inputs),
+    ];
+    for (kind, what, names) in kinds {
+        let (at, len) = lay.block(kind);
+        if (at..at + 2 * len).contains(&i) {
+            let (side, j) = if i < at + len {
+                ("max", i - at)
+            } else {
+                ("min", i - at - len)
+            };
+            let name = names.get(j).cloned().unwrap_or_else(|| j.to_string());
+            return format!("{what}_{side}[{name}]");
+        }
+    }
+    format!("row source {i}")
 }
 
 #[cfg(test)]
@@ -603,6 +666,71 @@ mod tests {
         let l = m.linearizability.as_ref().unwrap();
         assert_eq!(l.controllability_rank, 2);
         assert!(l.state_linearizable);
+    }
+
+    /// The proof of each pruned row, recomputed here from the definition: the largest value
+    /// of w·z over the input box against the least v over the state box (3 stages, |u| ≤ 1,
+    /// x(0) ∈ [−1, 1] × [−0.2, 0.2], |x| ≤ (2, 0.5)): x(1) = Ax(0) + Bu(0) reaches at most
+    /// (1 + 0.02 + 0.005, 0.2 + 0.1), so stage 1's four rows are pruned with slacks 2 − 1.025
+    /// and 0.5 − 0.3, less the margin; stage 3's velocity reaches 0.5 and is kept.
+    #[test]
+    fn pruned_rows_and_their_proofs() {
+        let r = linear_mpc(
+            quote!(
+                a = [[1.0, 0.1], [0.0, 1.0]],
+                b = [[0.005], [0.1]],
+                q = diag(1.0, 0.5),
+                r = [[0.1]],
+                horizon = 3,
+                u_min = [-1.0],
+                u_max = [1.0],
+                x_min = [-2.0, -0.5],
+                x_max = [2.0, 0.5],
+                x0_min = [-1.0, -0.2],
+                x0_max = [1.0, 0.2],
+                state_names = ["p", "v"]
+            ),
+            quote!(
+                pub struct Di;
+            ),
+        )
+        .unwrap();
+        let pr = r.mpc.as_ref().unwrap().pruning.clone().unwrap();
+        assert_eq!((pr.rows, pr.x0_min.clone()), (12, vec![-1.0, -0.2]));
+        let first: Vec<_> = pr
+            .pruned
+            .iter()
+            .take(4)
+            .map(|r| (r.row, r.bound.as_str(), r.stage))
+            .collect();
+        assert_eq!(
+            first,
+            [
+                (0, "x_max[p]", 1),
+                (1, "x_min[p]", 1),
+                (2, "x_max[v]", 1),
+                (3, "x_min[v]", 1)
+            ]
+        );
+        let margin = |scale: f64| 1e-4 * scale;
+        assert!(
+            (pr.pruned[0].slack
+                - (2.0 - 1.02 - 0.005 - margin(1.0 + 2.0 + 0.005 * 2.0 + 1.0 + 0.02)))
+            .abs()
+                < 1e-9
+        );
+        assert!(
+            (pr.pruned[2].slack - (0.5 - 0.3 - margin(1.0 + 0.5 + 0.2 + 0.1 * 2.0))).abs() < 1e-9
+        );
+        assert!(
+            pr.pruned.iter().all(|r| r.row != 10 && r.row != 11),
+            "stage 3's velocity"
+        );
+        let json = crate::emit::report::render(&[r], crate::emit::report::Format::Json);
+        assert!(
+            json.contains("\"pruning\"") && json.contains("x_max[p]"),
+            "{json}"
+        );
     }
 
     #[test]
