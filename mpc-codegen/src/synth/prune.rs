@@ -34,7 +34,11 @@ pub fn check_box(cx: &Ctxt, decl: &MpcDecl, n: usize) -> bool {
                 ),
             );
             ok = false;
-        } else if let Some(i) = s.value.iter().position(|v| !(v.abs() < NO_BOUND)) {
+        } else if let Some(i) = s
+            .value
+            .iter()
+            .position(|v| v.is_nan() || v.abs() >= NO_BOUND)
+        {
             cx.error_spanned_by(
                 &s.expr,
                 format!(

@@ -70,6 +70,11 @@ pub struct Row<'a, T> {
     pub v0: T,
 }
 
+/// |v| below 1e30 (NaN: no).
+fn bounded<T: Real>(v: T) -> bool {
+    v.abs() < T::lit(NO_BOUND)
+}
+
 /// The slack v0 + inf v_p·p − sup w·z − margin by which the row is implied by the bounds
 /// `lb`, `ub` for every x(0) in [x_lo, x_hi] (module docs), when it is positive; `None` when
 /// the row is not proved so: a nonzero entry of w on an unbounded variable, of v_p on an entry
@@ -82,9 +87,8 @@ pub fn row_margin<T: Real>(
     x_lo: &[T],
     x_hi: &[T],
 ) -> Option<T> {
-    let no = T::lit(NO_BOUND);
     let nx = x_lo.len();
-    if row.w.len() > lb.len().min(ub.len()) || x_hi.len() != nx || !(row.v0.abs() < no) {
+    if row.w.len() > lb.len().min(ub.len()) || x_hi.len() != nx || !bounded(row.v0) {
         return None;
     }
     let corners = x_lo.iter().zip(x_hi);
@@ -102,7 +106,7 @@ pub fn row_margin<T: Real>(
             continue;
         }
         let b = if wj > T::zero() { ub[j] } else { lb[j] };
-        if !(b.abs() < no) || !wj.is_finite() {
+        if !bounded(b) || !wj.is_finite() {
             return None;
         }
         sup += wj * b;

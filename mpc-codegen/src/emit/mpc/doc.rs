@@ -117,5 +117,30 @@ pub fn model(p: &Plan<'_>) -> String {
     };
     t += "```\n\n";
     t += &bounds_table(&bound_rows(d, nm, p.op));
+    t += &pruning(p);
     t
+}
+
+/// The rows pruned for the declared box of states (`x0_min`, `x0_max`), if any.
+fn pruning(p: &Plan<'_>) -> String {
+    let s = p.s;
+    if s.x0_lo.is_empty() {
+        return String::new();
+    }
+    let abs = |v: &[f64]| -> String {
+        let at = |j: usize| p.op.map_or(0.0, |(x, _)| x[j]);
+        let v: Vec<String> = v.iter().enumerate().map(|(j, x)| num(x + at(j))).collect();
+        v.join(", ")
+    };
+    let n = s.pruned.iter().filter(|m| m.is_some()).count();
+    format!(
+        "\n\n**Pruned rows** (`controller::prune`): for x(0) in the box [({}), ({})], {n} of \
+         the {} rows of W z ≤ v (2.118) are implied by the simple input bounds (2.119) with a \
+         margin, proved at compile time (`mpc-codegen report` lists each proof); a step whose \
+         state is in the box leaves them out, any other step solves the full QP, and a change of \
+         limits re-checks the proof.\n",
+        abs(&s.x0_lo),
+        abs(&s.x0_hi),
+        s.m_in
+    )
 }
