@@ -6,7 +6,8 @@
 //!   keeps the others.
 //! - A controller with the box steps exactly as the same declaration without it (status and
 //!   whole U to 1e-9) on random states in the box, along closed loops that leave the box
-//!   (then nothing is pruned), with soft output bounds, and in `f32` (to 1e-4).
+//!   (then nothing is pruned), with soft output bounds, on a linearised model (the box
+//!   absolute, the proof in deviations), and in `f32` (to 1e-4).
 //! - Limits changed at run time re-check the proof: a bound tightened until a pruned row can be
 //!   active gives the full controller's answers (a proof kept stale would give others).
 //!
@@ -60,6 +61,47 @@ pub struct SoftBoxed;
 )]
 pub struct SoftFull;
 
+// A linearised model (deviations from x* = (1, 0), u* = 9.81 sin 1): the box is absolute.
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()], g = [0.0, 1.0], output = [x1],
+    operating_point = [1.0, 0.0], operating_input = [8.254830360965467],
+    poles = [-2.0, -3.0],
+)]
+#[mpc::linear_mpc(sample_time = 0.05, q = diag(10.0, 1.0), r = [[0.1]], horizon = 30,
+    u_min = [-20.0], u_max = [20.0], x_min = [0.0, -3.0], x_max = [2.0, 3.0],
+    x0_min = [0.6, -1.0], x0_max = [1.4, 1.0])]
+pub struct HeldBoxed;
+
+#[mpc::control_affine(
+    state = [x1, x2], input = [u],
+    f = [x2, -9.81 * x1.sin()], g = [0.0, 1.0], output = [x1],
+    operating_point = [1.0, 0.0], operating_input = [8.254830360965467],
+    poles = [-2.0, -3.0],
+)]
+#[mpc::linear_mpc(sample_time = 0.05, q = diag(10.0, 1.0), r = [[0.1]], horizon = 30,
+    u_min = [-20.0], u_max = [20.0], x_min = [0.0, -3.0], x_max = [2.0, 3.0])]
+pub struct HeldFull;
+
+/// The pendulum over one sample (RK4, 10 substeps).
+fn pendulum(x: [f64; 2], u: f64) -> [f64; 2] {
+    let f = |x: [f64; 2]| [x[1], -9.81 * x[0].sin() + u];
+    let h = 0.005;
+    let mut x = x;
+    for _ in 0..10 {
+        let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
+        let k1 = f(x);
+        let k2 = f(add(x, k1, h / 2.0));
+        let k3 = f(add(x, k2, h / 2.0));
+        let k4 = f(add(x, k3, h));
+        x = [
+            x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        ];
+    }
+    x
+}
+
 fn di(x: [f64; 2], u: f64) -> [f64; 2] {
     [x[0] + 0.1 * x[1] + 0.005 * u, x[1] + 0.1 * u]
 }
@@ -92,6 +134,14 @@ fn the_box_prunes_the_rows_the_input_bounds_imply() {
     );
     assert!(!marks[4 * 11] && !marks[4 * 19], "late positions");
     assert_eq!(pruned, 24);
+    let held = pruned_count(&HeldBoxed::__MPC_PRUNED);
+    println!(
+        "linearised pendulum: {held} of {} rows pruned",
+        HeldBoxed::__MPC_PRUNED.len()
+    );
+    assert!(held > 0);
+    // In deviations from x* = (1, 0): the box [0.6, 1.4] × [−1, 1] is [−0.4, 0.4] × [−1, 1].
+    assert_eq!(HeldBoxed::__MPC_X0_LO, [-0.4, -1.0]);
     let soft = pruned_count(&SoftBoxed::__MPC_PRUNED);
     println!(
         "soft outputs: {soft} of {} rows pruned",
@@ -156,6 +206,20 @@ fn pruned_steps_equal_full_steps() {
     );
     worst = worst.max(w);
     active += a;
+    // The linearised pendulum, from inside its (absolute) box and from outside it.
+    for x0 in [[1.35, 0.9], [0.65, -0.9], [1.9, 2.5]] {
+        let (w, a) = lockstep!(
+            HeldBoxedMpc::new(),
+            HeldFullMpc::new(),
+            x0,
+            pendulum,
+            60,
+            0.02,
+            rng
+        );
+        worst = worst.max(w);
+        active += a;
+    }
     println!("max |ΔU| = {worst:.1e} over the loops, {active} constrained steps");
     assert!(active > 300, "{active}");
 }

@@ -68,6 +68,12 @@ pub fn parametric_options(cx: &Ctxt, decl: &MpcDecl, params: &[Ident]) {
             decl.kalman.as_ref().map(|k| k.at.clone()),
         ),
         (
+            "a box of states for pruning rows (`x0_min`, `x0_max`: the proof needs the \
+             compile-time tables)",
+            decl.x0_min.is_some() || decl.x0_max.is_some(),
+            e(&decl.x0_min).or(e(&decl.x0_max)),
+        ),
+        (
             "`self_check` (its tables are only known at run time)",
             decl.self_check,
             None,
