@@ -288,3 +288,45 @@ fn changed_limits_recheck_the_proof() {
     let (w, active) = lockstep!(a, b, [-2.0, 0.3], di, 60, 0.02, rng);
     assert!(w <= 1e-9 && active > 0);
 }
+
+/// Random limit changes along warm-started loops (some keep the proof, some break it, some
+/// restore it), random states in and out of the box: the boxed controller gives the full one's
+/// status and U (1e-9) at every step.
+#[test]
+fn random_limit_changes_keep_pruned_steps_equal() {
+    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let (mut a, mut b) = (BoxedMpc::new(), FullMpc::new());
+    let mut x = [0.0f64, 0.0];
+    let (mut steps, mut active, mut changes) = (0, 0, 0);
+    for k in 0..3000 {
+        if k % 25 == 0 {
+            changes += 1;
+            let u = rng.uni(0.3, 2.0);
+            let (p, v) = (rng.uni(1.5, 4.0), rng.uni(0.2, 0.8));
+            let r = |c: &mut BoxedMpc, d: &mut FullMpc| -> Result<(), mpc::controller::MpcError> {
+                c.set_input_bounds(&[-u], &[u])?;
+                d.set_input_bounds(&[-u], &[u])?;
+                c.set_state_bounds(&[-p, -v], &[p, v])?;
+                d.set_state_bounds(&[-p, -v], &[p, v])
+            };
+            r(&mut a, &mut b).unwrap();
+            x = [rng.uni(-2.2, 2.2), rng.uni(-0.35, 0.35)];
+        }
+        let (sa, sb) = (a.step(&x).unwrap(), b.step(&x).unwrap());
+        assert_eq!(sa.status, sb.status, "step {k} at {x:?}");
+        let (ua, ub) = (a.u_seq(), b.u_seq());
+        for (p, q) in ua.iter().zip(&ub) {
+            assert!(
+                (p - q).abs() <= 1e-9 * (1.0 + q.abs()),
+                "step {k} at {x:?}: {ua:?} vs {ub:?}"
+            );
+        }
+        steps += 1;
+        active += (sb.iterations > 0) as usize;
+        x = di(x, sb.u[0]);
+        x[0] += 0.05 * rng.uni(-1.0, 1.0);
+        x[1] += 0.05 * rng.uni(-1.0, 1.0);
+    }
+    println!("{steps} steps, {active} constrained, {changes} limit changes");
+    assert!(active > 500, "{active}");
+}
