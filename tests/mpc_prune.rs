@@ -290,8 +290,8 @@ fn changed_limits_recheck_the_proof() {
 }
 
 /// Random limit changes along warm-started loops (some keep the proof, some break it, some
-/// restore it), random states in and out of the box: the boxed controller gives the full one's
-/// status and U (1e-9) at every step.
+/// restore it), random states in and out of the box, every third step of the boxed controller
+/// through `step_until`: it gives the full one's status and U (1e-9) at every step.
 #[test]
 fn random_limit_changes_keep_pruned_steps_equal() {
     let mut rng = Rng(0x1234_5678_9abc_def1);
@@ -312,7 +312,13 @@ fn random_limit_changes_keep_pruned_steps_equal() {
             r(&mut a, &mut b).unwrap();
             x = [rng.uni(-2.2, 2.2), rng.uni(-0.35, 0.35)];
         }
-        let (sa, sb) = (a.step(&x).unwrap(), b.step(&x).unwrap());
+        // Every third step through `step_until` (Goldfarb–Idnani alone, never stopped here).
+        let (sa, sb) = if k % 3 == 0 {
+            let mut go = || false;
+            (a.step_until(&x, &mut go).unwrap(), b.step(&x).unwrap())
+        } else {
+            (a.step(&x).unwrap(), b.step(&x).unwrap())
+        };
         assert_eq!(sa.status, sb.status, "step {k} at {x:?}");
         let (ua, ub) = (a.u_seq(), b.u_seq());
         for (p, q) in ua.iter().zip(&ub) {
