@@ -707,28 +707,32 @@ impl<T: Real> Ldp<'_, T> {
             self.at[first] = -T::infinity();
             self.bmin[first / BLOCK] = -T::infinity();
         }
+        // The rank-one update row by row, each row written one row up (and from column k on
+        // one column left) as it is formed: row i's entry j takes c ← c − p_j L_ij,
+        // L_ij ← L_ij + β_j c (c starting at L_ik), then c is row i's p_i, which with α gives
+        // its pivot and β_i (p_j in cv, β_j in yv). The same operations in the same order per
+        // entry as the update by columns.
         let mut alpha = self.dg[k];
         for i in k + 1..q {
-            self.cv[i] = self.lf[i * n + k];
-        }
-        for j in k + 1..q {
-            let p = self.cv[j];
-            let dj = self.dg[j];
-            let dnew = dj + alpha * p * p;
-            let beta = p * alpha / dnew;
-            alpha = dj * alpha / dnew;
-            self.dg[j] = dnew;
-            for i in j + 1..q {
-                self.cv[i] -= p * self.lf[i * n + j];
-                self.lf[i * n + j] += beta * self.cv[i];
+            let (src, dst) = (i * n, (i - 1) * n);
+            let mut c = self.lf[src + k];
+            {
+                let (head, tail) = self.lf.split_at_mut(src);
+                let (p, beta) = (&self.cv[k + 1..i], &self.yv[k + 1..i]);
+                let out = &mut head[dst + k..dst + i - 1];
+                for (((o, l), p), b) in out.iter_mut().zip(&tail[k + 1..i]).zip(p).zip(beta) {
+                    c -= *p * *l;
+                    *o = *l + *b * c;
+                }
             }
-        }
-        // Shift rows and columns past k.
-        for i in k + 1..q {
-            let row = i * n;
-            self.lf.copy_within(row..row + k, row - n);
-            self.lf.copy_within(row + k + 1..row + i, row - n + k);
-            self.dg[i - 1] = self.dg[i];
+            self.lf.copy_within(src..src + k, dst);
+            let di = self.dg[i];
+            let dnew = di + alpha * c * c;
+            let beta = c * alpha / dnew;
+            alpha = di * alpha / dnew;
+            self.cv[i] = c;
+            self.yv[i] = beta;
+            self.dg[i - 1] = dnew;
             self.lam[i - 1] = self.lam[i];
             self.iw[HDR + i - 1] = self.iw[HDR + i];
         }
@@ -1124,9 +1128,9 @@ impl<T: Real> Ldp<'_, T> {
             self.solve_lams();
             // Step from the dual-feasible λ towards λ*; the first multiplier to reach zero
             // leaves the set.
+            let q = self.q;
             let mut block: Option<(usize, T)> = None;
-            for i in 0..self.q {
-                let (l, ls) = (self.lam[i], self.lams[i]);
+            for (i, (&l, &ls)) in self.lam[..q].iter().zip(&self.lams[..q]).enumerate() {
                 if ls < T::zero() {
                     let a = l / (l - ls);
                     if block.is_none_or(|(_, b)| a < b) {
@@ -1141,8 +1145,8 @@ impl<T: Real> Ldp<'_, T> {
                 if self.iters >= max_iter {
                     return QpStatus::MaxIterations;
                 }
-                for i in 0..self.q {
-                    self.lam[i] += a * (self.lams[i] - self.lam[i]);
+                for (l, &ls) in self.lam[..q].iter_mut().zip(&self.lams[..q]) {
+                    *l += a * (ls - *l);
                 }
                 self.remove(k);
                 self.iters += 1;
