@@ -241,6 +241,10 @@ struct Ldp<'s, T> {
     dz: &'s mut [T],
     lam: &'s mut [T],
     lams: &'s mut [T],
+    /// L_K y = −d_A solved for the first `y_valid` active constraints ([`Self::solve_lams`]):
+    /// a removal at position k leaves y[..k] as it is, an addition appends a row.
+    ys: &'s mut [T],
+    y_valid: usize,
     dzn: &'s mut [T],
     /// ‖wᵢ‖ per row of W.
     wn: &'s [T],
@@ -420,7 +424,7 @@ pub(crate) fn solve<T: Real>(
     let (dz, rest) = rest.split_at_mut(n);
     let (lam, rest) = rest.split_at_mut(n + 1);
     let (lams, rest) = rest.split_at_mut(n);
-    let (_spare, rest) = rest.split_at_mut(n);
+    let (ys, rest) = rest.split_at_mut(n);
     let (dzn, rest) = rest.split_at_mut(n);
     let (zbuf, rest) = rest.split_at_mut(n);
     let (wn, rest) = rest.split_at_mut(m);
@@ -478,6 +482,8 @@ pub(crate) fn solve<T: Real>(
         dz,
         lam,
         lams,
+        ys,
+        y_valid: 0,
         dzn,
         wn,
         at,
@@ -712,6 +718,7 @@ impl<T: Real> Ldp<'_, T> {
         // L_ij ← L_ij + β_j c (c starting at L_ik), then c is row i's p_i, which with α gives
         // its pivot and β_i (p_j in cv, β_j in yv). The same operations in the same order per
         // entry as the update by columns.
+        self.y_valid = self.y_valid.min(k);
         let mut alpha = self.dg[k];
         for i in k + 1..q {
             let (src, dst) = (i * n, (i - 1) * n);
@@ -740,19 +747,32 @@ impl<T: Real> Ldp<'_, T> {
         self.q -= 1;
     }
 
-    /// λ* = −K⁻¹ d_A into lams.
+    /// λ* = −K⁻¹ d_A into lams. The forward substitution starts after the rows still solved
+    /// from the previous call of this solve (`ys`, `y_valid`): after an addition only its row,
+    /// after a removal the rows from its position on.
     fn solve_lams(&mut self) {
-        for i in 0..self.q {
+        let (q, from) = (self.q, self.y_valid.min(self.q));
+        self.lams[..from].copy_from_slice(&self.ys[..from]);
+        for i in from..q {
             self.lams[i] = -self.dval(self.iw[HDR + i]);
         }
-        self.ldl_solve();
+        self.forward(from);
+        self.ys[..q].copy_from_slice(&self.lams[..q]);
+        self.y_valid = q;
+        self.diagonal_backward();
     }
 
     /// lams ← K⁻¹ lams (forward, diagonal, backward substitution with L_K D L_Kᵀ).
     fn ldl_solve(&mut self) {
+        self.forward(0);
+        self.diagonal_backward();
+    }
+
+    /// L_K y = b in lams for rows `from..q` (rows before it solved already), two rows per pass
+    /// over the solved y[..i] (row i + 1's last term after).
+    fn forward(&mut self, from: usize) {
         let (n, q) = (self.n, self.q);
-        // L_K y = b, two rows per pass over the solved y[..i] (row i + 1's last term after).
-        let mut i = 0;
+        let mut i = from;
         while i + 1 < q {
             let (ra, rb) = (
                 &self.lf[i * n..i * n + i],
@@ -768,6 +788,11 @@ impl<T: Real> Ldp<'_, T> {
             let y = self.lams[i] - dot(&self.lf[i * n..i * n + i], &self.lams[..i]);
             self.lams[i] = y;
         }
+    }
+
+    /// lams ← L_K⁻ᵀ D⁻¹ lams (after [`Self::forward`]).
+    fn diagonal_backward(&mut self) {
+        let (n, q) = (self.n, self.q);
         for i in 0..q {
             self.lams[i] /= self.dg[i];
         }
