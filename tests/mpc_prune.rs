@@ -13,21 +13,11 @@
 //!
 //! `cargo test --test mpc_prune -- --nocapture`
 
-use mpc::controller::MpcStatus;
+#[path = "support/plants.rs"]
+mod plants;
+use plants::{Rng, di, osc, pendulum};
 
-/// xorshift64*.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn uni(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
+use mpc::controller::MpcStatus;
 
 #[mpc::linear_mpc(
     a = [[1.0, 0.1], [0.0, 1.0]], b = [[0.005], [0.1]],
@@ -82,33 +72,6 @@ pub struct HeldBoxed;
 #[mpc::linear_mpc(sample_time = 0.05, q = diag(10.0, 1.0), r = [[0.1]], horizon = 30,
     u_min = [-20.0], u_max = [20.0], x_min = [0.0, -3.0], x_max = [2.0, 3.0])]
 pub struct HeldFull;
-
-/// The pendulum over one sample (RK4, 10 substeps).
-fn pendulum(x: [f64; 2], u: f64) -> [f64; 2] {
-    let f = |x: [f64; 2]| [x[1], -9.81 * x[0].sin() + u];
-    let h = 0.005;
-    let mut x = x;
-    for _ in 0..10 {
-        let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
-        let k1 = f(x);
-        let k2 = f(add(x, k1, h / 2.0));
-        let k3 = f(add(x, k2, h / 2.0));
-        let k4 = f(add(x, k3, h));
-        x = [
-            x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-            x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        ];
-    }
-    x
-}
-
-fn di(x: [f64; 2], u: f64) -> [f64; 2] {
-    [x[0] + 0.1 * x[1] + 0.005 * u, x[1] + 0.1 * u]
-}
-
-fn osc(x: [f64; 2], u: f64) -> [f64; 2] {
-    [x[0] + 0.1 * x[1], -0.1 * x[0] + 0.98 * x[1] + 0.1 * u]
-}
 
 fn pruned_count(marks: &[bool]) -> usize {
     marks.iter().filter(|m| **m).count()

@@ -884,18 +884,12 @@ pub fn synthesize(
         },
         kalman,
         names: super::names::resolve(decl, (n, m, ny), None),
-        x0_lo: vec_or(&decl.x0_min, n, 0.0)
-            .into_iter()
-            .filter(|_| decl.x0_min.is_some())
-            .collect(),
-        x0_hi: vec_or(&decl.x0_max, n, 0.0)
-            .into_iter()
-            .filter(|_| decl.x0_max.is_some())
-            .collect(),
+        x0_lo: Vec::new(),
+        x0_hi: Vec::new(),
         pruned: Vec::new(),
     })
     .map(|mut s| {
-        s.pruned = super::prune::prove(decl, (&s.w, &s.v_p, &s.v0), (&s.lb, &s.ub), (s.nz, s.np));
+        super::prune::apply(decl, &mut s);
         s
     })
 }

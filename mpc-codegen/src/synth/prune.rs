@@ -9,6 +9,16 @@ use crate::parse::mpc::MpcDecl;
 use mpc_runtime::controller::prune::{Row, row_margin};
 use mpc_runtime::qp::NO_BOUND;
 
+/// Writes the declared box (in the controller's coordinates) and the proof of each row into
+/// the synthesised data ([`prove`]).
+pub fn apply(decl: &MpcDecl, s: &mut crate::synth::mpc::MpcSynth) {
+    let corner = |c: &Option<crate::parse::mpc::Spanned<Vec<f64>>>| {
+        c.as_ref().map(|c| c.value.clone()).unwrap_or_default()
+    };
+    (s.x0_lo, s.x0_hi) = (corner(&decl.x0_min), corner(&decl.x0_max));
+    s.pruned = prove(decl, (&s.w, &s.v_p, &s.v0), (&s.lb, &s.ub), (s.nz, s.np));
+}
+
 /// `x0_min` and `x0_max` both or neither, one finite entry per state each, `x0_min ≤ x0_max`;
 /// every error spanned on the user's list. `false` on an error.
 pub fn check_box(cx: &Ctxt, decl: &MpcDecl, n: usize) -> bool {
