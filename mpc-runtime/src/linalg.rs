@@ -54,33 +54,6 @@ pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     s
 }
 
-/// The dot products of `a` and of `b` with `x` (the common length), in one pass over `x`; each
-/// formed as [`dot`] forms it (bit-identical).
-#[inline]
-pub fn dot2<T: Real>(a: &[T], b: &[T], x: &[T]) -> (T, T) {
-    let n = a.len().min(b.len()).min(x.len());
-    let (a, b, x) = (&a[..n], &b[..n], &x[..n]);
-    let (mut p, mut r) = ([T::zero(); 4], [T::zero(); 4]);
-    let (mut ca, mut cb, mut cx) = (a.chunks_exact(4), b.chunks_exact(4), x.chunks_exact(4));
-    for ((u, v), w) in (&mut ca).zip(&mut cb).zip(&mut cx) {
-        for l in 0..4 {
-            p[l] += u[l] * w[l];
-            r[l] += v[l] * w[l];
-        }
-    }
-    let (mut sa, mut sb) = ((p[0] + p[2]) + (p[1] + p[3]), (r[0] + r[2]) + (r[1] + r[3]));
-    for ((u, v), w) in ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .zip(cx.remainder())
-    {
-        sa += *u * *w;
-        sb += *v * *w;
-    }
-    (sa, sb)
-}
-
 /// [`dot`] of a row of width `K` (a compile-time constant) with `x`: the same four partial
 /// sums combined in the same order, then the remainder in order, so bit-identical to `dot`.
 #[inline(always)]
@@ -328,23 +301,14 @@ pub(crate) fn test_uniform(mut seed: u64) -> impl FnMut() -> f64 {
 mod tests {
     use super::*;
 
-    /// `dot2` is two `dot`s and `row_dots` one `dot` per row, bit for bit, for every length
-    /// (the four partial sums with and without a remainder) and every width up to 20 (the
-    /// widths compiled per width and the generic one).
+    /// `row_dots` is one `dot` per row, bit for bit, for every width up to 20 (the widths
+    /// compiled per width and the generic one; the four partial sums with and without a
+    /// remainder).
     #[test]
-    fn dot2_and_row_dots_are_dot() {
+    fn row_dots_are_dot() {
         let mut next = test_uniform(0x9e37_79b9_7f4a_7c15);
         for n in 0..20 {
-            let (a, b, x): (Vec<f64>, Vec<f64>, Vec<f64>) = (
-                (0..n).map(|_| next()).collect(),
-                (0..n).map(|_| next()).collect(),
-                (0..n).map(|_| next()).collect(),
-            );
-            let (sa, sb) = dot2(&a, &b, &x);
-            assert_eq!(
-                (sa.to_bits(), sb.to_bits()),
-                (dot(&a, &x).to_bits(), dot(&b, &x).to_bits())
-            );
+            let x: Vec<f64> = (0..n).map(|_| next()).collect();
             let rows = 3;
             let m: Vec<f64> = (0..rows * n).map(|_| next()).collect();
             let mut got = vec![f64::NAN; rows];

@@ -527,6 +527,111 @@ fn unconstrained<T: Real>(linv: &[T], f: &[T], n: usize, z: &mut [T]) {
     }
 }
 
+/// L y = b in place of `x` for rows `from..q` of the unit lower triangular `lf` (row-major,
+/// stride n; rows before `from` solved already). Four rows per pass over the solved x[..i]
+/// (their dots in one pass, [`dot4`]), the 4×4 triangle after; the last rows one at a time.
+fn forward_rows<T: Real>(lf: &[T], n: usize, from: usize, q: usize, x: &mut [T]) {
+    let l = |r: usize, c: usize| lf[r * n + c];
+    let mut i = from;
+    while i + 3 < q {
+        let row = |r: usize| &lf[r * n..r * n + i];
+        let s = dot4([row(i), row(i + 1), row(i + 2), row(i + 3)], &x[..i]);
+        let y0 = x[i] - s[0];
+        let y1 = (x[i + 1] - s[1]) - l(i + 1, i) * y0;
+        let y2 = ((x[i + 2] - s[2]) - l(i + 2, i) * y0) - l(i + 2, i + 1) * y1;
+        let y3 =
+            (((x[i + 3] - s[3]) - l(i + 3, i) * y0) - l(i + 3, i + 1) * y1) - l(i + 3, i + 2) * y2;
+        x[i..i + 4].copy_from_slice(&[y0, y1, y2, y3]);
+        i += 4;
+    }
+    while i < q {
+        let y = x[i] - dot(&lf[i * n..i * n + i], &x[..i]);
+        x[i] = y;
+        i += 1;
+    }
+}
+
+/// Lᵀ x = y in place of `x` (rows `..q` of the unit lower triangular `lf`, row-major, stride
+/// n) by the rows of L (contiguous): from the last, x_k is final, then y[..k] −= x_k L[k, ..k];
+/// four rows per pass over y (the 4×4 triangle first), then one.
+fn backward_rows<T: Real>(lf: &[T], n: usize, q: usize, x: &mut [T]) {
+    let l = |r: usize, c: usize| lf[r * n + c];
+    let mut k = q;
+    while k >= 4 {
+        // Rows k − 4..k: their unknowns from the triangle, then their terms out of y[..k − 4].
+        let b = k - 4;
+        let x3 = x[b + 3];
+        let x2 = x[b + 2] - l(b + 3, b + 2) * x3;
+        let x1 = (x[b + 1] - l(b + 2, b + 1) * x2) - l(b + 3, b + 1) * x3;
+        let x0 = ((x[b] - l(b + 1, b) * x1) - l(b + 2, b) * x2) - l(b + 3, b) * x3;
+        x[b..b + 4].copy_from_slice(&[x0, x1, x2, x3]);
+        let row = |r: usize| &lf[r * n..r * n + b];
+        let (r0, r1, r2, r3, y) = (row(b), row(b + 1), row(b + 2), row(b + 3), &mut x[..b]);
+        for j in 0..b {
+            y[j] = (y[j] - x0 * r0[j] - x1 * r1[j]) - (x2 * r2[j] + x3 * r3[j]);
+        }
+        k = b;
+    }
+    while k > 1 {
+        k -= 1;
+        let xk = x[k];
+        for (y, a) in x[..k].iter_mut().zip(&lf[k * n..k * n + k]) {
+            *y -= xk * *a;
+        }
+    }
+}
+
+/// out = −Σₖ cₖ·(row k of the row-major `g`, width n), four rows per pass over `out`.
+fn combine_rows<T: Real>(g: &[T], n: usize, c: &[T], out: &mut [T]) {
+    let out = &mut out[..n];
+    for o in out.iter_mut() {
+        *o = T::zero();
+    }
+    let mut k = 0;
+    while k + 4 <= c.len() {
+        let row = |r: usize| &g[r * n..(r + 1) * n];
+        let (r0, r1, r2, r3) = (row(k), row(k + 1), row(k + 2), row(k + 3));
+        let (c0, c1, c2, c3) = (c[k], c[k + 1], c[k + 2], c[k + 3]);
+        for j in 0..n {
+            out[j] = (out[j] - c0 * r0[j] - c1 * r1[j]) - (c2 * r2[j] + c3 * r3[j]);
+        }
+        k += 4;
+    }
+    for (r, &ck) in c.iter().enumerate().skip(k) {
+        super::dense::axpy(-ck, &g[r * n..(r + 1) * n], out);
+    }
+}
+
+/// The dot products of four rows with `x` (the common length) in one pass over `x`.
+#[inline]
+fn dot4<T: Real>(rows: [&[T]; 4], x: &[T]) -> [T; 4] {
+    let len = x.len();
+    let [a, b, c, d] = rows.map(|r| &r[..len]);
+    let mut acc = [[T::zero(); 2]; 4];
+    let pairs = len / 2;
+    for p in 0..pairs {
+        let (j, k) = (2 * p, 2 * p + 1);
+        let (xj, xk) = (x[j], x[k]);
+        acc[0][0] += a[j] * xj;
+        acc[0][1] += a[k] * xk;
+        acc[1][0] += b[j] * xj;
+        acc[1][1] += b[k] * xk;
+        acc[2][0] += c[j] * xj;
+        acc[2][1] += c[k] * xk;
+        acc[3][0] += d[j] * xj;
+        acc[3][1] += d[k] * xk;
+    }
+    let mut s = acc.map(|r| r[0] + r[1]);
+    if len % 2 == 1 {
+        let j = len - 1;
+        s[0] += a[j] * x[j];
+        s[1] += b[j] * x[j];
+        s[2] += c[j] * x[j];
+        s[3] += d[j] * x[j];
+    }
+    s
+}
+
 /// A one-sided constraint a·z ≤ b by id (rows of W, then lower, then upper bounds).
 #[derive(Copy, Clone)]
 enum Con {
@@ -725,11 +830,12 @@ impl<T: Real> Ldp<'_, T> {
             let mut c = self.lf[src + k];
             {
                 let (head, tail) = self.lf.split_at_mut(src);
+                let len = i - k - 1;
                 let (p, beta) = (&self.cv[k + 1..i], &self.yv[k + 1..i]);
-                let out = &mut head[dst + k..dst + i - 1];
-                for (((o, l), p), b) in out.iter_mut().zip(&tail[k + 1..i]).zip(p).zip(beta) {
-                    c -= *p * *l;
-                    *o = *l + *b * c;
+                let (out, l) = (&mut head[dst + k..dst + k + len], &tail[k + 1..k + 1 + len]);
+                for j in 0..len {
+                    c -= p[j] * l[j];
+                    out[j] = l[j] + beta[j] * c;
                 }
             }
             self.lf.copy_within(src..src + k, dst);
@@ -768,67 +874,24 @@ impl<T: Real> Ldp<'_, T> {
         self.diagonal_backward();
     }
 
-    /// L_K y = b in lams for rows `from..q` (rows before it solved already), two rows per pass
-    /// over the solved y[..i] (row i + 1's last term after).
+    /// L_K y = b in lams for rows `from..q` (rows before it solved already).
     fn forward(&mut self, from: usize) {
-        let (n, q) = (self.n, self.q);
-        let mut i = from;
-        while i + 1 < q {
-            let (ra, rb) = (
-                &self.lf[i * n..i * n + i],
-                &self.lf[(i + 1) * n..(i + 1) * n + i],
-            );
-            let (sa, sb) = crate::linalg::dot2(ra, rb, &self.lams[..i]);
-            let ya = self.lams[i] - sa;
-            self.lams[i] = ya;
-            self.lams[i + 1] = (self.lams[i + 1] - sb) - self.lf[(i + 1) * n + i] * ya;
-            i += 2;
-        }
-        if i < q {
-            let y = self.lams[i] - dot(&self.lf[i * n..i * n + i], &self.lams[..i]);
-            self.lams[i] = y;
-        }
+        forward_rows(self.lf, self.n, from, self.q, self.lams);
     }
 
     /// lams ← L_K⁻ᵀ D⁻¹ lams (after [`Self::forward`]).
     fn diagonal_backward(&mut self) {
-        let (n, q) = (self.n, self.q);
-        for i in 0..q {
-            self.lams[i] /= self.dg[i];
+        let q = self.q;
+        for (x, d) in self.lams[..q].iter_mut().zip(&self.dg[..q]) {
+            *x /= *d;
         }
-        // L_Kᵀ x = y by the rows of L_K (contiguous): from the last, x_k is final, then
-        // y[..k] −= x_k L_K[k, ..k]; two rows k, k − 1 per pass over y (each entry updated in
-        // the same order as one row at a time).
-        let (lf, lams) = (&*self.lf, &mut *self.lams);
-        let mut k = q.saturating_sub(1);
-        while k >= 2 {
-            let xk = lams[k];
-            let xk1 = lams[k - 1] - xk * lf[k * n + k - 1];
-            lams[k - 1] = xk1;
-            let (rk, rk1) = (
-                &lf[k * n..k * n + k - 1],
-                &lf[(k - 1) * n..(k - 1) * n + k - 1],
-            );
-            for ((y, a), b) in lams[..k - 1].iter_mut().zip(rk).zip(rk1) {
-                *y = (*y - xk * *a) - xk1 * *b;
-            }
-            k -= 2;
-        }
-        if k == 1 {
-            let x1 = lams[1];
-            lams[0] -= x1 * lf[n];
-        }
+        backward_rows(self.lf, self.n, q, self.lams);
     }
 
     /// dz = L⁻ᵀu = −Σλᵢ H⁻¹aᵢ (u = −M_Aᵀλ); adds the distance moved to `acc`.
     fn primal(&mut self) {
         let (n, q) = (self.n, self.q);
-        for x in self.dzn.iter_mut() {
-            *x = T::zero();
-        }
-        for i in 0..q {
-            super::dense::axpy(-self.lam[i], &self.g[i * n..(i + 1) * n], self.dzn);
-        }
+        combine_rows(&self.g[..q * n], n, &self.lam[..q], self.dzn);
         let mut d2 = T::zero();
         for (a, b) in self.dzn.iter().zip(self.dz.iter()) {
             d2 += (*a - *b) * (*a - *b);
@@ -1370,23 +1433,35 @@ impl<T: Real> Ldp<'_, T> {
 
     /// Puts the variables of the active bounds exactly on their values; `false` when that moved
     /// one by more than rounding and a constraint then fails its tolerance, evaluated directly
-    /// at the moved point ([`Self::active_hold`], [`Self::direct_violation`]). In f64 the move
-    /// is of the order of ε·|z| and nothing is evaluated; in f32 the least-distance step can
-    /// leave an active bound's variable ~1e-5 off its value (a slack variable of a soft row on
-    /// 0, weighted by the penalty), which moves the rows it enters.
+    /// at the moved point ([`Self::active_hold`], [`Self::direct_violation`]).
+    ///
+    /// No evaluation is needed when every move is of the order of ε·|b|, or when the moves δ
+    /// together cannot change any row by more than a thousandth of the tolerance
+    /// (|wᵢ·δ| ≤ ‖wᵢ‖‖δ‖ ≤ max‖wᵢ‖·‖δ‖; the bounds themselves are met exactly): in f64 with a
+    /// z_unc far from the bounds, z = z_unc + dz rounds ~ε|z_unc| off an active bound, which
+    /// moves no row measurably. In f32 the least-distance step can leave an active bound's
+    /// variable ~1e-5 off its value (a slack variable of a soft row on 0, weighted by the
+    /// penalty), which moves the rows it enters, and those are evaluated.
     fn snap_bounds(&mut self, z: &mut [T]) -> bool {
-        let mut moved = T::zero();
+        let (mut moved, mut sq) = (T::zero(), T::zero());
         for k in 0..self.q {
             let (j, b) = match self.con(self.iw[HDR + k]) {
                 Con::Lower(j) => (j, self.st.lb[j]),
                 Con::Upper(j) => (j, self.st.ub[j]),
                 Con::Row(_) => continue,
             };
-            moved = moved.max((z[j] - b).abs() / (T::one() + b.abs()));
+            let d = z[j] - b;
+            moved = moved.max(d.abs() / (T::one() + b.abs()));
+            sq += d * d;
             z[j] = b;
             self.dz[j] = b - self.zu[j];
         }
-        moved <= T::lit(64.0) * T::epsilon()
+        if moved <= T::lit(64.0) * T::epsilon() {
+            return true;
+        }
+        let wmax = self.wn.iter().fold(T::zero(), |a, &w| a.max(w));
+        // (NaN moves fail the comparison and are evaluated.)
+        wmax * sq.sqrt() <= T::lit(1e-3) * self.set.tol_feas
             || (self.active_hold() && self.direct_violation(true).is_none())
     }
 
@@ -1425,5 +1500,72 @@ impl<T: Real> Ldp<'_, T> {
             }
         }
         QpInfo::new(status, self.iters, self.q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blocked kernels against the plain loops (to rounding) for every size up to 13 and
+    /// every starting row of the forward substitution, rows stored with a stride n > q and
+    /// garbage beyond each row's length (which they must not read).
+    #[test]
+    fn blocked_kernels_are_the_plain_loops() {
+        let mut next = crate::linalg::test_uniform(0x5851_f42d_4c95_7f2d);
+        let n = 14;
+        for q in 0..n {
+            let mut lf = vec![f64::NAN; n * n];
+            for i in 0..q {
+                for j in 0..i {
+                    lf[i * n + j] = next() - 0.5;
+                }
+            }
+            let b: Vec<f64> = (0..n).map(|_| next()).collect();
+            for from in 0..=q {
+                // Rows before `from` are solved: the plain loop does all of them, then the
+                // kernel continues from the plain values.
+                let mut plain = b.clone();
+                for i in 0..q {
+                    plain[i] -= (0..i).map(|j| lf[i * n + j] * plain[j]).sum::<f64>();
+                }
+                let mut x = b.clone();
+                x[..from].copy_from_slice(&plain[..from]);
+                forward_rows(&lf, n, from, q, &mut x);
+                for i in 0..q {
+                    assert!(
+                        (x[i] - plain[i]).abs() <= 1e-12 * (1.0 + plain[i].abs()),
+                        "q {q}"
+                    );
+                }
+            }
+            let mut plain = b.clone();
+            for k in (0..q).rev() {
+                for j in 0..k {
+                    plain[j] -= lf[k * n + j] * plain[k];
+                }
+            }
+            let mut x = b.clone();
+            backward_rows(&lf, n, q, &mut x);
+            for i in 0..q {
+                assert!(
+                    (x[i] - plain[i]).abs() <= 1e-12 * (1.0 + plain[i].abs()),
+                    "q {q}"
+                );
+            }
+            let g: Vec<f64> = (0..q * n).map(|_| next() - 0.5).collect();
+            let c: Vec<f64> = (0..q).map(|_| next() - 0.5).collect();
+            let mut out = vec![f64::NAN; n];
+            combine_rows(&g, n, &c, &mut out);
+            for (j, o) in out.iter().enumerate() {
+                let want = -(0..q).map(|k| c[k] * g[k * n + j]).sum::<f64>();
+                assert!((o - want).abs() <= 1e-13, "q {q}");
+            }
+            let rows: Vec<Vec<f64>> = (0..4).map(|_| (0..q).map(|_| next()).collect()).collect();
+            let s = dot4([&rows[0], &rows[1], &rows[2], &rows[3]], &b[..q]);
+            for (r, sr) in rows.iter().zip(s) {
+                assert!((sr - dot(r, &b[..q])).abs() <= 1e-13, "q {q}");
+            }
+        }
     }
 }
