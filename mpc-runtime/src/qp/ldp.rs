@@ -64,10 +64,10 @@ const BLOCK: usize = 16;
 
 /// Length of the `T` workspace of this method: the vectors H⁻¹aᵢ of the active set, L_K and
 /// H⁻¹ (n² each), eleven n-vectors and four per row of W (norm, wake mark,
-/// W z_unc when not given, W dz), one per block of rows (the block's least wake mark) and the
-/// cache of bound columns ([`wh_len`]).
+/// W z_unc when not given, W dz) and the largest row norm, one per block of rows (the block's
+/// least wake mark) and the cache of bound columns ([`wh_len`]).
 pub(crate) const fn work_len(dims: QpDims) -> usize {
-    3 * dims.n * dims.n + 10 * dims.n + 1 + 4 * dims.m_in + dims.m_in.div_ceil(BLOCK) + wh_len(dims)
+    3 * dims.n * dims.n + 10 * dims.n + 2 + 4 * dims.m_in + dims.m_in.div_ceil(BLOCK) + wh_len(dims)
 }
 
 /// Largest cache of bound columns W H⁻¹eⱼ ([`wh_len`]) kept in the workspace, in entries
@@ -246,7 +246,7 @@ struct Ldp<'s, T> {
     ys: &'s mut [T],
     y_valid: usize,
     dzn: &'s mut [T],
-    /// ‖wᵢ‖ per row of W.
+    /// ‖wᵢ‖ per row of W, then the largest of them.
     wn: &'s [T],
     /// Per first row of a pair (or single row): the distance travelled (`acc`) up to which
     /// neither side can be violated, from its last evaluation; −∞: evaluate at the next scan.
@@ -274,7 +274,8 @@ struct Ldp<'s, T> {
     iters: u32,
 }
 
-/// Computes the row tables (norms, pairs, lengths, first nonzeros) once per workspace.
+/// Computes the row tables (norms, pairs, lengths, first nonzeros) once per workspace; `wn`
+/// holds m + 1 entries, the last the largest norm ([`Ldp::snap_bounds`]).
 fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize], starts: &mut [usize]) {
     let (n, m) = (fx.dims.n, fx.dims.m_in);
     let w = fx.w;
@@ -309,6 +310,7 @@ fn init_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], rows: &mut [usize], sta
             i += 1;
         }
     }
+    wn[m] = wn[..m].iter().fold(T::zero(), |a, &x| a.max(x));
 }
 
 /// The row tables (norms, pairs, lengths, first nonzeros) when they are not valid; the rows of
@@ -334,10 +336,10 @@ fn ensure_tables<T: Real>(fx: &Fixed<'_, T>, wn: &mut [T], iw: &mut [usize]) {
     iw[3] = TABLES_VALID;
 }
 
-/// Offset of the rows of H⁻¹ in the `T` workspace (after the factor, ten n-vectors and
-/// the three m-vectors of the rows).
+/// Offset of the rows of H⁻¹ in the `T` workspace (after the factor, ten n-vectors, the
+/// three m-vectors of the rows and the largest row norm).
 const fn hinv_offset(n: usize, m: usize) -> usize {
-    2 * n * n + 9 * n + 1 + 3 * m
+    2 * n * n + 9 * n + 2 + 3 * m
 }
 
 /// Offset of the cache of bound columns W H⁻¹eⱼ in the `T` workspace.
@@ -351,8 +353,8 @@ const fn wh_offset(n: usize, m: usize) -> usize {
 pub(crate) fn prepare<T: Real>(fx: &Fixed<'_, T>, work: &mut [T], iw: &mut [usize]) {
     let (n, m) = (fx.dims.n, fx.dims.m_in);
     let (head, tail) = work.split_at_mut(hinv_offset(n, m));
-    let (rest, wn) = head.split_at_mut(hinv_offset(n, m) - 3 * m);
-    ensure_tables(fx, &mut wn[..m], iw);
+    let (rest, wn) = head.split_at_mut(hinv_offset(n, m) - 3 * m - 1);
+    ensure_tables(fx, &mut wn[..=m], iw);
     if !fx.dims.bounds {
         return;
     }
@@ -427,7 +429,7 @@ pub(crate) fn solve<T: Real>(
     let (ys, rest) = rest.split_at_mut(n);
     let (dzn, rest) = rest.split_at_mut(n);
     let (zbuf, rest) = rest.split_at_mut(n);
-    let (wn, rest) = rest.split_at_mut(m);
+    let (wn, rest) = rest.split_at_mut(m + 1);
     let (at, rest) = rest.split_at_mut(m);
     let (wbuf, rest) = rest.split_at_mut(m);
     debug_assert_eq!(
@@ -1459,7 +1461,7 @@ impl<T: Real> Ldp<'_, T> {
         if moved <= T::lit(64.0) * T::epsilon() {
             return true;
         }
-        let wmax = self.wn.iter().fold(T::zero(), |a, &w| a.max(w));
+        let wmax = self.wn[self.m];
         // (NaN moves fail the comparison and are evaluated.)
         wmax * sq.sqrt() <= T::lit(1e-3) * self.set.tol_feas
             || (self.active_hold() && self.direct_violation(true).is_none())
