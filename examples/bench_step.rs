@@ -36,12 +36,14 @@
 //!   baseline_median_us=… speedup_median=… speedup_p90=… max_abs_diff=…` (issue 16): on the
 //!   constrained steps of the same closed loop (the unconstrained optimum violates a row or
 //!   bound), the controller's full path replayed twice per step, alternately: with our solver
-//!   (v, z_unc, W z_unc from the state, then the warm-started least-distance solve, which does
-//!   not read F — F = F_p p + f0 is formed only when it falls back to Goldfarb–Idnani, as
-//!   `controller::solve_qp` does; the workspace prepared at setup, as `controller::prepare`
-//!   does at construction) and with the solver as it was before issue 16, frozen in
-//!   `bench_models/baseline_qp.rs`, after F, v, z_unc, W z_unc — the same product kernel
-//!   (`screen::affine`), the same states, the same cache conditions; `max_abs_diff` = max |U − U_baseline|
+//!   (v, z_unc, W z_unc from the state — v and W z_unc as the controller's screen forms them,
+//!   a pair's second row from its first's product (`screen::paired`) — then the warm-started
+//!   least-distance solve, which does not read F — F = F_p p + f0 is formed only when it falls
+//!   back to Goldfarb–Idnani, as `controller::solve_qp` does; the workspace prepared at setup,
+//!   as `controller::prepare` does at construction) and with the solver as it was before
+//!   issue 16, frozen in `bench_models/baseline_qp.rs`, after F, v, z_unc, W z_unc (each row's
+//!   own product: that solver has no pairs) — the same product kernel (`screen::affine`'s row
+//!   loop), the same states, the same cache conditions; `max_abs_diff` = max |U − U_baseline|
 //!   over both our replay and our `controller.step`. The indented line under it gives
 //!   `controller.step` itself on those steps (with the screens, observer and sequence it does
 //!   besides, its first steps with cold caches).
@@ -605,6 +607,40 @@ fn quantile(v: &[f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// The parameter tables of the rows: V_p, v0, W K_p, W k0 (rows of np entries).
+type RowTables<'t> = (&'t [f64], &'t [f64], &'t [f64], &'t [f64]);
+
+/// Marks in our solver's prepared workspace whether its row pairs extend to the parameter
+/// tables, as the controller's `prepare` does (then a pair's second row is formed from the
+/// first's products, [`ours_rows`]).
+fn ours_pairs(iwo: &mut [usize], dims: QpDims, (v_p, _, wk_p, wk0): RowTables<'_>, np: usize) {
+    let tab = mpc::qp::dense::DenseSolver::<f64>::row_table(iwo, dims);
+    let extend = tab.is_some_and(|t| screen::pairs_extend(t, &[v_p, wk_p], wk0, np));
+    mpc::qp::dense::DenseSolver::<f64>::set_parameter_pairs(iwo, dims, extend);
+}
+
+/// v and W z_unc as the controller's step forms them (`controller::solve_qp`, the screen's
+/// `certify_into`): a pair's second row from the first's product when the pairs extend to
+/// the parameter tables ([`ours_pairs`]), else every row's own product.
+fn ours_rows(
+    (v_p, v0, wk_p, wk0): RowTables<'_>,
+    (dims, np): (QpDims, usize),
+    p: &[f64],
+    iwo: &[usize],
+    (v, wz): (&mut [f64], &mut [f64]),
+) {
+    match mpc::qp::dense::DenseSolver::<f64>::parameter_pairs(iwo, dims) {
+        Some(tab) => {
+            screen::paired(v_p, np, p, v0, dims.m_in, tab, v);
+            screen::paired(wk_p, np, p, wk0, dims.m_in, tab, wz);
+        }
+        None => {
+            screen::affine(v_p, p, v0, dims.m_in, np, v);
+            screen::affine(wk_p, p, wk0, dims.m_in, np, wz);
+        }
+    }
+}
+
 /// Our solve as the controller's step runs it (`controller::solve_qp`): the least-distance
 /// attempt, which does not read F; F filled (`fill`) and Goldfarb–Idnani only when it leaves
 /// the QP undecided.
@@ -631,7 +667,8 @@ fn ours_solve(
 /// The `bench_constrained` line: on the constrained steps of the closed loop (the unconstrained
 /// optimum violates some row or bound), the controller's full path replayed with our solver
 /// against the same replay with the frozen baseline solver (`baseline_qp`): the products each
-/// needs (ours v, z_unc, W z_unc, and F only on a fallback; the baseline F as well), then the
+/// needs (ours v, z_unc, W z_unc — pairs as the controller forms them, [`ours_rows`] — and F
+/// only on a fallback; the baseline F as well, each row's own product), then the
 /// warm-started solve from z_unc, timed together;
 /// our controller's own step (`t_ours`, U in `u_ours`) on the detail line. Unconstrained steps
 /// clear both replays' active sets, as the controller's shortcut does, so both warm starts see
@@ -656,6 +693,7 @@ fn constrained_line(
         vec![0.0; nz],
     );
     let settings = QpSettings::<f64>::dense();
+    let rows = (d.v_p, d.v0, d.wk_p, d.wk0);
     let (mut t_ours_c, mut t_base, mut t_path) = (Vec::new(), Vec::new(), Vec::new());
     // Our solver in the same replayed path (without the controller's screens), for a
     // solver-to-solver comparison on the detail line.
@@ -668,6 +706,7 @@ fn constrained_line(
         mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings)
             .unwrap()
             .prepare();
+        ours_pairs(&mut iwo, dims, rows, np);
     }
     let mut max_diff: f64 = 0.0;
     let mut base_not_solved = 0;
@@ -693,9 +732,8 @@ fn constrained_line(
         t_base.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
         t_ours_c.push(t_ours[k]);
         let t0 = Instant::now();
-        screen::affine(d.v_p, black_box(&p), d.v0, dims.m_in, np, &mut v);
+        ours_rows(rows, (dims, np), black_box(&p), &iwo, (&mut v, &mut wz));
         screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
-        screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
         // As the controller's step does (`controller::solve_qp`): F only when the
         // least-distance attempt leaves the QP to Goldfarb–Idnani.
         if nz == num {
@@ -931,6 +969,8 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             .unwrap()
             .prepare();
     }
+    let rows: RowTables<'_> = (v_p, v0, wk_p, &[]);
+    ours_pairs(&mut iwo, dims, rows, n);
     let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) =
         (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
     let mut rng = Rng(0x5EED_0000 + nh as u64);
@@ -948,9 +988,8 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
             zu[..m].to_vec()
         } else {
             let t0 = Instant::now();
-            screen::affine(v_p, black_box(&x), v0, m_in, n, &mut v);
+            ours_rows(rows, (dims, n), black_box(&x), &iwo, (&mut v, &mut wz));
             screen::affine(k_p, &x, &[], nz, n, &mut zu);
-            screen::affine(wk_p, &x, &[], m_in, n, &mut wz);
             // The warm start shifted by a stage, as the controller's step does.
             mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut iwo, dims, m);
             let qp = mpc::qp::dense::DenseQp::from_validated(dims, linv, &[], w);

@@ -87,23 +87,49 @@ pub fn row_dots_where<T: Real, S: Fn(usize) -> bool, F: FnMut(usize, T)>(
     x: &[T],
     rows: usize,
     skip: S,
+    mut f: F,
+) {
+    let next = |mut i: usize| {
+        while i < rows && skip(i) {
+            i += 1;
+        }
+        i
+    };
+    let first = next(0);
+    row_dots_by(m, k, x, rows, first, |i, s| {
+        f(i, s);
+        next(i + 1)
+    });
+}
+
+/// The rows of [`row_dots`] visited from `first` on in the order `f` gives: `f(i, dot(row i,
+/// x))` returns the next row to visit (a row after i; at or beyond `rows`: stop), so a caller
+/// that forms several entries from one product steps over them without testing each.
+#[inline]
+pub fn row_dots_by<T: Real, F: FnMut(usize, T) -> usize>(
+    m: &[T],
+    k: usize,
+    x: &[T],
+    rows: usize,
+    first: usize,
     f: F,
 ) {
     macro_rules! widths {
         ($($k:literal)*) => {
             match k {
-                $($k => row_dots_k::<T, S, F, $k>(m, x, rows, skip, f),)*
+                $($k => row_dots_k::<T, F, $k>(m, x, rows, first, f),)*
                 _ => {
                     let mut f = f;
                     if k > 0 && x.len() >= k {
-                        for (i, row) in m.chunks_exact(k).take(rows).enumerate() {
-                            if !skip(i) {
-                                f(i, dot(row, &x[..k]));
-                            }
+                        let rows = rows.min(m.len() / k);
+                        let mut i = first;
+                        while i < rows {
+                            i = f(i, dot(&m[i * k..(i + 1) * k], &x[..k])).max(i + 1);
                         }
                     } else if k == 0 {
-                        for i in (0..rows).filter(|&i| !skip(i)) {
-                            f(i, T::zero());
+                        let mut i = first;
+                        while i < rows {
+                            i = f(i, T::zero()).max(i + 1);
                         }
                     }
                 }
@@ -114,20 +140,21 @@ pub fn row_dots_where<T: Real, S: Fn(usize) -> bool, F: FnMut(usize, T)>(
 }
 
 #[inline(always)]
-fn row_dots_k<T: Real, S: Fn(usize) -> bool, F: FnMut(usize, T), const K: usize>(
+fn row_dots_k<T: Real, F: FnMut(usize, T) -> usize, const K: usize>(
     m: &[T],
     x: &[T],
     rows: usize,
-    skip: S,
+    first: usize,
     mut f: F,
 ) {
     let Some(x) = x.first_chunk::<K>() else {
         return;
     };
-    for (i, row) in m.as_chunks::<K>().0.iter().take(rows).enumerate() {
-        if !skip(i) {
-            f(i, dot_k(row, x));
-        }
+    let chunks = m.as_chunks::<K>().0;
+    let rows = rows.min(chunks.len());
+    let mut i = first;
+    while i < rows {
+        i = f(i, dot_k(&chunks[i], x)).max(i + 1);
     }
 }
 

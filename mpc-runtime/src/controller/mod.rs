@@ -34,7 +34,7 @@ pub use workspace::Workspace;
 use crate::Real;
 use crate::linalg::dot;
 use crate::qp::dense::{DenseQp, DenseSolver};
-use crate::qp::screen::{Screen, Screened, affine, paired, pruned_rows};
+use crate::qp::screen::{Screen, Screened, affine, paired, pairs_extend, pruned_rows};
 use crate::qp::{QpDims, QpError, QpSettings, QpStatus, QpStep};
 
 /// Where the segments of the parameter vector p start (`None`: segment absent).
@@ -540,23 +540,6 @@ pub fn prepare<T: Real>(data: &MpcData<'_, T>, st: &mut MpcState<'_, T>) {
             .is_some_and(|tab| pairs_extend(tab, &[r.v_p, r.wk_p], r.wk0, data.np));
         DenseSolver::<T>::set_parameter_pairs(st.iwork, dims, extend);
     }
-}
-
-/// Whether every pair of W's row table (a row and its exact negation) is a pair of each
-/// parameter table (rows of `np` entries) and of the constants `c` (when given): then the second
-/// row's product is the exact negation of the first's ([`crate::qp::screen::paired`]).
-fn pairs_extend<T: Real>(tab: &[usize], tables: &[&[T]], c: &[T], np: usize) -> bool {
-    let m = tab.len();
-    let negated = |t: &[T], i: usize, k: usize| {
-        t.len() >= (i + 2) * k
-            && t[i * k..(i + 1) * k]
-                .iter()
-                .zip(&t[(i + 1) * k..(i + 2) * k])
-                .all(|(a, b)| *a == -*b)
-    };
-    (0..m.saturating_sub(1))
-        .filter(|&i| DenseSolver::<T>::is_second_row(tab[i + 1]))
-        .all(|i| tables.iter().all(|t| negated(t, i, np)) && (c.is_empty() || negated(c, i, 1)))
 }
 
 /// [`affine`] fused with the test that every entry of y is finite and, with bounds (`lb` not

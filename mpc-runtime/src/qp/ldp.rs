@@ -604,28 +604,27 @@ fn combine_rows<T: Real>(g: &[T], n: usize, c: &[T], out: &mut [T]) {
     }
 }
 
-/// The dot products of four rows with `x` (the common length) in one pass over `x`.
+/// The dot products of four rows with `x` (the common length) in one pass over `x`: four
+/// columns at a time with four partial sums per row, then the remaining columns in order.
 #[inline]
 fn dot4<T: Real>(rows: [&[T]; 4], x: &[T]) -> [T; 4] {
     let len = x.len();
+    let whole = len / 4 * 4;
     let [a, b, c, d] = rows.map(|r| &r[..len]);
-    let mut acc = [[T::zero(); 2]; 4];
-    let pairs = len / 2;
-    for p in 0..pairs {
-        let (j, k) = (2 * p, 2 * p + 1);
-        let (xj, xk) = (x[j], x[k]);
-        acc[0][0] += a[j] * xj;
-        acc[0][1] += a[k] * xk;
-        acc[1][0] += b[j] * xj;
-        acc[1][1] += b[k] * xk;
-        acc[2][0] += c[j] * xj;
-        acc[2][1] += c[k] * xk;
-        acc[3][0] += d[j] * xj;
-        acc[3][1] += d[k] * xk;
+    let mut acc = [[T::zero(); 4]; 4];
+    let mut j = 0;
+    while j < whole {
+        let xs: [T; 4] = [x[j], x[j + 1], x[j + 2], x[j + 3]];
+        for (r, row) in [a, b, c, d].iter().enumerate() {
+            let w = &row[j..j + 4];
+            for l in 0..4 {
+                acc[r][l] += w[l] * xs[l];
+            }
+        }
+        j += 4;
     }
-    let mut s = acc.map(|r| r[0] + r[1]);
-    if len % 2 == 1 {
-        let j = len - 1;
+    let mut s = acc.map(|r| (r[0] + r[2]) + (r[1] + r[3]));
+    for j in whole..len {
         s[0] += a[j] * x[j];
         s[1] += b[j] * x[j];
         s[2] += c[j] * x[j];

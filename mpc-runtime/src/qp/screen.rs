@@ -18,7 +18,7 @@
 //! that margin. Allocation-free, `no_std`.
 
 use crate::Real;
-use crate::linalg::{row_dots, row_dots_where};
+use crate::linalg::{row_dots, row_dots_by, row_dots_where};
 
 /// Length of the workspace [`Screen::new`] needs (none without rows): slacks, inverse row
 /// norms, row sums of |V_p| + |W K_p| (m_in each), the reference point (np) and the radius.
@@ -78,9 +78,10 @@ pub fn affine<T: Real>(m: &[T], x: &[T], c: &[T], rows: usize, k: usize, y: &mut
 }
 
 /// y = M x + c (c empty: zero) where the rows the table `tab` marks as a pair's second
-/// ([`super::ldp::is_second`]) are the exact negatives of the row before them: those are formed
-/// as c_i − (M x)_{i−1} from the first's product (bit-identical to their own product).
-pub(crate) fn paired<T: Real>(
+/// ([`super::dense::DenseSolver::is_second_row`]) are the exact negatives of the row before
+/// them: those are formed as c_i − (M x)_{i−1} from the first's product (bit-identical to
+/// their own product).
+pub fn paired<T: Real>(
     m: &[T],
     k: usize,
     x: &[T],
@@ -90,14 +91,47 @@ pub(crate) fn paired<T: Real>(
     y: &mut [T],
 ) {
     let rows = rows.min(y.len()).min(tab.len());
-    let second = |i: usize| i > 0 && super::ldp::is_second(tab[i]);
-    let c_at = |i: usize| c.get(i).copied().unwrap_or(T::zero());
-    row_dots_where(m, k, x, rows, second, |i, s| {
-        y[i] = if c.is_empty() { s } else { s + c_at(i) };
-        if i + 1 < rows && second(i + 1) {
-            y[i + 1] = if c.is_empty() { -s } else { c_at(i + 1) - s };
-        }
-    });
+    let (y, tab) = (&mut y[..rows], &tab[..rows]);
+    let second = |i: usize| i < rows && super::ldp::is_second(tab[i]);
+    // Each product forms its row and, when the next row is its pair's second, that one too.
+    if c.len() >= rows {
+        let c = &c[..rows];
+        row_dots_by(m, k, x, rows, 0, |i, s| {
+            y[i] = s + c[i];
+            if second(i + 1) {
+                y[i + 1] = c[i + 1] - s;
+                return i + 2;
+            }
+            i + 1
+        });
+    } else {
+        let c_at = |i: usize| c.get(i).copied().unwrap_or(T::zero());
+        row_dots_by(m, k, x, rows, 0, |i, s| {
+            y[i] = if c.is_empty() { s } else { s + c_at(i) };
+            if second(i + 1) {
+                y[i + 1] = if c.is_empty() { -s } else { c_at(i + 1) - s };
+                return i + 2;
+            }
+            i + 1
+        });
+    }
+}
+
+/// Whether every pair of W's row table (a row and its exact negation) is a pair of each
+/// parameter table (rows of `np` entries) and of the constants `c` (when given): then the second
+/// row's product is the exact negation of the first's ([`paired`]).
+pub fn pairs_extend<T: Real>(tab: &[usize], tables: &[&[T]], c: &[T], np: usize) -> bool {
+    let m = tab.len();
+    let negated = |t: &[T], i: usize, k: usize| {
+        t.len() >= (i + 2) * k
+            && t[i * k..(i + 1) * k]
+                .iter()
+                .zip(&t[(i + 1) * k..(i + 2) * k])
+                .all(|(a, b)| *a == -*b)
+    };
+    (0..m.saturating_sub(1))
+        .filter(|&i| super::ldp::is_second(tab[i + 1]))
+        .all(|i| tables.iter().all(|t| negated(t, i, np)) && (c.is_empty() || negated(c, i, 1)))
 }
 
 /// [`affine`] (or [`paired`] with the pairs table `tab`) for the rows `pruned` does not mark,
@@ -387,6 +421,55 @@ mod tests {
                         let d = dot(&m[r * k..(r + 1) * k], &x);
                         let want = if cc.is_empty() { d } else { d + cc[r] };
                         assert_eq!(y[r].to_bits(), want.to_bits(), "k {k} rows {rows} row {r}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// `paired` gives every row bit-identically to `affine` when each pair's second row is the
+    /// exact negation of its first (the pairs at random places, the last row a first row
+    /// without its second), for every width (compiled per width and wider) and with `c`
+    /// full, short (missing entries read as zero) or empty.
+    #[test]
+    fn paired_is_affine_on_negated_rows() {
+        let mut next = crate::linalg::test_uniform(0x7f4a_7c15_9e37_79b9u64);
+        for k in 1..20 {
+            for rows in 1..10 {
+                let mut m: Vec<f64> = (0..rows * k).map(|_| next() * 1e3).collect();
+                let mut tab = vec![0usize; rows];
+                let mut i = 0;
+                while i < rows {
+                    if i + 1 < rows && next() > 0.0 {
+                        tab[i] = 1;
+                        tab[i + 1] = 2;
+                        for j in 0..k {
+                            m[(i + 1) * k + j] = -m[i * k + j];
+                        }
+                        i += 2;
+                    } else {
+                        i += 1;
+                    }
+                }
+                let x: Vec<f64> = (0..k).map(|_| next()).collect();
+                let c: Vec<f64> = (0..rows).map(|_| next()).collect();
+                for cc in [&c[..], &c[..rows / 2], &[]] {
+                    let (mut y, mut want) = (vec![f64::NAN; rows], vec![0.0; rows]);
+                    paired(&m, k, &x, cc, rows, &tab, &mut y);
+                    let full: Vec<f64> = if cc.is_empty() {
+                        Vec::new()
+                    } else {
+                        (0..rows)
+                            .map(|r| cc.get(r).copied().unwrap_or(0.0))
+                            .collect()
+                    };
+                    affine(&m, &x, &full, rows, k, &mut want);
+                    for r in 0..rows {
+                        assert_eq!(
+                            y[r].to_bits(),
+                            want[r].to_bits(),
+                            "k {k} rows {rows} row {r}"
+                        );
                     }
                 }
             }
