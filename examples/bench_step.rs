@@ -46,7 +46,9 @@
 //!   loop), the same states, the same cache conditions; `max_abs_diff` = max |U − U_baseline|
 //!   over both our replay and our `controller.step`. The indented line under it gives
 //!   `controller.step` itself on those steps (with the screens, observer and sequence it does
-//!   besides, its first steps with cold caches).
+//!   besides, its first steps with cold caches); the second, `hot`, both replays of each
+//!   constrained step repeated from the workspaces it started from (a second pass over the
+//!   loop, the median per step), with hot caches.
 //! - `bench_horizon problem=oscillating_masses N=…` for N = 10, 30, 60, 100: the masses' tables
 //!   built at run time (`build_plain`), the full path of both solvers timed side by side on the
 //!   constrained steps of a 200-step loop, with the workspace (`work` + `iwork`) of each and
@@ -68,7 +70,7 @@ use mpc::__private::controller::{MpcData, Tables};
 use mpc::__private::qp::screen;
 use mpc::controller::MpcStatus;
 use mpc::qp::clarabel::ClarabelQp;
-use mpc::qp::{QpDims, QpSettings, QpSolver, QpStatus, QpStep};
+use mpc::qp::{QpDims, QpInfo, QpSettings, QpSolver, QpStatus, QpStep};
 use qp_support::{Benchmark, benchmarks, matvec, sparse};
 
 const STEPS: usize = 200;
@@ -664,15 +666,178 @@ fn ours_solve(
     s.finish_from_unconstrained_rows(&st, zu, wz, z).unwrap()
 }
 
+/// Both solvers' workspaces and buffers along one closed loop, each replay's timed region as
+/// one method (so the loop's replay and the hot replays run the same code).
+struct Replay<'e> {
+    d: &'e Flat<'e>,
+    settings: QpSettings<f64>,
+    rows: RowTables<'e>,
+    /// The baseline's workspace.
+    work: Vec<f64>,
+    iwork: Vec<usize>,
+    /// Ours, prepared at setup as the controller's (`controller::prepare`).
+    wo: Vec<f64>,
+    iwo: Vec<usize>,
+    f: Vec<f64>,
+    v: Vec<f64>,
+    zu: Vec<f64>,
+    wz: Vec<f64>,
+    z: Vec<f64>,
+    zo: Vec<f64>,
+}
+
+impl<'e> Replay<'e> {
+    fn new(d: &'e Flat<'e>) -> Self {
+        let (dims, nz, np) = (d.dims, d.dims.n, d.np);
+        let settings = QpSettings::<f64>::dense();
+        let rows = (d.v_p, d.v0, d.wk_p, d.wk0);
+        let mut wo = vec![0.0; mpc::qp::dense::work_len(dims)];
+        let mut iwo = vec![0usize; mpc::qp::dense::iwork_len(dims)];
+        {
+            let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+            mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings)
+                .unwrap()
+                .prepare();
+            ours_pairs(&mut iwo, dims, rows, np);
+        }
+        Replay {
+            d,
+            settings,
+            rows,
+            work: vec![0.0; baseline_qp::work_len(dims)],
+            iwork: vec![0usize; baseline_qp::iwork_len(dims)],
+            wo,
+            iwo,
+            f: vec![0.0; nz],
+            v: vec![0.0; dims.m_in],
+            zu: vec![0.0; nz],
+            wz: vec![0.0; dims.m_in],
+            z: vec![0.0; nz],
+            zo: vec![0.0; nz],
+        }
+    }
+
+    /// An unconstrained step: both active sets cleared, as the controller's shortcut does.
+    fn clear(&mut self) {
+        baseline_qp::DenseSolver::<f64>::clear_active_set(&mut self.iwork);
+        mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut self.iwo);
+    }
+
+    /// The baseline's path: F, v, z_unc, W z_unc (each row's own product), then its solve;
+    /// U in `z`. Timed as a whole (µs, the timer's cost subtracted).
+    fn base(&mut self, p: &[f64], timer: f64) -> (QpInfo, f64) {
+        let (d, dims, nz, np) = (self.d, self.d.dims, self.d.dims.n, self.d.np);
+        let t0 = Instant::now();
+        screen::affine(d.f_p, black_box(p), d.f0, nz, np, &mut self.f);
+        screen::affine(d.v_p, p, d.v0, dims.m_in, np, &mut self.v);
+        screen::affine(d.k_p, p, d.k0, nz, np, &mut self.zu);
+        screen::affine(d.wk_p, p, d.wk0, dims.m_in, np, &mut self.wz);
+        let qp = baseline_qp::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+        let mut s =
+            baseline_qp::DenseSolver::new(qp, &mut self.work, &mut self.iwork, self.settings)
+                .unwrap();
+        let st = QpStep::new(&self.f).ineq(&self.v).bounds(d.lb, d.ub);
+        let info = s
+            .solve_from_unconstrained_rows(&st, &self.zu, &self.wz, &mut self.z)
+            .unwrap();
+        black_box(&self.z);
+        (info, (t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6)
+    }
+
+    /// Our path: v and W z_unc as the controller's screen forms them (pairs), z_unc, the
+    /// stage shift, the least-distance attempt (F only on a fallback); U in `zo`. Timed.
+    fn ours(&mut self, p: &[f64], timer: f64) -> (QpInfo, f64) {
+        let (d, dims, nz, np) = (self.d, self.d.dims, self.d.dims.n, self.d.np);
+        let t0 = Instant::now();
+        ours_rows(
+            self.rows,
+            (dims, np),
+            black_box(p),
+            &self.iwo,
+            (&mut self.v, &mut self.wz),
+        );
+        screen::affine(d.k_p, p, d.k0, nz, np, &mut self.zu);
+        // As the controller's step does (`controller::solve_qp`): F only when the
+        // least-distance attempt leaves the QP to Goldfarb–Idnani.
+        if nz == d.horizon * d.nu {
+            mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut self.iwo, dims, d.nu);
+        }
+        let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
+        let so = mpc::qp::dense::DenseSolver::new(qp, &mut self.wo, &mut self.iwo, self.settings)
+            .unwrap();
+        let fill = |f: &mut [f64]| screen::affine(d.f_p, p, d.f0, nz, np, f);
+        let (lb, ub) = (d.lb, d.ub);
+        let (v, zu, wz) = (&self.v, &self.zu, &self.wz);
+        let info = ours_solve(so, fill, &mut self.f, v, (lb, ub), zu, wz, &mut self.zo);
+        black_box(&self.zo);
+        (info, (t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6)
+    }
+
+    /// The step run once (advancing both workspaces as the loop's replay does), then replayed
+    /// [`HOT_REPEATS`] times from the workspaces it started from, alternately baseline and
+    /// ours; the median time of each; the workspaces left as after the step.
+    fn hot(&mut self, p: &[f64], timer: f64) -> (f64, f64) {
+        let saved = self.saved();
+        self.base(p, timer);
+        self.ours(p, timer);
+        let after = self.saved();
+        let (mut tb, mut to) = (Vec::new(), Vec::new());
+        for _ in 0..HOT_REPEATS {
+            self.work.copy_from_slice(&saved.0);
+            self.iwork.copy_from_slice(&saved.1);
+            tb.push(self.base(p, timer).1);
+            self.wo.copy_from_slice(&saved.2);
+            self.iwo.copy_from_slice(&saved.3);
+            to.push(self.ours(p, timer).1);
+        }
+        (self.work, self.iwork, self.wo, self.iwo) = after;
+        (median(&mut tb), median(&mut to))
+    }
+
+    fn saved(&self) -> Saved {
+        (
+            self.work.clone(),
+            self.iwork.clone(),
+            self.wo.clone(),
+            self.iwo.clone(),
+        )
+    }
+}
+
+/// The hot replays of the constrained steps ([`Replay::hot`]), in a second pass over the same
+/// loop after the timed one (so the timed replays run in the loop's own cache conditions):
+/// per step the baseline's and our median.
+fn hot_pass(e: &Emitted<'_>, traj: &[Rec], timer: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut r = Replay::new(&e.data);
+    let (mut hot_b, mut hot_o) = (Vec::new(), Vec::new());
+    for rec in traj {
+        if rec.unconstrained {
+            r.clear();
+            continue;
+        }
+        let (hb, ho) = r.hot(&param(&e.data, &rec.x, e.x_ref), timer);
+        hot_b.push(hb);
+        hot_o.push(ho);
+    }
+    (hot_b, hot_o)
+}
+
+/// The workspaces of both solvers (baseline's work, iwork; ours), as saved before a step.
+type Saved = (Vec<f64>, Vec<usize>, Vec<f64>, Vec<usize>);
+
+/// Replays per constrained step for the hot line of `bench_constrained`.
+const HOT_REPEATS: usize = 15;
+
 /// The `bench_constrained` line: on the constrained steps of the closed loop (the unconstrained
 /// optimum violates some row or bound), the controller's full path replayed with our solver
 /// against the same replay with the frozen baseline solver (`baseline_qp`): the products each
 /// needs (ours v, z_unc, W z_unc — pairs as the controller forms them, [`ours_rows`] — and F
 /// only on a fallback; the baseline F as well, each row's own product), then the
-/// warm-started solve from z_unc, timed together;
-/// our controller's own step (`t_ours`, U in `u_ours`) on the detail line. Unconstrained steps
-/// clear both replays' active sets, as the controller's shortcut does, so both warm starts see
-/// the same history.
+/// warm-started solve from z_unc, timed together ([`Replay`]);
+/// our controller's own step (`t_ours`, U in `u_ours`) on the detail line; each step replayed
+/// [`HOT_REPEATS`] times from the workspaces it started from, in a second pass ([`hot_pass`]:
+/// hot caches, the median per step), on the `hot` line. Unconstrained steps clear both replays' active sets, as the
+/// controller's shortcut does, so both warm starts see the same history.
 fn constrained_line(
     e: &Emitted<'_>,
     name: &str,
@@ -682,84 +847,33 @@ fn constrained_line(
     timer: f64,
 ) {
     let d = &e.data;
-    let (dims, nz, np, num) = (d.dims, d.dims.n, d.np, d.horizon * d.nu);
-    let mut work = vec![0.0; baseline_qp::work_len(dims)];
-    let mut iwork = vec![0usize; baseline_qp::iwork_len(dims)];
-    let (mut f, mut v, mut zu, mut wz, mut z) = (
-        vec![0.0; nz],
-        vec![0.0; dims.m_in],
-        vec![0.0; nz],
-        vec![0.0; dims.m_in],
-        vec![0.0; nz],
-    );
-    let settings = QpSettings::<f64>::dense();
-    let rows = (d.v_p, d.v0, d.wk_p, d.wk0);
+    let num = d.horizon * d.nu;
+    let mut r = Replay::new(d);
     let (mut t_ours_c, mut t_base, mut t_path) = (Vec::new(), Vec::new(), Vec::new());
-    // Our solver in the same replayed path (without the controller's screens), for a
-    // solver-to-solver comparison on the detail line.
-    let mut wo = vec![0.0; mpc::qp::dense::work_len(dims)];
-    let mut iwo = vec![0usize; mpc::qp::dense::iwork_len(dims)];
-    let mut zo = vec![0.0; nz];
-    // Set up as the controller does at construction (`controller::prepare`).
-    {
-        let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
-        mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings)
-            .unwrap()
-            .prepare();
-        ours_pairs(&mut iwo, dims, rows, np);
-    }
     let mut max_diff: f64 = 0.0;
     let mut base_not_solved = 0;
-    for (k, r) in traj.iter().enumerate() {
-        if r.unconstrained {
-            baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwork);
-            mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut iwo);
+    for (k, rec) in traj.iter().enumerate() {
+        if rec.unconstrained {
+            r.clear();
             continue;
         }
-        let p = param(d, &r.x, e.x_ref);
-        let t0 = Instant::now();
-        screen::affine(d.f_p, black_box(&p), d.f0, nz, np, &mut f);
-        screen::affine(d.v_p, &p, d.v0, dims.m_in, np, &mut v);
-        screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
-        screen::affine(d.wk_p, &p, d.wk0, dims.m_in, np, &mut wz);
-        let qp = baseline_qp::DenseQp::from_validated(dims, d.linv, d.g, d.w);
-        let mut s = baseline_qp::DenseSolver::new(qp, &mut work, &mut iwork, settings).unwrap();
-        let st = QpStep::new(&f).ineq(&v).bounds(d.lb, d.ub);
-        let info = s
-            .solve_from_unconstrained_rows(&st, &zu, &wz, &mut z)
-            .unwrap();
-        black_box(&z);
-        t_base.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        let p = param(d, &rec.x, e.x_ref);
+        let (info, tb) = r.base(&p, timer);
+        t_base.push(tb);
         t_ours_c.push(t_ours[k]);
-        let t0 = Instant::now();
-        ours_rows(rows, (dims, np), black_box(&p), &iwo, (&mut v, &mut wz));
-        screen::affine(d.k_p, &p, d.k0, nz, np, &mut zu);
-        // As the controller's step does (`controller::solve_qp`): F only when the
-        // least-distance attempt leaves the QP to Goldfarb–Idnani.
-        if nz == num {
-            mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut iwo, dims, d.nu);
-        }
-        let qp = mpc::qp::dense::DenseQp::from_validated(dims, d.linv, d.g, d.w);
-        let so = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
-        let fill = |f: &mut [f64]| screen::affine(d.f_p, &p, d.f0, nz, np, f);
-        let info_o = ours_solve(so, fill, &mut f, &v, (d.lb, d.ub), &zu, &wz, &mut zo);
-        black_box(&zo);
-        t_path.push((t0.elapsed().as_secs_f64() - timer).max(0.0) * 1e6);
+        let (info_o, to) = r.ours(&p, timer);
+        t_path.push(to);
         if std::env::var("BENCH_DEBUG").is_ok() {
             eprintln!(
-                "constrained step {k}: ours {:.2} us ({} iterations, {} active), baseline {:.2} us ({} iterations)",
-                t_path.last().unwrap(),
-                info_o.iterations,
-                info_o.active,
-                t_base.last().unwrap(),
-                info.iterations
+                "constrained step {k}: ours {to:.2} us ({} iterations, {} active), baseline {tb:.2} us ({} iterations)",
+                info_o.iterations, info_o.active, info.iterations
             );
         }
         if info.status != QpStatus::Solved {
             base_not_solved += 1;
             continue;
         }
-        for (i, ((a, b), o)) in u_ours[k].iter().zip(&z[..num]).zip(&zo).enumerate() {
+        for (i, ((a, b), o)) in u_ours[k].iter().zip(&r.z[..num]).zip(&r.zo).enumerate() {
             let j = i % d.nu;
             let clip = |x: f64| x.max(d.u_min[j]).min(d.u_max[j]);
             max_diff = max_diff
@@ -767,12 +881,9 @@ fn constrained_line(
                 .max((clip(*o) - clip(*b)).abs());
         }
     }
-    let (om, op, ox) = (
-        quantile(&t_path, 0.5),
-        quantile(&t_path, 0.9),
-        quantile(&t_path, 1.0),
-    );
-    let (bm, bp) = (quantile(&t_base, 0.5), quantile(&t_base, 0.9));
+    let q = |v: &[f64], f: f64| quantile(v, f);
+    let (om, op, ox) = (q(&t_path, 0.5), q(&t_path, 0.9), q(&t_path, 1.0));
+    let (bm, bp) = (q(&t_base, 0.5), q(&t_base, 0.9));
     println!(
         "bench_constrained problem={name} N={} steps={} ours_median_us={om:.2} ours_p90_us={op:.2} ours_max_us={ox:.2} baseline_median_us={bm:.2} speedup_median={:.2} speedup_p90={:.2} max_abs_diff={max_diff:.2e}",
         d.horizon,
@@ -780,12 +891,24 @@ fn constrained_line(
         bm / om,
         bp / op,
     );
-    let (pm, pp) = (quantile(&t_ours_c, 0.5), quantile(&t_ours_c, 0.9));
+    let (pm, pp) = (q(&t_ours_c, 0.5), q(&t_ours_c, 0.9));
     println!(
         "      our controller.step on these steps (screens, observer, sequence; first steps cold): median_us={pm:.2} p90_us={pp:.2} max_us={:.2} vs baseline path: speedup_median={:.2} speedup_p90={:.2} baseline_not_solved={base_not_solved}",
-        quantile(&t_ours_c, 1.0),
+        q(&t_ours_c, 1.0),
         bm / pm,
         bp / pp,
+    );
+    let (hot_b, hot_o) = hot_pass(e, traj, timer);
+    let (hom, hop, hbm, hbp) = (
+        q(&hot_o, 0.5),
+        q(&hot_o, 0.9),
+        q(&hot_b, 0.5),
+        q(&hot_b, 0.9),
+    );
+    println!(
+        "      hot (each step {HOT_REPEATS}x from its saved workspaces, median per step): ours_median_us={hom:.2} ours_p90_us={hop:.2} baseline_median_us={hbm:.2} baseline_p90_us={hbp:.2} speedup_median={:.2} speedup_p90={:.2}",
+        hbm / hom,
+        hbp / hop,
     );
 }
 
