@@ -794,6 +794,7 @@ impl<'e> Replay<'e> {
         (median(&mut tb), median(&mut to))
     }
 
+    /// Copies of both solvers' workspaces (what a step starts from).
     fn saved(&self) -> Saved {
         (
             self.work.clone(),
