@@ -837,8 +837,9 @@ const HOT_REPEATS: usize = 15;
 /// warm-started solve from z_unc, timed together ([`Replay`]);
 /// our controller's own step (`t_ours`, U in `u_ours`) on the detail line; each step replayed
 /// [`HOT_REPEATS`] times from the workspaces it started from, in a second pass ([`hot_pass`]:
-/// hot caches, the median per step), on the `hot` line. Unconstrained steps clear both replays' active sets, as the
-/// controller's shortcut does, so both warm starts see the same history.
+/// hot caches, the median per step), on the `hot` line. Unconstrained steps clear both
+/// replays' active sets, as the controller's shortcut does, so both warm starts see the same
+/// history.
 fn constrained_line(
     e: &Emitted<'_>,
     name: &str,
@@ -913,10 +914,6 @@ fn constrained_line(
     );
 }
 
-/// One horizon of the sweep: the masses' tables built at run time (`build_plain`, the functions
-/// the compiler runs), the controller's full path (F, v, z_unc, W z_unc from x, then the
-/// warm-started solve) timed on the constrained steps of a 200-step closed loop for our solver
-/// and the frozen baseline, side by side on the same states.
 /// The oscillating-masses QP at horizon `nh`, built at run time by `build_plain`.
 struct HorizonData {
     n: usize,
@@ -1054,6 +1051,11 @@ fn objective_violation(d: &HorizonData, f: &[f64], v: &[f64], z: &[f64]) -> (f64
     (obj, (r, bb))
 }
 
+/// One horizon of the sweep: the masses' tables built at run time (`build_plain`, the functions
+/// the compiler runs), the controller's full path ([`Replay`]: ours v, W z_unc (pairs), z_unc
+/// and the warm-started solve; the baseline F as well) timed on the constrained steps of a
+/// 200-step closed loop for our solver and the frozen baseline, side by side on the same
+/// states.
 fn horizon_point(p: &serde_json::Value, nh: usize) {
     let d = horizon_data(p, nh);
     let HorizonData {
@@ -1078,25 +1080,39 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
     } = d;
     let z = |len: usize| vec![0.0; len];
     let dims = QpDims::new(nz).with_ineq(m_in).with_bounds();
-    let settings = QpSettings::<f64>::dense();
-    let (mut wo, mut iwo) = (
-        z(mpc::qp::dense::work_len(dims)),
-        vec![0usize; mpc::qp::dense::iwork_len(dims)],
-    );
-    let (mut wb, mut iwb) = (
-        z(baseline_qp::work_len(dims)),
-        vec![0usize; baseline_qp::iwork_len(dims)],
-    );
-    {
-        let qp = mpc::qp::dense::DenseQp::from_validated(dims, linv, &[], w);
-        mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings)
-            .unwrap()
-            .prepare();
-    }
-    let rows: RowTables<'_> = (v_p, v0, wk_p, &[]);
-    ours_pairs(&mut iwo, dims, rows, n);
-    let (mut f, mut v, mut zu, mut wz, mut zo, mut zb) =
-        (z(nz), z(m_in), z(nz), z(m_in), z(nz), z(nz));
+    // The plain tables as the emitted ones (p = x: no references, no offsets), for the same
+    // replays as the constrained line's ([`Replay`]).
+    let layout = mpc::__private::controller::Layout {
+        x_ref: None,
+        u_ref: None,
+        dist: None,
+        u_prev: None,
+    };
+    let flat = Flat {
+        nx: n,
+        nu: m,
+        horizon: nh,
+        np: n,
+        dims,
+        layout,
+        linv,
+        f_p,
+        f0: &[],
+        k_p,
+        k0: &[],
+        w,
+        wk_p,
+        wk0: &[],
+        v_p,
+        v0,
+        g: &[],
+        lb,
+        ub,
+        u_min,
+        u_max,
+    };
+    let mut r = Replay::new(&flat);
+    let (mut v, mut zu, mut wz) = (z(m_in), z(nz), z(m_in));
     let mut rng = Rng(0x5EED_0000 + nh as u64);
     let mut x: Vec<f64> = d.x0.clone();
     let (mut t_o, mut t_b, mut diff) = (Vec::new(), Vec::new(), 0.0f64);
@@ -1107,47 +1123,25 @@ fn horizon_point(p: &serde_json::Value, nh: usize) {
         screen::affine(v_p, &x, v0, m_in, n, &mut v);
         let unc = wz.iter().zip(&v).all(|(a, b)| a <= b) && screen::within(&zu, lb, ub);
         let u0: Vec<f64> = if unc {
-            mpc::qp::dense::DenseSolver::<f64>::clear_active_set(&mut iwo);
-            baseline_qp::DenseSolver::<f64>::clear_active_set(&mut iwb);
+            r.clear();
             zu[..m].to_vec()
         } else {
-            let t0 = Instant::now();
-            ours_rows(rows, (dims, n), black_box(&x), &iwo, (&mut v, &mut wz));
-            screen::affine(k_p, &x, &[], nz, n, &mut zu);
-            // The warm start shifted by a stage, as the controller's step does.
-            mpc::qp::dense::DenseSolver::<f64>::shift_active_set(&mut iwo, dims, m);
-            let qp = mpc::qp::dense::DenseQp::from_validated(dims, linv, &[], w);
-            let s = mpc::qp::dense::DenseSolver::new(qp, &mut wo, &mut iwo, settings).unwrap();
-            let fill = |f: &mut [f64]| screen::affine(f_p, &x, &[], nz, n, f);
-            let io = ours_solve(s, fill, &mut f, &v, (lb, ub), &zu, &wz, &mut zo);
-            black_box(&zo);
-            t_o.push(t0.elapsed().as_secs_f64() * 1e6);
-            let t0 = Instant::now();
-            screen::affine(f_p, black_box(&x), &[], nz, n, &mut f);
-            screen::affine(v_p, &x, v0, m_in, n, &mut v);
-            screen::affine(k_p, &x, &[], nz, n, &mut zu);
-            screen::affine(wk_p, &x, &[], m_in, n, &mut wz);
-            let qp = baseline_qp::DenseQp::from_validated(dims, linv, &[], w);
-            let mut s = baseline_qp::DenseSolver::new(qp, &mut wb, &mut iwb, settings).unwrap();
-            let ib = s
-                .solve_from_unconstrained_rows(
-                    &QpStep::new(&f).ineq(&v).bounds(lb, ub),
-                    &zu,
-                    &wz,
-                    &mut zb,
-                )
-                .unwrap();
-            black_box(&zb);
-            t_b.push(t0.elapsed().as_secs_f64() * 1e6);
+            // Ours first, then the baseline (the sweep's order); the timer's cost is not
+            // subtracted here.
+            let (io, to) = r.ours(&x, 0.0);
+            t_o.push(to);
+            let (ib, tb) = r.base(&x, 0.0);
+            t_b.push(tb);
+            let (f, v, zo, zb) = (&r.f, &r.v, &r.zo, &r.z);
             if io.status == QpStatus::Solved && ib.status == QpStatus::Solved {
                 let dd = zo
                     .iter()
-                    .zip(&zb)
+                    .zip(zb)
                     .map(|(a, b)| (a - b).abs())
                     .fold(0.0, f64::max);
                 if dd > 1e-6 && std::env::var("BENCH_DEBUG").is_ok() {
-                    let (oo, vo) = objective_violation(&d, &f, &v, &zo);
-                    let (ob, vb) = objective_violation(&d, &f, &v, &zb);
+                    let (oo, vo) = objective_violation(&d, f, v, zo);
+                    let (ob, vb) = objective_violation(&d, f, v, zb);
                     eprintln!(
                         "N={nh} diff {dd:e}: ours obj {:.12} viol {:?} it {} act {}; baseline obj {:.12} viol {:?} it {} act {}",
                         oo, vo, io.iterations, io.active, ob, vb, ib.iterations, ib.active
